@@ -1,0 +1,1 @@
+"""Subcommands of ``seaskin-gateway``: one module each (see cli_support)."""

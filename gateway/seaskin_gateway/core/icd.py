@@ -1,0 +1,311 @@
+"""The CAN interface control document: the DBC, loaded once, turned into a fast codec.
+
+The DBC file (``seaskin_gateway/data/seaskin.dbc``) is the single source of truth for
+frame layout. :func:`load_icd` reads it with cantools and, at load time, turns each
+message into plain integer bit-field extractors, so that per-frame decoding is pure
+Python arithmetic with no cantools call in the hot path. The simulator encodes with
+the same object, and the tests check it against ``cantools`` itself.
+
+Frame kinds are recognised by message name in the DBC (``TAXEL_<n>_<k>``,
+``SKIN_STATUS_<n>``, ``DEPTH``, ``SKIN_CMD_<n>``): move an ID in the DBC and every
+component follows.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+from .errors import FrameError, IcdError
+from .types import (
+    CHANNELS_PER_NODE,
+    FRAMES_PER_SAMPLE,
+    Command,
+    DepthReading,
+    SkinCommand,
+    SkinError,
+    SkinStatus,
+    TaxelFrame,
+)
+
+DEFAULT_DBC = "seaskin.dbc"
+
+_TAXEL_RE = re.compile(r"^TAXEL_(\d+)_(\d+)$")
+_STATUS_RE = re.compile(r"^SKIN_STATUS_(\d+)$")
+_CMD_RE = re.compile(r"^SKIN_CMD_(\d+)$")
+
+
+@dataclass(frozen=True, slots=True)
+class Field:
+    """A little-endian bit field: where it is and how raw bits become a value."""
+
+    name: str
+    start: int
+    length: int
+    signed: bool
+    scale: float
+    offset: float
+
+    @property
+    def mask(self) -> int:
+        return (1 << self.length) - 1
+
+    def extract(self, raw: int) -> int:
+        v = (raw >> self.start) & self.mask
+        if self.signed and v >> (self.length - 1):
+            v -= 1 << self.length
+        return v
+
+    def insert(self, value: int) -> int:
+        lo = -(1 << (self.length - 1)) if self.signed else 0
+        hi = (1 << (self.length - 1)) - 1 if self.signed else self.mask
+        if not lo <= value <= hi:
+            raise FrameError(f"{self.name}={value} outside [{lo}, {hi}]")
+        return (value & self.mask) << self.start
+
+
+@dataclass(frozen=True, slots=True)
+class MessageLayout:
+    name: str
+    frame_id: int
+    length: int
+    fields: dict[str, Field]
+
+    def unpack(self, data: bytes | bytearray) -> int:
+        if len(data) != self.length:
+            raise FrameError(
+                f"{self.name} (0x{self.frame_id:03X}) has DLC {len(data)}, expected {self.length}"
+            )
+        return int.from_bytes(data, "little")
+
+    def pack(self, raw: int) -> bytes:
+        return raw.to_bytes(self.length, "little")
+
+
+class Icd:
+    """The codec for every seaskin frame, derived from a DBC at load time."""
+
+    def __init__(self, db: object, source: str) -> None:
+        self.source = source
+        self.messages: dict[int, MessageLayout] = {}
+        self.taxel: dict[int, tuple[int, int]] = {}  # frame id -> (node, part)
+        self.taxel_id: dict[tuple[int, int], int] = {}
+        self.status: dict[int, int] = {}  # frame id -> node
+        self.status_id: dict[int, int] = {}
+        self.cmd: dict[int, int] = {}
+        self.cmd_id: dict[int, int] = {}
+        self.depth_id: int | None = None
+        self.bitrate = 1_000_000
+        for msg in db.messages:  # type: ignore[attr-defined]
+            if msg.is_extended_frame:
+                raise IcdError(f"{source}: {msg.name} uses a 29-bit id; the ICD is CAN 2.0A")
+            fields = {}
+            for s in msg.signals:
+                if s.byte_order != "little_endian":
+                    raise IcdError(f"{source}: {msg.name}.{s.name} is not little-endian")
+                fields[s.name] = Field(s.name, s.start, s.length, s.is_signed,
+                                       float(s.scale), float(s.offset))
+            layout = MessageLayout(msg.name, msg.frame_id, msg.length, fields)
+            self.messages[msg.frame_id] = layout
+            if m := _TAXEL_RE.match(msg.name):
+                node, part = int(m[1]), int(m[2])
+                self.taxel[msg.frame_id] = (node, part)
+                self.taxel_id[(node, part)] = msg.frame_id
+            elif m := _STATUS_RE.match(msg.name):
+                self.status[msg.frame_id] = int(m[1])
+                self.status_id[int(m[1])] = msg.frame_id
+            elif m := _CMD_RE.match(msg.name):
+                self.cmd[msg.frame_id] = int(m[1])
+                self.cmd_id[int(m[1])] = msg.frame_id
+            elif msg.name == "DEPTH":
+                self.depth_id = msg.frame_id
+        attrs = getattr(db, "dbc", None)
+        if attrs is not None and "Baudrate" in attrs.attributes:
+            self.bitrate = int(attrs.attributes["Baudrate"].value)
+        self._check()
+        first = self.messages[self.taxel_id[(0, 0)]]
+        ch = first.fields["ch0"]
+        self.volts_per_count = ch.scale
+        self.adc_bits = ch.length
+        self.full_scale_counts = (1 << (ch.length - 1)) - 1
+        # Hot-path tables, decided once: per taxel id the node, part, and the fields.
+        self._taxel_fields = {
+            fid: (node, part,
+                  self.messages[fid].fields["seq"],
+                  self.messages[fid].fields[f"ch{2 * part}"],
+                  self.messages[fid].fields[f"ch{2 * part + 1}"],
+                  self.messages[fid].fields[f"sat_ch{2 * part}"],
+                  self.messages[fid].fields[f"sat_ch{2 * part + 1}"])
+            for fid, (node, part) in self.taxel.items()
+        }
+
+    def _check(self) -> None:
+        nodes = {n for n, _ in self.taxel_id}
+        if not nodes:
+            raise IcdError(f"{self.source}: no TAXEL_<n>_<k> messages")
+        for n in nodes:
+            for k in range(FRAMES_PER_SAMPLE):
+                fid = self.taxel_id.get((n, k))
+                if fid is None:
+                    raise IcdError(f"{self.source}: TAXEL_{n}_{k} is missing")
+                need = {"seq", f"ch{2 * k}", f"ch{2 * k + 1}", f"sat_ch{2 * k}",
+                        f"sat_ch{2 * k + 1}"}
+                missing = need - set(self.messages[fid].fields)
+                if missing:
+                    raise IcdError(f"{self.source}: TAXEL_{n}_{k} lacks {sorted(missing)}")
+        if self.depth_id is None:
+            raise IcdError(f"{self.source}: no DEPTH message")
+
+    # -- classification ------------------------------------------------------------
+    @property
+    def nodes(self) -> tuple[int, ...]:
+        return tuple(sorted({n for n, _ in self.taxel_id}))
+
+    def kind(self, frame_id: int) -> str | None:
+        """'taxel', 'status', 'depth', 'cmd', or None for an id the ICD doesn't know."""
+        if frame_id in self.taxel:
+            return "taxel"
+        if frame_id in self.status:
+            return "status"
+        if frame_id == self.depth_id:
+            return "depth"
+        if frame_id in self.cmd:
+            return "cmd"
+        return None
+
+    # -- decode --------------------------------------------------------------------
+    def decode_taxel(self, frame_id: int, data: bytes | bytearray,
+                     timestamp: float = 0.0) -> TaxelFrame:
+        try:
+            node, part, f_seq, f_a, f_b, f_sa, f_sb = self._taxel_fields[frame_id]
+        except KeyError:
+            raise FrameError(f"0x{frame_id:03X} is not a TAXEL frame") from None
+        raw = self.messages[frame_id].unpack(data)
+        return TaxelFrame(node, part, f_seq.extract(raw),
+                          (f_a.extract(raw), f_b.extract(raw)),
+                          (bool(f_sa.extract(raw)), bool(f_sb.extract(raw))), timestamp)
+
+    def decode_status(self, frame_id: int, data: bytes | bytearray,
+                      timestamp: float = 0.0) -> SkinStatus:
+        node = self.status.get(frame_id)
+        if node is None:
+            raise FrameError(f"0x{frame_id:03X} is not a SKIN_STATUS frame")
+        layout = self.messages[frame_id]
+        raw = layout.unpack(data)
+        f = layout.fields
+        errors = SkinError.NONE
+        for bit, name in ((SkinError.ADC_FAULT, "err_adc_fault"),
+                          (SkinError.BROWN_OUT, "err_brown_out"),
+                          (SkinError.OVER_TEMPERATURE, "err_over_temperature"),
+                          (SkinError.WATCHDOG_RESET, "err_watchdog_reset")):
+            if f[name].extract(raw):
+                errors |= bit
+        return SkinStatus(node, f["uptime_ms"].extract(raw), f["sample_rate_hz"].extract(raw),
+                          f["fw_version"].extract(raw), errors, timestamp)
+
+    def decode_depth(self, frame_id: int, data: bytes | bytearray,
+                     timestamp: float = 0.0) -> DepthReading:
+        if frame_id != self.depth_id:
+            raise FrameError(f"0x{frame_id:03X} is not the DEPTH frame")
+        layout = self.messages[frame_id]
+        raw = layout.unpack(data)
+        f = layout.fields
+        t = f["temperature"]
+        return DepthReading(f["seq"].extract(raw), f["pressure_pa"].extract(raw),
+                            t.extract(raw) * t.scale + t.offset,
+                            bool(f["sensor_fault"].extract(raw)), timestamp)
+
+    def decode_cmd(self, frame_id: int, data: bytes | bytearray) -> SkinCommand:
+        node = self.cmd.get(frame_id)
+        if node is None:
+            raise FrameError(f"0x{frame_id:03X} is not a SKIN_CMD frame")
+        layout = self.messages[frame_id]
+        raw = layout.unpack(data)
+        code = layout.fields["cmd"].extract(raw)
+        try:
+            cmd = Command(code)
+        except ValueError:
+            raise FrameError(f"SKIN_CMD_{node}: unknown cmd {code}") from None
+        return SkinCommand(node, cmd, layout.fields["arg"].extract(raw))
+
+    # -- encode --------------------------------------------------------------------
+    def encode_taxel(self, node: int, part: int, seq: int, counts: tuple[int, int],
+                     saturated: tuple[bool, bool] = (False, False)) -> tuple[int, bytes]:
+        fid = self.taxel_id.get((node, part))
+        if fid is None:
+            raise FrameError(f"no TAXEL_{node}_{part} in the ICD")
+        _, _, f_seq, f_a, f_b, f_sa, f_sb = self._taxel_fields[fid]
+        raw = (f_seq.insert(seq) | f_a.insert(counts[0]) | f_b.insert(counts[1])
+               | f_sa.insert(int(saturated[0])) | f_sb.insert(int(saturated[1])))
+        return fid, self.messages[fid].pack(raw)
+
+    def encode_sample(self, node: int, seq: int, counts: tuple[int, ...] | list[int],
+                      saturated: tuple[bool, ...] | list[bool] | None = None,
+                      ) -> list[tuple[int, bytes]]:
+        """The four TAXEL frames of one sample, in part order."""
+        if len(counts) != CHANNELS_PER_NODE:
+            raise FrameError(f"a sample has {CHANNELS_PER_NODE} channels, not {len(counts)}")
+        sat = saturated if saturated is not None else (False,) * CHANNELS_PER_NODE
+        return [self.encode_taxel(node, k, seq, (int(counts[2 * k]), int(counts[2 * k + 1])),
+                                  (bool(sat[2 * k]), bool(sat[2 * k + 1])))
+                for k in range(FRAMES_PER_SAMPLE)]
+
+    def encode_status(self, node: int, uptime_ms: int, sample_rate_hz: int, fw_version: int,
+                      errors: SkinError = SkinError.NONE) -> tuple[int, bytes]:
+        fid = self.status_id[node]
+        layout = self.messages[fid]
+        f = layout.fields
+        raw = (f["uptime_ms"].insert(uptime_ms & 0xFFFFFFFF)
+               | f["sample_rate_hz"].insert(sample_rate_hz)
+               | f["fw_version"].insert(fw_version)
+               | f["err_adc_fault"].insert(int(bool(errors & SkinError.ADC_FAULT)))
+               | f["err_brown_out"].insert(int(bool(errors & SkinError.BROWN_OUT)))
+               | f["err_over_temperature"].insert(int(bool(errors & SkinError.OVER_TEMPERATURE)))
+               | f["err_watchdog_reset"].insert(int(bool(errors & SkinError.WATCHDOG_RESET))))
+        return fid, layout.pack(raw)
+
+    def encode_depth(self, seq: int, pressure_pa: int, temperature_c: float,
+                     sensor_fault: bool = False) -> tuple[int, bytes]:
+        assert self.depth_id is not None
+        layout = self.messages[self.depth_id]
+        f = layout.fields
+        t = f["temperature"]
+        raw = (f["seq"].insert(seq & 0xFF) | f["pressure_pa"].insert(int(pressure_pa))
+               | t.insert(round((temperature_c - t.offset) / t.scale))
+               | f["sensor_fault"].insert(int(sensor_fault)))
+        return self.depth_id, layout.pack(raw)
+
+    def encode_cmd(self, node: int, cmd: Command, arg: int = 0) -> tuple[int, bytes]:
+        fid = self.cmd_id[node]
+        layout = self.messages[fid]
+        f = layout.fields
+        return fid, layout.pack(f["cmd"].insert(int(cmd)) | f["arg"].insert(arg))
+
+    # -- conversions ---------------------------------------------------------------
+    def counts_to_volts(self, counts: int) -> float:
+        return counts * self.volts_per_count
+
+
+def default_dbc_path() -> Path:
+    return Path(str(resources.files("seaskin_gateway") / "data" / DEFAULT_DBC))
+
+
+def load_icd(path: str | Path | None = None) -> Icd:
+    """Load (and cache) the ICD from ``path`` or the packaged DBC."""
+    return _load(str(Path(path).resolve()) if path is not None else str(default_dbc_path()))
+
+
+@lru_cache(maxsize=8)
+def _load(path: str) -> Icd:
+    import cantools  # load-time only
+
+    try:
+        db = cantools.database.load_file(path, database_format="dbc", strict=True)
+    except FileNotFoundError:
+        raise IcdError(f"{path}: DBC file not found") from None
+    except Exception as exc:  # cantools raises many kinds for a bad file
+        raise IcdError(f"{path}: not a valid DBC: {exc}") from None
+    return Icd(db, path)

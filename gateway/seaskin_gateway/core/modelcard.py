@@ -1,0 +1,215 @@
+"""The model card: the contract between a trained model and the gateway that runs it.
+
+A model is a folder ``models/NAME/`` holding ``model.onnx`` and ``card.json``. The host
+tools write the card when they export; the gateway checks it at load (file hash, input
+shape, taxel order and image cells, units) before it runs a single sample, so a model
+trained for another skin, layout or unit never produces a wrench.
+
+``card.json`` (``format_version`` 1)::
+
+    {
+      "format_version": 1,
+      "name": "seed7-cnn",
+      "model_file": "model.onnx",
+      "sha256": "…",
+      "input":  {"name": "taxel_image", "shape": [null, 1, 7, 5], "dtype": "float32",
+                 "quantity": "baseline-subtracted taxel volts", "units": "V",
+                 "taxels": [{"name": "N1", "cell": [6, 2]}, …]},
+      "output": {"name": "wrench", "shape": [null, 4],
+                 "axes": ["fx", "fy", "fz", "tz"], "units": ["N", "N", "N", "N*m"]},
+      "input_stats": {"mean": […], "std": […], "min": […], "max": […],
+                      "ood_cov_inv": [[…]], "ood_threshold": 5.0},
+      "training": {…}, "metrics": {…}, "code_revision": "…"
+    }
+
+``input_stats`` are per taxel, in the card's taxel order, in volts; ``ood_cov_inv`` and
+``ood_threshold`` define the Mahalanobis distance beyond which the gateway flags a
+sample out-of-distribution.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ModelError
+from .types import SkinGeometry
+
+CARD_FILE = "card.json"
+MODEL_FILE = "model.onnx"
+FORMAT_VERSION = 1
+OUTPUT_AXES = ("fx", "fy", "fz", "tz")
+OUTPUT_UNITS = ("N", "N", "N", "N*m")
+INPUT_UNITS = "V"
+
+
+@dataclass(frozen=True)
+class ModelCard:
+    name: str
+    sha256: str
+    input_name: str
+    input_shape: tuple[int | None, ...]
+    taxels: tuple[tuple[str, tuple[int, int]], ...]  # (name, cell) in model order
+    output_name: str
+    output_axes: tuple[str, ...] = OUTPUT_AXES
+    output_units: tuple[str, ...] = OUTPUT_UNITS
+    input_units: str = INPUT_UNITS
+    model_file: str = MODEL_FILE
+    input_stats: dict[str, Any] = field(default_factory=dict)
+    training: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    code_revision: str = ""
+
+    @property
+    def taxel_names(self) -> tuple[str, ...]:
+        return tuple(n for n, _ in self.taxels)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format_version": FORMAT_VERSION,
+            "name": self.name,
+            "model_file": self.model_file,
+            "sha256": self.sha256,
+            "input": {
+                "name": self.input_name,
+                "shape": list(self.input_shape),
+                "dtype": "float32",
+                "quantity": "baseline-subtracted taxel volts",
+                "units": self.input_units,
+                "taxels": [{"name": n, "cell": list(c)} for n, c in self.taxels],
+            },
+            "output": {
+                "name": self.output_name,
+                "shape": [None, len(self.output_axes)],
+                "axes": list(self.output_axes),
+                "units": list(self.output_units),
+            },
+            "input_stats": self.input_stats,
+            "training": self.training,
+            "metrics": self.metrics,
+            "code_revision": self.code_revision,
+        }
+
+    def check_geometry(self, geometry: SkinGeometry, where: str = "model card") -> None:
+        """Raise :class:`ModelError` unless the model was trained for this skin layout."""
+        ours = tuple((t.name, t.cell) for t in geometry.taxels)
+        if ours != self.taxels:
+            raise ModelError(
+                f"{where}: the model expects taxels {list(self.taxels)} but skin "
+                f"{geometry.name!r} has {list(ours)}; train a model for this skin or fix "
+                "the skin file")
+        want = (1, *geometry.image_shape)
+        if tuple(self.input_shape[1:]) != want:
+            raise ModelError(f"{where}: input shape {list(self.input_shape)} does not match "
+                             f"the skin's image {list(want)}")
+
+
+def file_sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _need(d: dict[str, Any], key: str, typ: type, where: str) -> Any:
+    if key not in d:
+        raise ModelError(f"{where}: missing {key!r}")
+    if not isinstance(d[key], typ):
+        raise ModelError(f"{where}: {key!r} must be {typ.__name__}")
+    return d[key]
+
+
+def card_from_json(data: Any, where: str) -> ModelCard:
+    if not isinstance(data, dict):
+        raise ModelError(f"{where}: not a JSON object")
+    version = data.get("format_version")
+    if version != FORMAT_VERSION:
+        raise ModelError(f"{where}: format_version {version!r}, this gateway reads "
+                         f"{FORMAT_VERSION}")
+    inp = _need(data, "input", dict, where)
+    out = _need(data, "output", dict, where)
+    taxels = []
+    for i, t in enumerate(_need(inp, "taxels", list, where + ": input")):
+        if not (isinstance(t, dict) and isinstance(t.get("name"), str)
+                and isinstance(t.get("cell"), list) and len(t["cell"]) == 2):
+            raise ModelError(f"{where}: input.taxels[{i}] must be {{name, cell: [row, col]}}")
+        taxels.append((t["name"], (int(t["cell"][0]), int(t["cell"][1]))))
+    shape = tuple(None if s is None else int(s) for s in _need(inp, "shape", list, where))
+    units = inp.get("units", INPUT_UNITS)
+    if units != INPUT_UNITS:
+        raise ModelError(f"{where}: input units {units!r}; the gateway feeds volts ('V')")
+    return ModelCard(
+        name=_need(data, "name", str, where),
+        sha256=_need(data, "sha256", str, where),
+        input_name=_need(inp, "name", str, where + ": input"),
+        input_shape=shape,
+        taxels=tuple(taxels),
+        output_name=_need(out, "name", str, where + ": output"),
+        output_axes=tuple(out.get("axes", OUTPUT_AXES)),
+        output_units=tuple(out.get("units", OUTPUT_UNITS)),
+        model_file=data.get("model_file", MODEL_FILE),
+        input_stats=dict(data.get("input_stats") or {}),
+        training=dict(data.get("training") or {}),
+        metrics=dict(data.get("metrics") or {}),
+        code_revision=str(data.get("code_revision", "")),
+    )
+
+
+def resolve_model(path: str | Path) -> tuple[Path, Path]:
+    """(model file, card file) for a model folder, or for a model file beside its card."""
+    p = Path(path)
+    if p.is_dir():
+        return p / MODEL_FILE, p / CARD_FILE
+    return p, p.parent / CARD_FILE
+
+
+def load_card(path: str | Path, *, verify: bool = True) -> tuple[Path, ModelCard]:
+    """Read and check a model's card; returns (model file, card). Errors say what to do."""
+    model_path, card_path = resolve_model(path)
+    if not card_path.exists():
+        if not model_path.exists():
+            raise ModelError(f"{path}: no model here (expected {MODEL_FILE} and {CARD_FILE}); "
+                             "train one with `seaskin-host train` or point --model at a "
+                             "model folder")
+        raise ModelError(f"{card_path}: model card missing; a model without its card cannot "
+                         "be checked; re-export it with `seaskin-host train`")
+    try:
+        data = json.loads(card_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ModelError(f"{card_path}: unreadable model card: {exc}") from None
+    card = card_from_json(data, str(card_path))
+    model_path = card_path.parent / card.model_file
+    if not model_path.exists():
+        raise ModelError(f"{model_path}: model file missing (named by {card_path})")
+    if verify:
+        actual = file_sha256(model_path)
+        if actual != card.sha256:
+            raise ModelError(f"{model_path}: sha256 {actual[:12]}… does not match its card "
+                             f"({card.sha256[:12]}…): the file was changed or corrupted; "
+                             "re-export the model")
+    return model_path, card
+
+
+def save_card(card: ModelCard, folder: str | Path) -> Path:
+    """Write ``card.json`` atomically (temp file, fsync, rename)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    target = folder / CARD_FILE
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".card.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(card.to_json(), f, indent=2)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target

@@ -1,0 +1,160 @@
+"""Zenoh key expressions and JSON payloads: the contract between gateway and top-side.
+
+Keys (``<vehicle>`` and ``<finger>`` are names from the gateway config)::
+
+    seaskin/<vehicle>/gripper/<finger>/wrench    every sample (full rate)
+    seaskin/<vehicle>/gripper/<finger>/taxels    every sample
+    seaskin/<vehicle>/gripper/<finger>/status    1 Hz and on change
+    seaskin/<vehicle>/depth                      every DEPTH frame (20 Hz)
+    seaskin/<vehicle>/gateway/health             1 Hz
+    seaskin/<vehicle>/gateway/command            queryable: tare, start, stop, set_rate, status
+    seaskin/<vehicle>/gateway/log                the gateway's log (Foxglove Log shape)
+
+Every payload is a JSON object with ``"v": SCHEMA_VERSION``; readers must ignore
+fields they don't know. Times: ``t`` is the sample's bus timestamp (seconds, the CAN
+interface's clock), ``t_pub`` the gateway's wall clock at publication (Unix seconds).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+SCHEMA_VERSION = 1
+ROOT = "seaskin"
+_BAD = re.compile(r"[/*$?#\s]")
+
+COMMANDS = ("tare", "start", "stop", "set_rate", "status")
+
+
+def check_name(kind: str, name: str) -> str:
+    """A vehicle or finger name usable inside a key: non-empty, no ``/ * $ ? #`` or spaces."""
+    if not name or _BAD.search(name):
+        raise ValueError(f"{kind} name {name!r} must be non-empty and contain no / * $ ? # "
+                         "or spaces")
+    return name
+
+
+def key_finger(vehicle: str, finger: str, topic: str) -> str:
+    return f"{ROOT}/{vehicle}/gripper/{finger}/{topic}"
+
+
+def key_wrench(vehicle: str, finger: str) -> str:
+    return key_finger(vehicle, finger, "wrench")
+
+
+def key_taxels(vehicle: str, finger: str) -> str:
+    return key_finger(vehicle, finger, "taxels")
+
+
+def key_status(vehicle: str, finger: str) -> str:
+    return key_finger(vehicle, finger, "status")
+
+
+def key_depth(vehicle: str) -> str:
+    return f"{ROOT}/{vehicle}/depth"
+
+
+def key_health(vehicle: str) -> str:
+    return f"{ROOT}/{vehicle}/gateway/health"
+
+
+def key_command(vehicle: str) -> str:
+    return f"{ROOT}/{vehicle}/gateway/command"
+
+
+def key_log(vehicle: str) -> str:
+    return f"{ROOT}/{vehicle}/gateway/log"
+
+
+def all_vehicles() -> str:
+    """Key expression matching everything every gateway publishes."""
+    return f"{ROOT}/**"
+
+
+_KEY_RE = re.compile(rf"^{ROOT}/(?P<vehicle>[^/]+)/(?:gripper/(?P<finger>[^/]+)/"
+                     r"(?P<ftopic>wrench|taxels|status)|(?P<vtopic>depth|gateway/health|"
+                     r"gateway/log))$")
+
+
+def parse_key(key: str) -> tuple[str, str | None, str] | None:
+    """(vehicle, finger or None, topic) for a seaskin key, or None for any other key."""
+    m = _KEY_RE.match(key)
+    if not m:
+        return None
+    if m["ftopic"]:
+        return m["vehicle"], m["finger"], m["ftopic"]
+    return m["vehicle"], None, m["vtopic"].removeprefix("gateway/")
+
+
+def _w(values: Sequence[float]) -> dict[str, float]:
+    fx, fy, fz, tz = values
+    return {"fx": float(fx), "fy": float(fy), "fz": float(fz), "tz": float(tz)}
+
+
+def wrench_payload(*, vehicle: str, finger: str, node: int, seq: int, t: float, t_pub: float,
+                   raw: Sequence[float], filtered: Sequence[float], flags: Iterable[str],
+                   contact: bool, frame_id: str = "") -> dict[str, Any]:
+    """Force in N, torque about the skin normal in N·m, raw and filtered."""
+    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "finger": finger, "node": node,
+            "seq": seq, "t": t, "t_pub": t_pub, "frame_id": frame_id or f"{finger}_skin",
+            "raw": _w(raw), "filtered": _w(filtered), "flags": sorted(flags),
+            "contact": bool(contact)}
+
+
+def taxels_payload(*, vehicle: str, finger: str, node: int, seq: int, t: float,
+                   names: Sequence[str], taxel_v: Sequence[float],
+                   saturated: Sequence[bool]) -> dict[str, Any]:
+    """Baseline-subtracted taxel volts in the skin's taxel order."""
+    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "finger": finger, "node": node,
+            "seq": seq, "t": t, "names": list(names), "taxel_v": [float(x) for x in taxel_v],
+            "saturated": [bool(s) for s in saturated]}
+
+
+def status_payload(*, vehicle: str, finger: str, node: int, contact: bool, baseline: str,
+                   flags: Iterable[str], skin: Mapping[str, Any] | None,
+                   rate_hz: float) -> dict[str, Any]:
+    """``baseline`` is 'none', 'settling' or 'settled'; ``skin`` the last SKIN_STATUS."""
+    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "finger": finger, "node": node,
+            "contact": bool(contact), "baseline": baseline, "flags": sorted(flags),
+            "skin": dict(skin) if skin is not None else None, "rate_hz": float(rate_hz)}
+
+
+def depth_payload(*, vehicle: str, t: float, pressure_pa: float, depth_m: float,
+                  temperature_c: float, sensor_fault: bool) -> dict[str, Any]:
+    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "t": t, "pressure_pa": float(pressure_pa),
+            "depth_m": float(depth_m), "temperature_c": float(temperature_c),
+            "sensor_fault": bool(sensor_fault)}
+
+
+def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int],
+                   rates_hz: Mapping[str, float], latency_ms: Mapping[str, float],
+                   model: Mapping[str, str], alarms: Iterable[str] = ()) -> dict[str, Any]:
+    """``counters``: frames, samples, dropped, duplicates, unknown_ids, bad_frames, …"""
+    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "uptime_s": float(uptime_s),
+            "counters": dict(counters), "rates_hz": dict(rates_hz),
+            "latency_ms": dict(latency_ms), "model": dict(model), "alarms": sorted(alarms)}
+
+
+def command_request(command: str, finger: str | None = None, **args: Any) -> dict[str, Any]:
+    if command not in COMMANDS:
+        raise ValueError(f"unknown command {command!r}; one of {', '.join(COMMANDS)}")
+    return {"v": SCHEMA_VERSION, "command": command, "finger": finger, "args": args}
+
+
+def command_reply(*, ok: bool, result: str, reason: str = "", **extra: Any) -> dict[str, Any]:
+    """``result`` is 'applied', 'refused' or 'error'; ``reason`` says why when not applied."""
+    return {"v": SCHEMA_VERSION, "ok": bool(ok), "result": result, "reason": reason, **extra}
+
+
+def dumps(payload: Mapping[str, Any]) -> bytes:
+    return json.dumps(payload, separators=(",", ":"), allow_nan=False).encode()
+
+
+def loads(data: bytes | bytearray | memoryview | str) -> dict[str, Any]:
+    obj = json.loads(bytes(data) if not isinstance(data, str) else data)
+    if not isinstance(obj, dict) or "v" not in obj:
+        raise ValueError("not a seaskin payload (no version field)")
+    return obj
