@@ -1,0 +1,457 @@
+"""Four TAXEL frames of one (node, seq) → one sample; and whole CAN logs → sample arrays.
+
+Live (one frame at a time)::
+
+    from seaskin_gateway.core.assemble import Assembler
+    asm = Assembler()                       # default ICD, window 4 samples
+    asm.push(msg.arbitration_id, msg.data, msg.timestamp)   # any frame kind
+    for s in asm.take_samples():            # completed seaskin_gateway.core.types.Sample
+        ...
+    asm.counters()                          # AssemblyCounters
+
+Offline (a whole python-can log, for datasets and replay)::
+
+    from seaskin_gateway.core.assemble import read_samples
+    log = read_samples("dive.blf")          # any python-can log suffix
+    log.samples.counts      # int64  [N, 8]  ADC counts, channel order ch0..ch7
+    log.samples.saturated   # bool   [N, 8]
+    log.samples.node, .seq  # int64  [N]
+    log.samples.t           # float64 [N] bus time of each sample's earliest frame
+    log.depth.t, .pressure_pa, .temperature_c, .sensor_fault   # every DEPTH frame
+    log.status              # list[SkinStatus], every SKIN_STATUS frame
+    log.counters            # AssemblyCounters: frames, samples, dropped, …
+    log.samples.for_node(0) # the SampleArrays of one node
+
+Samples are listed in completion order (the order a live gateway emits them).
+
+Rules (the same for both paths, which share :class:`Assembler`):
+
+* A sample completes when its four parts (k = 0..3) have arrived; its ``t`` is the
+  earliest of their bus timestamps.
+* Frames may arrive out of order within ``window`` samples (default 4) of the newest
+  seq seen on that node. A sample still incomplete when a frame ``window`` or more
+  samples newer arrives is **dropped** (counted in ``dropped``), and its frames are never
+  mixed into a later sample; so is every pending sample at a silence longer than
+  ``gap_s`` (default 0.1 s) and at :meth:`Assembler.flush`.
+* A frame for a part already received, or for a sample already completed, is a
+  **duplicate** (counted, ignored). A frame older than the window is **late** (counted,
+  ignored).
+* seq is 8 bits and wraps 255 → 0: distances are taken modulo 256 (a frame up to 127
+  samples ahead is newer, otherwise older).
+* Frames with an id the ICD does not know count as ``unknown_ids``; frames whose DLC is
+  wrong for their id (and error/remote/29-bit frames) as ``bad_frames``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import DataError, FrameError
+from .framebatch import BatchDecoder, FrameBatch, TaxelColumns
+from .icd import Icd, load_icd
+from .types import CHANNELS_PER_NODE, DepthReading, Sample, SkinStatus
+
+SEQ_MOD = 256
+_HALF = SEQ_MOD // 2
+_COMPLETE = 0b1111
+
+
+@dataclass(frozen=True)
+class AssemblyCounters:
+    frames: int = 0  # every frame seen
+    samples: int = 0  # complete samples emitted
+    dropped: int = 0  # incomplete samples given up
+    duplicates: int = 0  # duplicate TAXEL frames ignored
+    late: int = 0  # TAXEL frames older than the window, ignored
+    unknown_ids: int = 0  # ids the ICD does not define
+    bad_frames: int = 0  # wrong DLC, error/remote/extended frames
+    depth: int = 0  # DEPTH frames
+    status: int = 0  # SKIN_STATUS frames
+    commands: int = 0  # SKIN_CMD frames seen on the bus
+
+    def as_dict(self) -> dict[str, int]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+@dataclass(frozen=True)
+class SampleArrays:
+    """Completed samples as columns (see the module docstring)."""
+
+    node: npt.NDArray[np.int64]
+    seq: npt.NDArray[np.int64]
+    t: npt.NDArray[np.float64]
+    counts: npt.NDArray[np.int64]
+    saturated: npt.NDArray[np.bool_]
+
+    def __len__(self) -> int:
+        return int(self.node.shape[0])
+
+    def select(self, mask: Any) -> SampleArrays:
+        return SampleArrays(self.node[mask], self.seq[mask], self.t[mask], self.counts[mask],
+                            self.saturated[mask])
+
+    def for_node(self, node: int) -> SampleArrays:
+        return self.select(self.node == node)
+
+    @staticmethod
+    def empty() -> SampleArrays:
+        return SampleArrays(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0),
+                            np.zeros((0, CHANNELS_PER_NODE), np.int64),
+                            np.zeros((0, CHANNELS_PER_NODE), bool))
+
+    @staticmethod
+    def from_samples(samples: Iterable[Sample]) -> SampleArrays:
+        rows = list(samples)
+        if not rows:
+            return SampleArrays.empty()
+        return SampleArrays(np.array([s.node for s in rows], np.int64),
+                            np.array([s.seq for s in rows], np.int64),
+                            np.array([s.timestamp for s in rows], np.float64),
+                            np.array([s.counts for s in rows], np.int64),
+                            np.array([s.saturated for s in rows], bool))
+
+    def samples(self) -> Iterator[Sample]:
+        for i in range(len(self)):
+            yield Sample(int(self.node[i]), int(self.seq[i]), float(self.t[i]),
+                         tuple(int(c) for c in self.counts[i]),
+                         tuple(bool(s) for s in self.saturated[i]))
+
+
+@dataclass(frozen=True)
+class DepthArrays:
+    t: npt.NDArray[np.float64]
+    seq: npt.NDArray[np.int64]
+    pressure_pa: npt.NDArray[np.float64]
+    temperature_c: npt.NDArray[np.float64]
+    sensor_fault: npt.NDArray[np.bool_]
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @staticmethod
+    def from_readings(readings: Iterable[DepthReading]) -> DepthArrays:
+        r = list(readings)
+        return DepthArrays(np.array([d.timestamp for d in r], np.float64),
+                           np.array([d.seq for d in r], np.int64),
+                           np.array([d.pressure_pa for d in r], np.float64),
+                           np.array([d.temperature_c for d in r], np.float64),
+                           np.array([d.sensor_fault for d in r], bool))
+
+
+@dataclass(frozen=True)
+class LogSamples:
+    samples: SampleArrays
+    depth: DepthArrays
+    status: list[SkinStatus]
+    counters: AssemblyCounters
+    source: str = ""
+
+
+class _Node:
+    __slots__ = ("done", "head", "last_t", "pending")
+
+    def __init__(self) -> None:
+        self.pending: dict[int, list[Any]] = {}  # seq -> [mask, t0, counts, sat]
+        self.done: set[int] = set()
+        self.head: int | None = None
+        self.last_t: float | None = None
+
+
+@dataclass
+class _Count:
+    frames: int = 0
+    samples: int = 0
+    dropped: int = 0
+    duplicates: int = 0
+    late: int = 0
+    unknown_ids: int = 0
+    bad_frames: int = 0
+    depth: int = 0
+    status: int = 0
+    commands: int = 0
+
+
+class Assembler:
+    """Streaming assembly of TAXEL frames into samples (rules in the module docstring).
+
+    Besides TAXEL frames, :meth:`push` decodes DEPTH and SKIN_STATUS frames, which
+    :meth:`take_depth` / :meth:`take_status` hand out.
+    """
+
+    def __init__(self, icd: Icd | None = None, *, window: int = 4, gap_s: float = 0.1) -> None:
+        if not 1 <= window < _HALF:
+            raise ValueError(f"window must be in 1..{_HALF - 1}, not {window}")
+        self.icd = icd if icd is not None else load_icd()
+        self.window = window
+        self.gap_s = gap_s
+        self._nodes: dict[int, _Node] = {}
+        self._c = _Count()
+        self._out: list[tuple[int, int, float, list[int], list[bool]]] = []
+        self._depth: list[DepthReading] = []
+        self._status: list[SkinStatus] = []
+
+    # -- counters ---------------------------------------------------------------------
+    def counters(self) -> AssemblyCounters:
+        c = self._c
+        return AssemblyCounters(c.frames, c.samples, c.dropped, c.duplicates, c.late,
+                                c.unknown_ids, c.bad_frames, c.depth, c.status, c.commands)
+
+    def pending(self) -> int:
+        """Samples started but not yet complete."""
+        return sum(len(n.pending) for n in self._nodes.values())
+
+    # -- input ------------------------------------------------------------------------
+    def push(self, frame_id: int, data: bytes | bytearray, timestamp: float = 0.0, *,
+             is_extended: bool = False) -> None:
+        """Any frame off the bus: counted, classified, decoded."""
+        self._c.frames += 1
+        icd = self.icd
+        kind = None if is_extended else icd.kind(frame_id)
+        if kind is None:
+            if is_extended:
+                self._c.bad_frames += 1
+            else:
+                self._c.unknown_ids += 1
+            return
+        try:
+            if kind == "taxel":
+                f = icd.decode_taxel(frame_id, data, timestamp)
+                self._taxel(f.node, f.part, f.seq, f.counts[0], f.counts[1],
+                            f.saturated[0], f.saturated[1], timestamp)
+            elif kind == "depth":
+                self._depth.append(icd.decode_depth(frame_id, data, timestamp))
+                self._c.depth += 1
+            elif kind == "status":
+                self._status.append(icd.decode_status(frame_id, data, timestamp))
+                self._c.status += 1
+            else:
+                icd.messages[frame_id].unpack(data)  # DLC check
+                self._c.commands += 1
+        except FrameError:
+            self._c.bad_frames += 1
+
+    def push_message(self, msg: Any) -> None:
+        """A python-can ``Message``."""
+        if msg.is_error_frame or msg.is_remote_frame:
+            self._c.frames += 1
+            self._c.bad_frames += 1
+            return
+        self.push(msg.arbitration_id, msg.data, msg.timestamp, is_extended=msg.is_extended_id)
+
+    def push_batch(self, batch: FrameBatch, decoder: BatchDecoder) -> None:
+        """Many frames at once (numpy decode), same result as pushing them one by one."""
+        kinds = decoder.kinds(batch)
+        c = self._c
+        c.frames += len(batch)
+        c.unknown_ids += int(kinds.unknown.sum())
+        c.bad_frames += int(kinds.bad.sum())
+        c.commands += int(kinds.cmd.sum())
+        icd = self.icd
+        other = np.flatnonzero(kinds.status | kinds.depth)
+        cols = decoder.taxels(batch, kinds.taxel)
+        if other.size == 0:
+            self.push_taxels(cols)
+            return
+        # Keep arrival order between TAXEL and DEPTH/STATUS frames (a gap resets nodes).
+        bounds = np.searchsorted(cols.index, other)
+        start = 0
+        for j, fi in zip(bounds.tolist(), other.tolist(), strict=True):
+            if j > start:
+                self._taxel_range(cols, start, j)
+                start = j
+            fid = int(batch.ids[fi])
+            data = int(batch.raw[fi]).to_bytes(8, "little")[: int(batch.dlc[fi])]
+            ts = float(batch.t[fi])
+            if fid == icd.depth_id:
+                self._depth.append(icd.decode_depth(fid, data, ts))
+                c.depth += 1
+            else:
+                self._status.append(icd.decode_status(fid, data, ts))
+                c.status += 1
+        self._taxel_range(cols, start, len(cols))
+
+    def push_taxels(self, cols: TaxelColumns) -> None:
+        """Decoded TAXEL frames (arrival order); they are not counted in ``frames``."""
+        self._taxel_range(cols, 0, len(cols))
+
+    def _taxel_range(self, cols: TaxelColumns, lo: int, hi: int) -> None:
+        if hi <= lo:
+            return
+        push = self._taxel
+        for row in zip(cols.node[lo:hi].tolist(), cols.part[lo:hi].tolist(),
+                       cols.seq[lo:hi].tolist(), cols.a[lo:hi].tolist(),
+                       cols.b[lo:hi].tolist(), cols.sat_a[lo:hi].tolist(),
+                       cols.sat_b[lo:hi].tolist(), cols.t[lo:hi].tolist(), strict=True):
+            push(*row)
+
+    def _taxel(self, node: int, part: int, seq: int, a: int, b: int, sa: bool, sb: bool,
+               t: float) -> None:
+        st = self._nodes.get(node)
+        if st is None:
+            st = self._nodes[node] = _Node()
+        c = self._c
+        if st.last_t is not None and t - st.last_t > self.gap_s:
+            c.dropped += len(st.pending)
+            st.pending.clear()
+            st.done.clear()
+            st.head = None
+        if st.last_t is None or t > st.last_t:
+            st.last_t = t
+        head = st.head
+        if head is None:
+            st.head = head = seq
+        d = (seq - head) % SEQ_MOD
+        if d < _HALF:
+            if d:
+                st.head = head = seq
+                w = self.window
+                if st.pending:
+                    old = [s for s in st.pending if (head - s) % SEQ_MOD >= w]
+                    for s in old:
+                        del st.pending[s]
+                    c.dropped += len(old)
+                if st.done:
+                    st.done = {s for s in st.done if (head - s) % SEQ_MOD < w}
+        elif SEQ_MOD - d >= self.window:
+            c.late += 1
+            return
+        p = st.pending.get(seq)
+        if p is None:
+            if seq in st.done:
+                c.duplicates += 1
+                return
+            p = st.pending[seq] = [0, t, [0] * CHANNELS_PER_NODE, [False] * CHANNELS_PER_NODE]
+        bit = 1 << part
+        if p[0] & bit:
+            c.duplicates += 1
+            return
+        p[0] |= bit
+        if t < p[1]:
+            p[1] = t
+        k = 2 * part
+        counts = p[2]
+        sat = p[3]
+        counts[k] = a
+        counts[k + 1] = b
+        sat[k] = sa
+        sat[k + 1] = sb
+        if p[0] == _COMPLETE:
+            del st.pending[seq]
+            st.done.add(seq)
+            c.samples += 1
+            self._out.append((node, seq, p[1], counts, sat))
+
+    def flush(self) -> None:
+        """End of input: every pending sample is dropped."""
+        for st in self._nodes.values():
+            self._c.dropped += len(st.pending)
+            st.pending.clear()
+
+    def reset_node(self, node: int) -> None:
+        """Forget a node's state (its pending samples count as dropped)."""
+        st = self._nodes.pop(node, None)
+        if st is not None:
+            self._c.dropped += len(st.pending)
+
+    # -- output -----------------------------------------------------------------------
+    def take_samples(self) -> list[Sample]:
+        out = [Sample(n, s, t, tuple(c), tuple(x)) for n, s, t, c, x in self._out]
+        self._out.clear()
+        return out
+
+    def take_arrays(self) -> SampleArrays:
+        rows = self._out
+        if not rows:
+            return SampleArrays.empty()
+        self._out = []
+        n = len(rows)
+        return SampleArrays(np.fromiter((r[0] for r in rows), np.int64, n),
+                            np.fromiter((r[1] for r in rows), np.int64, n),
+                            np.fromiter((r[2] for r in rows), np.float64, n),
+                            np.array([r[3] for r in rows], np.int64),
+                            np.array([r[4] for r in rows], bool))
+
+    def take_depth(self) -> list[DepthReading]:
+        out, self._depth = self._depth, []
+        return out
+
+    def take_status(self) -> list[SkinStatus]:
+        out, self._status = self._status, []
+        return out
+
+
+# -- offline -------------------------------------------------------------------------------
+def iter_log_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[FrameBatch]:
+    """A python-can log (suffix picks the reader) as FrameBatches of up to ``batch_frames``."""
+    import can
+
+    p = Path(path)
+    if not p.exists():
+        raise DataError(f"{p}: log file not found")
+    try:
+        # .asc gives times relative to its start unless told otherwise
+        kwargs = {"relative_timestamp": False} if p.suffix.lower() == ".asc" else {}
+        reader = can.LogReader(str(p), **kwargs)
+    except ValueError as exc:
+        raise DataError(f"{p}: cannot read this log: {exc}") from None
+    ids: list[int] = []
+    datas: list[bytes] = []
+    dlcs: list[int] = []
+    ts: list[float] = []
+    valid: list[bool] = []
+    try:
+        for m in reader:
+            data = bytes(m.data)
+            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id
+                      or len(data) > 8)
+            ids.append(m.arbitration_id if ok else 0)
+            dlcs.append(len(data))
+            datas.append(data if len(data) == 8 else data[:8].ljust(8, b"\0"))
+            ts.append(m.timestamp)
+            valid.append(ok)
+            if len(ids) >= batch_frames:
+                yield FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
+                ids, datas, dlcs, ts, valid = [], [], [], [], []
+    except (OSError, ValueError, EOFError) as exc:
+        raise DataError(f"{p}: log is corrupt or truncated: {exc}") from None
+    finally:
+        stop = getattr(reader, "stop", None)
+        if stop is not None:
+            stop()
+    if ids:
+        yield FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
+
+
+def read_samples(path: str | Path, icd: Icd | None = None, *, window: int = 4,
+                 gap_s: float = 0.1) -> LogSamples:
+    """Every complete sample, DEPTH and SKIN_STATUS reading of a log, and the counters."""
+    icd = icd if icd is not None else load_icd()
+    decoder = BatchDecoder(icd)
+    asm = Assembler(icd, window=window, gap_s=gap_s)
+    parts: list[SampleArrays] = []
+    for batch in iter_log_batches(path):
+        asm.push_batch(batch, decoder)
+        parts.append(asm.take_arrays())
+    asm.flush()
+    parts.append(asm.take_arrays())
+    return LogSamples(concat_samples(parts), DepthArrays.from_readings(asm.take_depth()),
+                      asm.take_status(), asm.counters(), str(path))
+
+
+def concat_samples(parts: list[SampleArrays]) -> SampleArrays:
+    parts = [p for p in parts if len(p)]
+    if not parts:
+        return SampleArrays.empty()
+    if len(parts) == 1:
+        return parts[0]
+    return SampleArrays(np.concatenate([p.node for p in parts]),
+                        np.concatenate([p.seq for p in parts]),
+                        np.concatenate([p.t for p in parts]),
+                        np.concatenate([p.counts for p in parts]),
+                        np.concatenate([p.saturated for p in parts]))

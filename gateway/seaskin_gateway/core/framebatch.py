@@ -1,0 +1,180 @@
+"""Many CAN frames at once as numpy columns, and the DBC's TAXEL fields decoded over them.
+
+The offline reader, the replay command and the live loop all decode through here: one
+numpy pass per frame id instead of a Python call per frame. Field positions come from
+the ICD (the DBC), never from constants in this file.
+
+    batch = FrameBatch.from_messages(msgs)          # python-can Messages
+    cols = decode_taxels(load_icd(), batch)         # TaxelColumns, arrival order kept
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .icd import Field, Icd
+
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+FloatArray = npt.NDArray[np.float64]
+
+ID_SPACE = 1 << 11  # CAN 2.0A
+
+
+@dataclass(frozen=True)
+class FrameBatch:
+    """Frames in arrival order: id, payload as a little-endian u64, DLC, timestamp.
+
+    ``valid`` is False for frames that cannot be data frames of the ICD at all
+    (error frames, remote frames, 29-bit ids, CAN FD payloads longer than 8 bytes).
+    """
+
+    ids: IntArray
+    raw: npt.NDArray[np.uint64]
+    dlc: IntArray
+    t: FloatArray
+    valid: BoolArray
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    @staticmethod
+    def from_messages(msgs: Iterable[Any]) -> FrameBatch:
+        """From python-can ``Message`` objects (anything with their attributes)."""
+        ids: list[int] = []
+        datas: list[bytes] = []
+        dlcs: list[int] = []
+        ts: list[float] = []
+        valid: list[bool] = []
+        for m in msgs:
+            data = bytes(m.data)
+            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id
+                      or len(data) > 8)
+            ids.append(m.arbitration_id if ok else 0)
+            dlcs.append(len(data))
+            datas.append(data[:8].ljust(8, b"\0"))
+            ts.append(m.timestamp)
+            valid.append(ok)
+        return FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
+
+    @staticmethod
+    def from_columns(ids: Sequence[int], datas: Sequence[bytes], dlcs: Sequence[int],
+                     ts: Sequence[float], valid: Sequence[bool] | None = None) -> FrameBatch:
+        """From parallel lists; each data item already padded to 8 bytes."""
+        n = len(ids)
+        raw = (np.frombuffer(b"".join(datas), dtype="<u8").astype(np.uint64) if n
+               else np.zeros(0, dtype=np.uint64))
+        return FrameBatch(np.asarray(ids, dtype=np.int64), raw,
+                          np.asarray(dlcs, dtype=np.int64), np.asarray(ts, dtype=np.float64),
+                          np.asarray(valid if valid is not None else [True] * n, dtype=bool))
+
+
+@dataclass(frozen=True)
+class TaxelColumns:
+    """The TAXEL frames of a batch, decoded, in arrival order (``index`` into the batch)."""
+
+    index: IntArray
+    node: IntArray
+    part: IntArray
+    seq: IntArray
+    a: IntArray  # counts of channel 2·part
+    b: IntArray  # counts of channel 2·part+1
+    sat_a: BoolArray
+    sat_b: BoolArray
+    t: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.index.shape[0])
+
+
+@dataclass(frozen=True)
+class FrameKinds:
+    """Each frame's kind in a batch: boolean masks over it."""
+
+    taxel: BoolArray
+    status: BoolArray
+    depth: BoolArray
+    cmd: BoolArray
+    unknown: BoolArray  # valid frame, id not in the ICD
+    bad: BoolArray  # invalid frame, or known id with the wrong DLC
+
+
+def _extract(f: Field, raw: npt.NDArray[np.uint64]) -> IntArray:
+    v = ((raw >> np.uint64(f.start)) & np.uint64(f.mask)).astype(np.int64)
+    if f.signed:
+        v = np.where(v >> (f.length - 1) != 0, v - (1 << f.length), v)
+    return v
+
+
+class BatchDecoder:
+    """Lookup tables built once from the ICD: frame id → kind, node, part, DLC."""
+
+    def __init__(self, icd: Icd) -> None:
+        self.icd = icd
+        # 0 unknown, 1 taxel, 2 status, 3 depth, 4 cmd
+        self.kind = np.zeros(ID_SPACE, dtype=np.int8)
+        self.dlc = np.full(ID_SPACE, -1, dtype=np.int64)
+        for fid, layout in icd.messages.items():
+            self.dlc[fid] = layout.length
+        for fid in icd.taxel:
+            self.kind[fid] = 1
+        for fid in icd.status:
+            self.kind[fid] = 2
+        if icd.depth_id is not None:
+            self.kind[icd.depth_id] = 3
+        for fid in icd.cmd:
+            self.kind[fid] = 4
+        # Per taxel id: (node, part, seq, a, b, sat_a, sat_b) fields from the DBC.
+        self._fields: dict[int, tuple[int, int, Field, Field, Field, Field, Field]] = {}
+        for fid, (node, part) in icd.taxel.items():
+            f = icd.messages[fid].fields
+            self._fields[fid] = (node, part, f["seq"], f[f"ch{2 * part}"],
+                                 f[f"ch{2 * part + 1}"], f[f"sat_ch{2 * part}"],
+                                 f[f"sat_ch{2 * part + 1}"])
+
+    def kinds(self, batch: FrameBatch) -> FrameKinds:
+        ids = np.where(batch.valid, batch.ids, 0) & (ID_SPACE - 1)
+        k = self.kind[ids]
+        known = batch.valid & (self.dlc[ids] >= 0)
+        bad_dlc = known & (self.dlc[ids] != batch.dlc)
+        bad = ~batch.valid | bad_dlc
+        ok = ~bad
+        return FrameKinds(taxel=ok & (k == 1), status=ok & (k == 2), depth=ok & (k == 3),
+                          cmd=ok & (k == 4), unknown=batch.valid & ~known, bad=bad)
+
+    def taxels(self, batch: FrameBatch, mask: BoolArray | None = None) -> TaxelColumns:
+        """Decode the TAXEL frames (``mask``: which frames; default all well-formed ones)."""
+        if mask is None:
+            mask = self.kinds(batch).taxel
+        index = np.flatnonzero(mask)
+        n = index.shape[0]
+        node = np.empty(n, np.int64)
+        part = np.empty(n, np.int64)
+        seq = np.empty(n, np.int64)
+        a = np.empty(n, np.int64)
+        b = np.empty(n, np.int64)
+        sa = np.empty(n, bool)
+        sb = np.empty(n, bool)
+        ids = batch.ids[index]
+        raw = batch.raw[index]
+        for fid in np.unique(ids).tolist():
+            sel = ids == fid
+            r = raw[sel]
+            nd, pt, f_seq, f_a, f_b, f_sa, f_sb = self._fields[fid]
+            node[sel] = nd
+            part[sel] = pt
+            seq[sel] = _extract(f_seq, r)
+            a[sel] = _extract(f_a, r)
+            b[sel] = _extract(f_b, r)
+            sa[sel] = _extract(f_sa, r) != 0
+            sb[sel] = _extract(f_sb, r) != 0
+        return TaxelColumns(index, node, part, seq, a, b, sa, sb, batch.t[index])
+
+
+def decode_taxels(icd: Icd, batch: FrameBatch) -> TaxelColumns:
+    return BatchDecoder(icd).taxels(batch)
