@@ -1,0 +1,76 @@
+"""The hub's Zenoh side: subscribe to every vehicle, send gateway commands.
+
+Zenoh is imported by the caller's session (``ZenohSettings.open()``); nothing here opens
+sockets by itself.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+from seaskin_gateway.core.schema import (
+    all_vehicles,
+    check_name,
+    command_request,
+    dumps,
+    key_command,
+    loads,
+)
+
+from .hub import Hub
+
+log = logging.getLogger(__name__)
+
+COMMAND_TIMEOUT_S = 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class CommandResult:
+    """A gateway's answer: ``result`` is 'applied', 'refused' or 'error'."""
+
+    vehicle: str
+    finger: str | None
+    command: str
+    result: str
+    reason: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {"vehicle": self.vehicle, "finger": self.finger, "command": self.command,
+                "result": self.result, "reason": self.reason}
+
+
+def subscribe(session: Any, hub: Hub) -> Any:
+    """Feed every ``seaskin/**`` sample into ``hub``; returns the subscriber (keep it)."""
+
+    def on_sample(sample: Any) -> None:
+        hub.ingest(str(sample.key_expr), sample.payload.to_bytes())
+
+    return session.declare_subscriber(all_vehicles(), on_sample)
+
+
+def send_command(session: Any, vehicle: str, finger: str | None, command: str,
+                 timeout_s: float = COMMAND_TIMEOUT_S, **args: Any) -> CommandResult:
+    """Query the gateway's command queryable and wait for its first reply (blocking)."""
+    try:
+        check_name("vehicle", vehicle)
+        if finger is not None:
+            check_name("finger", finger)
+        request = command_request(command, finger, **args)
+    except ValueError as exc:
+        return CommandResult(vehicle, finger, command, "error", str(exc))
+    replies = session.get(key_command(vehicle), payload=dumps(request), timeout=timeout_s)
+    for reply in replies:
+        if reply.ok is None:
+            err = reply.err
+            text = err.payload.to_string() if err is not None else "error reply"
+            return CommandResult(vehicle, finger, command, "error", text)
+        try:
+            answer = loads(reply.ok.payload.to_bytes())
+        except ValueError as exc:
+            return CommandResult(vehicle, finger, command, "error", f"bad reply: {exc}")
+        return CommandResult(vehicle, finger, command, str(answer.get("result", "error")),
+                             str(answer.get("reason", "")))
+    return CommandResult(vehicle, finger, command, "error",
+                         f"no reply from gateway {vehicle!r} within {timeout_s:g} s")

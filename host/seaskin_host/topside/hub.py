@@ -1,0 +1,148 @@
+"""Latest values per vehicle and finger, decimated for display; no I/O.
+
+Zenoh delivers every wrench and taxel sample at the gateway's full rate (500 Hz per
+finger); a display needs ~30 Hz. :class:`Hub` keeps the latest message per
+(vehicle, finger, topic) and hands out what changed since the last :meth:`Hub.drain`.
+Decimation must never hide an alarm: a wrench whose flags or contact state differ from
+the previous one is queued as an *event* and delivered in order, as are every status,
+health and log message. Events beyond ``max_events`` between two drains are counted
+(``events_dropped``), never dropped silently.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from seaskin_gateway.core.schema import loads, parse_key
+
+# Topics whose every message is an event (low rate, and each one says something new).
+EVENT_TOPICS = frozenset({"status", "health", "log"})
+
+# Flags that are not alarms: "contact" is a state, shown on its own.
+NOT_ALARMS = frozenset({"contact"})
+
+
+@dataclass(frozen=True, slots=True)
+class Message:
+    """One payload as the top-side shows it; ``received`` is the hub's clock."""
+
+    topic: str
+    vehicle: str
+    finger: str | None
+    payload: dict[str, Any]
+    received: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {"topic": self.topic, "vehicle": self.vehicle, "finger": self.finger,
+                "data": self.payload}
+
+
+@dataclass(frozen=True, slots=True)
+class HubCounters:
+    received: int
+    bad_payloads: int
+    foreign_keys: int
+    events_dropped: int
+
+    def to_json(self) -> dict[str, int]:
+        return {"received": self.received, "bad_payloads": self.bad_payloads,
+                "foreign_keys": self.foreign_keys, "events_dropped": self.events_dropped}
+
+
+def wrench_signature(payload: dict[str, Any]) -> tuple[bool, tuple[str, ...]]:
+    """What must never be decimated away: contact state and the set of flags."""
+    flags = payload.get("flags") or ()
+    return bool(payload.get("contact")), tuple(sorted(str(f) for f in flags))
+
+
+def alarms_of(payload: dict[str, Any]) -> list[str]:
+    """The alarm flags of a wrench or status payload, sorted."""
+    return sorted({str(f) for f in payload.get("flags") or ()} - NOT_ALARMS)
+
+
+Key = tuple[str, str | None, str]
+
+
+@dataclass
+class _Pending:
+    events: deque[Message] = field(default_factory=deque)
+    dirty: dict[Key, Message] = field(default_factory=dict)
+
+
+class Hub:
+    """Thread-safe: Zenoh callbacks :meth:`ingest`, the display side drains."""
+
+    def __init__(self, *, max_events: int = 2000,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self._lock = threading.Lock()
+        self._clock = clock
+        self._max_events = max_events
+        self._latest: dict[Key, Message] = {}
+        self._signature: dict[tuple[str, str], tuple[bool, tuple[str, ...]]] = {}
+        self._pending = _Pending()
+        self._received = 0
+        self._bad = 0
+        self._foreign = 0
+        self._events_dropped = 0
+
+    def ingest(self, key: str, data: bytes | bytearray | memoryview | str) -> Message | None:
+        """Take one Zenoh sample; returns the message, or None if it is not ours or bad."""
+        parsed = parse_key(key)
+        if parsed is None:
+            with self._lock:
+                self._foreign += 1
+            return None
+        vehicle, finger, topic = parsed
+        try:
+            payload = loads(data)
+        except ValueError:
+            with self._lock:
+                self._bad += 1
+            return None
+        msg = Message(topic, vehicle, finger, payload, self._clock())
+        k: Key = (vehicle, finger, topic)
+        with self._lock:
+            self._received += 1
+            self._latest[k] = msg
+            event = topic in EVENT_TOPICS
+            if topic == "wrench" and finger is not None:
+                sig = wrench_signature(payload)
+                if self._signature.get((vehicle, finger)) != sig:
+                    self._signature[(vehicle, finger)] = sig
+                    event = True
+            if event:
+                if len(self._pending.events) >= self._max_events:
+                    self._pending.events.popleft()
+                    self._events_dropped += 1
+                self._pending.events.append(msg)
+                self._pending.dirty.pop(k, None)
+            else:
+                self._pending.dirty[k] = msg
+        return msg
+
+    def drain(self) -> list[Message]:
+        """Events in arrival order, then the latest of everything else that changed."""
+        with self._lock:
+            pending, self._pending = self._pending, _Pending()
+        return [*pending.events, *pending.dirty.values()]
+
+    def snapshot(self) -> list[Message]:
+        """The latest message of every (vehicle, finger, topic) seen so far."""
+        with self._lock:
+            return list(self._latest.values())
+
+    def latest(self, vehicle: str, finger: str | None, topic: str) -> Message | None:
+        with self._lock:
+            return self._latest.get((vehicle, finger, topic))
+
+    def counters(self) -> HubCounters:
+        with self._lock:
+            return HubCounters(self._received, self._bad, self._foreign, self._events_dropped)
+
+    def now(self) -> float:
+        return self._clock()

@@ -1,0 +1,47 @@
+"""``seaskin-host monitor``'s main loop: a Zenoh session, the hub and the web server."""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import logging
+import signal
+
+from seaskin_gateway.core.types import SkinGeometry
+from seaskin_gateway.zenoh_conf import ZenohSettings
+
+from .bridge import send_command, subscribe
+from .hub import Hub
+from .server import Dashboard, DisplayOptions, serve
+
+log = logging.getLogger(__name__)
+
+
+def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: int,
+                options: DisplayOptions, duration: float = 0.0) -> int:
+    session = settings.open()
+    try:
+        hub = Hub()
+        subscriber = subscribe(session, hub)
+        dashboard = Dashboard(hub, functools.partial(send_command, session), skin, options)
+        asyncio.run(_serve(dashboard, host, port, duration, settings.describe()))
+        subscriber.undeclare()
+    finally:
+        session.close()
+    return 0
+
+
+async def _serve(dashboard: Dashboard, host: str, port: int, duration: float,
+                 zenoh: str) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    if duration > 0:
+        loop.call_later(duration, stop.set)
+
+    def ready(url: str) -> None:
+        log.info("zenoh: %s", zenoh)
+        print(f"dashboard: {url}", flush=True)
+
+    await serve(dashboard, host, port, stop, ready)

@@ -1,0 +1,354 @@
+// seaskin grip dashboard: one WebSocket of decimated updates, drawn per vehicle and finger.
+// Current values are written as text into elements with data-field attributes (a test, or
+// a screen reader, reads them there); plots and the heatmap are drawn from the same data.
+"use strict";
+
+const SEVERE = new Set(["overload", "slip", "saturated", "sensor_fault", "stale",
+                        "depth_sensor_fault"]);
+const COMPONENTS = ["fx", "fy", "fz", "tz"];
+const COLOURS = { fx: "#ff6b6b", fy: "#51cf66", fz: "#4dabf7", tz: "#cc5de8" };
+const VEHICLE_STALE_S = 3.0;
+
+let display = { rate_hz: 30, stale_after_s: 1.0, window_s: 10 };
+let skin = { taxels: [] };
+const vehicles = new Map();  // name -> {el, fingers: Map, lastRx, health, depth}
+
+function field(root, name) { return root.querySelector(`[data-field="${name}"]`); }
+function setText(root, name, text) {
+  const el = field(root, name);
+  if (el && el.textContent !== text) el.textContent = text;
+}
+function fmt(x, digits) { return typeof x === "number" && isFinite(x) ? x.toFixed(digits) : "–"; }
+function nowS() { return performance.now() / 1000; }
+
+// ---- vehicles and fingers -------------------------------------------------------------
+
+function vehicle(name) {
+  let v = vehicles.get(name);
+  if (v) return v;
+  const el = document.getElementById("vehicle-template").content.firstElementChild.cloneNode(true);
+  el.dataset.vehicle = name;
+  setText(el, "vehicle", name);
+  const main = document.getElementById("vehicles");
+  document.getElementById("waiting")?.remove();
+  const after = [...main.children].find((c) => c.dataset.vehicle > name);
+  main.insertBefore(el, after || null);
+  v = { name, el, fingers: new Map(), lastRx: nowS(), health: null, depth: null };
+  vehicles.set(name, v);
+  main.dataset.count = String(vehicles.size);
+  return v;
+}
+
+function finger(v, name) {
+  let f = v.fingers.get(name);
+  if (f) return f;
+  const el = document.getElementById("finger-template").content.firstElementChild.cloneNode(true);
+  el.dataset.vehicle = v.name;
+  el.dataset.finger = name;
+  setText(el, "finger", name);
+  const box = v.el.querySelector(".fingers");
+  const after = [...box.children].find((c) => c.dataset.finger > name);
+  box.insertBefore(el, after || null);
+  f = { name, vehicle: v.name, el, history: [], lastRx: null, wrench: null, status: null,
+        lastAlarm: null, alarms: [], taxelScale: 0.001, heat: buildHeatmap(field(el, "heatmap")),
+        dirty: true };
+  el.querySelector('[data-action="tare"]').addEventListener("click", () => tare(f));
+  v.fingers.set(name, f);
+  return f;
+}
+
+// ---- messages -------------------------------------------------------------------------
+
+function onItem(item) {
+  const v = vehicle(item.vehicle);
+  v.lastRx = nowS();
+  const d = item.data;
+  if (item.finger === null || item.finger === undefined) {
+    if (item.topic === "depth") { v.depth = d; renderVehicle(v); }
+    else if (item.topic === "health") { v.health = d; renderVehicle(v); }
+    return;
+  }
+  const f = finger(v, item.finger);
+  if (item.topic === "wrench") onWrench(f, d);
+  else if (item.topic === "taxels") onTaxels(f, d);
+  else if (item.topic === "status") { f.status = d; renderFinger(f); }
+}
+
+function onWrench(f, d) {
+  f.wrench = d;
+  f.lastRx = nowS();
+  const t = typeof d.t_pub === "number" ? d.t_pub : Date.now() / 1000;
+  f.history.push({ t, raw: d.raw || {}, filt: d.filtered || {} });
+  const cutoff = t - display.window_s;
+  let drop = 0;
+  while (drop < f.history.length && f.history[drop].t < cutoff) drop++;
+  if (drop) f.history.splice(0, drop);
+  f.dirty = true;
+  renderFinger(f);
+}
+
+function alarmsOf(f) {
+  const set = new Set();
+  for (const src of [f.wrench, f.status]) {
+    for (const flag of (src && src.flags) || []) if (flag !== "contact") set.add(flag);
+  }
+  if (f.lastRx === null || nowS() - f.lastRx > display.stale_after_s) set.add("stale");
+  return [...set].sort();
+}
+
+function renderFinger(f) {
+  const el = f.el;
+  const w = f.wrench;
+  for (const c of COMPONENTS) {
+    const digits = c === "tz" ? 4 : 2;
+    setText(el, c, fmt(w && w.filtered && w.filtered[c], digits));
+    setText(el, c + "_raw", fmt(w && w.raw && w.raw[c], digits));
+  }
+  const contact = !!(w && w.contact);
+  setText(el, "contact", w ? (contact ? "contact" : "free") : "–");
+  el.classList.toggle("in-contact", contact);
+  const alarms = alarmsOf(f);
+  const live = alarms.filter((a) => a !== "stale");
+  if (live.length) f.lastAlarm = { text: live.join(", "), at: Date.now() };
+  setText(el, "alarms", alarms.length ? alarms.join(", ") : "none");
+  el.dataset.alarms = alarms.join(",");
+  el.classList.toggle("alarm", alarms.some((a) => SEVERE.has(a)));
+  el.classList.toggle("warn", alarms.length > 0);
+  el.classList.toggle("stale", alarms.includes("stale"));
+  if (f.status) setText(el, "baseline", String(f.status.baseline ?? "–"));
+  if (f.lastAlarm) {
+    const ago = (Date.now() - f.lastAlarm.at) / 1000;
+    setText(el, "last_alarm", ago < 0.5 ? `${f.lastAlarm.text} now` : `${f.lastAlarm.text} ${ago.toFixed(0)} s ago`);
+  }
+}
+
+function kv(obj, unit, digits) {
+  if (!obj || typeof obj !== "object") return "–";
+  const parts = Object.entries(obj).filter(([, x]) => typeof x === "number")
+    .map(([k, x]) => `${k} ${x.toFixed(digits)}${unit}`);
+  return parts.length ? parts.join(" · ") : "–";
+}
+
+function uptime(s) {
+  if (typeof s !== "number") return "–";
+  const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), sec = Math.floor(s % 60);
+  return `${h}:${String(m).padStart(2, "0")}:${String(sec).padStart(2, "0")}`;
+}
+
+function renderVehicle(v) {
+  const el = v.el;
+  const d = v.depth, h = v.health;
+  if (d) {
+    setText(el, "depth_m", fmt(d.depth_m, 2));
+    setText(el, "pressure_kpa", fmt(typeof d.pressure_pa === "number" ? d.pressure_pa / 1000 : null, 1));
+    setText(el, "temperature_c", fmt(d.temperature_c, 1));
+  }
+  if (h) {
+    setText(el, "rates", kv(h.rates_hz, " Hz", 0));
+    const c = h.counters || {};
+    setText(el, "dropped", `${c.dropped ?? "–"} dropped · ${c.bad_frames ?? 0} bad · ${c.duplicates ?? 0} dup`);
+    setText(el, "latency", kv(h.latency_ms, " ms", 2));
+    const m = h.model || {};
+    setText(el, "model", [m.name, (m.sha256 || m.hash || "").slice(0, 12)].filter(Boolean).join(" ") || "–");
+    setText(el, "uptime", uptime(h.uptime_s));
+  }
+  const alarms = new Set((h && h.alarms) || []);
+  if (d && d.sensor_fault) alarms.add("depth_sensor_fault");
+  const stale = nowS() - v.lastRx > VEHICLE_STALE_S;
+  if (stale) alarms.add("stale");
+  el.classList.toggle("stale", stale);
+  setText(el, "valarms", [...alarms].sort().join(", "));
+}
+
+// ---- heatmap --------------------------------------------------------------------------
+
+const SVG = "http://www.w3.org/2000/svg";
+function svgEl(tag, attrs) {
+  const e = document.createElementNS(SVG, tag);
+  for (const [k, val] of Object.entries(attrs)) e.setAttribute(k, String(val));
+  return e;
+}
+
+function buildHeatmap(svg) {
+  // Skin frame: x across the finger, y towards the distal end; drawn with y up.
+  svg.appendChild(svgEl("rect", { class: "pad", x: -13, y: -13, width: 26, height: 26, rx: 6 }));
+  const cells = new Map();
+  for (const t of skin.taxels) {
+    const [x, y] = t.position_mm;
+    const g = svgEl("g", { transform: `translate(${x} ${-y})`, "data-taxel": t.name });
+    let shape;
+    if (t.kind === "normal") {
+      shape = svgEl("circle", { class: "taxel", r: 2.8 });
+    } else {
+      const angle = -Math.atan2(t.axis[1], t.axis[0]) * 180 / Math.PI;
+      shape = svgEl("rect", { class: "taxel", x: -3.2, y: -1.4, width: 6.4, height: 2.8, rx: 0.8,
+                              transform: `rotate(${angle})` });
+    }
+    const title = svgEl("title", {});
+    title.textContent = t.name;
+    shape.appendChild(title);
+    const label = svgEl("text", {});
+    label.textContent = t.name;
+    g.append(shape, label);
+    svg.appendChild(g);
+    cells.set(t.name, { g, shape, title });
+  }
+  return cells;
+}
+
+function colour(x) {
+  // Diverging: blue (negative) - dark (zero) - red (positive); x in [-1, 1].
+  const a = Math.min(1, Math.abs(x));
+  const base = [30, 40, 52];
+  const hot = x >= 0 ? [255, 80, 50] : [60, 150, 255];
+  const c = base.map((b, i) => Math.round(b + (hot[i] - b) * a));
+  return `rgb(${c[0]},${c[1]},${c[2]})`;
+}
+
+function onTaxels(f, d) {
+  const names = d.names || [], vals = d.taxel_v || [], sat = d.saturated || [];
+  const peak = Math.max(0, ...vals.map((x) => Math.abs(x)));
+  f.taxelScale = Math.max(0.001, peak, f.taxelScale * 0.98);
+  names.forEach((name, i) => {
+    const cell = f.heat.get(name);
+    if (!cell || typeof vals[i] !== "number") return;
+    cell.shape.style.fill = colour(vals[i] / f.taxelScale);
+    cell.shape.classList.toggle("saturated", !!sat[i]);
+    cell.g.dataset.value = vals[i].toFixed(5);
+    cell.title.textContent = `${name}: ${(vals[i] * 1000).toFixed(2)} mV${sat[i] ? " SATURATED" : ""}`;
+  });
+}
+
+// ---- plots ----------------------------------------------------------------------------
+
+function drawPlot(canvas, history, comps, minSpan, unit) {
+  // Draw in CSS pixels at the screen's resolution (the canvas is as wide as its panel).
+  const dpr = window.devicePixelRatio || 1;
+  const W = canvas.clientWidth, H = canvas.clientHeight, L = 44, R = 6, T = 6, B = 14;
+  if (canvas.width !== Math.round(W * dpr) || canvas.height !== Math.round(H * dpr)) {
+    canvas.width = Math.round(W * dpr); canvas.height = Math.round(H * dpr);
+  }
+  const ctx = canvas.getContext("2d");
+  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  ctx.clearRect(0, 0, W, H);
+  if (!history.length) return;
+  const tEnd = history[history.length - 1].t, tStart = tEnd - display.window_s;
+  let lo = Infinity, hi = -Infinity;
+  for (const p of history) for (const c of comps) for (const src of [p.raw, p.filt]) {
+    const x = src[c];
+    if (typeof x === "number") { lo = Math.min(lo, x); hi = Math.max(hi, x); }
+  }
+  if (!isFinite(lo)) return;
+  if (hi - lo < minSpan) { const m = (hi + lo) / 2; lo = m - minSpan / 2; hi = m + minSpan / 2; }
+  const pad = (hi - lo) * 0.08; lo -= pad; hi += pad;
+  const X = (t) => L + (W - L - R) * (t - tStart) / display.window_s;
+  const Y = (x) => T + (H - T - B) * (hi - x) / (hi - lo);
+  ctx.strokeStyle = "#2a3a4a"; ctx.lineWidth = 1;
+  ctx.beginPath();
+  if (lo < 0 && hi > 0) { ctx.moveTo(L, Y(0)); ctx.lineTo(W - R, Y(0)); }
+  for (let s = 0; s <= display.window_s; s += 2) { ctx.moveTo(X(tStart + s), T); ctx.lineTo(X(tStart + s), H - B); }
+  ctx.stroke();
+  ctx.fillStyle = "#7d8b99"; ctx.font = "10px sans-serif";
+  ctx.fillText(`${hi.toPrecision(3)}`, 2, T + 8);
+  ctx.fillText(`${lo.toPrecision(3)}`, 2, H - B);
+  ctx.fillText(unit, 2, (H - B + T) / 2 + 3);
+  ctx.fillText(`-${display.window_s} s`, L, H - 2);
+  ctx.fillText("now", W - R - 20, H - 2);
+  for (const [key, width, alpha] of [["raw", 1, 0.45], ["filt", 2, 1]]) {
+    for (const c of comps) {
+      ctx.strokeStyle = COLOURS[c]; ctx.globalAlpha = alpha; ctx.lineWidth = width;
+      ctx.beginPath();
+      let started = false;
+      for (const p of history) {
+        const x = p[key][c];
+        if (typeof x !== "number") continue;
+        if (started) ctx.lineTo(X(p.t), Y(x)); else { ctx.moveTo(X(p.t), Y(x)); started = true; }
+      }
+      ctx.stroke();
+    }
+  }
+  ctx.globalAlpha = 1;
+  let lx = W - R - 4;
+  ctx.textAlign = "right";
+  ctx.fillStyle = "#7d8b99";
+  ctx.fillText("thick filtered · thin raw", lx, T + 9);
+  lx -= ctx.measureText("thick filtered · thin raw ").width + 6;
+  for (const c of [...comps].reverse()) {
+    ctx.fillStyle = COLOURS[c]; ctx.fillText(c, lx, T + 9);
+    lx -= ctx.measureText(c).width + 6;
+  }
+  ctx.textAlign = "left";
+}
+
+function drawDirty() {
+  for (const v of vehicles.values()) for (const f of v.fingers.values()) {
+    if (!f.dirty) continue;
+    f.dirty = false;
+    drawPlot(f.el.querySelector('[data-plot="force"]'), f.history, ["fx", "fy", "fz"], 0.5, "N");
+    drawPlot(f.el.querySelector('[data-plot="torque"]'), f.history, ["tz"], 0.005, "N·m");
+  }
+  requestAnimationFrame(drawDirty);
+}
+
+// ---- tare -----------------------------------------------------------------------------
+
+async function tare(f) {
+  const out = field(f.el, "tare");
+  out.className = "tare pending";
+  out.textContent = "sending…";
+  let answer;
+  try {
+    const r = await fetch("/api/command", {
+      method: "POST", headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ vehicle: f.vehicle, finger: f.name, command: "tare" }),
+    });
+    answer = await r.json();
+  } catch (e) {
+    answer = { result: "error", reason: String(e) };
+  }
+  out.className = `tare ${answer.result}`;
+  out.textContent = answer.reason ? `${answer.result}: ${answer.reason}` : answer.result;
+}
+
+// ---- connection -----------------------------------------------------------------------
+
+let backoff = 500;
+function connect() {
+  const conn = document.getElementById("conn");
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
+  ws.onopen = () => { backoff = 500; conn.textContent = "live"; conn.className = "conn up"; };
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "hello") {
+      display = msg.display;
+      if (!skin.taxels.length) skin = msg.skin;
+    } else if (msg.type === "batch") {
+      for (const item of msg.items) onItem(item);
+      const c = msg.counters || {};
+      document.getElementById("counters").textContent =
+        `received ${c.received ?? 0} · bad ${c.bad_payloads ?? 0} · events dropped ${c.events_dropped ?? 0}`;
+    } else if (msg.type === "lagged") {
+      conn.textContent = `live (this page lagged: ${msg.batches} updates skipped)`;
+    }
+  };
+  ws.onclose = () => {
+    conn.textContent = "disconnected, reconnecting"; conn.className = "conn down";
+    setTimeout(connect, backoff);
+    backoff = Math.min(5000, backoff * 2);
+  };
+}
+
+// Staleness needs no message to arrive: re-evaluate on a clock.
+setInterval(() => {
+  for (const v of vehicles.values()) {
+    renderVehicle(v);
+    for (const f of v.fingers.values()) renderFinger(f);
+  }
+}, 250);
+
+fetch("/api/config").then((r) => r.json()).then((cfg) => {
+  display = cfg.display;
+  skin = cfg.skin;
+  connect();
+  requestAnimationFrame(drawDirty);
+});

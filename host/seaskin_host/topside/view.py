@@ -1,0 +1,139 @@
+"""What an operator reads, per vehicle and finger, from the hub's latest messages; no I/O.
+
+Used by the terminal view and by the dashboard's ``/api/state``. Data is *stale* when
+nothing arrived for ``stale_after`` seconds (a cut tether shows as stale, never as the
+last good value passing for a live one).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from .hub import Message, alarms_of
+
+STALE = "stale"
+
+
+@dataclass(frozen=True, slots=True)
+class FingerView:
+    vehicle: str
+    finger: str
+    fx: float | None
+    fy: float | None
+    fz: float | None
+    tz: float | None
+    contact: bool
+    alarms: tuple[str, ...]
+    baseline: str
+    age_s: float | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"vehicle": self.vehicle, "finger": self.finger, "fx": self.fx, "fy": self.fy,
+                "fz": self.fz, "tz": self.tz, "contact": self.contact,
+                "alarms": list(self.alarms), "baseline": self.baseline, "age_s": self.age_s}
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleView:
+    vehicle: str
+    depth_m: float | None
+    pressure_kpa: float | None
+    temperature_c: float | None
+    alarms: tuple[str, ...]
+    rate_hz: float | None
+    dropped: int | None
+    latency_ms: float | None
+    model: str
+    uptime_s: float | None
+    stale: bool
+    fingers: tuple[FingerView, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"vehicle": self.vehicle, "depth_m": self.depth_m,
+                "pressure_kpa": self.pressure_kpa, "temperature_c": self.temperature_c,
+                "alarms": list(self.alarms), "rate_hz": self.rate_hz, "dropped": self.dropped,
+                "latency_ms": self.latency_ms, "model": self.model, "uptime_s": self.uptime_s,
+                "stale": self.stale, "fingers": [f.to_json() for f in self.fingers]}
+
+
+def _num(d: Any, key: str) -> float | None:
+    if isinstance(d, dict) and isinstance(d.get(key), int | float):
+        return float(d[key])
+    return None
+
+
+def first_number(d: Any, *preferred: str) -> float | None:
+    """The first of ``preferred`` keys present in a dict of numbers, else any number."""
+    if not isinstance(d, dict):
+        return None
+    for k in preferred:
+        v = _num(d, k)
+        if v is not None:
+            return v
+    for v in d.values():
+        if isinstance(v, int | float):
+            return float(v)
+    return None
+
+
+def model_label(model: Any) -> str:
+    """``name sha256[:12]`` from a health payload's model table."""
+    if not isinstance(model, dict):
+        return ""
+    name = str(model.get("name", ""))
+    sha = str(model.get("sha256") or model.get("hash") or "")
+    return " ".join(p for p in (name, sha[:12]) if p)
+
+
+def finger_view(vehicle: str, finger: str, wrench: Message | None, status: Message | None,
+                now: float, stale_after: float) -> FingerView:
+    w = wrench.payload.get("filtered") if wrench is not None else None
+    alarms = set(alarms_of(wrench.payload)) if wrench is not None else set()
+    if status is not None:
+        alarms |= set(alarms_of(status.payload))
+    age = None if wrench is None else now - wrench.received
+    if age is None or age > stale_after:
+        alarms.add(STALE)
+    contact = bool(wrench.payload.get("contact")) if wrench is not None else False
+    baseline = str(status.payload.get("baseline", "")) if status is not None else ""
+    return FingerView(vehicle, finger, _num(w, "fx"), _num(w, "fy"), _num(w, "fz"),
+                      _num(w, "tz"), contact, tuple(sorted(alarms)), baseline, age)
+
+
+def build_view(messages: Iterable[Message], now: float, *, stale_after: float = 1.0,
+               vehicle_stale_after: float = 3.0) -> list[VehicleView]:
+    """One :class:`VehicleView` per vehicle seen, sorted by name, fingers sorted."""
+    latest: dict[tuple[str, str | None, str], Message] = {}
+    for m in messages:
+        latest[(m.vehicle, m.finger, m.topic)] = m
+    vehicles = sorted({k[0] for k in latest})
+    out = []
+    for v in vehicles:
+        fingers = sorted({k[1] for k in latest if k[0] == v and k[1] is not None})
+        fviews = tuple(finger_view(v, f, latest.get((v, f, "wrench")),
+                                   latest.get((v, f, "status")), now, stale_after)
+                       for f in fingers)
+        depth = latest.get((v, None, "depth"))
+        health = latest.get((v, None, "health"))
+        dp = depth.payload if depth is not None else {}
+        hp = health.payload if health is not None else {}
+        alarms = {str(a) for a in hp.get("alarms") or ()}
+        if dp.get("sensor_fault"):
+            alarms.add("depth_sensor_fault")
+        newest = max((m.received for k, m in latest.items() if k[0] == v), default=None)
+        stale = newest is None or now - newest > vehicle_stale_after
+        if stale:
+            alarms.add(STALE)
+        pa = _num(dp, "pressure_pa")
+        counters = hp.get("counters")
+        dropped = counters.get("dropped") if isinstance(counters, dict) else None
+        out.append(VehicleView(
+            v, _num(dp, "depth_m"), None if pa is None else pa / 1000.0,
+            _num(dp, "temperature_c"), tuple(sorted(alarms)),
+            first_number(hp.get("rates_hz"), "samples", "wrench", "frames"),
+            int(dropped) if isinstance(dropped, int) else None,
+            first_number(hp.get("latency_ms"), "p99", "p50", "mean"),
+            model_label(hp.get("model")), _num(hp, "uptime_s"), stale, fviews))
+    return out

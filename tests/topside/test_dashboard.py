@@ -1,0 +1,172 @@
+"""The dashboard in real headless Chromium, fed by stand-in gateways over a real router.
+
+Two vehicles publish schema payloads through one Zenoh router; ``seaskin-host monitor``
+runs as its own process as a client of that router; Playwright reads the page's DOM.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from support import free_port, script, stop_process, wait_port
+
+from .browser import chromium, field_text, panel, wait_field
+from .fake_gateway import FakeGateway, Pump
+from .procs import Proc
+
+pytestmark = pytest.mark.browser
+
+ROV1 = ("index", "middle", "thumb")
+ROV2 = ("left", "right")
+
+
+@pytest.fixture(scope="module")
+def router() -> Iterator[str]:
+    import subprocess
+
+    p = free_port()
+    proc = subprocess.Popen([script("seaskin-gateway"), "router", "--listen",
+                             f"tcp/127.0.0.1:{p}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_port(p, proc)
+        yield f"tcp/127.0.0.1:{p}"
+    finally:
+        stop_process(proc)
+
+
+@pytest.fixture(scope="module")
+def gateways(router: str) -> Iterator[tuple[FakeGateway, FakeGateway, Pump]]:
+    g1 = FakeGateway(router, "rov1", ROV1)
+    g2 = FakeGateway(router, "rov2", ROV2)
+    with Pump([g1, g2], rate_hz=100.0) as pump:
+        yield g1, g2, pump
+    g1.close()
+    g2.close()
+
+
+@pytest.fixture(scope="module")
+def monitor(router: str) -> Iterator[str]:
+    with Proc([script("seaskin-host"), "monitor", "--mode", "client", "--connect", router,
+               "--port", "0", "--stale-after", "0.8"]) as proc:
+        yield proc.wait_for(r"dashboard: (http://\S+)", 30).group(1)
+
+
+@pytest.fixture(scope="module")
+def page(monitor: str, gateways: Any) -> Iterator[Any]:
+    with chromium() as browser:
+        pg = browser.new_page(viewport={"width": 1500, "height": 1100})
+        errors: list[str] = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.goto(monitor)
+        pg.wait_for_function("document.querySelectorAll('[data-finger]').length >= 5",
+                             timeout=15000)
+        yield pg
+        assert not errors, errors
+
+
+def test_values_follow_the_published_wrench(page: Any, gateways: Any) -> None:
+    g1, _, _ = gateways
+    g1.set("index", fx=1.25, fy=-0.5, fz=6.75, tz=0.0042, contact=True)
+    wait_field(page, "rov1", "index", "fz", "t === '6.75'")
+    assert field_text(page, "rov1", "index", "fx") == "1.25"
+    assert field_text(page, "rov1", "index", "fy") == "-0.50"
+    assert field_text(page, "rov1", "index", "tz") == "0.0042"
+    assert field_text(page, "rov1", "index", "contact") == "contact"
+    # raw is shown beside filtered (the stand-in's raw fz is 2 % high)
+    assert field_text(page, "rov1", "index", "fz_raw") == f"{6.75 * 1.02:.2f}"
+    g1.set("index", fz=2.5, contact=False)
+    wait_field(page, "rov1", "index", "fz", "t === '2.50'")
+    assert field_text(page, "rov1", "index", "contact") == "free"
+
+
+def test_overload_alarm_stands_out_within_a_second(page: Any, gateways: Any,
+                                                   artifacts: Path) -> None:
+    g1, _, _ = gateways
+    g1.set("middle", fz=35.0, contact=True, flags={"overload"})
+    t0 = time.monotonic()
+    wait_field(page, "rov1", "middle", "alarms", "t.includes('overload')", timeout_ms=1000)
+    shown = time.monotonic() - t0
+    assert shown < 1.0
+    classes = page.get_attribute(panel("rov1", "middle"), "class")
+    assert "alarm" in classes.split()
+    assert "alarm" not in page.get_attribute(panel("rov1", "thumb"), "class").split()
+    page.screenshot(path=str(artifacts / "dashboard_fake_overload.png"), full_page=True)
+    g1.set("middle", fz=3.0, flags=set())
+    wait_field(page, "rov1", "middle", "alarms", "t === 'none'")
+
+
+def test_a_one_sample_alarm_is_never_decimated_away(page: Any, gateways: Any) -> None:
+    """A slip flag on a single wrench (at 100 Hz, between display frames) still shows."""
+    g1, _, pump = gateways
+    pump.running.clear()  # publish by hand: exactly one flagged sample
+    try:
+        g1.set("thumb", flags={"slip"})
+        g1.publish_samples()
+        g1.set("thumb", flags=set())
+        for _ in range(5):
+            g1.publish_samples()
+        wait_field(page, "rov1", "thumb", "last_alarm", "t.startsWith('slip')")
+    finally:
+        pump.running.set()
+
+
+def test_tare_shows_the_gateways_answer(page: Any, gateways: Any) -> None:
+    g1, _, _ = gateways
+    g1.set("thumb", contact=True, fz=4.0)
+    wait_field(page, "rov1", "thumb", "contact", "t === 'contact'")
+    page.click(f'{panel("rov1", "thumb")} [data-action="tare"]')
+    wait_field(page, "rov1", "thumb", "tare", "t.startsWith('refused')")
+    assert "in contact" in field_text(page, "rov1", "thumb", "tare")
+    g1.set("thumb", contact=False, fz=0.0)
+    wait_field(page, "rov1", "thumb", "contact", "t === 'free'")
+    page.click(f'{panel("rov1", "thumb")} [data-action="tare"]')
+    wait_field(page, "rov1", "thumb", "tare", "t === 'applied'")
+    assert g1.commands[-1] == {"v": 1, "command": "tare", "finger": "thumb", "args": {}}
+
+
+def test_two_vehicles_side_by_side(page: Any, gateways: Any, artifacts: Path) -> None:
+    _, g2, _ = gateways
+    g2.set("right", fx=-2.0, fz=9.5, contact=True)
+    wait_field(page, "rov2", "right", "fz", "t === '9.50'")
+    fingers = page.eval_on_selector_all(
+        "[data-finger]", "els => els.map(e => e.dataset.vehicle + '/' + e.dataset.finger)")
+    assert sorted(fingers) == sorted([f"rov1/{f}" for f in ROV1] + [f"rov2/{f}" for f in ROV2])
+    box1 = page.locator('section[data-vehicle="rov1"]').bounding_box()
+    box2 = page.locator('section[data-vehicle="rov2"]').bounding_box()
+    assert box2["x"] >= box1["x"] + box1["width"] - 1  # beside, not below
+    assert abs(box2["y"] - box1["y"]) < 5
+    assert page.inner_text('section[data-vehicle="rov2"] [data-field="depth_m"]') == "12.50"
+    assert page.inner_text('section[data-vehicle="rov2"] [data-field="pressure_kpa"]') == \
+        f"{(101325 + 10055 * 12.5) / 1000:.1f}"
+    assert "ab12cd34ef56" in page.inner_text('section[data-vehicle="rov2"] [data-field="model"]')
+    page.screenshot(path=str(artifacts / "dashboard_two_vehicles.png"), full_page=True)
+
+
+def test_silence_marks_stale_and_data_clears_it(page: Any, gateways: Any) -> None:
+    _, _, pump = gateways
+    pump.running.clear()
+    try:
+        wait_field(page, "rov2", "left", "alarms", "t.includes('stale')", timeout_ms=4000)
+        assert "stale" in page.get_attribute(panel("rov2", "left"), "class").split()
+    finally:
+        pump.running.set()
+    wait_field(page, "rov2", "left", "alarms", "!t.includes('stale')", timeout_ms=4000)
+
+
+def test_state_api_matches_the_page(monitor: str, gateways: Any, page: Any) -> None:
+    g1, _, _ = gateways
+    g1.set("index", fx=0.75, fz=1.5, contact=False, flags=set())
+    wait_field(page, "rov1", "index", "fz", "t === '1.50'")
+    with urllib.request.urlopen(monitor + "api/state", timeout=5) as r:
+        state = json.load(r)
+    rov1 = next(v for v in state["vehicles"] if v["vehicle"] == "rov1")
+    index = next(f for f in rov1["fingers"] if f["finger"] == "index")
+    assert (index["fx"], index["fz"], index["contact"]) == (0.75, 1.5, False)
+    assert rov1["depth_m"] == 12.5 and rov1["dropped"] == 3

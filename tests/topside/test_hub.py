@@ -1,0 +1,85 @@
+"""The hub's decimation keeps the latest value and every alarm change, in order."""
+
+from __future__ import annotations
+
+from seaskin_gateway.core import schema
+from seaskin_host.topside.hub import Hub
+from seaskin_host.topside.view import build_view
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def wrench(seq: int, fz: float, flags: frozenset[str] | set[str] = frozenset(), contact: bool = False) -> bytes:
+    return schema.dumps(schema.wrench_payload(
+        vehicle="rov", finger="f0", node=0, seq=seq, t=seq / 500, t_pub=seq / 500,
+        raw=(0, 0, fz, 0), filtered=(0, 0, fz, 0), flags=flags, contact=contact))
+
+
+KEY = schema.key_wrench("rov", "f0")
+
+
+def test_full_rate_is_decimated_to_the_latest() -> None:
+    hub = Hub()
+    for seq in range(500):
+        hub.ingest(KEY, wrench(seq, seq * 0.1))
+    out = hub.drain()
+    # the first sample is an event (a finger's first signature), then only the latest
+    assert [m.payload["seq"] for m in out] == [0, 499]
+    assert hub.drain() == []
+    assert hub.counters().received == 500
+
+
+def test_a_single_flagged_sample_between_drains_is_kept() -> None:
+    hub = Hub()
+    hub.ingest(KEY, wrench(0, 0.0))
+    hub.drain()
+    for seq in range(1, 100):
+        flags = {"overload"} if seq == 50 else set()
+        hub.ingest(KEY, wrench(seq, 1.0, flags))
+    seqs = [(m.payload["seq"], tuple(m.payload["flags"])) for m in hub.drain()]
+    # the overload onset and its end are both events; the latest value follows
+    assert seqs == [(50, ("overload",)), (51, ()), (99, ())]
+
+
+def test_events_beyond_the_cap_are_counted_not_silently_lost() -> None:
+    hub = Hub(max_events=10)
+    for seq in range(40):
+        hub.ingest(KEY, wrench(seq, 0.0, {"slip"} if seq % 2 else set()))
+    out = hub.drain()
+    assert len(out) == 10
+    assert hub.counters().events_dropped == 30
+    assert out[-1].payload["seq"] == 39  # the newest are kept
+
+
+def test_foreign_and_bad_payloads_are_counted() -> None:
+    hub = Hub()
+    assert hub.ingest("other/thing", b"{}") is None
+    assert hub.ingest(KEY, b"not json") is None
+    assert hub.ingest(KEY, b'{"no_version": 1}') is None
+    c = hub.counters()
+    assert (c.foreign_keys, c.bad_payloads, c.received) == (1, 2, 0)
+
+
+def test_view_marks_silence_stale_and_merges_status_flags() -> None:
+    clock = Clock()
+    hub = Hub(clock=clock)
+    hub.ingest(KEY, wrench(1, 5.0, {"contact"}, contact=True))
+    hub.ingest(schema.key_status("rov", "f0"), schema.dumps(schema.status_payload(
+        vehicle="rov", finger="f0", node=0, contact=True, baseline="settled",
+        flags={"sensor_fault"}, skin=None, rate_hz=500)))
+    [v] = build_view(hub.snapshot(), clock(), stale_after=1.0)
+    [f] = v.fingers
+    assert (f.fz, f.contact, f.alarms, f.baseline) == (5.0, True, ("sensor_fault",), "settled")
+    clock.t += 1.5
+    [v] = build_view(hub.snapshot(), clock(), stale_after=1.0, vehicle_stale_after=3.0)
+    assert v.fingers[0].alarms == ("sensor_fault", "stale")
+    assert not v.stale
+    clock.t += 2.0
+    [v] = build_view(hub.snapshot(), clock(), stale_after=1.0, vehicle_stale_after=3.0)
+    assert v.stale and "stale" in v.alarms
