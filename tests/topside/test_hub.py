@@ -15,7 +15,8 @@ class Clock:
         return self.t
 
 
-def wrench(seq: int, fz: float, flags: frozenset[str] | set[str] = frozenset(), contact: bool = False) -> bytes:
+def wrench(seq: int, fz: float, flags: frozenset[str] | set[str] = frozenset(),
+           contact: bool = False) -> bytes:
     return schema.dumps(schema.wrench_payload(
         vehicle="rov", finger="f0", node=0, seq=seq, t=seq / 500, t_pub=seq / 500,
         raw=(0, 0, fz, 0), filtered=(0, 0, fz, 0), flags=flags, contact=contact))
