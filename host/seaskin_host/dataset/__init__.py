@@ -1,0 +1,1 @@
+"""Calibration datasets: building them from testbed logs, storing and loading them."""

@@ -1,0 +1,1 @@
+"""Scoring exported models on datasets, with plots a person can look at."""

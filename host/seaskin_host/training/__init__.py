@@ -1,0 +1,1 @@
+"""Training force-torque models on calibration datasets: split, fit, export, score."""

@@ -1,0 +1,137 @@
+"""Training on a small synthetic dataset: split by trial, CNN + baselines, ONNX + card."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+from seaskin_gateway.core.features import feature_map
+from seaskin_gateway.core.modelcard import file_sha256, load_card
+from seaskin_host.dataset.store import load_dataset, save_dataset
+from seaskin_host.dataset.synthetic import synthetic_dataset
+from seaskin_host.training.fit import FitConfig
+from seaskin_host.training.linear import fit_linear
+from seaskin_host.training.metrics import score
+from seaskin_host.training.pipeline import TrainOptions, train_all
+from seaskin_host.training.split import split_by_trial
+from support import script
+
+FAST = TrainOptions(fit=FitConfig(epochs=25, patience=25, progress=False))
+
+
+def test_split_never_shares_a_trial() -> None:
+    ds = synthetic_dataset(loads=50, per_load=10)
+    s = split_by_trial(ds, test=0.2, val=0.1, seed=3)
+    parts = [set(s.train.trial), set(s.val.trial), set(s.test.trial)]
+    assert not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
+    assert sum(len(p) for p in parts) == 50
+    assert len(parts[2]) == 10 and len(parts[1]) == 5
+    assert len(s.train) + len(s.val) + len(s.test) == len(ds)
+    # a different seed gives a different test set; the same seed the same one
+    assert set(split_by_trial(ds, seed=3).test.trial) == parts[2]
+    assert set(split_by_trial(ds, seed=4).test.trial) != parts[2]
+
+
+def test_score_is_r2_and_rmse() -> None:
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=(200, 4))
+    assert score(y, y).r2 == {"fx": 1.0, "fy": 1.0, "fz": 1.0, "tz": 1.0}
+    mean = np.broadcast_to(y.mean(axis=0), y.shape)
+    assert all(abs(v) < 1e-12 for v in score(y, mean).r2.values())
+    off = score(y, y + 0.5)
+    assert all(abs(v - 0.5) < 1e-12 for v in off.rmse.values())
+
+
+def test_linear_calibration_recovers_a_linear_map() -> None:
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=(300, 7))
+    c = rng.normal(size=(4, 7))
+    cal = fit_linear(v, v @ c.T + [1, 2, 3, 0.01])
+    assert np.allclose(cal.matrix, c) and np.allclose(cal.offset, [1, 2, 3, 0.01])
+
+
+def test_train_exports_a_model_the_card_describes(tmp_path) -> None:
+    ds = synthetic_dataset(loads=60, seed=2)
+    report = train_all(ds, tmp_path / "m", "tiny", FAST)
+    model_file, card = load_card(tmp_path / "m")  # sha256 verified
+    assert card.sha256 == file_sha256(model_file)
+    assert card.input_shape == (None, 1, 7, 5) and card.input_name == "taxel_image"
+    assert card.taxel_names == ds.taxel_names
+    assert report.ort_max_diff <= 1e-5
+    assert set(report.scores) == {"cnn", "linear", "mlp"}
+    assert report.scores["cnn"].mean_r2 > 0.9, report.scores["cnn"]
+    assert card.metrics["r2"] == report.scores["cnn"].r2
+    assert card.training["split"]["by"] == "trial"
+    assert card.training["split"]["test_trials"] == 12
+    stats = card.input_stats
+    assert np.allclose(stats["mean"], split_by_trial(ds).train.taxel_v.mean(axis=0))
+    inv = np.asarray(stats["ood_cov_inv"])
+    assert inv.shape == (7, 7) and stats["ood_threshold"] > 0
+    # ONNX Runtime on the gateway's own images reproduces the card's test metrics
+    test = split_by_trial(ds).test
+    sess = ort.InferenceSession(str(model_file))
+    pred = sess.run(None, {"taxel_image": feature_map().image(test.taxel_v)})[0]
+    assert np.allclose(score(test.wrench, pred).r2["fx"], card.metrics["r2"]["fx"], atol=1e-5)
+
+
+def test_training_is_reproducible(tmp_path) -> None:
+    ds = synthetic_dataset(loads=30, seed=5)
+    opts = TrainOptions(fit=FitConfig(epochs=3, progress=False), baselines=False)
+    a = train_all(ds, tmp_path / "a", "a", opts)
+    b = train_all(ds, tmp_path / "b", "b", opts)
+    assert a.card.sha256 == b.card.sha256
+
+
+def test_dataset_round_trip(tmp_path) -> None:
+    ds = synthetic_dataset(loads=5, per_load=4)
+    save_dataset(ds, tmp_path / "ds")
+    back = load_dataset(tmp_path / "ds")
+    assert np.array_equal(back.taxel_v, ds.taxel_v) and back.taxel_names == ds.taxel_names
+    summary = json.loads((tmp_path / "ds" / "summary.json").read_text())
+    assert summary["rows"] == 20 and summary["trials"] == 5
+
+
+def test_train_and_evaluate_commands(tmp_path) -> None:
+    save_dataset(synthetic_dataset(loads=40, seed=8), tmp_path / "ds")
+    out = subprocess.run([script("seaskin-host"), "train", "--data", str(tmp_path / "ds"),
+                          "--out", str(tmp_path / "m"), "--epochs", "4", "--no-progress"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "cnn" in out.stdout and "linear" in out.stdout and "mlp" in out.stdout
+    ev = subprocess.run([script("seaskin-host"), "evaluate", "--model", str(tmp_path / "m"),
+                         "--data", str(tmp_path / "ds"), "--plots", str(tmp_path / "png"),
+                         "--json", str(tmp_path / "e.json")],
+                        capture_output=True, text=True, timeout=120)
+    assert ev.returncode == 0, ev.stderr
+    pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
+    assert pngs == ["pred_vs_true.png", "pred_vs_true_fx.png", "pred_vs_true_fy.png",
+                    "pred_vs_true_fz.png", "pred_vs_true_tz.png"]
+    assert (tmp_path / "png" / "pred_vs_true.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert set(json.loads((tmp_path / "e.json").read_text())["r2"]) == {"fx", "fy", "fz", "tz"}
+
+
+@pytest.mark.parametrize("args, words", [
+    (["train", "--data", "/nonexistent", "--out", "x"], "no dataset here"),
+    (["evaluate", "--model", "/nonexistent", "--data", "/nonexistent"], "no dataset here"),
+])
+def test_user_errors_are_one_line(args: list[str], words: str) -> None:
+    out = subprocess.run([script("seaskin-host"), *args], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert words in out.stderr
+
+
+def test_evaluate_refuses_a_tampered_model(tmp_path) -> None:
+    save_dataset(synthetic_dataset(loads=10, seed=1), tmp_path / "ds")
+    train_all(load_dataset(tmp_path / "ds"), tmp_path / "m", "m",
+              TrainOptions(fit=FitConfig(epochs=1, progress=False), baselines=False))
+    blob = bytearray((tmp_path / "m" / "model.onnx").read_bytes())
+    blob[-1] ^= 0xFF
+    (tmp_path / "m" / "model.onnx").write_bytes(bytes(blob))
+    out = subprocess.run([script("seaskin-host"), "evaluate", "--model", str(tmp_path / "m"),
+                          "--data", str(tmp_path / "ds")], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and "sha256" in out.stderr
