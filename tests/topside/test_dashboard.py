@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from support import free_port, script, stop_process, wait_port
+from support import script
 
 from .browser import chromium, field_text, panel, wait_field
 from .fake_gateway import FakeGateway, Pump
@@ -24,21 +24,6 @@ pytestmark = pytest.mark.browser
 
 ROV1 = ("index", "middle", "thumb")
 ROV2 = ("left", "right")
-
-
-@pytest.fixture(scope="module")
-def router() -> Iterator[str]:
-    import subprocess
-
-    p = free_port()
-    proc = subprocess.Popen([script("seaskin-gateway"), "router", "--listen",
-                             f"tcp/127.0.0.1:{p}"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        wait_port(p, proc)
-        yield f"tcp/127.0.0.1:{p}"
-    finally:
-        stop_process(proc)
 
 
 @pytest.fixture(scope="module")

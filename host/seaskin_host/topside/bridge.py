@@ -7,6 +7,7 @@ sockets by itself.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +20,7 @@ from seaskin_gateway.core.schema import (
     loads,
 )
 
-from .hub import Hub
+from .hub import Hub, Message
 
 log = logging.getLogger(__name__)
 
@@ -41,11 +42,15 @@ class CommandResult:
                 "result": self.result, "reason": self.reason}
 
 
-def subscribe(session: Any, hub: Hub) -> Any:
-    """Feed every ``seaskin/**`` sample into ``hub``; returns the subscriber (keep it)."""
+def subscribe(session: Any, hub: Hub,
+              notify: Callable[[Message], None] | None = None) -> Any:
+    """Feed every ``seaskin/**`` sample into ``hub`` (and to ``notify``, if given);
+    returns the subscriber (keep it)."""
 
     def on_sample(sample: Any) -> None:
-        hub.ingest(str(sample.key_expr), sample.payload.to_bytes())
+        msg = hub.ingest(str(sample.key_expr), sample.payload.to_bytes())
+        if msg is not None and notify is not None:
+            notify(msg)
 
     return session.declare_subscriber(all_vehicles(), on_sample)
 

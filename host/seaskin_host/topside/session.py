@@ -11,9 +11,12 @@ DEFAULT_ROUTER = "tcp/127.0.0.1:7447"  # deploy/zenoh-router.json5
 
 
 def topside_settings(args: argparse.Namespace) -> ZenohSettings:
-    """The flags' settings; with neither a config file nor endpoints, a client of
-    the router at :data:`DEFAULT_ROUTER`."""
+    """The flags' settings. Without a config file the mode defaults to client (a
+    peer attached to a router receives nothing from the router's other clients), and
+    without endpoints it connects to the router at :data:`DEFAULT_ROUTER`."""
     s = settings_from_args(args)
+    if s.config_file is None and s.mode is None:
+        s = dataclasses.replace(s, mode="client")
     if s.config_file is None and not s.connect and not s.listen:
-        s = dataclasses.replace(s, mode=s.mode or "client", connect=(DEFAULT_ROUTER,))
+        s = dataclasses.replace(s, connect=(DEFAULT_ROUTER,))
     return s
