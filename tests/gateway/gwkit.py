@@ -104,7 +104,7 @@ def tiny_model(folder: Path, *, scale: Sequence[float] = (10.0, -5.0, 3.0, 0.02)
     if stats:
         input_stats = {"mean": [0.0] * n, "std": [0.01] * n, "min": [-0.1] * n,
                        "max": [0.1] * n,
-                       "ood_cov_inv": (np.eye(n) / 0.01**2).tolist(), "ood_threshold": 50.0}
+                       "ood_cov_inv": (np.eye(n) / 0.01**2).tolist(), "ood_threshold": 5.0}
     card = ModelCard(name="tiny", sha256=file_sha256(folder / "model.onnx"),
                      input_name="taxel_image", input_shape=(None, 1, rows, cols),
                      taxels=tuple((t.name, t.cell) for t in skin.taxels),

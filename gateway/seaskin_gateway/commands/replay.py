@@ -1,0 +1,44 @@
+"""Replay a CAN log (any python-can format) through the gateway, as fast as possible.
+
+OUT by suffix: ``.jsonl`` (one record per completed sample: t, node, finger, seq, raw_v,
+taxel_v, baseline_v, wrench, wrench_filtered, depth_pa, flags, contact) or ``.mcap``.
+At the end one JSON object of counters goes to stdout. Without --config/--model the
+demo's defaults are used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+NAME = "replay"
+HELP = "replay a CAN log offline into wrenches (.jsonl or .mcap)"
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("log", type=Path, help="CAN log (.blf .asc .log .csv …)")
+    parser.add_argument("--config", type=Path, help="gateway config (default: the demo's)")
+    parser.add_argument("--model", type=Path, help="model folder or model.onnx (overrides)")
+    parser.add_argument("--out", type=Path, required=True, help="OUT.jsonl or OUT.mcap")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..core.gateway_config import load_gateway_config
+    from ..replay import replay_log
+
+    cfg = load_gateway_config(args.config).with_model(args.model)
+    t0 = time.monotonic()
+    result = replay_log(args.log, args.out, cfg, progress=_progress)
+    dt = time.monotonic() - t0
+    log.info("%d samples in %.2f s (%.0f samples/s) → %s", result["samples"], dt,
+             result["samples"] / dt if dt > 0 else 0.0, args.out)
+    print(json.dumps(result), flush=True)
+    return 0
+
+
+def _progress(frames: int, samples: int) -> None:
+    log.info("replay: %d frames, %d samples", frames, samples)

@@ -1,0 +1,84 @@
+"""Flags on every wrench, as bit masks over arrays of samples.
+
+Bit i is ``list(Flag)[i]`` (:class:`seaskin_gateway.core.types.Flag`). Which condition
+sets which flag:
+
+=====================  ================================================================
+``saturated``          a channel wired to a taxel has its SAT bit set in the sample
+``overload``           |fx|, |fy|, |fz| or |tz| (raw) beyond ``[limits]``
+``stale``              more than ``flags.stale_s`` since the finger's previous sample
+``baseline_unsettled`` no settled baseline yet, or within a pressure transient
+``depth_unknown``      no DEPTH frame within ``flags.depth_timeout_s``, or it reports a fault
+``out_of_distribution`` Mahalanobis distance of Ṽ from the card's training statistics
+                       beyond the card's ``ood_threshold``
+``sensor_fault``       the node's last SKIN_STATUS has error bits, or DEPTH's fault bit
+``contact``            the contact detector says the skin is loaded
+=====================  ================================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import ModelError
+from .types import Flag
+
+ORDER: tuple[Flag, ...] = tuple(Flag)
+BIT: dict[Flag, int] = {f: 1 << i for i, f in enumerate(ORDER)}
+MaskArray = npt.NDArray[np.int64]
+_NAMES_CACHE: dict[int, list[str]] = {}
+
+
+def mask_of(flags: Iterable[Flag]) -> int:
+    m = 0
+    for f in flags:
+        m |= BIT[f]
+    return m
+
+
+def names(mask: int) -> list[str]:
+    """Flag names set in ``mask``, in :class:`Flag` order (cached: few masks occur)."""
+    out = _NAMES_CACHE.get(mask)
+    if out is None:
+        out = [f.value for f in ORDER if mask & BIT[f]]
+        _NAMES_CACHE[mask] = out
+    return out
+
+
+def flags_of(mask: int) -> frozenset[Flag]:
+    return frozenset(f for f in ORDER if mask & BIT[f])
+
+
+def set_where(mask: MaskArray, cond: Any, flag: Flag) -> None:
+    mask |= np.where(cond, BIT[flag], 0).astype(np.int64)
+
+
+class OodCheck:
+    """Mahalanobis distance of taxel volts from the model card's ``input_stats``."""
+
+    def __init__(self, mean: Any, cov_inv: Any, threshold: float) -> None:
+        self.mean = np.asarray(mean, dtype=np.float64)
+        self.cov_inv = np.asarray(cov_inv, dtype=np.float64)
+        self.threshold = float(threshold)
+
+    @staticmethod
+    def from_stats(stats: Mapping[str, Any], n_taxels: int, where: str) -> OodCheck | None:
+        """None when the card has no OOD statistics; ModelError when they are malformed."""
+        if "ood_cov_inv" not in stats or "mean" not in stats:
+            return None
+        try:
+            check = OodCheck(stats["mean"], stats["ood_cov_inv"], stats.get("ood_threshold", 5.0))
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"{where}: input_stats unusable: {exc}") from None
+        if check.mean.shape != (n_taxels,) or check.cov_inv.shape != (n_taxels, n_taxels):
+            raise ModelError(f"{where}: input_stats must be over {n_taxels} taxels "
+                             f"(mean {check.mean.shape}, ood_cov_inv {check.cov_inv.shape})")
+        return check
+
+    def distance(self, taxel_v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        d = taxel_v - self.mean
+        return np.asarray(np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", d, self.cov_inv, d), 0)))

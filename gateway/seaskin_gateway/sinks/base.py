@@ -1,0 +1,47 @@
+"""The one small interface every output implements (all methods optional)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..core.pipeline import WrenchBatch
+from ..core.types import DepthReading
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """Something an operator must see: ``kind`` is 'overload', 'slip' or 'sensor_fault'."""
+
+    kind: str
+    finger: str
+    text: str
+    severity: int = 4  # MAV_SEVERITY_WARNING
+
+
+class Sink:
+    """Base class: override what the output carries. Called from the gateway's loop."""
+
+    name = "sink"
+
+    def on_wrenches(self, batch: WrenchBatch) -> None:
+        """Every processed sample (full rate)."""
+
+    def on_depth(self, readings: Sequence[DepthReading]) -> None:
+        """Every DEPTH reading."""
+
+    def on_status(self, statuses: Sequence[Mapping[str, Any]]) -> None:
+        """Per-finger status payloads (core.schema.status_payload), 1 Hz and on change."""
+
+    def on_health(self, health: Mapping[str, Any]) -> None:
+        """The gateway's health payload (core.schema.health_payload), 1 Hz."""
+
+    def on_alarm(self, alarm: Alarm) -> None:
+        """An alarm (each sink rate-limits as its link needs)."""
+
+    def poll(self, now: float) -> None:
+        """Periodic work (heartbeats, flushing, incoming commands); ``now`` is monotonic."""
+
+    def close(self) -> None:
+        """Flush and release everything."""
