@@ -11,8 +11,6 @@ import pytest
 from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.features import feature_map
 from seaskin_gateway.core.icd import load_icd
-from support import script
-
 from seaskin_host.dataset.build import (
     BuildConfig,
     Reference,
@@ -23,6 +21,7 @@ from seaskin_host.dataset.build import (
 )
 from seaskin_host.dataset.store import load_dataset
 from seaskin_host.dataset.synthetic import synthetic_traces
+from support import script
 
 NAMES = ("N1", "N2", "L", "R", "L'", "R'", "D")
 
@@ -94,7 +93,7 @@ def test_loads_that_never_settle_are_an_error() -> None:
     cfg = BuildConfig()
     from dataclasses import replace
     loose = replace(cfg, phases=replace(cfg.phases, settle_rate=0.5))
-    ds, summary = assemble_dataset(series, ref, NAMES, loose)
+    _, summary = assemble_dataset(series, ref, NAMES, loose)
     assert summary["loads_kept"] == 3
 
 
