@@ -1,0 +1,74 @@
+"""The demo's gateway config: the shipped one with this run's endpoints, valid TOML."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from seaskin_gateway.core.gateway_config import demo_config_path
+from seaskin_host.topside import toml_out
+from seaskin_host.topside.demo import gateway_config
+from support import ROOT
+
+
+def test_toml_writer_round_trips() -> None:
+    data = {"a": 1, "b": "x \"q\" \\ é", "c": [1.5, 2.0], "t": {"k": True, "u": {"z": -3}},
+            "arr": [{"name": "f0", "node": 0, "sub": {"p": "y"}}, {"name": "f1", "node": 1}],
+            "odd key": 0.1}
+    assert tomllib.loads(toml_out.dumps(data)) == data
+
+
+def test_demo_config_points_at_this_runs_endpoints(tmp_path: Path) -> None:
+    data, vehicle = gateway_config(demo_config_path(), can_channel="ws://127.0.0.1:1234/",
+                                   router="tcp/127.0.0.1:5678", mavlink="udpout:127.0.0.1:9",
+                                   model=None, workdir=tmp_path)
+    back = tomllib.loads(toml_out.dumps(data))
+    assert back["bus"] == {**back["bus"], "interface": "remote",
+                           "channel": "ws://127.0.0.1:1234/"}
+    assert back["zenoh"]["connect"] == ["tcp/127.0.0.1:5678"]
+    assert back["zenoh"]["mode"] == "client"
+    assert back["mavlink"]["url"] == "udpout:127.0.0.1:9"
+    assert Path(back["model"]["path"]) == (ROOT / "models" / "seed7-cnn").resolve()
+    assert vehicle == back["gateway"]["vehicle"]
+    assert [f["node"] for f in back["finger"]] == [0, 1, 2]
+
+
+def test_router_config_is_a_loopback_router_without_scouting() -> None:
+    import zenoh
+
+    path = ROOT / "deploy" / "zenoh-router.json5"
+    conf = zenoh.Config.from_file(str(path))
+    assert conf.get_json("mode") == '"router"'
+    assert conf.get_json("listen/endpoints") == '["tcp/127.0.0.1:7447"]'
+    assert conf.get_json("scouting/multicast/enabled") == "false"
+
+
+def test_router_config_relays_between_two_clients() -> None:
+    import subprocess
+    import threading
+
+    from seaskin_gateway.zenoh_conf import client_settings
+    from support import free_port, script, stop_process, wait_port
+
+    p = free_port()
+    proc = subprocess.Popen([script("seaskin-gateway"), "router", "--zenoh",
+                             str(ROOT / "deploy" / "zenoh-router.json5"),
+                             "--listen", f"tcp/127.0.0.1:{p}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_port(p, proc)
+        a = client_settings([f"tcp/127.0.0.1:{p}"]).open()
+        b = client_settings([f"tcp/127.0.0.1:{p}"]).open()
+        got = threading.Event()
+        sub = b.declare_subscriber("seaskin/test/**", lambda s: got.set())
+        pub = a.declare_publisher("seaskin/test/x")
+        for _ in range(50):  # until the subscription has propagated through the router
+            pub.put(b"{}")
+            if got.wait(0.1):
+                break
+        assert got.is_set()
+        sub.undeclare()
+        a.close()
+        b.close()
+    finally:
+        stop_process(proc)
