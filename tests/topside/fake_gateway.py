@@ -98,6 +98,12 @@ class FakeGateway:
             rates_hz={"samples": 1500.0}, latency_ms={"p50": 0.21, "p99": 0.48},
             model={"name": "seed7-cnn", "sha256": "ab12cd34ef56" + "0" * 52})))
 
+    def log(self, level: int, message: str) -> None:
+        """A gateway log line (Foxglove Log shape: level 3 is a warning)."""
+        self.session.put(schema.key_log(self.vehicle), schema.dumps(
+            {"v": schema.SCHEMA_VERSION, "timestamp": {"sec": int(time.time()), "nsec": 0},
+             "level": level, "message": message, "name": "seaskin.gateway"}))
+
     def close(self) -> None:
         self._queryable.undeclare()
         self.session.close()

@@ -155,3 +155,13 @@ def test_state_api_matches_the_page(monitor: str, gateways: Any, page: Any) -> N
     index = next(f for f in rov1["fingers"] if f["finger"] == "index")
     assert (index["fx"], index["fz"], index["contact"]) == (0.75, 1.5, False)
     assert rov1["depth_m"] == 12.5 and rov1["dropped"] == 3
+
+
+def test_gateway_warnings_are_shown_per_vehicle(page: Any, gateways: Any) -> None:
+    g1, _, _ = gateways
+    g1.log(2, "an info line is not shown")
+    g1.log(3, "CAN bus error frames: 12")
+    page.wait_for_function("""() => document.querySelector(
+        'section[data-vehicle="rov1"] [data-field="log"]').textContent
+        .includes('warning: CAN bus error frames: 12')""", timeout=5000)
+    assert "info line" not in page.inner_text('section[data-vehicle="rov1"] [data-field="log"]')

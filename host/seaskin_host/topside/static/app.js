@@ -66,6 +66,7 @@ function onItem(item) {
   if (item.finger === null || item.finger === undefined) {
     if (item.topic === "depth") { v.depth = d; renderVehicle(v); }
     else if (item.topic === "health") { v.health = d; renderVehicle(v); }
+    else if (item.topic === "log") onLog(v, d);
     return;
   }
   const f = finger(v, item.finger);
@@ -158,6 +159,15 @@ function renderVehicle(v) {
   if (stale) alarms.add("stale");
   el.classList.toggle("stale", stale);
   setText(el, "valarms", [...alarms].sort().join(", "));
+}
+
+// Foxglove Log levels: 1 debug, 2 info, 3 warning, 4 error, 5 fatal; show warnings up.
+const LEVELS = { 3: "warning", 4: "error", 5: "fatal" };
+function onLog(v, d) {
+  const level = typeof d.level === "number" ? d.level : 0;
+  if (level < 3) return;
+  const when = new Date().toLocaleTimeString();
+  setText(v.el, "log", `${when} ${LEVELS[level] || level}: ${d.message ?? ""}`);
 }
 
 // ---- heatmap --------------------------------------------------------------------------
