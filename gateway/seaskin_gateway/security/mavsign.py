@@ -79,7 +79,9 @@ def use_mavlink2(conn: Any, dialect: Any = None) -> None:
     process-wide ``MAVLINK20`` environment switch. ``dialect`` is a v20 dialect module
     (default: ``pymavlink.dialects.v20.common``)."""
     if dialect is None:
-        from pymavlink.dialects.v20 import common as dialect
+        from pymavlink.dialects.v20 import common
+
+        dialect = common
     conn.mav = dialect.MAVLink(conn, srcSystem=conn.source_system,
                                srcComponent=conn.source_component)
     conn.mav.robust_parsing = conn.robust_parsing
