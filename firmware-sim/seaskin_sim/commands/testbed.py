@@ -1,0 +1,59 @@
+"""The calibration protocol of §4.5.3–4.5.4 on a simulated testbed.
+
+N random loads (fx, fy ∈ [−5, 5] N, fz ∈ [0, 10] N, τz ∈ [−30, 30] N·mm), each
+baseline → ramp → 2 s hold → ramp-down, at 500 Hz. Writes DIR/taxels.blf (or .log,
+.asc), DIR/reference.csv (t,fx,fy,fz,tx,ty,tz: s, N, N·m, on the log's clock),
+DIR/loads.csv (the ground truth per load), DIR/meta.json and DIR/faults.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ._common import add_fault_options, add_file_options, add_skin_options, check_rate
+
+NAME = "testbed"
+HELP = "the calibration protocol: N random loads to a CAN log and reference.csv"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_file_options(parser)
+    parser.add_argument("--loads", type=int, default=1000, help="number of loads (default 1000)")
+    parser.add_argument("--pressure-kpa", type=float, default=101.325,
+                        help="chamber pressure, absolute kPa (default 101.325)")
+    parser.add_argument("--temperature-c", type=float, default=20.0,
+                        help="water temperature, °C (default 20)")
+    parser.add_argument("--jitter-mm", type=float, default=0.4,
+                        help="contact-centre jitter between loads, 1 σ mm (default 0.4)")
+    parser.add_argument("--hold-s", type=float, default=2.0, help="hold per load, s (default 2)")
+    add_skin_options(parser)
+    add_fault_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from seaskin_gateway.core.errors import SeaskinError
+
+    from ..engine import Simulation
+    from ..faults import FaultSet
+    from ..files import run_to_files
+    from ..scenarios import build
+
+    if args.loads < 1:
+        raise SeaskinError(f"--loads {args.loads}: need at least one load")
+    if not 0.0 < args.pressure_kpa <= 100_000:
+        raise SeaskinError(f"--pressure-kpa {args.pressure_kpa:g}: must be in (0, 100000]")
+    scenario = build("testbed", loads=args.loads, seed=args.seed,
+                     pressure_kpa=args.pressure_kpa, temperature_c=args.temperature_c,
+                     jitter_mm=args.jitter_mm, hold_s=args.hold_s)
+    faults = FaultSet(args.fault, args.fault_seed)
+    sim = Simulation(scenario, check_rate(args.rate), args.seed, args.serial, args.skin,
+                     faults, args.t0, variability=args.variability)
+    summary = run_to_files(sim, args.out, f"taxels.{args.format}",
+                           {"seed": args.seed, "pressure_kpa": args.pressure_kpa,
+                            "temperature_c": args.temperature_c,
+                            "variability": args.variability},
+                           progress=not args.no_progress)
+    print(json.dumps({"out": str(args.out), "frames": summary["frames"],
+                      "loads": args.loads, "elapsed_s": summary["elapsed_s"]}))
+    return 0

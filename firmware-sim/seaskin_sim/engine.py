@@ -1,0 +1,201 @@
+"""The simulator's pipeline: scenario → skins → MCU framing → faults → frames.
+
+:class:`Simulation` produces time-ordered :class:`FrameBlock` s chunk by chunk (any
+chunk size; a file run uses large chunks, a live stream small ones), together with
+what the reference F/T sensor saw. Scenario time starts at 0; bus timestamps are
+``t0`` + scenario time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.core.icd import Icd, load_icd
+from seaskin_gateway.core.types import SkinError
+
+from .faults import FaultSet
+from .mcu.frames import FrameBlock
+from .mcu.framing import depth_frames, status_frames, taxel_frames
+from .physics import SkinModel, fabricate
+from .scenarios import Conditions, Scenario
+
+FloatArray = npt.NDArray[np.float64]
+
+STATUS_PERIOD_S = 1.0
+DEPTH_PERIOD_S = 0.05
+#: Reference F/T sensor noise (1 σ), about one count of an ATI Nano17 (§4.5.2):
+#: 1/320 N in force, 1/64 N·mm in torque.
+REFERENCE_FORCE_NOISE_N = 0.003
+REFERENCE_TORQUE_NOISE_NM = 1.6e-5
+#: Depth sensor noise (Pa, °C).
+DEPTH_NOISE_PA = 50.0
+DEPTH_TEMP_NOISE_C = 0.01
+
+
+def node_serial(serial: str, node: int) -> str:
+    """The skin serial of finger ``node``: the given one for node 0, then numbered."""
+    return serial if node == 0 else f"{serial}.{node}"
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One step's output: the frames and what the reference sensor measured."""
+
+    frames: FrameBlock
+    t: FloatArray  # (T,) sample instants, scenario time
+    reference: FloatArray  # (nodes, T, 6): fx fy fz (N) tx ty tz (N·m), with noise
+    conditions: Conditions
+
+
+class Simulation:
+    """A running simulated gripper (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, rate_hz: float = 500.0, seed: int = 0,
+                 serial: str = "SK-0001", skin_file: str | Path | None = None,
+                 faults: FaultSet | None = None, t0: float = 0.0,
+                 icd: Icd | None = None, variability: float = 1.0,
+                 aux: bool = True) -> None:
+        self.scenario = scenario
+        self.icd = icd or load_icd()
+        self.geometry = load_skin(skin_file)
+        self.rate_hz = float(rate_hz)
+        self.t0 = float(t0)
+        self.faults = faults if faults is not None else FaultSet([], 0, self.icd)
+        if self.faults.icd is None:
+            self.faults.icd = self.icd
+        self.aux = aux
+        self.serials = [node_serial(serial, n) for n in range(scenario.nodes)]
+        self.params = [fabricate(self.geometry, s, variability) for s in self.serials]
+        self.skins = [SkinModel(p, self.rate_hz, seed * 1000 + n,
+                                self.icd.volts_per_count, self.icd.full_scale_counts)
+                      for n, p in enumerate(self.params)]
+        self._ref_rng = np.random.default_rng([seed, 7])
+        self._depth_rng = np.random.default_rng([seed, 11])
+        self.seq = [0] * scenario.nodes
+        self.samples = [0] * scenario.nodes
+        self.t = 0.0  # scenario time of the next sample
+        self._next_status = [0.5 + 0.01 * n for n in range(scenario.nodes)]
+        self._next_depth = 0.0
+        self._depth_seq = 0
+        self.streaming = [True] * scenario.nodes
+        self.frames_out = 0
+
+    @property
+    def nodes(self) -> int:
+        return self.scenario.nodes
+
+    @property
+    def done(self) -> bool:
+        d = self.scenario.duration
+        return d is not None and self.t >= d - 1e-12
+
+    def set_rate(self, rate_hz: float) -> None:
+        self.rate_hz = float(rate_hz)
+        for s in self.skins:
+            s.set_rate(rate_hz)
+
+    def sample_times(self, n: int) -> FloatArray:
+        """The next n sample instants (fewer if the scenario ends)."""
+        t = self.t + np.arange(n) / self.rate_hz
+        if self.scenario.duration is not None:
+            t = t[t < self.scenario.duration - 1e-12]
+        return t
+
+    def step(self, n: int, flush: bool = False) -> Chunk:
+        """Simulate the next n samples of every node; frames in bus-time order."""
+        t = self.sample_times(n)
+        cond = self.scenario.conditions(t)
+        blocks: list[FrameBlock] = []
+        reference = np.zeros((self.nodes, len(t), 6))
+        wrench = cond.wrench.copy()
+        for node, skin in enumerate(self.skins):
+            wrench[node] = self.faults.apply_load(t, node, cond.wrench[node])
+            reference[node] = self._reference(wrench[node], cond.contact_mm[node])
+            if not len(t):
+                continue
+            resp = skin.respond(t, wrench[node], cond.contact_mm[node], cond.pressure_kpa,
+                                cond.water_c)
+            counts, sat = resp.counts, resp.saturated
+            self.faults.apply_channels(t, node, counts, sat, self.icd.full_scale_counts)
+            if not self.streaming[node]:
+                continue  # stopped by SKIN_CMD: the MCU neither samples nor counts
+            seq = (self.seq[node] + np.arange(len(t))) & 0xFF
+            self.seq[node] = int(seq[-1] + 1) & 0xFF
+            self.samples[node] += len(t)
+            blocks.append(taxel_frames(self.icd, node, seq, counts, sat,
+                                           self.t0 + t, slot=node))
+        t_end = float(t[-1]) + 1.0 / self.rate_hz if len(t) else self.t
+        if self.aux:
+            blocks.append(self._aux_frames(self.t, t_end, cond))
+        self.t = t_end
+        frames = FrameBlock.concat(blocks).sorted()
+        frames = self.faults.apply_frames(
+            frames, self.t0, None if (flush or self.done) else self.t0 + t_end)
+        self.frames_out += len(frames)
+        cond = Conditions(cond.t, wrench, cond.contact_mm, cond.pressure_kpa, cond.water_c)
+        return Chunk(frames, t, reference, cond)
+
+    def status_now(self, node: int, t_rel: float) -> FrameBlock:
+        """A SKIN_STATUS frame for ``node`` at scenario time t_rel (REQUEST_STATUS)."""
+        return status_frames(self.icd, node, [self.t0 + t_rel], [int(t_rel * 1000)],
+                             [round(self.rate_hz)],
+                             [self.faults.status_bits(t_rel, node)])
+
+    def _aux_frames(self, t_a: float, t_b: float, cond: Conditions) -> FrameBlock:
+        blocks = []
+        for node in range(self.nodes):
+            times = []
+            while self._next_status[node] < t_b:
+                times.append(self._next_status[node])
+                self._next_status[node] += STATUS_PERIOD_S
+            if times:
+                errs: list[SkinError] = [self.faults.status_bits(x, node) for x in times]
+                blocks.append(status_frames(self.icd, node, [self.t0 + x for x in times],
+                                            [int(x * 1000) for x in times],
+                                            [round(self.rate_hz)] * len(times), errs))
+        times = []
+        while self._next_depth < t_b:
+            times.append(self._next_depth)
+            self._next_depth += DEPTH_PERIOD_S
+        if times:
+            tt = np.asarray(times)
+            if len(cond.t):
+                p = np.interp(tt, cond.t, cond.pressure_kpa) * 1000.0
+                temp = np.interp(tt, cond.t, cond.water_c)
+            else:
+                p = self.scenario.pressure_kpa(tt)[:, 0] * 1000.0
+                temp = self.scenario.water_c(tt)[:, 0]
+            p = p + self._depth_rng.normal(0.0, DEPTH_NOISE_PA, len(tt))
+            temp = temp + self._depth_rng.normal(0.0, DEPTH_TEMP_NOISE_C, len(tt))
+            faults = [self.faults.depth_fault(x) for x in times]
+            p = np.where(faults, 0.0, np.maximum(p, 0.0))
+            seqs = [(self._depth_seq + i) & 0xFF for i in range(len(times))]
+            self._depth_seq = (self._depth_seq + len(times)) & 0xFF
+            blocks.append(depth_frames(self.icd, [self.t0 + x for x in times], seqs,
+                                       p.tolist(), temp.tolist(), faults))
+        return FrameBlock.concat(blocks)
+
+    def _reference(self, wrench: FloatArray, contact_mm: FloatArray) -> FloatArray:
+        """The reference F/T sensor: the applied wrench in N and N·m, with its noise.
+
+        The normal force acting at the (jittered) contact point gives the sensor small
+        moments about x and y: tx = c_y·fz, ty = −c_x·fz.
+        """
+        n = wrench.shape[0]
+        out = np.empty((n, 6))
+        out[:, 0:3] = wrench[:, 0:3]
+        out[:, 3] = contact_mm[:, 1] * wrench[:, 2] / 1000.0
+        out[:, 4] = -contact_mm[:, 0] * wrench[:, 2] / 1000.0
+        out[:, 5] = wrench[:, 3] / 1000.0
+        out[:, 0:3] += self._ref_rng.normal(0.0, REFERENCE_FORCE_NOISE_N, (n, 3))
+        out[:, 3:6] += self._ref_rng.normal(0.0, REFERENCE_TORQUE_NOISE_NM, (n, 3))
+        return out
+
+
+def chunk_samples(rate_hz: float, seconds: float = 60.0) -> int:
+    return max(1, math.ceil(rate_hz * seconds))
