@@ -1,0 +1,116 @@
+"""deploy/: the systemd units pass `systemd-analyze verify`, and the ROV config loads.
+
+The units name the installed paths (/opt/seaskin/venv, /etc/seaskin); on a machine
+where the gateway is installed they are verified as they are. Elsewhere (CI, a dev box)
+they are verified with the install prefix pointed at this checkout's venv — everything
+else byte for byte the same.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from seaskin_gateway.core.gateway_config import load_gateway_config
+from support import ROOT
+
+DEPLOY = ROOT / "deploy"
+UNITS = sorted(DEPLOY.glob("*.service"))
+PREFIX = "/opt/seaskin/venv"
+
+
+def _units_for_this_machine(tmp_path: Path) -> list[Path]:
+    if Path(PREFIX, "bin", "seaskin-gateway").exists():
+        return UNITS
+    out = []
+    for unit in UNITS:
+        p = tmp_path / unit.name
+        p.write_text(unit.read_text().replace(PREFIX, sys.prefix))
+        out.append(p)
+    return out
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
+def test_systemd_analyze_verify_is_clean(tmp_path: Path) -> None:
+    assert len(UNITS) >= 3
+    units = _units_for_this_machine(tmp_path)
+    proc = subprocess.run(["systemd-analyze", "verify", *map(str, units)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.strip() == "" and proc.stderr.strip() == "", proc.stderr
+
+
+def _directives(unit: Path) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for line in unit.read_text().splitlines():
+        if m := re.match(r"^([A-Za-z]+)=(.*)$", line):
+            out.setdefault(m[1], []).append(m[2])
+    return out
+
+
+def test_gateway_unit_is_supervised_and_confined() -> None:
+    d = _directives(DEPLOY / "seaskin-gateway.service")
+    assert d["Type"] == ["notify"] and d["Restart"] == ["always"]
+    assert d["WatchdogSec"] and d["MemoryMax"] and d["CPUQuota"]
+    assert d["User"] == ["seaskin"] and d["StandardOutput"] == ["journal"]
+    assert d["NoNewPrivileges"] == ["yes"] and d["ProtectSystem"] == ["strict"]
+    assert "AF_CAN" in d["RestrictAddressFamilies"][0]
+    router = _directives(DEPLOY / "seaskin-router.service")
+    assert router["Restart"] == ["always"] and router["User"] == ["seaskin"]
+    can = (DEPLOY / "seaskin-can0.service").read_text()
+    assert "bitrate 1000000" in can
+
+
+def test_rov_config_loads(tmp_path: Path) -> None:
+    """The ROV config is valid for the gateway (with its /etc paths staged in tmp)."""
+    text = (DEPLOY / "rov.toml").read_text()
+    secrets = tmp_path / "etc" / "secrets"
+    secrets.mkdir(parents=True)
+    (secrets / "zenoh-gateway.json5").write_text("{}")
+    cfg_path = tmp_path / "rov.toml"
+    cfg_path.write_text(text.replace("/etc/seaskin/", f"{tmp_path}/etc/"))
+    cfg = load_gateway_config(cfg_path)
+    assert (cfg.bus.interface, cfg.bus.channel) == ("socketcan", "can0")
+    assert cfg.divelog.enabled and cfg.divelog.flush_s < 1.0
+    assert all(e.startswith("tls/") for e in cfg.zenoh.connect)
+    assert cfg.zenoh.config_file == secrets / "zenoh-gateway.json5"
+
+
+def test_install_script_parses() -> None:
+    proc = subprocess.run(["bash", "-n", str(DEPLOY / "install.sh")], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+def _labels(dockerfile: Path) -> dict[str, str]:
+    text = dockerfile.read_text().replace("\\\n", "")
+    out = {}
+    for m in re.finditer(r"^LABEL (\w+)=(?:'([^']*)'|\"([^\"]*)\")\s*$", text, re.M):
+        out[m[1]] = m[2] if m[2] is not None else m[3]
+    return out
+
+
+def test_blueos_extension_metadata() -> None:
+    import json
+    import tomllib
+
+    dockerfile = DEPLOY / "blueos" / "Dockerfile"
+    labels = _labels(dockerfile)
+    for name in ("version", "permissions", "authors", "company", "type", "tags", "readme",
+                 "links", "requirements"):
+        assert name in labels, f"BlueOS label {name!r} missing"
+    for name in ("permissions", "authors", "company", "tags", "links"):
+        json.loads(labels[name])  # BlueOS parses these as JSON
+    perms = json.loads(labels["permissions"])
+    assert perms["HostConfig"]["NetworkMode"] == "host"  # can0 and the vehicle's routers
+    assert labels["version"] == tomllib.loads((ROOT / "pyproject.toml").read_text())[
+        "project"]["version"]
+    text = dockerfile.read_text()
+    assert 'pip install --no-cache-dir ".[edge]"' in text  # edge install only, never torch
+    assert "[host]" not in text and "[dev]" not in text
+    blueos = tomllib.loads((DEPLOY / "blueos" / "blueos.toml").read_text())
+    assert blueos["bus"] == {"interface": "socketcan", "channel": "can0"}
