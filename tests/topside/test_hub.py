@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 from seaskin_gateway.core import schema
 from seaskin_host.topside.hub import Hub
 from seaskin_host.topside.view import build_view
@@ -25,19 +27,22 @@ def wrench(seq: int, fz: float, flags: frozenset[str] | set[str] = frozenset(),
 KEY = schema.key_wrench("rov", "f0")
 
 
-def test_full_rate_is_decimated_to_the_latest() -> None:
-    hub = Hub()
-    for seq in range(500):
+def test_full_rate_is_decimated_to_an_even_series_and_the_latest() -> None:
+    hub = Hub(series_hz=30.0)
+    for seq in range(500):  # one second of samples at 500 Hz, arriving in one burst
         hub.ingest(KEY, wrench(seq, seq * 0.1))
     out = hub.drain()
-    # the first sample is an event (a finger's first signature), then only the latest
-    assert [m.payload["seq"] for m in out] == [0, 499]
+    ts = [m.payload["t"] for m in out]
+    assert out[-1].payload["seq"] == 499  # the latest always
+    series = ts[:-1]
+    assert 29 <= len(series) <= 30
+    assert all(1 / 30 <= b - a < 1 / 30 + 1 / 500 + 1e-9 for a, b in itertools.pairwise(series))
     assert hub.drain() == []
     assert hub.counters().received == 500
 
 
 def test_a_single_flagged_sample_between_drains_is_kept() -> None:
-    hub = Hub()
+    hub = Hub(series_hz=1.0)  # a series point per second of samples: none in these 0.2 s
     hub.ingest(KEY, wrench(0, 0.0))
     hub.drain()
     for seq in range(1, 100):
@@ -49,7 +54,7 @@ def test_a_single_flagged_sample_between_drains_is_kept() -> None:
 
 
 def test_events_beyond_the_cap_are_counted_not_silently_lost() -> None:
-    hub = Hub(max_events=10)
+    hub = Hub(max_events=10, series_hz=1.0)
     for seq in range(40):
         hub.ingest(KEY, wrench(seq, 0.0, {"slip"} if seq % 2 else set()))
     out = hub.drain()
@@ -67,16 +72,19 @@ def test_foreign_and_bad_payloads_are_counted() -> None:
     assert (c.foreign_keys, c.bad_payloads, c.received) == (1, 2, 0)
 
 
-def test_view_marks_silence_stale_and_merges_status_flags() -> None:
+def test_view_marks_silence_stale_and_uses_status_flags_until_a_wrench() -> None:
     clock = Clock()
     hub = Hub(clock=clock)
-    hub.ingest(KEY, wrench(1, 5.0, {"contact"}, contact=True))
     hub.ingest(schema.key_status("rov", "f0"), schema.dumps(schema.status_payload(
-        vehicle="rov", finger="f0", node=0, contact=True, baseline="settled",
+        vehicle="rov", finger="f0", node=0, contact=False, baseline="settling",
         flags={"sensor_fault"}, skin=None, rate_hz=500)))
     [v] = build_view(hub.snapshot(), clock(), stale_after=1.0)
+    assert v.fingers[0].alarms == ("sensor_fault", "stale")  # no wrench yet
+    hub.ingest(KEY, wrench(1, 5.0, {"contact", "sensor_fault"}, contact=True))
+    [v] = build_view(hub.snapshot(), clock(), stale_after=1.0)
     [f] = v.fingers
-    assert (f.fz, f.contact, f.alarms, f.baseline) == (5.0, True, ("sensor_fault",), "settled")
+    assert (f.fz, f.contact, f.alarms, f.baseline) == (5.0, True, ("sensor_fault",),
+                                                       "settling")
     clock.t += 1.5
     [v] = build_view(hub.snapshot(), clock(), stale_after=1.0, vehicle_stale_after=3.0)
     assert v.fingers[0].alarms == ("sensor_fault", "stale")

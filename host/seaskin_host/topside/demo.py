@@ -180,7 +180,8 @@ def run_demo(opts: DemoOptions) -> int:
         say(f"python-can remote server on {can_channel}")
         probe = _Probe(router, vehicle)
         gateway = sup.start(ChildSpec("gateway", (tool("seaskin-gateway"), "run", "--config",
-                                                  str(config_path)), None))
+                                                  str(config_path)),
+                                        r"seaskin-gateway: running"))
         _await(probe.health, gateway, "gateway health on Zenoh", GATEWAY_READY_S)
         say(f"gateway {vehicle!r} up (pid {gateway.popen.pid}); MAVLink to {opts.mavlink}")
         sim_argv = [tool("seaskin-sim"), "stream", "--scenario", opts.scenario,

@@ -3,10 +3,13 @@
 Zenoh delivers every wrench and taxel sample at the gateway's full rate (500 Hz per
 finger); a display needs ~30 Hz. :class:`Hub` keeps the latest message per
 (vehicle, finger, topic) and hands out what changed since the last :meth:`Hub.drain`.
+Wrenches are also kept as a *series*, one per ``1/series_hz`` of sample time (the
+payload's ``t``), so a plot stays evenly sampled even when the gateway publishes in
+bursts.
 Decimation must never hide an alarm: a wrench whose flags or contact state differ from
 the previous one is queued as an *event* and delivered in order, as are every status,
-health and log message. Events beyond ``max_events`` between two drains are counted
-(``events_dropped``), never dropped silently.
+health and log message and every series point. Events beyond ``max_events`` between two
+drains are counted (``events_dropped``), never dropped silently.
 """
 
 from __future__ import annotations
@@ -77,9 +80,11 @@ class _Pending:
 class Hub:
     """Thread-safe: Zenoh callbacks :meth:`ingest`, the display side drains."""
 
-    def __init__(self, *, max_events: int = 2000,
+    def __init__(self, *, max_events: int = 2000, series_hz: float = 30.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self._lock = threading.Lock()
+        self._series_period = 1.0 / series_hz
+        self._series_t: dict[tuple[str, str], float] = {}
         self._clock = clock
         self._max_events = max_events
         self._latest: dict[Key, Message] = {}
@@ -115,6 +120,12 @@ class Hub:
                 if self._signature.get((vehicle, finger)) != sig:
                     self._signature[(vehicle, finger)] = sig
                     event = True
+                t = payload.get("t")
+                if isinstance(t, int | float):
+                    last = self._series_t.get((vehicle, finger))
+                    if event or last is None or not 0 <= t - last < self._series_period:
+                        self._series_t[(vehicle, finger)] = float(t)
+                        event = True
             if event:
                 if len(self._pending.events) >= self._max_events:
                     self._pending.events.popleft()

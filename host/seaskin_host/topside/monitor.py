@@ -21,7 +21,7 @@ def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: in
                 options: DisplayOptions, duration: float = 0.0) -> int:
     session = settings.open()
     try:
-        hub = Hub()
+        hub = Hub(series_hz=options.rate_hz)
         subscriber = subscribe(session, hub)
         dashboard = Dashboard(hub, functools.partial(send_command, session), skin, options)
         asyncio.run(_serve(dashboard, host, port, duration, settings.describe()))

@@ -123,7 +123,7 @@ class Supervisor:
         """Start ``spec`` and wait until it is ready (see :attr:`Child.match`)."""
         child = Child(spec, self.log_dir, self.env)
         self.children.append(child)
-        log.info("started %s (pid %d, process group %d)", spec.name, child.popen.pid,
+        log.debug("started %s (pid %d, process group %d)", spec.name, child.popen.pid,
                  child.pgid)
         child.wait_ready()
         return child

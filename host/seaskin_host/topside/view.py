@@ -90,9 +90,14 @@ def model_label(model: Any) -> str:
 def finger_view(vehicle: str, finger: str, wrench: Message | None, status: Message | None,
                 now: float, stale_after: float) -> FingerView:
     w = wrench.payload.get("filtered") if wrench is not None else None
-    alarms = set(alarms_of(wrench.payload)) if wrench is not None else set()
-    if status is not None:
-        alarms |= set(alarms_of(status.payload))
+    # The wrench's flags are the current ones; the 1 Hz status only stands in before
+    # the first wrench (e.g. a finger not streaming).
+    if wrench is not None:
+        alarms = set(alarms_of(wrench.payload))
+    elif status is not None:
+        alarms = set(alarms_of(status.payload))
+    else:
+        alarms = set()
     age = None if wrench is None else now - wrench.received
     if age is None or age > stale_after:
         alarms.add(STALE)

@@ -78,7 +78,9 @@ function onItem(item) {
 function onWrench(f, d) {
   f.wrench = d;
   f.lastRx = nowS();
-  const t = typeof d.t_pub === "number" ? d.t_pub : Date.now() / 1000;
+  // Plot against the sample's own time (evenly spaced even when published in bursts).
+  const t = typeof d.t === "number" ? d.t : typeof d.t_pub === "number" ? d.t_pub : Date.now() / 1000;
+  if (f.history.length && t < f.history[f.history.length - 1].t) f.history = [];  // clock reset
   f.history.push({ t, raw: d.raw || {}, filt: d.filtered || {} });
   const cutoff = t - display.window_s;
   let drop = 0;
@@ -89,10 +91,10 @@ function onWrench(f, d) {
 }
 
 function alarmsOf(f) {
+  // The wrench's flags are the current ones; the 1 Hz status stands in before it.
   const set = new Set();
-  for (const src of [f.wrench, f.status]) {
-    for (const flag of (src && src.flags) || []) if (flag !== "contact") set.add(flag);
-  }
+  const src = f.wrench || f.status;
+  for (const flag of (src && src.flags) || []) if (flag !== "contact") set.add(flag);
   if (f.lastRx === null || nowS() - f.lastRx > display.stale_after_s) set.add("stale");
   return [...set].sort();
 }
@@ -148,7 +150,9 @@ function renderVehicle(v) {
     setText(el, "rates", kv(h.rates_hz, " Hz", 0));
     const c = h.counters || {};
     setText(el, "dropped", `${c.dropped ?? "–"} dropped · ${c.bad_frames ?? 0} bad · ${c.duplicates ?? 0} dup`);
-    setText(el, "latency", kv(h.latency_ms, " ms", 2));
+    const lat = h.latency_ms || {};
+    const quantiles = Object.fromEntries(["p50", "p99", "max"].filter((k) => k in lat).map((k) => [k, lat[k]]));
+    setText(el, "latency", kv(Object.keys(quantiles).length ? quantiles : lat, " ms", 2));
     const m = h.model || {};
     setText(el, "model", [m.name, (m.sha256 || m.hash || "").slice(0, 12)].filter(Boolean).join(" ") || "–");
     setText(el, "uptime", uptime(h.uptime_s));
