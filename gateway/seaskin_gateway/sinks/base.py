@@ -25,6 +25,9 @@ class Sink:
 
     name = "sink"
 
+    def on_frames(self, msgs: Sequence[Any]) -> None:
+        """Every raw CAN frame received (python-can Messages)."""
+
     def on_wrenches(self, batch: WrenchBatch) -> None:
         """Every processed sample (full rate)."""
 

@@ -1,0 +1,1 @@
+"""The gateway's benchmarks (``seaskin-gateway bench``): offline replay and live latency."""

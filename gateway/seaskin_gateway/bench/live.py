@@ -1,0 +1,261 @@
+"""Live benchmark: a saturated ``remote`` bus → the gateway process → a Zenoh subscriber.
+
+Two runs of the same paced sender (:mod:`.pacer`, its own process; default 2 fingers ×
+1 kHz = 8,000 frames/s):
+
+1. **transport alone**: a plain python-can receiver takes the frames off the bus;
+   latency = time the sample's last frame arrives − time it left the sender;
+2. **gateway**: ``seaskin-gateway run`` (Zenoh client of a router in its own process,
+   MAVLink on, no dive log) and a Zenoh subscriber here; latency = time the wrench
+   arrives − time the sample's last frame left the sender.
+
+Wall clocks (``time.time()``) of processes on one machine are the same clock. The
+gateway's CPU share is its utime+stime over the streaming interval (``/proc``), its
+memory the resident set at the end (VmRSS) and its peak (VmHWM).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core import schema
+from ..core.errors import SeaskinError
+from ..zenoh_conf import client_settings
+
+
+@dataclass(frozen=True)
+class LiveFigures:
+    frames_per_s: float
+    transport_p50_ms: float
+    transport_p99_ms: float
+    transport_received: float  # share of samples whose last frame arrived
+    gateway_p50_ms: float
+    gateway_p99_ms: float
+    gateway_received: float  # share of samples whose wrench arrived
+    cpu_share: float  # of one core
+    rss_mb: float
+    peak_rss_mb: float
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait_port(port: int, proc: subprocess.Popen[Any], timeout: float = 30.0) -> None:
+    import socket
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SeaskinError(f"{proc.args!r} exited before opening port {port}")
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.05)  # polling a port: there is no event to await
+    raise SeaskinError(f"port {port} did not open within {timeout:g} s")
+
+
+def _wait_line(proc: subprocess.Popen[str], needle: str, timeout: float) -> None:
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            raise SeaskinError(f"{proc.args!r} exited before printing {needle!r}")
+        if needle in line:
+            return
+    raise SeaskinError(f"no {needle!r} from {proc.args!r} within {timeout:g} s")
+
+
+def _stop(proc: subprocess.Popen[Any]) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def _cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _mem_mb(pid: int) -> tuple[float, float]:
+    rss = hwm = 0.0
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            rss = int(line.split()[1]) / 1024
+        elif line.startswith("VmHWM:"):
+            hwm = int(line.split()[1]) / 1024
+    return rss, hwm
+
+
+def _pacer(channel: str, nodes: int, rate: float, seconds: float, out: Path,
+           ) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "seaskin_gateway.bench.pacer", "--channel",
+                             channel, "--nodes", str(nodes), "--rate", str(rate), "--seconds",
+                             str(seconds), "--out", str(out)],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
+                  rx_t: np.ndarray) -> np.ndarray:
+    """Per received sample: rx time − the latest send of that (node, seq) before it (s)."""
+    key_s = sends["node"] * 256 + sends["seq"]
+    t_s = sends["t_last"]
+    out = np.full(rx_t.shape[0], np.nan)
+    key_r = rx_node * 256 + rx_seq
+    for k in np.unique(key_r):
+        ts = np.sort(t_s[key_s == k])
+        sel = np.flatnonzero(key_r == k)
+        i = np.searchsorted(ts, rx_t[sel], side="right") - 1
+        ok = i >= 0
+        out[sel[ok]] = rx_t[sel[ok]] - ts[i[ok]]
+    return out
+
+
+def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: Path,
+                   ) -> tuple[np.ndarray, int]:
+    import can
+
+    from ..core.icd import load_icd
+
+    icd = load_icd()
+    bus = can.Bus(interface="remote", channel=channel)
+    got: list[tuple[int, int, float]] = []
+    stop = threading.Event()
+
+    def rx() -> None:
+        while not stop.is_set():
+            m = bus.recv(0.1)
+            if m is None:
+                continue
+            np_ = icd.taxel.get(m.arbitration_id)
+            if np_ is not None and np_[1] == 3:
+                got.append((np_[0], m.data[0], time.time()))
+
+    th = threading.Thread(target=rx, daemon=True)
+    th.start()
+    out = tmp / "transport.npz"
+    p = _pacer(channel, nodes, rate, seconds, out)
+    try:
+        _wait_line(p, "pacer: done", seconds * 3 + 60)
+        p.wait(30)
+        time.sleep(0.3)  # frames still in flight on loopback (no completion event exists)
+    finally:
+        stop.set()
+        th.join(5)
+        bus.shutdown()
+        _stop(p)
+    sends = np.load(out)
+    a = np.array(got) if got else np.zeros((0, 3))
+    lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
+    return lat, int(sends["t_last"].shape[0])
+
+
+def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Path,
+                    mav_port: int) -> Path:
+    fingers = "".join(f'[[finger]]\nname = "f{n}"\nnode = {n}\n' for n in range(nodes))
+    cfg = tmp / "bench.toml"
+    cfg.write_text(f'[gateway]\nvehicle = "bench"\n[bus]\ninterface = "remote"\n'
+                   f'channel = "{channel}"\n{fingers}[model]\npath = "{model}"\n'
+                   f'[filter]\nrate_hz = 1000.0\n[zenoh]\nmode = "client"\n'
+                   f'connect = ["{router}"]\n[mavlink]\nurl = "udpout:127.0.0.1:{mav_port}"\n')
+    return cfg
+
+
+def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
+             say: Any = print) -> LiveFigures:
+
+    gateway = str(Path(sys.executable).parent / "seaskin-gateway")
+    with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
+        tmp = Path(d)
+        can_port, z_port = _free_port(), _free_port()
+        channel = f"ws://127.0.0.1:{can_port}/"
+        router = f"tcp/127.0.0.1:{z_port}"
+        procs: list[subprocess.Popen[Any]] = []
+        try:
+            srv = subprocess.Popen([sys.executable, "-m", "can_remote", "-i", "virtual", "-c",
+                                    f"bench{can_port}", "-H", "127.0.0.1", "-p",
+                                    str(can_port)], stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL)
+            procs.append(srv)
+            _wait_port(can_port, srv)
+            say(f"live: transport alone, {nodes} × {rate:g} Hz × 4 frames for {seconds:g} s")
+            t_lat, n_sent = _transport_run(channel, nodes, rate, seconds, tmp)
+            rtr = subprocess.Popen([gateway, "router", "--listen", router],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            procs.append(rtr)
+            _wait_port(z_port, rtr)
+            cfg = _gateway_config(tmp, channel, router, nodes, model, _free_port())
+            gw = subprocess.Popen([gateway, "-q", "run", "--config", str(cfg)],
+                                  stdout=subprocess.PIPE, text=True)
+            procs.append(gw)
+            _wait_line(gw, "seaskin-gateway: running", 60)
+            session = client_settings([router]).open()
+            got: list[tuple[int, int, float]] = []
+            lock = threading.Lock()
+
+            def on_sample(sample: Any) -> None:
+                rx = time.time()
+                p = schema.loads(sample.payload.to_bytes())
+                with lock:
+                    got.append((p["node"], p["seq"], rx))
+
+            sub = session.declare_subscriber("seaskin/bench/gripper/*/wrench", on_sample)
+            say("live: through the gateway")
+            out = tmp / "gateway.npz"
+            pacer = _pacer(channel, nodes, rate, seconds, out)
+            procs.append(pacer)
+            _wait_line(pacer, "pacer: streaming", 120)
+            cpu0, w0 = _cpu_s(gw.pid), time.monotonic()
+            _wait_line(pacer, "pacer: done", seconds * 3 + 60)
+            cpu1, w1 = _cpu_s(gw.pid), time.monotonic()
+            rss, hwm = _mem_mb(gw.pid)
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline:  # let in-flight wrenches arrive
+                with lock:
+                    if len(got) >= n_sent:
+                        break
+                time.sleep(0.05)
+            sub.undeclare()
+            session.close()
+            pacer.wait(30)
+            sends = np.load(out)
+            with lock:
+                a = np.array(got) if got else np.zeros((0, 3))
+            g_lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
+        finally:
+            for p in reversed(procs):
+                _stop(p)
+    t_ok = t_lat[np.isfinite(t_lat)] * 1e3
+    g_ok = g_lat[np.isfinite(g_lat)] * 1e3
+    n_total = float(sends["t_last"].shape[0])
+
+    def pct(x: np.ndarray, q: float) -> float:
+        return float(np.percentile(x, q)) if x.size else float("nan")
+
+    return LiveFigures(frames_per_s=nodes * rate * 4,
+                       transport_p50_ms=pct(t_ok, 50), transport_p99_ms=pct(t_ok, 99),
+                       transport_received=t_ok.size / max(1, n_sent),
+                       gateway_p50_ms=pct(g_ok, 50), gateway_p99_ms=pct(g_ok, 99),
+                       gateway_received=g_ok.size / max(1.0, n_total),
+                       cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0), rss_mb=rss,
+                       peak_rss_mb=hwm)

@@ -1,0 +1,82 @@
+"""Run the gateway live: CAN (any python-can interface) → wrenches → Zenoh, MAVLink, dive log.
+
+Prints one line ``seaskin-gateway: running …`` when it is up, and on SIGINT/SIGTERM
+stops, flushes and closes the dive log, and prints its final counters as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import signal
+import threading
+from pathlib import Path
+
+NAME = "run"
+HELP = "run the live gateway from a config file"
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="gateway config (default: the demo's)")
+    parser.add_argument("--model", type=Path, help="model folder (overrides [model] path)")
+    parser.add_argument("--interface", help="override [bus] interface")
+    parser.add_argument("--channel", help="override [bus] channel")
+    parser.add_argument("--divelog", type=Path, metavar="DIR",
+                        help="write the dive log into DIR (enables [divelog])")
+    parser.add_argument("--duration", type=float, default=0.0,
+                        help="stop after this many seconds (0: until signalled)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..bus import open_bus
+    from ..core.gateway_config import load_gateway_config
+    from ..engine import build_engine
+    from ..service import GatewayService
+    from ..sinks.base import Sink
+
+    cfg = load_gateway_config(args.config).with_model(args.model)
+    if args.interface or args.channel:
+        cfg = dataclasses.replace(cfg, bus=dataclasses.replace(
+            cfg.bus, interface=args.interface or cfg.bus.interface,
+            channel=args.channel or cfg.bus.channel))
+    if args.divelog:
+        cfg = dataclasses.replace(cfg, divelog=dataclasses.replace(
+            cfg.divelog, enabled=True, folder=args.divelog))
+    engine = build_engine(cfg)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    bus = open_bus(cfg)
+    sinks: list[Sink] = []
+    service = GatewayService(engine, bus, sinks)
+    try:
+        if cfg.zenoh.enabled:
+            from ..sinks.zenoh_sink import ZenohSink
+
+            sinks.append(ZenohSink(cfg, service.handle_command))
+        if cfg.mavlink.enabled:
+            from ..sinks.mavlink_sink import MavlinkSink
+
+            sinks.append(MavlinkSink(cfg, service.tare_for_mavlink))
+        if cfg.divelog.enabled:
+            from ..sinks.divelog import DiveLog
+
+            sinks.append(DiveLog(cfg))
+        service.sinks = sinks
+        outs = [f"zenoh {cfg.zenoh.mode} {','.join(cfg.zenoh.connect)}"
+                if cfg.zenoh.enabled else "",
+                f"mavlink {cfg.mavlink.url}" if cfg.mavlink.enabled else "",
+                f"divelog {cfg.divelog.folder}" if cfg.divelog.enabled else ""]
+        print(f"seaskin-gateway: running: vehicle {cfg.vehicle}, bus {cfg.bus.interface} "
+              f"{cfg.bus.channel}, {len(cfg.fingers)} fingers, model "
+              f"{engine.estimator.card.name} ({engine.estimator.sha256[:12]}); "
+              + "; ".join(o for o in outs if o), flush=True)
+        service.run(stop, args.duration or None)
+    finally:
+        service.close()
+        bus.shutdown()
+    print(json.dumps({"stopped": True, **service.counters()}), flush=True)
+    return 0

@@ -1,0 +1,265 @@
+"""The live gateway: a python-can bus in, the pure pipeline, the sinks out.
+
+One loop in one thread owns the bus and the pipeline. Commands (Zenoh queryable,
+MAVLink COMMAND_LONG) enter through :meth:`GatewayService.handle_command`, which takes
+the same lock, so a tare never lands in the middle of a batch. Frames to the skins
+(SKIN_CMD) are queued and sent by the loop.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .core import schema
+from .core.alarms import AlarmEdges
+from .core.flags import names
+from .core.framebatch import FrameBatch
+from .core.types import Command, SkinError
+from .engine import Engine
+from .sinks.base import Alarm, Sink
+
+log = logging.getLogger(__name__)
+_MAX_BATCH = 2048  # frames taken off the bus per loop turn
+_SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
+_MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
+
+
+class GatewayService:
+    def __init__(self, engine: Engine, bus: Any, sinks: Sequence[Sink]) -> None:
+        self.engine = engine
+        self.cfg = engine.cfg
+        self.bus = bus
+        self.sinks = list(sinks)
+        self.lock = threading.RLock()
+        self.alarms = AlarmEdges({f.node: f.name for f in self.cfg.fingers})
+        self.started = time.monotonic()
+        self._outbox: deque[tuple[int, bytes]] = deque()
+        self._latency: list[float] = []
+        self._period_samples: dict[int, int] = {}
+        self._period_frames = 0
+        self._last_period = time.monotonic()
+        self._rates: dict[str, float] = {}
+        self._next_health = 0.0
+        self._next_status = 0.0
+        self._last_status_sent = 0.0
+        self._status_sig: dict[str, tuple[Any, ...]] = {}
+        self._bus_offset = 0.0  # bus clock − wall clock, from the latest frame
+        self.published = 0
+        self.send_errors = 0
+
+    # -- the loop -----------------------------------------------------------------------
+    def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        end = None if not duration_s else time.monotonic() + duration_s
+        recv = self.bus.recv
+        while not stop.is_set() and (end is None or time.monotonic() < end):
+            msg = recv(timeout=0.02)
+            msgs = []
+            if msg is not None:
+                msgs.append(msg)
+                for _ in range(_MAX_BATCH - 1):
+                    m = recv(timeout=0.0)
+                    if m is None:
+                        break
+                    msgs.append(m)
+            with self.lock:
+                if msgs:
+                    self.process(msgs)
+                self.periodic(time.monotonic())
+
+    def process(self, msgs: Sequence[Any]) -> None:
+        eng = self.engine
+        for s in self.sinks:
+            s.on_frames(msgs)
+        self._period_frames += len(msgs)
+        self._bus_offset = float(msgs[-1].timestamp) - time.time()
+        eng.assembler.push_batch(FrameBatch.from_messages(msgs), eng.decoder)
+        statuses = eng.assembler.take_status()
+        if statuses:
+            eng.pipeline.push_status(statuses)
+        depth = eng.assembler.take_depth()
+        if depth:
+            eng.pipeline.push_depth(depth)
+            for s in self.sinks:
+                s.on_depth(depth)
+        samples = eng.assembler.take_arrays()
+        if len(samples) == 0:
+            return
+        batch = eng.pipeline.process(samples)
+        for s in self.sinks:
+            s.on_wrenches(batch)
+        self.published += len(batch)
+        now = time.time() + self._bus_offset
+        self._latency.extend((now - batch.t).tolist())
+        for node in batch.node.tolist():
+            self._period_samples[node] = self._period_samples.get(node, 0) + 1
+        for kind, finger, text in self.alarms.update(batch):
+            log.warning("alarm: %s", text)
+            alarm = Alarm(kind, finger, text, _SEVERITY.get(kind, 4))
+            for s in self.sinks:
+                s.on_alarm(alarm)
+
+    def periodic(self, now: float) -> None:
+        while self._outbox:
+            fid, data = self._outbox.popleft()
+            self._send(fid, data)
+        if now >= self._next_health:
+            self._update_rates(now)
+            h = self.health()
+            for s in self.sinks:
+                s.on_health(h)
+            self._next_health = now + self.cfg.zenoh.health_period_s
+        statuses = self.statuses()
+        changed = any(self._status_sig.get(st["finger"]) != _sig(st) for st in statuses)
+        if now >= self._next_status or (changed and now - self._last_status_sent
+                                        >= _MIN_STATUS_GAP_S):
+            for st in statuses:
+                self._status_sig[st["finger"]] = _sig(st)
+            for s in self.sinks:
+                s.on_status(statuses)
+            self._next_status = now + self.cfg.zenoh.status_period_s
+            self._last_status_sent = now
+        for s in self.sinks:
+            s.poll(now)
+
+    def _send(self, fid: int, data: bytes) -> None:
+        import can
+
+        try:
+            self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+        except can.CanError as exc:
+            self.send_errors += 1
+            log.warning("cannot send 0x%03X: %s", fid, exc)
+
+    # -- state for health and status ----------------------------------------------------
+    def _update_rates(self, now: float) -> None:
+        dt = now - self._last_period
+        if dt <= 0:
+            return
+        rates = {"frames": self._period_frames / dt}
+        total = 0
+        for f in self.cfg.fingers:
+            n = self._period_samples.get(f.node, 0)
+            rates[f.name] = n / dt
+            total += n
+        rates["samples"] = total / dt
+        self._rates = rates
+        self._period_frames = 0
+        self._period_samples = {}
+        self._last_period = now
+
+    def _latency_ms(self) -> dict[str, float]:
+        lat = np.asarray(self._latency[-20000:]) * 1000.0
+        self._latency = []
+        if lat.size == 0:
+            return {}
+        return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+                "max": float(lat.max()), "n": float(lat.size)}
+
+    def counters(self) -> dict[str, int]:
+        c = self.engine.assembler.counters().as_dict()
+        c["unconfigured_samples"] = self.engine.pipeline.unconfigured
+        c["published"] = self.published
+        c["send_errors"] = self.send_errors
+        return c
+
+    def health(self) -> dict[str, Any]:
+        est = self.engine.estimator
+        return schema.health_payload(
+            vehicle=self.cfg.vehicle, uptime_s=time.monotonic() - self.started,
+            counters=self.counters(), rates_hz=self._rates, latency_ms=self._latency_ms(),
+            model={"name": est.card.name, "sha256": est.sha256, "file": str(est.model_path)},
+            alarms=self.alarms.current())
+
+    def statuses(self) -> list[dict[str, Any]]:
+        pipe = self.engine.pipeline
+        now_bus = time.time() + self._bus_offset
+        out = []
+        for f in pipe.fingers:
+            st = f.status
+            skin = None if st is None else {
+                "uptime_ms": st.uptime_ms, "sample_rate_hz": st.sample_rate_hz,
+                "fw_version": st.fw_version,
+                "errors": [str(e.name).lower() for e in SkinError if e and st.errors & e]}
+            state = f.baseline.state
+            if state == "settled" and pipe.depth.transient_now(now_bus):
+                state = "settling"
+            out.append(schema.status_payload(
+                vehicle=self.cfg.vehicle, finger=f.cfg.name, node=f.cfg.node,
+                contact=f.baseline.contact, baseline=state,
+                flags=names(pipe.current_flags(f, now_bus)), skin=skin,
+                rate_hz=self._rates.get(f.cfg.name, 0.0)))
+        return out
+
+    # -- commands -----------------------------------------------------------------------
+    def handle_command(self, req: dict[str, Any]) -> dict[str, Any]:
+        """A ``command_request`` → a ``command_reply`` (thread-safe)."""
+        cmd = req.get("command")
+        finger = req.get("finger")
+        args = req.get("args") or {}
+        if cmd not in schema.COMMANDS:
+            return schema.command_reply(ok=False, result="error",
+                                        reason=f"unknown command {cmd!r}; one of "
+                                               f"{', '.join(schema.COMMANDS)}")
+        if finger is not None and self.cfg.finger_by_name(str(finger)) is None:
+            return schema.command_reply(ok=False, result="error",
+                                        reason=f"no finger {finger!r}; fingers: "
+                                        + ", ".join(f.name for f in self.cfg.fingers))
+        with self.lock:
+            if cmd == "tare":
+                return self._tare(finger)
+            if cmd == "status":
+                return schema.command_reply(ok=True, result="applied", health=self.health(),
+                                            status=self.statuses())
+            nodes = [f.node for f in self.cfg.fingers if finger is None or f.name == finger]
+            if cmd == "set_rate":
+                try:
+                    rate = int(args.get("rate_hz") or 0)
+                except (TypeError, ValueError):
+                    rate = 0
+                if not 1 <= rate <= 2000:
+                    return schema.command_reply(ok=False, result="error",
+                                                reason="set_rate needs args.rate_hz in 1..2000")
+                code, arg = Command.SET_SAMPLE_RATE, rate
+            else:
+                code = Command.START_STREAMING if cmd == "start" else Command.STOP_STREAMING
+                arg = 0
+            for node in nodes:
+                self._outbox.append(self.engine.icd.encode_cmd(node, code, arg))
+            return schema.command_reply(ok=True, result="applied",
+                                        reason=f"{code.name} sent to nodes {nodes}")
+
+    def _tare(self, finger: str | None) -> dict[str, Any]:
+        results = self.engine.pipeline.tare(finger)
+        ok = all(r.applied for r in results.values())
+        reason = "; ".join(f"{name}: {r.reason}" for name, r in results.items()
+                           if not r.applied)
+        detail = {name: {"applied": r.applied, "reason": r.reason,
+                         "baseline_v": list(r.baseline_v)} for name, r in results.items()}
+        if ok:
+            log.info("tare applied: %s", ", ".join(results))
+        else:
+            log.warning("tare refused: %s", reason)
+        return schema.command_reply(ok=ok, result="applied" if ok else "refused",
+                                    reason=reason, fingers=detail)
+
+    def tare_for_mavlink(self, finger: str | None) -> tuple[bool, str]:
+        reply = self._tare(finger)
+        return bool(reply["ok"]), str(reply["reason"])
+
+    def close(self) -> None:
+        for s in self.sinks:
+            try:
+                s.close()
+            except Exception:
+                log.exception("closing %s", s.name)
+
+
+def _sig(status: dict[str, Any]) -> tuple[Any, ...]:
+    return (status["contact"], status["baseline"], tuple(status["flags"]))

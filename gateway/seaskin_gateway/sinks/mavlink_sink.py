@@ -1,0 +1,156 @@
+"""MAVLink 2 for the tether (decimated): HEARTBEAT, DEBUG_VECT + NAMED_VALUE_FLOAT per
+finger (so QGroundControl's MAVLink Inspector and Cockpit show them), GRIP_WRENCH (the
+seaskin dialect, everything), STATUSTEXT alarms (rate-limited), COMMAND_LONG tare.
+
+* HEARTBEAT every ``heartbeat_s``: type MAV_TYPE_ONBOARD_CONTROLLER, autopilot
+  MAV_AUTOPILOT_INVALID, state ACTIVE; system/component ids from ``[mavlink]``.
+* Per finger at most ``rate_hz`` (default 10 Hz), the newest sample: DEBUG_VECT
+  ``<finger>_F`` (x, y, z = filtered fx, fy, fz in N), NAMED_VALUE_FLOAT ``<finger>_tz``
+  (filtered τz in N·m), GRIP_WRENCH (raw and filtered, flags, depth).
+* STATUSTEXT per alarm, at most one per (kind, finger) every ``alarm_interval_s``;
+  overload and sensor faults are MAV_SEVERITY_WARNING, slip MAV_SEVERITY_NOTICE.
+* COMMAND_LONG MAV_CMD_USER_1 (31010) addressed to our ids (or broadcast): tare;
+  param1 = finger node, or −1 / NaN for all. Answered by COMMAND_ACK: ACCEPTED, or
+  TEMPORARILY_REJECTED with a STATUSTEXT giving the reason (e.g. in contact).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+from ..core.gateway_config import GatewayConfig
+from ..core.pipeline import WrenchBatch
+from ..mavlink import dialect
+from .base import Alarm, Sink
+
+log = logging.getLogger(__name__)
+MAV_CMD_TARE = 31010  # MAV_CMD_USER_1
+TareHandler = Callable[[str | None], tuple[bool, str]]
+
+
+def connect(url: str, system_id: int, component_id: int) -> Any:
+    """A pymavlink connection speaking the seaskin dialect (MAVLink 2)."""
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    mod = dialect.load()
+    conn = mavutil.mavlink_connection(url, source_system=system_id,
+                                      source_component=component_id, autoreconnect=True)
+    conn.mav = mod.MAVLink(conn, srcSystem=system_id, srcComponent=component_id)
+    conn.mav.robust_parsing = True
+    return conn
+
+
+class MavlinkSink(Sink):
+    name = "mavlink"
+
+    def __init__(self, cfg: GatewayConfig, tare: TareHandler) -> None:
+        m = cfg.mavlink
+        self.cfg = cfg
+        self.tare = tare
+        self.mod = dialect.load()
+        try:
+            self.conn = connect(m.url, m.system_id, m.component_id)
+        except Exception as exc:
+            from ..core.errors import ConfigError
+
+            raise ConfigError(cfg.source, "mavlink.url", f"cannot open {m.url!r}: {exc}"
+                              ) from None
+        self.mav = self.conn.mav
+        self._period = 1.0 / m.rate_hz
+        self._last_sent: dict[int, float] = {}
+        self._last_alarm: dict[tuple[str, str], float] = {}
+        self._next_heartbeat = 0.0
+        self._t0 = time.monotonic()
+        self._names = {f.node: f.name for f in cfg.fingers}
+        self._nodes = {f.name: f.node for f in cfg.fingers}
+        self.sent = 0
+
+    def _boot_ms(self) -> int:
+        return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
+
+    def on_wrenches(self, batch: WrenchBatch) -> None:
+        if len(batch) == 0:
+            return
+        now = time.monotonic()
+        nodes = batch.node
+        for node, name in self._names.items():
+            if now - self._last_sent.get(node, -math.inf) < self._period:
+                continue
+            idx = (nodes == node).nonzero()[0]
+            if idx.size == 0:
+                continue
+            i = int(idx[-1])
+            self._last_sent[node] = now
+            self._send(name, node, batch, i)
+
+    def _send(self, name: str, node: int, b: WrenchBatch, i: int) -> None:
+        w = [float(x) for x in b.wrench[i]]
+        wf = [float(x) for x in b.wrench_filtered[i]]
+        t_us = max(0, int(float(b.t[i]) * 1e6))
+        mav = self.mav
+        mav.debug_vect_send(f"{name[:8]}_F".encode(), t_us, wf[0], wf[1], wf[2])
+        mav.named_value_float_send(self._boot_ms(), f"{name[:7]}_tz".encode(), wf[3])
+        mav.grip_wrench_send(t_us, node, int(b.seq[i]) & 0xFF, int(b.flags[i]) & 0xFFFF,
+                             w[0], w[1], w[2], w[3], wf[0], wf[1], wf[2], wf[3],
+                             float(b.depth_pa[i]))
+        self.sent += 3
+
+    def on_alarm(self, alarm: Alarm) -> None:
+        now = time.monotonic()
+        key = (alarm.kind, alarm.finger)
+        if now - self._last_alarm.get(key, -math.inf) < self.cfg.mavlink.alarm_interval_s:
+            return
+        self._last_alarm[key] = now
+        self._statustext(alarm.severity, alarm.text)
+
+    def _statustext(self, severity: int, text: str) -> None:
+        self.mav.statustext_send(severity, f"seaskin: {text}"[:50].encode())
+
+    def poll(self, now: float) -> None:
+        if now >= self._next_heartbeat:
+            m = self.mod
+            self.mav.heartbeat_send(m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID,
+                                    0, 0, m.MAV_STATE_ACTIVE)
+            self._next_heartbeat = now + self.cfg.mavlink.heartbeat_s
+        for _ in range(64):  # bounded: never starve the sample loop
+            try:
+                msg = self.conn.recv_msg()
+            except OSError:
+                return
+            if msg is None:
+                return
+            if msg.get_type() == "COMMAND_LONG":
+                self._command(msg)
+
+    def _command(self, msg: Any) -> None:
+        m = self.mod
+        ours = (msg.target_system in (0, self.cfg.mavlink.system_id)
+                and msg.target_component in (0, self.cfg.mavlink.component_id))
+        if not ours:
+            return
+        if msg.command != MAV_CMD_TARE:
+            self.mav.command_ack_send(msg.command, m.MAV_RESULT_UNSUPPORTED, 0, 0,
+                                      msg.get_srcSystem(), msg.get_srcComponent())
+            return
+        p1 = msg.param1
+        finger = None if (math.isnan(p1) or p1 < 0) else self._names.get(int(p1))
+        if finger is None and not (math.isnan(p1) or p1 < 0):
+            ok, reason = False, f"no finger on node {int(p1)}"
+        else:
+            ok, reason = self.tare(finger)
+        result = m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED
+        self.mav.command_ack_send(MAV_CMD_TARE, result, 0, 0, msg.get_srcSystem(),
+                                  msg.get_srcComponent())
+        if not ok:
+            self._statustext(m.MAV_SEVERITY_WARNING, f"tare refused: {reason}")
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.conn.close()

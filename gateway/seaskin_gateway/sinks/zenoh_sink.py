@@ -1,0 +1,137 @@
+"""Zenoh: every wrench and taxel vector at full rate, status, depth and health, and the
+command queryable. Keys and payloads are :mod:`seaskin_gateway.core.schema`'s.
+
+The queryable ``seaskin/<vehicle>/gateway/command`` takes a ``command_request`` JSON
+payload (or, without payload, the selector parameters ``command=…;finger=…;rate_hz=…``)
+and replies one ``command_reply``. Commands are handed to ``handler`` (the service's
+thread-safe command entry) from Zenoh's thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from ..core import schema
+from ..core.depth import depth_m
+from ..core.flags import names
+from ..core.gateway_config import GatewayConfig
+from ..core.pipeline import WrenchBatch
+from ..core.types import DepthReading
+from ..zenoh_conf import ZenohSettings
+from .base import Sink
+
+log = logging.getLogger(__name__)
+CommandHandler = Callable[[dict[str, Any]], dict[str, Any]]
+
+
+class ZenohSink(Sink):
+    name = "zenoh"
+
+    def __init__(self, cfg: GatewayConfig, handler: CommandHandler) -> None:
+        import zenoh
+
+        z = cfg.zenoh
+        self.cfg = cfg
+        self.vehicle = cfg.vehicle
+        self.handler = handler
+        self.settings = ZenohSettings(z.config_file, z.mode, z.connect, z.listen)
+        self.session = self.settings.open()
+        dec = self.session.declare_publisher
+        cc = zenoh.CongestionControl.BLOCK  # nothing dropped silently
+        self._wrench = {f.node: dec(schema.key_wrench(cfg.vehicle, f.name), express=True,
+                                    congestion_control=cc) for f in cfg.fingers}
+        self._taxels = ({f.node: dec(schema.key_taxels(cfg.vehicle, f.name), express=True,
+                                     congestion_control=cc) for f in cfg.fingers}
+                        if z.publish_taxels else {})
+        self._status = {f.name: dec(schema.key_status(cfg.vehicle, f.name))
+                        for f in cfg.fingers}
+        self._depth = dec(schema.key_depth(cfg.vehicle))
+        self._health = dec(schema.key_health(cfg.vehicle))
+        self._finger = {f.node: f for f in cfg.fingers}
+        self._taxel_names = {f.node: list(f.skin.taxel_names) for f in cfg.fingers}
+        self._queryable = self.session.declare_queryable(schema.key_command(cfg.vehicle),
+                                                         self._on_query)
+        self.published = 0
+
+    # -- publishing ---------------------------------------------------------------------
+    def on_wrenches(self, batch: WrenchBatch) -> None:
+        if len(batch) == 0:
+            return
+        now = time.time()
+        v = self.vehicle
+        node = batch.node.tolist()
+        seq = batch.seq.tolist()
+        t = batch.t.tolist()
+        w = batch.wrench.tolist()
+        wf = batch.wrench_filtered.tolist()
+        fl = batch.flags.tolist()
+        contact = batch.contact.tolist()
+        tax = batch.taxel_v.tolist() if self._taxels else None
+        sat = batch.saturated.tolist() if self._taxels else None
+        for i in range(len(node)):
+            f = self._finger[node[i]]
+            self._wrench[node[i]].put(schema.dumps(schema.wrench_payload(
+                vehicle=v, finger=f.name, node=node[i], seq=seq[i], t=t[i], t_pub=now,
+                raw=w[i], filtered=wf[i], flags=names(fl[i]), contact=contact[i],
+                frame_id=f.frame_id)))
+            if tax is not None and sat is not None:
+                self._taxels[node[i]].put(schema.dumps(schema.taxels_payload(
+                    vehicle=v, finger=f.name, node=node[i], seq=seq[i], t=t[i],
+                    names=self._taxel_names[node[i]], taxel_v=tax[i], saturated=sat[i])))
+        self.published += len(node)
+
+    def on_depth(self, readings: Sequence[DepthReading]) -> None:
+        for r in readings:
+            self._depth.put(schema.dumps(schema.depth_payload(
+                vehicle=self.vehicle, t=r.timestamp, pressure_pa=r.pressure_pa,
+                depth_m=depth_m(r.pressure_pa), temperature_c=r.temperature_c,
+                sensor_fault=r.sensor_fault)))
+
+    def on_status(self, statuses: Sequence[Mapping[str, Any]]) -> None:
+        for s in statuses:
+            pub = self._status.get(str(s["finger"]))
+            if pub is not None:
+                pub.put(schema.dumps(s))
+
+    def on_health(self, health: Mapping[str, Any]) -> None:
+        self._health.put(schema.dumps(health))
+
+    # -- commands -----------------------------------------------------------------------
+    def _on_query(self, query: Any) -> None:
+        try:
+            request = _request(query)
+            reply = self.handler(request)
+        except ValueError as exc:
+            reply = schema.command_reply(ok=False, result="error", reason=str(exc))
+        except Exception as exc:  # a reply must always go back
+            log.exception("command failed")
+            reply = schema.command_reply(ok=False, result="error", reason=f"internal: {exc}")
+        try:
+            query.reply(schema.key_command(self.vehicle), schema.dumps(reply))
+        except Exception:
+            log.exception("cannot reply to a command query")
+
+    def close(self) -> None:
+        try:
+            self._queryable.undeclare()
+        finally:
+            self.session.close()
+
+
+def _request(query: Any) -> dict[str, Any]:
+    payload = query.payload
+    if payload is not None and len(payload.to_bytes()):
+        try:
+            req = schema.loads(payload.to_bytes())
+        except ValueError as exc:
+            raise ValueError(f"bad command payload: {exc}") from None
+        return req
+    params = dict(query.parameters.items()) if hasattr(query.parameters, "items") else {}
+    if "command" not in params:
+        raise ValueError("no command: send a command_request payload or ?command=…")
+    cmd = params.pop("command")
+    finger = params.pop("finger", None)
+    return schema.command_request(cmd, finger, **params)
