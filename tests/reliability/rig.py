@@ -62,7 +62,7 @@ class Proc:
         self.err: list[str] = []
         self._lines: queue.Queue[str] = queue.Queue()
         for stream, sink, q in ((self.popen.stdout, self.out, self._lines),
-                                (self.popen.stderr, self.err, None)):
+                                (self.popen.stderr, self.err, self._lines)):
             threading.Thread(target=self._pump, args=(stream, sink, q), daemon=True).start()
 
     @staticmethod
@@ -77,7 +77,8 @@ class Proc:
     def pid(self) -> int:
         return self.popen.pid
 
-    def wait_line(self, start: str, timeout: float = 60.0) -> str:
+    def wait_line(self, text: str, timeout: float = 60.0) -> str:
+        """The first line (stdout or stderr) containing ``text``."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             try:
@@ -86,9 +87,9 @@ class Proc:
                 if self.popen.poll() is not None and self._lines.empty():
                     break
                 continue
-            if line.startswith(start):
+            if text in line:
                 return line
-        raise AssertionError(f"{self.args[0]} never printed {start!r}; rc "
+        raise AssertionError(f"{self.args[0]} never printed {text!r}; rc "
                              f"{self.popen.poll()}; stderr: {''.join(self.err)[-2000:]}")
 
     def stop(self, timeout: float = 15.0) -> int:
