@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import csv
-import subprocess
 
 import numpy as np
 from seaskin_gateway.core.features import feature_map
 from seaskin_host.ablation.configs import CONFIGURATIONS, by_name
 from seaskin_host.ablation.study import AblationRow, check_pattern
+from seaskin_host.cli import main
 from seaskin_host.dataset.store import save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
 from seaskin_host.training.metrics import score
-from support import script
 
 NAMES = ("N1", "N2", "L", "R", "L'", "R'", "D")
 
@@ -52,19 +51,17 @@ def test_pattern_check_reports_what_fails() -> None:
     assert "Normal only 0.6000" in checks["Off-axis only"].detail
 
 
-def test_ablate_command_writes_the_table(tmp_path) -> None:
-    save_dataset(synthetic_dataset(loads=40, per_load=10, seed=3), tmp_path / "ds")
-    out = subprocess.run([script("seaskin-host"), "ablate", "--data", str(tmp_path / "ds"),
-                          "--csv", str(tmp_path / "t.csv"), "--only", "Distal only",
-                          "--only", "All", "--epochs", "3", "--no-progress"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
+def test_ablate_command_writes_the_table(tmp_path, capsys) -> None:
+    save_dataset(synthetic_dataset(loads=30, per_load=10, seed=3), tmp_path / "ds")
+    assert main(["ablate", "--data", str(tmp_path / "ds"), "--csv", str(tmp_path / "t.csv"),
+                 "--only", "Distal only", "--only", "All", "--epochs", "3",
+                 "--no-progress"]) == 0
+    out = capsys.readouterr().out
     with open(tmp_path / "t.csv", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     assert [r["configuration"] for r in rows] == ["Distal only", "All"]
     assert rows[0]["published_r2_fy"] == "0.918" and rows[1]["published_r2_tz"] == "0.995"
     assert float(rows[1]["r2_mean"]) > float(rows[0]["r2_mean"])
-    assert "Distal only" in out.stdout and "0.918" in out.stdout
-    bad = subprocess.run([script("seaskin-host"), "ablate", "--data", str(tmp_path / "ds"),
-                          "--only", "Nothing"], capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2 and "choose from" in bad.stderr
+    assert "Distal only" in out and "0.918" in out
+    assert main(["ablate", "--data", str(tmp_path / "ds"), "--only", "Nothing"]) == 2
+    assert "choose from" in capsys.readouterr().err

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import can
@@ -11,6 +10,7 @@ import pytest
 from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.features import feature_map
 from seaskin_gateway.core.icd import load_icd
+from seaskin_host.cli import main
 from seaskin_host.dataset.build import (
     BuildConfig,
     Reference,
@@ -21,12 +21,12 @@ from seaskin_host.dataset.build import (
 )
 from seaskin_host.dataset.store import load_dataset
 from seaskin_host.dataset.synthetic import synthetic_traces
-from support import script
 
 NAMES = ("N1", "N2", "L", "R", "L'", "R'", "D")
 
 
-def write_run(folder: Path, series: TaxelSeries, ref: Reference, drop_every: int = 0) -> None:
+def write_run(folder: Path, series: TaxelSeries, ref: Reference,
+              drop: range = range(0)) -> None:
     """The taxel series as a BLF of TAXEL frames (through the ICD) and a reference CSV."""
     icd = load_icd()
     fm = feature_map()
@@ -36,7 +36,7 @@ def write_run(folder: Path, series: TaxelSeries, ref: Reference, drop_every: int
     with can.BLFWriter(str(folder / "taxels.blf")) as w:
         for i, (t, c) in enumerate(zip(series.t.tolist(), counts.tolist(), strict=True)):
             frames = icd.encode_sample(0, i % 256, c)
-            if drop_every and i % drop_every == 0:
+            if i in drop:
                 frames = frames[1:]  # an incomplete sample: dropped by the assembler
             for fid, data in frames:
                 w.on_message_received(can.Message(timestamp=t, arbitration_id=fid, data=data,
@@ -66,23 +66,21 @@ def test_build_keeps_every_settled_load_with_its_baseline_removed(tmp_path) -> N
     assert ds.summary["assembly"]["dropped"] == 0
 
 
-def test_build_command_and_reasons(tmp_path) -> None:
+def test_build_command_and_reasons(tmp_path, capsys) -> None:
     series, ref, _ = synthetic_traces(loads=4, seed=1)
-    write_run(tmp_path / "run", series, ref, drop_every=997)
-    out = subprocess.run([script("seaskin-host"), "dataset", "build",
-                          "--taxels", str(tmp_path / "run" / "taxels.blf"),
-                          "--reference", str(tmp_path / "run" / "reference.csv"),
-                          "--out", str(tmp_path / "ds"), "--per-load", "20", "--plot"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
+    write_run(tmp_path / "run", series, ref, drop=range(2900, 2910))  # in load 1's hold
+    assert main(["dataset", "build", "--taxels", str(tmp_path / "run" / "taxels.blf"),
+                 "--reference", str(tmp_path / "run" / "reference.csv"),
+                 "--out", str(tmp_path / "ds"), "--per-load", "20", "--plot"]) == 0
+    out = capsys.readouterr().out
     ds = load_dataset(tmp_path / "ds")
-    kept = ds.summary["loads_kept"]
-    assert kept + ds.summary["loads_dropped"] == 4
-    assert len(ds) == 20 * kept
-    assert "loads_kept" in out.stdout
+    assert ds.summary["loads_kept"] == 3 and ds.summary["loads_dropped"] == 1
+    assert list(ds.trials) == [0, 2, 3]
+    assert len(ds) == 20 * 3
+    assert ds.summary["assembly"]["dropped"] == 10
+    assert "loads_kept" in out
+    assert "dropped load at t=4." in out and "samples missing" in out
     assert (tmp_path / "ds" / "phases.png").stat().st_size > 10_000
-    if ds.summary["loads_dropped"]:
-        assert "samples missing" in out.stdout
 
 
 def test_loads_that_never_settle_are_an_error() -> None:

@@ -7,9 +7,9 @@ import subprocess
 
 import numpy as np
 import onnxruntime as ort
-import pytest
 from seaskin_gateway.core.features import feature_map
 from seaskin_gateway.core.modelcard import file_sha256, load_card
+from seaskin_host.cli import main
 from seaskin_host.dataset.store import load_dataset, save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
 from seaskin_host.training.fit import FitConfig
@@ -54,7 +54,7 @@ def test_linear_calibration_recovers_a_linear_map() -> None:
 
 
 def test_train_exports_a_model_the_card_describes(tmp_path) -> None:
-    ds = synthetic_dataset(loads=60, seed=2)
+    ds = synthetic_dataset(loads=50, per_load=20, seed=2)
     report = train_all(ds, tmp_path / "m", "tiny", FAST)
     model_file, card = load_card(tmp_path / "m")  # sha256 verified
     assert card.sha256 == file_sha256(model_file)
@@ -65,7 +65,7 @@ def test_train_exports_a_model_the_card_describes(tmp_path) -> None:
     assert report.scores["cnn"].mean_r2 > 0.9, report.scores["cnn"]
     assert card.metrics["r2"] == report.scores["cnn"].r2
     assert card.training["split"]["by"] == "trial"
-    assert card.training["split"]["test_trials"] == 12
+    assert card.training["split"]["test_trials"] == 10
     stats = card.input_stats
     assert np.allclose(stats["mean"], split_by_trial(ds).train.taxel_v.mean(axis=0))
     inv = np.asarray(stats["ood_cov_inv"])
@@ -94,44 +94,38 @@ def test_dataset_round_trip(tmp_path) -> None:
     assert summary["rows"] == 20 and summary["trials"] == 5
 
 
-def test_train_and_evaluate_commands(tmp_path) -> None:
-    save_dataset(synthetic_dataset(loads=40, seed=8), tmp_path / "ds")
-    out = subprocess.run([script("seaskin-host"), "train", "--data", str(tmp_path / "ds"),
-                          "--out", str(tmp_path / "m"), "--epochs", "4", "--no-progress"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert "cnn" in out.stdout and "linear" in out.stdout and "mlp" in out.stdout
-    ev = subprocess.run([script("seaskin-host"), "evaluate", "--model", str(tmp_path / "m"),
-                         "--data", str(tmp_path / "ds"), "--plots", str(tmp_path / "png"),
-                         "--json", str(tmp_path / "e.json")],
-                        capture_output=True, text=True, timeout=120)
-    assert ev.returncode == 0, ev.stderr
+def test_train_and_evaluate_commands(tmp_path, capsys) -> None:
+    save_dataset(synthetic_dataset(loads=30, per_load=10, seed=8), tmp_path / "ds")
+    assert main(["train", "--data", str(tmp_path / "ds"), "--out", str(tmp_path / "m"),
+                 "--epochs", "3", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "cnn" in out and "linear" in out and "mlp" in out and "sha256" in out
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(tmp_path / "ds"),
+                 "--plots", str(tmp_path / "png"), "--json", str(tmp_path / "e.json")]) == 0
     pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
     assert pngs == ["pred_vs_true.png", "pred_vs_true_fx.png", "pred_vs_true_fy.png",
                     "pred_vs_true_fz.png", "pred_vs_true_tz.png"]
     assert (tmp_path / "png" / "pred_vs_true.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert set(json.loads((tmp_path / "e.json").read_text())["r2"]) == {"fx", "fy", "fz", "tz"}
-
-
-@pytest.mark.parametrize("args, words", [
-    (["train", "--data", "/nonexistent", "--out", "x"], "no dataset here"),
-    (["evaluate", "--model", "/nonexistent", "--data", "/nonexistent"], "no dataset here"),
-])
-def test_user_errors_are_one_line(args: list[str], words: str) -> None:
-    out = subprocess.run([script("seaskin-host"), *args], capture_output=True, text=True,
-                         timeout=60)
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert words in out.stderr
-
-
-def test_evaluate_refuses_a_tampered_model(tmp_path) -> None:
-    save_dataset(synthetic_dataset(loads=10, seed=1), tmp_path / "ds")
-    train_all(load_dataset(tmp_path / "ds"), tmp_path / "m", "m",
-              TrainOptions(fit=FitConfig(epochs=1, progress=False), baselines=False))
+    # a tampered model is refused with one line naming the hash
     blob = bytearray((tmp_path / "m" / "model.onnx").read_bytes())
     blob[-1] ^= 0xFF
     (tmp_path / "m" / "model.onnx").write_bytes(bytes(blob))
-    out = subprocess.run([script("seaskin-host"), "evaluate", "--model", str(tmp_path / "m"),
-                          "--data", str(tmp_path / "ds")], capture_output=True, text=True,
-                         timeout=60)
-    assert out.returncode == 2 and "sha256" in out.stderr
+    capsys.readouterr()
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(tmp_path / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert "sha256" in err and len(err.strip().splitlines()) == 1
+
+
+def test_user_errors_are_one_line_without_a_traceback() -> None:
+    out = subprocess.run([script("seaskin-host"), "train", "--data", "/nonexistent", "--out",
+                          "x"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert out.stderr.startswith("seaskin-host: error: /nonexistent: no dataset here")
+
+
+def test_evaluate_names_a_missing_model(tmp_path, capsys) -> None:
+    save_dataset(synthetic_dataset(loads=5, per_load=2), tmp_path / "ds")
+    assert main(["evaluate", "--model", str(tmp_path / "none"), "--data",
+                 str(tmp_path / "ds")]) == 2
+    assert "no model here" in capsys.readouterr().err

@@ -27,7 +27,6 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_gateway.core.errors import SeaskinError
 
     from seaskin_host.ablation.configs import CONFIGURATIONS, by_name
-    from seaskin_host.ablation.study import check_pattern, format_table, run_ablation, write_csv
     from seaskin_host.dataset.store import load_dataset
     from seaskin_host.training.options import train_options
 
@@ -39,7 +38,11 @@ def run(args: argparse.Namespace) -> int:
             names = ", ".join(repr(c.name) for c in CONFIGURATIONS)
             raise SeaskinError(f"--only: no configuration {exc}; choose from {names}") from None
     ds = load_dataset(args.data)
-    rows = run_ablation(ds, train_options(args, baselines=False), configs, skin=args.skin)
+    opts = train_options(args, baselines=False)
+
+    from seaskin_host.ablation.study import check_pattern, format_table, run_ablation, write_csv
+
+    rows = run_ablation(ds, opts, configs, skin=args.skin)
     print(format_table(rows))
     print("(R² on held-out trials; published: Peltola 2022 Table 4.1, per-sample split)")
     for c in check_pattern(rows):

@@ -30,12 +30,14 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from seaskin_host.dataset.store import load_dataset
-    from seaskin_host.training.metrics import format_scores
     from seaskin_host.training.options import train_options
+
+    ds = load_dataset(args.data)  # user errors first, before torch is imported
+    opts = train_options(args, baselines=not args.no_baselines)
+
+    from seaskin_host.training.metrics import format_scores
     from seaskin_host.training.pipeline import train_all
 
-    ds = load_dataset(args.data)
-    opts = train_options(args, baselines=not args.no_baselines)
     out = Path(args.out)
     print(f"dataset {args.data}: {len(ds)} rows, {len(ds.trials)} trials")
     report = train_all(ds, out, args.name or out.resolve().name, opts, skin=args.skin)

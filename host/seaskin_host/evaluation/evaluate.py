@@ -1,4 +1,5 @@
-"""Score an exported model (ONNX + card) on any dataset, as the gateway would run it."""
+"""Score an exported model (ONNX + card) on any dataset, run by the gateway's own
+:class:`~seaskin_gateway.core.estimate.Estimator` (card, sha256 and I/O checks included)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.errors import DataError
+from seaskin_gateway.core.estimate import Estimator
 from seaskin_gateway.core.features import feature_map
 from seaskin_gateway.core.geometry import load_skin
-from seaskin_gateway.core.modelcard import ModelCard, load_card
+from seaskin_gateway.core.modelcard import ModelCard
 
 from ..dataset.store import Dataset
-from ..training.export import ort_predict
 from ..training.metrics import Scores, score
 
 
@@ -27,13 +28,13 @@ class Evaluation:
 
 def evaluate_model(model: str | Path, ds: Dataset, skin: str | Path | None = None,
                    ) -> Evaluation:
-    """Load the model through its card (sha256 checked), predict every row, score it."""
-    model_file, card = load_card(model)
+    """Load the model as the gateway does, predict every row, score it."""
     geometry = load_skin(skin)
-    card.check_geometry(geometry, str(model))
+    est = Estimator.load(model, [geometry], batch=4096)
+    card = est.card
     if card.taxel_names != ds.taxel_names:
         raise DataError(f"the dataset's taxels {list(ds.taxel_names)} are not the model's "
                         f"{list(card.taxel_names)}")
     fm = feature_map(geometry)
-    pred = ort_predict(model_file, fm.image(ds.taxel_v))
+    pred = est.run(fm.image(ds.taxel_v))
     return Evaluation(card, score(ds.wrench, pred), pred, ds.wrench)

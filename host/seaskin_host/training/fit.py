@@ -28,7 +28,8 @@ class FitConfig:
     lr: float = 3e-3
     patience: int = 10  # epochs without validation improvement before stopping
     seed: int = 7
-    threads: int = 0  # 0: min(2, cpus)
+    threads: int = 1  # torch intra-op threads (see set_threads)
+    rows_per_epoch: int = 0  # >0: each epoch trains on a fresh random subset this large
     progress: bool = True
     label: str = "train"
 
@@ -47,8 +48,14 @@ class FitResult:
                 "best_val_loss": self.best_val_loss, "seconds": round(self.seconds, 2)}
 
 
-def set_threads(threads: int = 0) -> int:
-    n = threads if threads > 0 else min(2, os.cpu_count() or 1)
+def set_threads(threads: int = 1) -> int:
+    """Torch intra-op threads; 0 means one per CPU.
+
+    The default is one: this network is small, and on a 2-core machine shared with
+    other work torch's OpenMP workers spin against each other (measured here with the
+    machine loaded: 6.2 s per epoch on one thread, 107 s on two).
+    """
+    n = threads if threads > 0 else (os.cpu_count() or 1)
     torch.set_num_threads(n)
     return n
 
@@ -95,6 +102,8 @@ def fit(model: nn.Module, x_train: npt.NDArray[np.floating], y_train: npt.NDArra
     for epoch in bar:
         model.train()
         order = torch.randperm(len(xt), generator=gen)
+        if 0 < cfg.rows_per_epoch < len(order):
+            order = order[:cfg.rows_per_epoch]
         total = 0.0
         for i in range(0, len(order), cfg.batch_size):
             idx = order[i:i + cfg.batch_size]
@@ -103,7 +112,7 @@ def fit(model: nn.Module, x_train: npt.NDArray[np.floating], y_train: npt.NDArra
             loss.backward()
             opt.step()
             total += float(loss.detach()) * len(idx)
-        train_hist.append(total / len(xt))
+        train_hist.append(total / len(order))
         model.eval()
         with torch.no_grad():
             val = float((((model(xv) - yv) * inv_std) ** 2).mean())
@@ -111,6 +120,7 @@ def fit(model: nn.Module, x_train: npt.NDArray[np.floating], y_train: npt.NDArra
         sched.step(val)
         if val < best[0]:
             best = (val, epoch, copy.deepcopy(model.state_dict()))
+        log.debug("%s epoch %d: train %.3e val %.3e", cfg.label, epoch, train_hist[-1], val)
         bar.set_postfix(train=f"{train_hist[-1]:.2e}", val=f"{val:.2e}",
                         best=f"{best[0]:.2e}@{best[1]}")
         if epoch - best[1] >= cfg.patience:

@@ -21,8 +21,12 @@ def add_fit_arguments(p: argparse.ArgumentParser, epochs: int = 60) -> None:
     g.add_argument("--test", type=float, default=0.2, help="test fraction of trials (%(default)s)")
     g.add_argument("--val", type=float, default=0.1,
                    help="validation fraction of trials, for early stopping (%(default)s)")
-    g.add_argument("--threads", type=int, default=0,
-                   help="torch threads (default: min(2, cpus))")
+    g.add_argument("--rows-per-epoch", type=int, default=0,
+                   help="train each epoch on a random subset of this many rows (hold samples "
+                        "of one load are near-copies; default 0: all rows)")
+    g.add_argument("--threads", type=int, default=1,
+                   help="torch threads (default 1: faster than 2 on a shared 2-core machine; "
+                        "0 = one per CPU)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
 
@@ -38,6 +42,6 @@ def train_options(args: argparse.Namespace, baselines: bool = True) -> TrainOpti
             raise SeaskinError(f"--{name.replace('_', '-')} must be at least 1")
     fit = FitConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                     patience=args.patience, seed=args.seed, threads=args.threads,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, rows_per_epoch=args.rows_per_epoch)
     return TrainOptions(fit=fit, test=args.test, val=args.val, split_seed=args.split_seed,
                         baselines=baselines)
