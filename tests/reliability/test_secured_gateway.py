@@ -1,0 +1,110 @@
+"""The real gateway behind a secured router, and its MAVLink command path.
+
+* Zenoh: `seaskin-gateway router` with mutual TLS + access control (from `keys
+  generate`), `seaskin-gateway run` attached with its gateway certificate
+  (``[zenoh] config_file``). A top-side session receives wrenches but its commands
+  never reach the gateway; the operator's `status` command is answered; a session
+  without a certificate cannot open.
+* MAVLink: an unsigned COMMAND_LONG tare must be refused — a strict xfail until the
+  MAVLink sink installs :class:`seaskin_gateway.security.mavsign.CommandSigning`.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from seaskin_gateway.core import schema
+from support import free_port, free_udp_port, script
+
+from . import rig
+
+
+def _session(config: Path | dict[str, Any]) -> Any:
+    import zenoh
+
+    if isinstance(config, Path):
+        return zenoh.open(zenoh.Config.from_file(str(config)))
+    conf = zenoh.Config()
+    for k, v in config.items():
+        conf.insert_json5(k, json.dumps(v))
+    return zenoh.open(conf)
+
+
+def test_only_the_operator_commands_the_real_gateway(tmp_path: Path, can_remote) -> None:
+    keys = tmp_path / "secrets"
+    port = free_port()
+    endpoint = f"tls/localhost:{port}"
+    subprocess.run([script("seaskin-gateway"), "keys", "generate", "--out", str(keys),
+                    "--endpoint", endpoint], check=True, capture_output=True, timeout=60)
+    router = rig.Proc([script("seaskin-gateway"), "router", "--zenoh",
+                       str(keys / "zenoh-router.json5")])
+    procs = [router]
+    try:
+        router.wait_line("zenoh router listening")
+        cfg = rig.write_config(tmp_path / "gw.toml", channel=can_remote.channel,
+                               model_dir=rig.model(tmp_path / "model"), zenoh=[endpoint],
+                               zenoh_file=keys / "zenoh-gateway.json5")
+        procs.append(rig.sim(can_remote.channel, "--duration", "120"))
+        procs.append(rig.gateway(cfg))
+        key = schema.key_command("rov1")
+        request = schema.dumps(schema.command_request("status"))
+        answers: dict[str, list[dict[str, Any]]] = {}
+        for role in ("topside", "operator"):
+            s = _session(keys / f"zenoh-{role}.json5")
+            try:
+                got: list[Any] = []
+                s.declare_subscriber(schema.key_wrench("rov1", "*"), got.append)
+                rig.wait_for(lambda g=got: len(g) > 10, 30, f"wrenches at the {role}")
+                answers[role] = [schema.loads(r.ok.payload.to_bytes())
+                                 for r in s.get(key, payload=request, timeout=3.0)
+                                 if r.ok is not None]
+            finally:
+                s.close()
+        assert answers["topside"] == []
+        assert [a["result"] for a in answers["operator"]] == ["applied"]
+        assert answers["operator"][0]["health"]["vehicle"] == "rov1"
+        with pytest.raises(Exception, match="connect"):
+            _session({"mode": "client", "connect/endpoints": [endpoint],
+                      "scouting/multicast/enabled": False,
+                      "transport/link/tls": {"root_ca_certificate": str(keys / "ca.crt")}})
+    finally:
+        for p in reversed(procs):
+            p.stop()
+
+
+@pytest.mark.xfail(strict=True, reason="the MAVLink sink accepts unsigned COMMAND_LONG: "
+                   "it must install security.mavsign.CommandSigning ([mavlink] signing_key)")
+def test_unsigned_mavlink_tare_is_refused(tmp_path: Path, can_remote) -> None:
+    from pymavlink import mavutil
+    from seaskin_gateway.security.mavsign import use_mavlink2
+
+    port = free_udp_port()
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
+                                     source_component=190)
+    use_mavlink2(gcs)
+    cfg = rig.write_config(tmp_path / "gw.toml", channel=can_remote.channel,
+                           model_dir=rig.model(tmp_path / "model"),
+                           mavlink=f"udpout:127.0.0.1:{port}")
+    sim = rig.sim(can_remote.channel, "--duration", "120")
+    gw = rig.gateway(cfg)
+    try:
+        assert gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=20) is not None
+        acks = []
+        for _ in range(3):  # three unsigned tares, each given a second to be answered
+            gcs.mav.command_long_send(1, 158, 31010, 0, -1, 0, 0, 0, 0, 0, 0)
+            deadline = time.monotonic() + 1.0
+            while time.monotonic() < deadline:
+                m = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+                if m is not None:
+                    acks.append(m.result)
+                    break
+        assert acks == [], f"unsigned tare answered with results {acks}"
+    finally:
+        gw.stop()
+        sim.stop()
+        gcs.close()
