@@ -72,7 +72,7 @@ class FakeGateway:
             flags = flags | ({"contact"} if contact else set())
             self.session.put(schema.key_wrench(self.vehicle, f), schema.dumps(
                 schema.wrench_payload(vehicle=self.vehicle, finger=f, node=i, seq=self.seq,
-                                      t=self.seq / 500, t_pub=now, raw=raw, filtered=w,
+                                      t=now, t_pub=now, raw=raw, filtered=w,
                                       flags=flags, contact=contact)))
             taxel_v = [0.01 * fz * (k + 1) / 7 - 0.002 * fx for k in range(len(self.names))]
             self.session.put(schema.key_taxels(self.vehicle, f), schema.dumps(

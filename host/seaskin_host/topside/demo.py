@@ -4,9 +4,11 @@
                   └─ dashboard (client)        gateway ── MAVLink ──> udp 127.0.0.1:14550
 
 Each part is its own process in its own process group (see :mod:`.supervisor`),
-started in dependency order and awaited on what it prints, or for the gateway on its
-first health message over Zenoh. The demo prints the dashboard's URL, runs until
-Ctrl-C, SIGTERM or ``--duration``, and stops every group it started.
+started in dependency order and awaited on what it prints (the gateway also on its
+first health message over Zenoh); the simulator starts last, once the dashboard is up,
+so that a page opened at once sees the dive from its start. The demo prints the
+dashboard's URL, runs until Ctrl-C, SIGTERM or ``--duration``, and stops every group
+it started.
 """
 
 from __future__ import annotations
@@ -184,6 +186,12 @@ def run_demo(opts: DemoOptions) -> int:
                                         r"seaskin-gateway: running"))
         _await(probe.health, gateway, "gateway health on Zenoh", GATEWAY_READY_S)
         say(f"gateway {vehicle!r} up (pid {gateway.popen.pid}); MAVLink to {opts.mavlink}")
+        monitor = sup.start(ChildSpec("monitor", (
+            tool("seaskin-host"), "monitor", "--mode", "client", "--connect", router,
+            "--port", str(opts.dashboard_port)), r"dashboard: (http://\S+)"))
+        assert monitor.match is not None
+        url = monitor.match.group(1)
+        say(f"dashboard up at {url}")
         sim_argv = [tool("seaskin-sim"), "stream", "--scenario", opts.scenario,
                     "--interface", "remote", "--channel", can_channel,
                     "--fingers", str(opts.fingers)]
@@ -193,11 +201,6 @@ def run_demo(opts: DemoOptions) -> int:
         say(f"simulator streaming scenario {opts.scenario!r} with {opts.fingers} fingers "
             f"(pid {sim.popen.pid})")
         _await(probe.wrench, gateway, "wrench on Zenoh", GATEWAY_READY_S)
-        monitor = sup.start(ChildSpec("monitor", (
-            tool("seaskin-host"), "monitor", "--mode", "client", "--connect", router,
-            "--port", str(opts.dashboard_port)), r"dashboard: (http://\S+)"))
-        assert monitor.match is not None
-        url = monitor.match.group(1)
         say(f"process groups {' '.join(str(p) for p in sup.pgids())}")
         say(f"dashboard {url}")
         say(f"terminal view: seaskin-host watch --connect {router}")

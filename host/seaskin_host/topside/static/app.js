@@ -75,7 +75,14 @@ function onItem(item) {
   else if (item.topic === "status") { f.status = d; renderFinger(f); }
 }
 
+// Alarm onsets seen live (the finger's previous wrench did not have the flag), with the
+// sample's bus time and when the page showed it: end-to-end alarm latency, for operators
+// reviewing an incident and for tests. Newest last, bounded.
+window.seaskinAlarmOnsets = [];
+const MAX_ONSETS = 200;
+
 function onWrench(f, d) {
+  const before = f.wrench ? new Set(f.wrench.flags || []) : null;
   f.wrench = d;
   f.lastRx = nowS();
   // Plot against the sample's own time (evenly spaced even when published in bursts).
@@ -88,6 +95,15 @@ function onWrench(f, d) {
   if (drop) f.history.splice(0, drop);
   f.dirty = true;
   renderFinger(f);
+  if (before) {
+    const shownAt = Date.now() / 1000;
+    for (const flag of d.flags || []) {
+      if (flag === "contact" || before.has(flag)) continue;
+      window.seaskinAlarmOnsets.push({ vehicle: f.vehicle, finger: f.name, alarm: flag,
+                                       sample_t: d.t, t_pub: d.t_pub, shown_at: shownAt });
+    }
+    if (window.seaskinAlarmOnsets.length > MAX_ONSETS) window.seaskinAlarmOnsets.splice(0, 50);
+  }
 }
 
 function alarmsOf(f) {
@@ -119,6 +135,9 @@ function renderFinger(f) {
   el.classList.toggle("warn", alarms.length > 0);
   el.classList.toggle("stale", alarms.includes("stale"));
   if (f.status) setText(el, "baseline", String(f.status.baseline ?? "–"));
+  // sample on the bus -> on this screen (both clocks are wall clocks; across machines
+  // the difference includes their offset)
+  if (w && typeof w.t === "number") setText(el, "delay", `${Math.round(Date.now() - w.t * 1000)} ms`);
   if (f.lastAlarm) {
     const ago = (Date.now() - f.lastAlarm.at) / 1000;
     setText(el, "last_alarm", ago < 0.5 ? `${f.lastAlarm.text} now` : `${f.lastAlarm.text} ${ago.toFixed(0)} s ago`);

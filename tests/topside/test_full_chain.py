@@ -1,0 +1,151 @@
+"""The whole chain, no stand-ins: ``seaskin-host demo`` with the real simulator, gateway
+(and its shipped model), router, CAN server and dashboard, driven in headless Chromium.
+
+One demo run serves every check (starting the chain costs most of the time): values
+change while the simulator grasps, tare is refused during contact, an injected overload
+shows within 1 s, MAVLink reaches its sink, and on Ctrl-C (SIGINT) the demo exits 0 with
+no process left in any group it started. ``--duration`` is tested on its own.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from support import ROOT, free_port, free_udp_port, script
+
+from .browser import chromium, field_text, panel, wait_field
+from .procs import Proc
+from .test_supervisor import group_members
+
+pytestmark = pytest.mark.browser
+
+SHIPPED_MODEL = ROOT / "models" / "seed7-cnn"
+
+
+def model_args() -> list[str]:
+    """The demo runs the shipped model; SEASKIN_TEST_MODEL=DIR tries another one."""
+    other = os.environ.get("SEASKIN_TEST_MODEL")
+    if other:
+        return ["--model", other]
+    if not (SHIPPED_MODEL / "card.json").exists():
+        pytest.skip(f"no shipped model in {SHIPPED_MODEL} (the host tools train it)")
+    return []
+
+# The injected overload: simulator time (which lags the wall clock on a loaded machine,
+# so the alarm latency is measured from the overloaded sample's own bus time).
+OVERLOAD_AT_S = 3.0  # during the first grasp's hold
+
+
+def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
+    model = model_args()
+    mav = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mav_port = free_udp_port()
+    mav.bind(("127.0.0.1", mav_port))
+    mav.settimeout(5.0)
+    cmd = [script("seaskin-host"), "demo", "--port", "0",
+           "--router-port", str(free_port()), "--mavlink", f"udpout:127.0.0.1:{mav_port}",
+           "--scenario", "grasp",
+           "--fault", f"overload:start={OVERLOAD_AT_S},duration=3,ramp=0,fz=45,node=1",
+           "--workdir", str(tmp_path), *model]
+    with Proc(cmd) as demo:
+        # the dashboard is up before the simulator starts: open it at once
+        url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
+        with chromium() as browser:
+            page = browser.new_page(viewport={"width": 1500, "height": 1250})
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(url)
+            page.wait_for_function("document.querySelectorAll('[data-finger]').length === 3",
+                                   timeout=15000)
+            check_values_change_during_a_grasp(page)
+            check_tare_refused_in_contact(page)
+            check_overload_within_a_second(page)
+            page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
+            assert not errors, errors
+
+        pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
+                                                 10).group(1).split()]
+        assert len(pgids) == 5
+        demo.wait_for(r"demo: running until Ctrl-C", 10)
+        packet, _ = mav.recvfrom(4096)
+        assert packet[0] == 0xFD  # MAVLink 2 from the gateway's sink
+
+        demo.popen.send_signal(signal.SIGINT)
+        code = demo.popen.wait(30)
+        out = "\n".join(demo.drain())
+    assert code == 0, out
+    assert "demo: SIGINT: stopping" in out
+    assert re.search(r"demo: stopped router \(0\)", out), out
+    assert all(group_members(p) == [] for p in pgids), out
+    assert all(not os.path.exists(f"/proc/{p}") or group_members(p) == [] for p in pgids)
+
+
+def read_fz(page: Any, finger: str) -> float:
+    text = field_text(page, "rov1", finger, "fz")
+    return float(text) if text not in ("–", "") else float("nan")
+
+
+def check_values_change_during_a_grasp(page: Any) -> None:
+    wait_field(page, "rov1", "f0", "contact", "t === 'contact'", timeout_ms=20000)
+    first = read_fz(page, "f0")
+    wait_field(page, "rov1", "f0", "fz", f"Math.abs(parseFloat(t) - {first}) > 0.5",
+               timeout_ms=10000)
+    assert field_text(page, "rov1", "f0", "alarms") in ("none", "slip")
+
+
+def check_tare_refused_in_contact(page: Any) -> None:
+    wait_field(page, "rov1", "f2", "contact", "t === 'contact'", timeout_ms=20000)
+    page.click(f'{panel("rov1", "f2")} [data-action="tare"]')
+    wait_field(page, "rov1", "f2", "tare", "t.startsWith('refused')", timeout_ms=5000)
+
+
+def check_overload_within_a_second(page: Any) -> None:
+    """From the first overloaded sample on the bus to the alarm on the screen: < 1 s."""
+    wait_field(page, "rov1", "f1", "alarms", "t.includes('overload')", timeout_ms=40000)
+    onsets = [o for o in page.evaluate("window.seaskinAlarmOnsets")
+              if o["finger"] == "f1" and o["alarm"] == "overload"]
+    assert onsets, "the overload began before the page was watching"
+    onset = onsets[0]
+    assert abs(onset["sample_t"] - time.time()) < 120  # the bus clock is a wall clock
+    latency = onset["shown_at"] - onset["sample_t"]
+    assert 0 <= latency < 1.0, f"overload shown {latency:.3f} s after its sample"
+    assert "alarm" in (page.get_attribute(panel("rov1", "f1"), "class") or "").split()
+    for other in ("f0", "f2"):
+        assert "overload" not in field_text(page, "rov1", other, "alarms")
+
+
+def run_demo_for(seconds: float, workdir: Path) -> None:
+    """``seaskin-host demo --duration S`` (the default dive) exits 0, leaving nothing."""
+    cmd = [script("seaskin-host"), "demo", "--duration", f"{seconds:g}", "--port", "0",
+           "--router-port", "0", "--mavlink", f"udpout:127.0.0.1:{free_udp_port()}",
+           "--workdir", str(workdir), *model_args()]
+    with Proc(cmd) as demo:
+        pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
+                                                 120).group(1).split()]
+        demo.wait_for(rf"demo: running for {seconds:g} s", 10)
+        started = time.monotonic()
+        code = demo.popen.wait(seconds + 60)
+        ran = time.monotonic() - started
+        out = "\n".join(demo.drain())
+    assert code == 0, out
+    assert seconds - 0.5 < ran < seconds + 15, ran
+    assert "scenario 'dive' with 3 fingers" in out
+    assert re.search(r"demo: stopped router \(0\), can \(-?\d+\), gateway \(0\), "
+                     r"monitor \(0\), sim \(0\)", out), out
+    assert all(group_members(p) == [] for p in pgids), out
+
+
+def test_demo_duration_stops_by_itself(tmp_path: Path) -> None:
+    run_demo_for(4, tmp_path)
+
+
+@pytest.mark.slow
+def test_make_demo_duration_20(tmp_path: Path) -> None:
+    run_demo_for(20, tmp_path)
