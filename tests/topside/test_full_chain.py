@@ -3,7 +3,8 @@
 
 One demo run serves every check (starting the chain costs most of the time): values
 change while the simulator grasps, tare is refused during contact, an injected overload
-shows within 1 s, MAVLink reaches its sink, and on Ctrl-C (SIGINT) the demo exits 0 with
+shows within 1 s, MAVLink reaches its sink, a second vehicle's gateway on the same
+router appears beside the first, and on Ctrl-C (SIGINT) the demo exits 0 with
 no process left in any group it started. ``--duration`` is tested on its own.
 """
 
@@ -14,10 +15,12 @@ import re
 import signal
 import socket
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import pytest
+from seaskin_host.topside import toml_out
 from support import ROOT, free_port, free_udp_port, script
 
 from .browser import chromium, field_text, panel, wait_field
@@ -68,6 +71,7 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
             check_tare_refused_in_contact(page)
             check_overload_within_a_second(page)
             page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
+            check_a_second_gateway_side_by_side(page, tmp_path, artifacts)
             assert not errors, errors
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
@@ -85,6 +89,25 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     assert re.search(r"demo: stopped router \(0\)", out), out
     assert all(group_members(p) == [] for p in pgids), out
     assert all(not os.path.exists(f"/proc/{p}") or group_members(p) == [] for p in pgids)
+
+
+def check_a_second_gateway_side_by_side(page: Any, workdir: Path, artifacts: Path) -> None:
+    """A second vehicle's gateway on the same router (and, here, the same bus)."""
+    config = tomllib.loads((workdir / "gateway.toml").read_text())
+    config["gateway"]["vehicle"] = "rov2"
+    config["mavlink"]["enabled"] = False
+    path = workdir / "rov2.toml"
+    path.write_text(toml_out.dumps(config))
+    with Proc([script("seaskin-gateway"), "run", "--config", str(path)]) as rov2:
+        rov2.wait_for(r"seaskin-gateway: running: vehicle rov2", 60)
+        page.wait_for_function(
+            "document.querySelectorAll('[data-vehicle=\"rov2\"][data-finger]').length === 3",
+            timeout=20000)
+        wait_field(page, "rov2", "f0", "fz", "t !== '–'", timeout_ms=10000)
+        box1 = page.locator('section[data-vehicle="rov1"]').bounding_box()
+        box2 = page.locator('section[data-vehicle="rov2"]').bounding_box()
+        assert box2["x"] >= box1["x"] + box1["width"] - 1 and abs(box2["y"] - box1["y"]) < 5
+        page.screenshot(path=str(artifacts / "dashboard_two_gateways.png"), full_page=True)
 
 
 def read_fz(page: Any, finger: str) -> float:
