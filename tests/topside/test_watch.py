@@ -37,3 +37,18 @@ def test_watch_once_without_data_says_so(router: str) -> None:
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
     assert "no wrench within 1 s" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_watch_live_redraws_until_its_duration(router: str) -> None:
+    g = FakeGateway(router, "rov8", ("c",))
+    g.set("c", fz=3.25, contact=True)
+    try:
+        with Pump([g], rate_hz=50.0):
+            out = subprocess.run([script("seaskin-host"), "watch", "--mode", "client",
+                                  "--connect", router, "--duration", "2", "--rate", "4"],
+                                 capture_output=True, text=True, timeout=60)
+    finally:
+        g.close()
+    assert out.returncode == 0, out.stderr
+    row = next(line for line in out.stdout.splitlines() if line.lstrip("│ ").startswith("c "))
+    assert "3.25" in row and "contact" in row
