@@ -44,3 +44,18 @@ def wait_field(page: Any, vehicle: str, finger: str, name: str, js_test: str,
         f"""() => {{ const e = document.querySelector('{sel}');
                     if (!e) return false; const t = e.textContent; return ({js_test}); }}""",
         timeout=timeout_ms)
+
+
+@contextmanager
+def dashboard(url: str, fingers: int, height: int = 1100) -> Iterator[Any]:
+    """A page on the dashboard once ``fingers`` finger panels are there; on leaving,
+    asserts the page raised no script error."""
+    with chromium() as browser:
+        page = browser.new_page(viewport={"width": 1500, "height": height})
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_function(
+            f"document.querySelectorAll('[data-finger]').length >= {fingers}", timeout=15000)
+        yield page
+        assert not errors, errors

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 from support import script
 
-from .browser import chromium, field_text, panel, wait_field
+from .browser import dashboard, field_text, panel, wait_field
 from .fake_gateway import FakeGateway, Pump
 from .procs import Proc
 
@@ -45,15 +45,8 @@ def monitor(router: str) -> Iterator[str]:
 
 @pytest.fixture(scope="module")
 def page(monitor: str, gateways: Any) -> Iterator[Any]:
-    with chromium() as browser:
-        pg = browser.new_page(viewport={"width": 1500, "height": 1100})
-        errors: list[str] = []
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(monitor)
-        pg.wait_for_function("document.querySelectorAll('[data-finger]').length >= 5",
-                             timeout=15000)
+    with dashboard(monitor, len(ROV1) + len(ROV2)) as pg:
         yield pg
-        assert not errors, errors
 
 
 def test_values_follow_the_published_wrench(page: Any, gateways: Any) -> None:

@@ -23,7 +23,7 @@ import pytest
 from seaskin_host.topside import toml_out
 from support import ROOT, free_port, free_udp_port, script
 
-from .browser import chromium, field_text, panel, wait_field
+from .browser import dashboard, field_text, panel, wait_field
 from .procs import Proc
 from .test_supervisor import group_members
 
@@ -60,19 +60,12 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     with Proc(cmd) as demo:
         # the dashboard is up before the simulator starts: open it at once
         url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
-        with chromium() as browser:
-            page = browser.new_page(viewport={"width": 1500, "height": 1250})
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(url)
-            page.wait_for_function("document.querySelectorAll('[data-finger]').length === 3",
-                                   timeout=15000)
+        with dashboard(url, 3, height=1250) as page:
             check_values_change_during_a_grasp(page)
             check_tare_refused_in_contact(page)
             check_overload_within_a_second(page)
             page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
             check_a_second_gateway_side_by_side(page, tmp_path, artifacts)
-            assert not errors, errors
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
                                                  10).group(1).split()]
@@ -165,6 +158,7 @@ def run_demo_for(seconds: float, workdir: Path) -> None:
     assert all(group_members(p) == [] for p in pgids), out
 
 
+@pytest.mark.slow  # the chain's start-up dominates; Ctrl-C, tested above, stops the same way
 def test_demo_duration_stops_by_itself(tmp_path: Path) -> None:
     run_demo_for(4, tmp_path)
 
