@@ -9,7 +9,7 @@ BIN     := $(VENV)/bin
 DURATION ?= 0
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-slow lint bench venv debian clean help
+.PHONY: demo test test-slow lint bench model venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s]  run the simulated gripper, gateway and dashboard"
@@ -17,6 +17,7 @@ help:
 	@echo "make test-slow          the slow suites (soak, full-size training)"
 	@echo "make lint               ruff + mypy"
 	@echo "make bench              gateway benchmarks (figures printed)"
+	@echo "make model              re-train the shipped models/seed7-cnn from a simulated testbed"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -50,6 +51,17 @@ demo: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(BIN)/seaskin-gateway bench
+
+# The shipped model, reproduced: 1000 simulated testbed loads (seed 7, default skin),
+# the dataset (40 equilibrated hold samples a load), training split by trial.
+MODEL_WORK ?= build/model-seed7
+model: $(VENV)/.installed
+	$(BIN)/seaskin-sim testbed --out $(MODEL_WORK)/testbed --loads 1000 --seed 7 --no-progress
+	$(BIN)/seaskin-host dataset build --taxels $(MODEL_WORK)/testbed/taxels.blf \
+	    --reference $(MODEL_WORK)/testbed/reference.csv --out $(MODEL_WORK)/dataset --plot
+	$(BIN)/seaskin-host train --data $(MODEL_WORK)/dataset --out models/seed7-cnn --name seed7-cnn
+	$(BIN)/seaskin-host evaluate --model models/seed7-cnn --data $(MODEL_WORK)/dataset \
+	    --plots $(MODEL_WORK)/eval
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

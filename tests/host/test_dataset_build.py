@@ -112,3 +112,16 @@ def test_reference_errors_name_file_and_column(tmp_path) -> None:
         read_reference(p)
     with pytest.raises(DataError, match="not found"):
         read_reference(tmp_path / "nope.csv")
+
+
+def test_gateway_baseline_agrees_with_the_per_load_one(tmp_path) -> None:
+    series, ref, _ = synthetic_traces(loads=4, seed=6)
+    write_run(tmp_path / "run", series, ref)
+    args = (tmp_path / "run" / "taxels.blf", tmp_path / "run" / "reference.csv")
+    trial = build_dataset(*args).dataset
+    gw = build_dataset(*args, BuildConfig(baseline="gateway")).dataset
+    assert gw.summary["baseline"].startswith("the gateway's")
+    assert np.array_equal(gw.t, trial.t)
+    # both remove the 0.1 V offsets; they differ by the slow creep left from the last load
+    assert np.abs(gw.taxel_v - trial.taxel_v).max() < 2e-3
+    assert np.abs(gw.taxel_v).max() < 0.09

@@ -107,6 +107,15 @@ def test_train_and_evaluate_commands(tmp_path, capsys) -> None:
                     "pred_vs_true_fz.png", "pred_vs_true_tz.png"]
     assert (tmp_path / "png" / "pred_vs_true.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert set(json.loads((tmp_path / "e.json").read_text())["r2"]) == {"fx", "fy", "fz", "tz"}
+    # --held-out re-makes the card's split: the gateway's estimator reproduces its metrics
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(tmp_path / "ds"),
+                 "--held-out", "--plots", str(tmp_path / "png2"),
+                 "--json", str(tmp_path / "h.json")]) == 0
+    held = json.loads((tmp_path / "h.json").read_text())
+    card = load_card(tmp_path / "m")[1]
+    assert held["rows"] == card.training["split"]["test_rows"]
+    for axis, r2 in card.metrics["r2"].items():
+        assert abs(held["r2"][axis] - r2) < 1e-5
     # a tampered model is refused with one line naming the hash
     blob = bytearray((tmp_path / "m" / "model.onnx").read_bytes())
     blob[-1] ^= 0xFF

@@ -30,6 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--settle-rate", type=float, default=0.03,
                    help="settled when every taxel changes by less than this fraction of its "
                         "response per second (default %(default)s)")
+    b.add_argument("--baseline", choices=("trial", "gateway"), default="trial",
+                   help="trial: each load's own unloaded mean (eq. 4.11); gateway: the "
+                        "gateway's running depth-aware baseline, as deployed (default "
+                        "%(default)s)")
     b.add_argument("--node", type=int, help="skin node to use (default: the only one)")
     b.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
     b.add_argument("--plot", action="store_true",
@@ -77,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
     from seaskin_host.dataset.build import BuildConfig, build_dataset
 
-    cfg = BuildConfig(per_load=args.per_load)
+    cfg = BuildConfig(per_load=args.per_load, baseline=args.baseline)
     cfg = replace(cfg, phases=replace(cfg.phases, settle_rate=args.settle_rate))
     built = build_dataset(args.taxels, args.reference, cfg, skin=args.skin, node=args.node)
     ds = built.dataset

@@ -16,6 +16,9 @@ HELP = "R², RMSE and predicted-vs-true plots for a model on a dataset"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", required=True, help="model folder (model.onnx + card.json)")
     p.add_argument("--data", required=True, help="dataset folder")
+    p.add_argument("--held-out", action="store_true",
+                   help="score only the trials the model was tested on (the dataset must be "
+                        "the one it was trained on; the split is re-made from its card)")
     p.add_argument("--plots", help="folder for the PNGs (default: <data>/eval-<model name>)")
     p.add_argument("--json", help="also write the metrics to this JSON file")
     p.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
@@ -30,6 +33,12 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_host.training.metrics import format_scores
 
     ds = load_dataset(args.data)
+    if args.held_out:
+        from seaskin_gateway.core.modelcard import load_card
+
+        from seaskin_host.training.split import held_out_of
+
+        ds = held_out_of(ds, load_card(args.model)[1].training.get("split", {}))
     ev = evaluate_model(args.model, ds, args.skin)
     print(f"model {ev.card.name} ({ev.card.sha256[:12]}…) on {args.data}: {len(ds)} rows, "
           f"{len(ds.trials)} trials")

@@ -50,12 +50,21 @@ class TaxelSeries:
     taxel_v: npt.NDArray[np.float64]
     saturated: npt.NDArray[np.bool_]
     source: str = ""
+    # the gateway's own running baseline (depth-aware), when asked for: Ṽ and unsettled
+    gateway_v: npt.NDArray[np.float64] | None = None
+    gateway_unsettled: npt.NDArray[np.bool_] | None = None
+
+
+BASELINES = ("trial", "gateway")
 
 
 @dataclass(frozen=True)
 class BuildConfig:
     per_load: int = 40  # equilibrated hold samples kept per load (§4.5.4.2)
     phases: PhaseConfig = field(default_factory=PhaseConfig)
+    # "trial": each load's own unloaded mean (eq. 4.11, the dissertation's way);
+    # "gateway": the gateway's running, depth-aware baseline, as deployed
+    baseline: str = "trial"
 
 
 def read_reference(path: str | Path) -> Reference:
@@ -91,8 +100,27 @@ def read_reference(path: str | Path) -> Reference:
     return Reference(data[:, 0].copy(), data[:, 1:].copy(), str(p))
 
 
+def gateway_baseline(t: npt.NDArray[np.float64], taxel_v: npt.NDArray[np.float64],
+                     depth: Any) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+    """Ṽ as the gateway computes it live: its Baseline (auto-tare, drift tracking frozen
+    in contact, per-pressure bins, transients after pressure steps) fed by its
+    DepthTracker with the log's DEPTH frames."""
+    from seaskin_gateway.core.baseline import Baseline
+    from seaskin_gateway.core.depth import DepthTracker
+    from seaskin_gateway.core.types import DepthReading
+
+    tracker = DepthTracker()
+    for i in range(len(depth)):
+        tracker.push(DepthReading(int(depth.seq[i]), int(depth.pressure_pa[i]),
+                                  float(depth.temperature_c[i]), bool(depth.sensor_fault[i]),
+                                  float(depth.t[i])))
+    at = tracker.at(t)
+    out = Baseline(taxel_v.shape[1]).update(t, taxel_v, at.pressure_pa, at.transient)
+    return out.taxel_v, out.unsettled
+
+
 def read_taxels(path: str | Path, fm: FeatureMap, node: int | None = None,
-                ) -> tuple[TaxelSeries, dict[str, Any]]:
+                with_gateway_baseline: bool = False) -> tuple[TaxelSeries, dict[str, Any]]:
     """One node's samples from a CAN log via the gateway's reader; plus log facts."""
     from seaskin_gateway.core.assemble import read_samples
 
@@ -114,7 +142,10 @@ def read_taxels(path: str | Path, fm: FeatureMap, node: int | None = None,
     if len(logs.depth):
         facts["depth"] = {"pressure_kpa": round(float(np.median(logs.depth.pressure_pa)) / 1e3, 2),
                           "temperature_c": round(float(np.median(logs.depth.temperature_c)), 2)}
-    return TaxelSeries(t, taxel_v, sat[:, list(fm.geometry.channels)], str(path)), facts
+    gv, unsettled = (gateway_baseline(t, taxel_v, logs.depth) if with_gateway_baseline
+                     else (None, None))
+    return TaxelSeries(t, taxel_v, sat[:, list(fm.geometry.channels)], str(path), gv,
+                       unsettled), facts
 
 
 def _overlap(taxels: TaxelSeries, ref: Reference) -> tuple[float, float]:
@@ -144,9 +175,17 @@ def assemble_dataset(taxels: TaxelSeries, ref: Reference, taxel_names: tuple[str
     """The pure part: sync, phases, per-load baseline subtraction, hold samples."""
     if cfg.per_load < 1:
         raise DataError(f"samples per load must be at least 1, not {cfg.per_load}")
+    if cfg.baseline not in BASELINES:
+        raise DataError(f"baseline {cfg.baseline!r}: choose one of {', '.join(BASELINES)}")
     lo, hi = _overlap(taxels, ref)
     inside = (taxels.t >= lo) & (taxels.t <= hi)
     t, v, sat = taxels.t[inside], taxels.taxel_v[inside], taxels.saturated[inside]
+    gateway = cfg.baseline == "gateway"
+    if gateway and (taxels.gateway_v is None or taxels.gateway_unsettled is None):
+        raise DataError("the gateway baseline was asked for but not computed")
+    gv = taxels.gateway_v[inside] if taxels.gateway_v is not None else None
+    unsettled = (taxels.gateway_unsettled[inside] if taxels.gateway_unsettled is not None
+                 else None)
     if len(t) < 10:
         raise DataError("the taxel log and the reference overlap by fewer than 10 samples")
     rate = sample_rate(t)
@@ -176,9 +215,12 @@ def assemble_dataset(taxels: TaxelSeries, ref: Reference, taxel_names: tuple[str
                 why = (f"taxels never settle during the {(h1 - h0) / rate:.2f} s hold "
                        f"(rate of change above {cfg.phases.settle_rate:.0%}/s of the "
                        "response)")
+            elif gateway and unsettled is not None and unsettled[h0:h1].any():
+                why = "the gateway's baseline is not settled (pressure transient)"
             else:
                 idx = _pick(h0 + settled, stop, cfg.per_load)
-                rows_v.append(subtract_baseline(v[idx], v0))
+                rows_v.append(gv[idx] if gateway and gv is not None
+                              else subtract_baseline(v[idx], v0))
                 rows_w.append(w[idx])
                 rows_trial.append(np.full(len(idx), ph.load, np.int64))
                 rows_t.append(t[idx])
@@ -202,7 +244,8 @@ def assemble_dataset(taxels: TaxelSeries, ref: Reference, taxel_names: tuple[str
         "overlap_s": [round(lo, 3), round(hi, 3)],
         "settle_after_hold_start_s": {"median": round(float(np.median(settle_s)), 3),
                                       "max": round(float(np.max(settle_s)), 3)},
-        "baseline": "per load: mean of the unloaded samples before its ramp (eq. 4.11)",
+        "baseline": ("the gateway's running depth-aware baseline (as deployed)" if gateway
+                     else "per load: mean of the unloaded samples before its ramp (eq. 4.11)"),
     }
     ds = Dataset(np.concatenate(rows_v), np.concatenate(rows_w), np.concatenate(rows_trial),
                  np.concatenate(rows_t), taxel_names, summary)
@@ -233,7 +276,7 @@ def build_dataset(taxel_log: str | Path, reference: str | Path, cfg: BuildConfig
     """Read both logs and assemble the dataset; its summary records sources and counts."""
     fm = feature_map(load_skin(skin))
     ref = read_reference(reference)
-    taxels, facts = read_taxels(taxel_log, fm, node)
+    taxels, facts = read_taxels(taxel_log, fm, node, cfg.baseline == "gateway")
     ds, summary = assemble_dataset(taxels, ref, fm.geometry.taxel_names, cfg)
     meta = _sidecar(Path(taxel_log).parent)
     conditions = dict(facts.get("depth", {}))

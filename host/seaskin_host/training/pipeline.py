@@ -98,7 +98,8 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     training: dict[str, Any] = {
         "dataset": ds.summary.get("source", {}),
         "conditions": ds.summary.get("conditions", {}),
-        "split": {"by": "trial", "seed": opts.split_seed, **split.describe()},
+        "split": {"by": "trial", "seed": opts.split_seed, "test_fraction": opts.test,
+                  "val_fraction": opts.val, **split.describe()},
         "fit": {"seed": opts.fit.seed, "epochs_max": opts.fit.epochs,
                 "batch_size": opts.fit.batch_size, "lr": opts.fit.lr,
                 "patience": opts.fit.patience, "rows_per_epoch": opts.fit.rows_per_epoch,

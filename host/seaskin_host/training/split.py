@@ -45,3 +45,20 @@ def split_by_trial(ds: Dataset, test: float = 0.2, val: float = 0.1, seed: int =
     return Split(train=ds.of_trials(order[n_test + n_val:]),
                  val=ds.of_trials(order[n_test:n_test + n_val]),
                  test=ds.of_trials(order[:n_test]))
+
+
+def held_out_of(ds: Dataset, card_split: dict[str, object]) -> Dataset:
+    """The test trials of the split a model card describes, re-made from its seed."""
+    try:
+        seed = int(card_split["seed"])  # type: ignore[call-overload]
+        test = float(card_split["test_fraction"])  # type: ignore[arg-type]
+        val = float(card_split["val_fraction"])  # type: ignore[arg-type]
+        rows = sum(int(card_split[k]) for k in  # type: ignore[call-overload]
+                   ("train_rows", "val_rows", "test_rows"))
+    except (KeyError, TypeError, ValueError):
+        raise DataError("the model card does not record its split (seed, fractions, rows); "
+                        "evaluate on a separate dataset instead") from None
+    if rows != len(ds):
+        raise DataError(f"the model was trained on {rows} rows, this dataset has {len(ds)}: "
+                        "--held-out needs the dataset the model was trained on")
+    return split_by_trial(ds, test, val, seed).test
