@@ -19,9 +19,9 @@ import numpy as np
 
 from .core import schema
 from .core.alarms import AlarmEdges
-from .core.flags import names
+from .core.flags import BIT, names
 from .core.framebatch import FrameBatch
-from .core.types import Command, SkinError
+from .core.types import Command, Flag, SkinError
 from .engine import Engine
 from .sinks.base import Alarm, Sink
 
@@ -29,6 +29,7 @@ log = logging.getLogger(__name__)
 _MAX_BATCH = 2048  # frames taken off the bus per loop turn
 _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
+_STALE_BIT = BIT[Flag.STALE]
 
 
 class GatewayService:
@@ -49,7 +50,7 @@ class GatewayService:
         self._next_health = 0.0
         self._next_status = 0.0
         self._last_status_sent = 0.0
-        self._status_sig: dict[str, tuple[Any, ...]] = {}
+        self._status_sig: tuple[Any, ...] = ()
         self._bus_offset = 0.0  # bus clock − wall clock, from the latest frame
         self.published = 0
         self.send_errors = 0
@@ -115,18 +116,22 @@ class GatewayService:
             for s in self.sinks:
                 s.on_health(h)
             self._next_health = now + self.cfg.zenoh.health_period_s
-        statuses = self.statuses()
-        changed = any(self._status_sig.get(st["finger"]) != _sig(st) for st in statuses)
-        if now >= self._next_status or (changed and now - self._last_status_sent
+        sig = self._status_signature()
+        if now >= self._next_status or (sig != self._status_sig and now - self._last_status_sent
                                         >= _MIN_STATUS_GAP_S):
-            for st in statuses:
-                self._status_sig[st["finger"]] = _sig(st)
+            self._status_sig = sig
+            statuses = self.statuses()
             for s in self.sinks:
                 s.on_status(statuses)
             self._next_status = now + self.cfg.zenoh.status_period_s
             self._last_status_sent = now
         for s in self.sinks:
             s.poll(now)
+
+    def _status_signature(self) -> tuple[Any, ...]:
+        """What makes a status change worth sending at once (cheap: no payloads)."""
+        return tuple((f.baseline.contact, f.baseline.state, f.last_flags & ~_STALE_BIT)
+                     for f in self.engine.pipeline.fingers)
 
     def _send(self, fid: int, data: bytes) -> None:
         import can
@@ -261,5 +266,3 @@ class GatewayService:
                 log.exception("closing %s", s.name)
 
 
-def _sig(status: dict[str, Any]) -> tuple[Any, ...]:
-    return (status["contact"], status["baseline"], tuple(status["flags"]))

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.sinks.mcap_out import CDR_DTYPE
 from support import script
 
 from gateway.gwkit import clean_stream, model_weights, tiny_model, write_log
@@ -110,10 +111,22 @@ def test_replay_mcap_has_every_sample(tmp_path: Path) -> None:
     log = write_log(s.frames, tmp_path / "dive.log")
     out = tmp_path / "out.mcap"
     counters = run_replay(log, out, write_config(tmp_path, tiny_model(tmp_path / "m")))
+    jsonl = tmp_path / "out.jsonl"
+    run_replay(log, jsonl, tmp_path / "gw.toml")
+    want = {(r["node"], r["t"]): r for r in map(json.loads, jsonl.read_text().splitlines())}
     with open(out, "rb") as f:
         topics: dict[str, int] = {}
-        for _schema, channel, _msg in make_reader(f).iter_messages():
+        for schema, channel, msg in make_reader(f).iter_messages():
             topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic.endswith("/wrench"):
+                assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+                row = np.frombuffer(msg.data, CDR_DTYPE)[0]
+                ref = want[(int(row["node"]), float(row["t"]))]
+                assert row["seq"] == ref["seq"] and msg.log_time == int(row["t"] * 1e9)
+                assert np.allclose(row["w"], [ref["wrench"][k] for k in ["fx", "fy", "fz", "tz"]])
+                assert np.allclose(row["wf"], [ref["wrench_filtered"][k]
+                                               for k in ["fx", "fy", "fz", "tz"]])
+                assert bool(row["contact"]) == ref["contact"]
     assert topics["seaskin/testrov/gripper/f0/wrench"] == 300
     assert topics["seaskin/testrov/gripper/f1/wrench"] == 300
     assert topics["seaskin/testrov/depth"] == 12

@@ -58,6 +58,7 @@ from .icd import Icd, load_icd
 from .types import CHANNELS_PER_NODE, DepthReading, Sample, SkinStatus
 
 SEQ_MOD = 256
+_PARTS = np.arange(4)
 _HALF = SEQ_MOD // 2
 _COMPLETE = 0b1111
 
@@ -192,7 +193,11 @@ class Assembler:
         self.gap_s = gap_s
         self._nodes: dict[int, _Node] = {}
         self._c = _Count()
-        self._out: list[tuple[int, int, float, list[int], list[bool]]] = []
+        # completed samples: rows from the per-frame path, blocks from the fast path; each
+        # has a key (arrival index of its completing frame) so output keeps arrival order
+        self._rows: list[tuple[int, int, int, float, list[int], list[bool]]] = []
+        self._blocks: list[tuple[npt.NDArray[np.int64], SampleArrays]] = []
+        self._key = 0
         self._depth: list[DepthReading] = []
         self._status: list[SkinStatus] = []
 
@@ -211,6 +216,7 @@ class Assembler:
              is_extended: bool = False) -> None:
         """Any frame off the bus: counted, classified, decoded."""
         self._c.frames += 1
+        self._key += 1
         icd = self.icd
         kind = None if is_extended else icd.kind(frame_id)
         if kind is None:
@@ -223,7 +229,7 @@ class Assembler:
             if kind == "taxel":
                 f = icd.decode_taxel(frame_id, data, timestamp)
                 self._taxel(f.node, f.part, f.seq, f.counts[0], f.counts[1],
-                            f.saturated[0], f.saturated[1], timestamp)
+                            f.saturated[0], f.saturated[1], timestamp, self._key)
             elif kind == "depth":
                 self._depth.append(icd.decode_depth(frame_id, data, timestamp))
                 self._c.depth += 1
@@ -275,23 +281,93 @@ class Assembler:
                 self._status.append(icd.decode_status(fid, data, ts))
                 c.status += 1
         self._taxel_range(cols, start, len(cols))
+        self._key += len(batch)
 
     def push_taxels(self, cols: TaxelColumns) -> None:
         """Decoded TAXEL frames (arrival order); they are not counted in ``frames``."""
         self._taxel_range(cols, 0, len(cols))
+        self._key += int(cols.index[-1]) + 1 if len(cols) else 0
 
     def _taxel_range(self, cols: TaxelColumns, lo: int, hi: int) -> None:
+        """Frames ``lo:hi`` of ``cols``, node by node (nodes are independent): runs of
+        clean samples in numpy, everything else frame by frame."""
         if hi <= lo:
             return
-        push = self._taxel
-        for row in zip(cols.node[lo:hi].tolist(), cols.part[lo:hi].tolist(),
-                       cols.seq[lo:hi].tolist(), cols.a[lo:hi].tolist(),
-                       cols.b[lo:hi].tolist(), cols.sat_a[lo:hi].tolist(),
-                       cols.sat_b[lo:hi].tolist(), cols.t[lo:hi].tolist(), strict=True):
-            push(*row)
+        nodes = cols.node[lo:hi]
+        for nd in np.unique(nodes).tolist():
+            idx = lo + np.flatnonzero(nodes == nd)
+            self._node_frames(nd, cols, idx)
+
+    def _node_frames(self, nd: int, cols: TaxelColumns, idx: npt.NDArray[np.intp]) -> None:
+        part = cols.part[idx]
+        seq = cols.seq[idx]
+        t = cols.t[idx]
+        keys = self._key + cols.index[idx]
+        m = idx.shape[0]
+        slow: tuple[list[Any], ...] | None = None
+        pos = 0
+        while pos < m:
+            st = self._nodes.get(nd)
+            if (st is None or not st.pending) and part[pos] == 0 and m - pos >= 4:
+                r = self._clean_rows(st, part[pos:], seq[pos:], t[pos:])
+                if r:
+                    self._fast(nd, cols, idx[pos:pos + 4 * r], keys[pos:pos + 4 * r], r)
+                    pos += 4 * r
+                    continue
+            if slow is None:
+                slow = (part.tolist(), seq.tolist(), cols.a[idx].tolist(), cols.b[idx].tolist(),
+                        cols.sat_a[idx].tolist(), cols.sat_b[idx].tolist(), t.tolist(),
+                        keys.tolist())
+            P, S, A, B, SA, SB, T, K = slow
+            self._taxel(nd, P[pos], S[pos], A[pos], B[pos], SA[pos], SB[pos], T[pos], K[pos])
+            pos += 1
+
+    def _clean_rows(self, st: _Node | None, part: npt.NDArray[np.int64],
+                    seq: npt.NDArray[np.int64], t: npt.NDArray[np.float64]) -> int:
+        """How many leading groups of 4 frames are whole, in order, consecutive samples."""
+        g = min(part.shape[0] // 4, 4096)
+        P = part[:4 * g].reshape(g, 4)
+        S = seq[:4 * g].reshape(g, 4)
+        ok = (P == _PARTS).all(axis=1) & (S[:, :1] == S).all(axis=1)
+        s0 = S[:, 0]
+        ok[1:] &= (np.diff(s0) % SEQ_MOD) == 1
+        head = None if st is None else st.head
+        if head is not None and (int(s0[0]) - head) % SEQ_MOD != 1:
+            return 0
+        tt = t[:4 * g]
+        last = st.last_t if st is not None and st.last_t is not None else float(tt[0])
+        run_max = np.maximum.accumulate(np.concatenate([[last], tt]))[:-1]
+        ok &= ~((tt - run_max) > self.gap_s).reshape(g, 4).any(axis=1)
+        bad = np.flatnonzero(~ok)
+        return int(bad[0]) if bad.size else g
+
+    def _fast(self, nd: int, cols: TaxelColumns, idx: npt.NDArray[np.intp],
+              keys: npt.NDArray[np.int64], r: int) -> None:
+        st = self._nodes.get(nd)
+        if st is None:
+            st = self._nodes[nd] = _Node()
+        counts = np.empty((r, CHANNELS_PER_NODE), np.int64)
+        counts[:, 0::2] = cols.a[idx].reshape(r, 4)
+        counts[:, 1::2] = cols.b[idx].reshape(r, 4)
+        sat = np.empty((r, CHANNELS_PER_NODE), bool)
+        sat[:, 0::2] = cols.sat_a[idx].reshape(r, 4)
+        sat[:, 1::2] = cols.sat_b[idx].reshape(r, 4)
+        T = cols.t[idx].reshape(r, 4)
+        seqs = cols.seq[idx].reshape(r, 4)[:, 0]
+        self._blocks.append((keys.reshape(r, 4)[:, 3].copy(), SampleArrays(
+            np.full(r, nd, np.int64), seqs.copy(), T.min(axis=1), counts, sat)))
+        head = int(seqs[-1])
+        st.head = head
+        t_max = float(T.max())
+        if st.last_t is None or t_max > st.last_t:
+            st.last_t = t_max
+        w = self.window
+        recent = set(seqs[max(0, r - w):].tolist()) | st.done
+        st.done = {x for x in recent if (head - x) % SEQ_MOD < w}
+        self._c.samples += r
 
     def _taxel(self, node: int, part: int, seq: int, a: int, b: int, sa: bool, sb: bool,
-               t: float) -> None:
+               t: float, key: int) -> None:
         st = self._nodes.get(node)
         if st is None:
             st = self._nodes[node] = _Node()
@@ -345,7 +421,7 @@ class Assembler:
             del st.pending[seq]
             st.done.add(seq)
             c.samples += 1
-            self._out.append((node, seq, p[1], counts, sat))
+            self._rows.append((key, node, seq, p[1], counts, sat))
 
     def flush(self) -> None:
         """End of input: every pending sample is dropped."""
@@ -361,21 +437,32 @@ class Assembler:
 
     # -- output -----------------------------------------------------------------------
     def take_samples(self) -> list[Sample]:
-        out = [Sample(n, s, t, tuple(c), tuple(x)) for n, s, t, c, x in self._out]
-        self._out.clear()
-        return out
+        return list(self.take_arrays().samples())
 
     def take_arrays(self) -> SampleArrays:
-        rows = self._out
-        if not rows:
+        """Completed samples since the last take, in completion (arrival) order."""
+        blocks = self._blocks
+        if self._rows:
+            rows = self._rows
+            n = len(rows)
+            blocks.append((np.fromiter((r[0] for r in rows), np.int64, n), SampleArrays(
+                np.fromiter((r[1] for r in rows), np.int64, n),
+                np.fromiter((r[2] for r in rows), np.int64, n),
+                np.fromiter((r[3] for r in rows), np.float64, n),
+                np.array([r[4] for r in rows], np.int64).reshape(n, CHANNELS_PER_NODE),
+                np.array([r[5] for r in rows], bool).reshape(n, CHANNELS_PER_NODE))))
+            self._rows = []
+        self._blocks = []
+        if not blocks:
             return SampleArrays.empty()
-        self._out = []
-        n = len(rows)
-        return SampleArrays(np.fromiter((r[0] for r in rows), np.int64, n),
-                            np.fromiter((r[1] for r in rows), np.int64, n),
-                            np.fromiter((r[2] for r in rows), np.float64, n),
-                            np.array([r[3] for r in rows], np.int64),
-                            np.array([r[4] for r in rows], bool))
+        if len(blocks) == 1:
+            keys, out = blocks[0]
+        else:
+            keys = np.concatenate([k for k, _ in blocks])
+            out = concat_samples([b for _, b in blocks])
+        if keys.shape[0] > 1 and not (np.diff(keys) > 0).all():
+            out = out.select(np.argsort(keys, kind="stable"))
+        return out
 
     def take_depth(self) -> list[DepthReading]:
         out, self._depth = self._depth, []
@@ -394,6 +481,11 @@ def iter_log_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[Fr
     p = Path(path)
     if not p.exists():
         raise DataError(f"{p}: log file not found")
+    if p.suffix.lower() == ".blf":
+        from ..blf import iter_blf_batches  # numpy over the BLF's CAN objects
+
+        yield from iter_blf_batches(p, batch_frames)
+        return
     try:
         # .asc gives times relative to its start unless told otherwise
         kwargs = {"relative_timestamp": False} if p.suffix.lower() == ".asc" else {}

@@ -1,10 +1,15 @@
 """The seaskin dialect's Python module, generated from ``seaskin.xml`` by pymavlink's mavgen.
 
 :func:`load` generates it once per (XML, pymavlink version) into a cache folder
-(``$SEASKIN_CACHE`` or ``~/.cache/seaskin``), atomically, and imports it. The XML
-includes ``common.xml``, which is taken from the pymavlink install, so nothing
-generated lives in the repository. Readers (a ground station, the tests) call the same
-function to decode GRIP_WRENCH.
+(``$SEASKIN_CACHE`` or ``~/.cache/seaskin``), atomically, and imports it. Readers (a
+ground station, the tests) call the same function to decode GRIP_WRENCH.
+
+``seaskin.xml`` includes ``common.xml`` (taken from the pymavlink install, so nothing
+generated lives in the repository). Of common.xml the generator keeps only the messages
+the gateway sends or answers (:data:`COMMON_MESSAGES`) and the enums they use: the full
+common dialect costs ~65 MB of resident memory once imported, the trimmed one ~2 MB.
+Message definitions are copied unchanged, so their CRC extras — and the wire format —
+are those of common.xml: any ground station decodes them.
 """
 
 from __future__ import annotations
@@ -14,7 +19,6 @@ import hashlib
 import importlib.util
 import io
 import os
-import shutil
 import sys
 import tempfile
 from functools import lru_cache
@@ -25,6 +29,11 @@ from types import ModuleType
 from ..core.errors import SeaskinError
 
 XML_NAME = "seaskin.xml"
+GENERATOR_VERSION = "2"  # part of the cache key: bump when _trimmed/_generate change
+COMMON_MESSAGES = ("HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK", "DEBUG_VECT",
+                   "NAMED_VALUE_FLOAT")
+COMMON_ENUMS = ("MAV_TYPE", "MAV_AUTOPILOT", "MAV_STATE", "MAV_MODE_FLAG", "MAV_RESULT",
+                "MAV_SEVERITY", "MAV_CMD", "MAV_COMPONENT")
 
 
 def xml_path() -> Path:
@@ -50,7 +59,8 @@ def load() -> ModuleType:
     import pymavlink
 
     xml = xml_path().read_bytes()
-    key = hashlib.sha256(xml + getattr(pymavlink, "__version__", "").encode()).hexdigest()[:16]
+    stamp = f"{getattr(pymavlink, '__version__', '')}/{GENERATOR_VERSION}".encode()
+    key = hashlib.sha256(xml + stamp).hexdigest()[:16]
     out = _cache_root() / key / "seaskin_mavlink.py"
     if not out.exists():
         _generate(xml, out)
@@ -63,16 +73,58 @@ def load() -> ModuleType:
     return mod
 
 
+def _trimmed(xml: bytes) -> bytes:
+    """``xml`` with its includes replaced by the parts of them the gateway uses."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    defs = _pymavlink_dir() / "dialects" / "v20"
+    pending = [e.text or "" for e in root.findall("include")]
+    seen: set[str] = set()
+    messages: dict[str, ET.Element] = {}
+    enums: dict[str, ET.Element] = {}
+    version = None
+    while pending:
+        name = pending.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        inc = ET.parse(defs / name).getroot()
+        pending.extend(e.text or "" for e in inc.findall("include"))
+        version = version or inc.find("version")
+        for m in inc.iter("message"):
+            messages.setdefault(m.get("name", ""), m)
+        for e in inc.iter("enum"):
+            enums.setdefault(e.get("name", ""), e)
+    keep_enums = set(COMMON_ENUMS)
+    for name in COMMON_MESSAGES:
+        if name not in messages:
+            raise SeaskinError(f"pymavlink's common.xml has no {name}")
+        keep_enums.update(f.get("enum", "") for f in messages[name].iter("field"))
+    for inc in root.findall("include"):
+        root.remove(inc)
+    if version is not None and root.find("version") is None:
+        root.insert(0, version)
+    own_enums = root.find("enums")
+    if own_enums is None:
+        own_enums = ET.SubElement(root, "enums")
+    own_msgs = root.find("messages")
+    if own_msgs is None:
+        own_msgs = ET.SubElement(root, "messages")
+    for i, name in enumerate(sorted(n for n in keep_enums if n in enums)):
+        own_enums.insert(i, enums[name])
+    for i, name in enumerate(COMMON_MESSAGES):
+        own_msgs.insert(i, messages[name])
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
 def _generate(xml: bytes, out: Path) -> None:
     from pymavlink.generator import mavgen, mavparse
 
-    defs = _pymavlink_dir() / "dialects" / "v20"
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
         t = Path(tmp)
-        for name in ("common.xml", "standard.xml", "minimal.xml"):
-            shutil.copy(defs / name, t / name)
-        (t / XML_NAME).write_bytes(xml)
+        (t / XML_NAME).write_bytes(_trimmed(xml))
         py = t / "seaskin_mavlink.py"
         opts = mavgen.Opts(str(py), wire_protocol=mavparse.PROTOCOL_2_0, language="Python3",
                            validate=False)

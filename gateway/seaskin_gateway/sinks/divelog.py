@@ -3,7 +3,8 @@ default) and the wrench/depth/health/status streams as MCAP, both flushed at lea
 ``flush_s`` (≤ 1 s), so a crash loses at most that much.
 
 Files in ``[divelog] folder``: ``can-<UTC time>.blf`` (rotated at ``max_bytes`` by
-python-can into ``can-<time>_<timestamp>_#NNN.blf``) and ``gateway-<UTC time>.mcap``.
+python-can into ``can-<time>_<timestamp>_#NNN.blf``) and ``gateway-<UTC time>.mcap``;
+a restart within the same second adds ``-1``, ``-2``… (existing files are never touched).
 """
 
 from __future__ import annotations
@@ -38,8 +39,12 @@ class DiveLog(Sink):
             raise ConfigError(cfg.source, "divelog.folder",
                               f"cannot create {self.folder}: {exc.strerror}") from None
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-        self.can_path = self.folder / f"can-{stamp}.{d.can_format}"
-        self.mcap_path = self.folder / f"gateway-{stamp}.mcap"
+        for n in range(1000):  # never overwrite an earlier log (restart within a second)
+            tail = f"-{n}" if n else ""
+            self.can_path = self.folder / f"can-{stamp}{tail}.{d.can_format}"
+            self.mcap_path = self.folder / f"gateway-{stamp}{tail}.mcap"
+            if not self.can_path.exists() and not self.mcap_path.exists():
+                break
         self._can = can.SizedRotatingLogger(str(self.can_path), max_bytes=d.max_bytes)
         self._mcap = McapOut(self.mcap_path, cfg)
         self._flush_s = d.flush_s

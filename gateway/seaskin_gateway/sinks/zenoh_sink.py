@@ -16,12 +16,12 @@ from typing import Any
 
 from ..core import schema
 from ..core.depth import depth_m
-from ..core.flags import names
 from ..core.gateway_config import GatewayConfig
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from ..zenoh_conf import ZenohSettings
 from .base import Sink
+from .records import zenoh_payloads
 
 log = logging.getLogger(__name__)
 CommandHandler = Callable[[dict[str, Any]], dict[str, Any]]
@@ -50,7 +50,7 @@ class ZenohSink(Sink):
                         for f in cfg.fingers}
         self._depth = dec(schema.key_depth(cfg.vehicle))
         self._health = dec(schema.key_health(cfg.vehicle))
-        self._finger = {f.node: f for f in cfg.fingers}
+        self._fingers = {f.node: (f.name, f.frame_id) for f in cfg.fingers}
         self._taxel_names = {f.node: list(f.skin.taxel_names) for f in cfg.fingers}
         self._queryable = self.session.declare_queryable(schema.key_command(cfg.vehicle),
                                                          self._on_query)
@@ -60,28 +60,13 @@ class ZenohSink(Sink):
     def on_wrenches(self, batch: WrenchBatch) -> None:
         if len(batch) == 0:
             return
-        now = time.time()
-        v = self.vehicle
-        node = batch.node.tolist()
-        seq = batch.seq.tolist()
-        t = batch.t.tolist()
-        w = batch.wrench.tolist()
-        wf = batch.wrench_filtered.tolist()
-        fl = batch.flags.tolist()
-        contact = batch.contact.tolist()
-        tax = batch.taxel_v.tolist() if self._taxels else None
-        sat = batch.saturated.tolist() if self._taxels else None
-        for i in range(len(node)):
-            f = self._finger[node[i]]
-            self._wrench[node[i]].put(schema.dumps(schema.wrench_payload(
-                vehicle=v, finger=f.name, node=node[i], seq=seq[i], t=t[i], t_pub=now,
-                raw=w[i], filtered=wf[i], flags=names(fl[i]), contact=contact[i],
-                frame_id=f.frame_id)))
-            if tax is not None and sat is not None:
-                self._taxels[node[i]].put(schema.dumps(schema.taxels_payload(
-                    vehicle=v, finger=f.name, node=node[i], seq=seq[i], t=t[i],
-                    names=self._taxel_names[node[i]], taxel_v=tax[i], saturated=sat[i])))
-        self.published += len(node)
+        rows = zenoh_payloads(batch, self.vehicle, self._fingers,
+                              self._taxel_names if self._taxels else None, time.time())
+        for node, wrench, taxels in rows:
+            self._wrench[node].put(wrench)
+            if taxels is not None:
+                self._taxels[node].put(taxels)
+        self.published += len(rows)
 
     def on_depth(self, readings: Sequence[DepthReading]) -> None:
         for r in readings:
