@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import time
+import urllib.error
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
@@ -158,3 +159,29 @@ def test_gateway_warnings_are_shown_per_vehicle(page: Any, gateways: Any) -> Non
         'section[data-vehicle="rov1"] [data-field="log"]').textContent
         .includes('warning: CAN bus error frames: 12')""", timeout=5000)
     assert "info line" not in page.inner_text('section[data-vehicle="rov1"] [data-field="log"]')
+
+
+def post_command(url: str, body: bytes, headers: dict[str, str]) -> tuple[int, dict[str, Any]]:
+    req = urllib.request.Request(url + "api/command", data=body, headers=headers,
+                                 method="POST")
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, json.load(r)
+    except urllib.error.HTTPError as exc:
+        return exc.code, json.load(exc)
+
+
+def test_commands_only_from_the_page_itself(monitor: str, gateways: Any) -> None:
+    g1, _, _ = gateways
+    body = json.dumps({"vehicle": "rov1", "finger": "index", "command": "tare"}).encode()
+    sent = len(g1.commands)
+    # a cross-site form post (text/plain, another origin) never reaches the gateway
+    assert post_command(monitor, body, {"Content-Type": "text/plain"})[0] == 415
+    assert post_command(monitor, body, {"Content-Type": "application/json",
+                                        "Origin": "http://evil.example"})[0] == 403
+    assert len(g1.commands) == sent
+    status, answer = post_command(monitor, body, {"Content-Type": "application/json"})
+    assert status == 200 and answer["result"] in ("applied", "refused")
+    assert len(g1.commands) == sent + 1
+    status, answer = post_command(monitor, b"{", {"Content-Type": "application/json"})
+    assert status == 400 and answer["result"] == "error"

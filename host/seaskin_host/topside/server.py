@@ -131,6 +131,15 @@ class Dashboard:
                                   "counters": self.hub.counters().to_json()})
 
     async def _command(self, req: web.Request) -> web.Response:
+        # Only this page may send commands: a JSON body (a cross-site form cannot send
+        # one without a CORS preflight, which is never granted) from our own origin.
+        origin = req.headers.get("Origin")
+        if origin is not None and origin.split("://", 1)[-1] != req.host:
+            return web.json_response({"result": "error", "reason": "cross-origin request"},
+                                     status=403)
+        if req.content_type != "application/json":
+            return web.json_response({"result": "error", "reason": "send application/json"},
+                                     status=415)
         try:
             body = await req.json()
             vehicle = str(body["vehicle"])
@@ -149,22 +158,26 @@ class Dashboard:
         ws = web.WebSocketResponse(heartbeat=10.0)
         await ws.prepare(req)
         client = _Client(ws)
-        await ws.send_str(json.dumps({"type": "hello", "display": self.options.to_json(),
-                                      "skin": skin_json(self.skin)}))
-        snapshot = self.hub.snapshot()
-        if snapshot:
-            await ws.send_str(batch_json(snapshot, self.hub))
-        self.clients.add(client)
-        sender = asyncio.create_task(self._send_forever(client))
+        self.clients.add(client)  # first, so that nothing drained from now on is missed
+        sender: asyncio.Task[None] | None = None
         try:
+            await ws.send_str(json.dumps({"type": "hello", "display": self.options.to_json(),
+                                          "skin": skin_json(self.skin)}))
+            snapshot = self.hub.snapshot()
+            if snapshot:
+                await ws.send_str(batch_json(snapshot, self.hub))
+            sender = asyncio.create_task(self._send_forever(client))
             async for msg in ws:  # the page sends nothing we need; this sees it close
                 if msg.type == WSMsgType.ERROR:
                     break
+        except ConnectionError:
+            log.debug("a page went away")
         finally:
             self.clients.discard(client)
-            sender.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await sender
+            if sender is not None:
+                sender.cancel()
+                with contextlib.suppress(asyncio.CancelledError, ConnectionError):
+                    await sender
         return ws
 
     async def _send_forever(self, client: _Client) -> None:
