@@ -79,8 +79,10 @@ class Simulation:
         self.seq = [0] * scenario.nodes
         self.samples = [0] * scenario.nodes
         self.t = 0.0  # scenario time of the next sample
-        self._next_status = [0.5 + 0.01 * n for n in range(scenario.nodes)]
-        self._next_depth = 0.0
+        self._t_base = 0.0  # sample k since the last rate change is at t_base + k/rate
+        self._k = 0
+        self._status_k = [0] * scenario.nodes  # status k of node n at 0.5 + 0.01 n + k s
+        self._depth_k = 0  # DEPTH k at k·50 ms
         self._depth_seq = 0
         self.streaming = [True] * scenario.nodes
         self.frames_out = 0
@@ -95,13 +97,14 @@ class Simulation:
         return d is not None and self.t >= d - 1e-12
 
     def set_rate(self, rate_hz: float) -> None:
+        self._t_base, self._k = self.t, 0
         self.rate_hz = float(rate_hz)
         for s in self.skins:
             s.set_rate(rate_hz)
 
     def sample_times(self, n: int) -> FloatArray:
         """The next n sample instants (fewer if the scenario ends)."""
-        t = self.t + np.arange(n) / self.rate_hz
+        t = self._t_base + (self._k + np.arange(n)) / self.rate_hz
         if self.scenario.duration is not None:
             t = t[t < self.scenario.duration - 1e-12]
         return t
@@ -129,13 +132,15 @@ class Simulation:
             self.samples[node] += len(t)
             blocks.append(taxel_frames(self.icd, node, seq, counts, sat,
                                            self.t0 + t, slot=node))
-        t_end = float(t[-1]) + 1.0 / self.rate_hz if len(t) else self.t
+        self._k += len(t)
+        t_end = self._t_base + self._k / self.rate_hz
         if self.aux:
             blocks.append(self._aux_frames(self.t, t_end, cond))
         self.t = t_end
         frames = FrameBlock.concat(blocks).sorted()
         frames = self.faults.apply_frames(
-            frames, self.t0, None if (flush or self.done) else self.t0 + t_end)
+            frames, self.t0, None if (flush or self.done) else self.t0 + t_end,
+            self.t0 + t_end)
         self.frames_out += len(frames)
         cond = Conditions(cond.t, wrench, cond.contact_mm, cond.pressure_kpa, cond.water_c)
         return Chunk(frames, t, reference, cond)
@@ -150,18 +155,18 @@ class Simulation:
         blocks = []
         for node in range(self.nodes):
             times = []
-            while self._next_status[node] < t_b:
-                times.append(self._next_status[node])
-                self._next_status[node] += STATUS_PERIOD_S
+            while (due := 0.5 + 0.01 * node + self._status_k[node] * STATUS_PERIOD_S) < t_b:
+                times.append(due)
+                self._status_k[node] += 1
             if times:
                 errs: list[SkinError] = [self.faults.status_bits(x, node) for x in times]
                 blocks.append(status_frames(self.icd, node, [self.t0 + x for x in times],
                                             [int(x * 1000) for x in times],
                                             [round(self.rate_hz)] * len(times), errs))
         times = []
-        while self._next_depth < t_b:
-            times.append(self._next_depth)
-            self._next_depth += DEPTH_PERIOD_S
+        while (due := self._depth_k * DEPTH_PERIOD_S) < t_b - 1e-9:
+            times.append(due)
+            self._depth_k += 1
         if times:
             tt = np.asarray(times)
             if len(cond.t):

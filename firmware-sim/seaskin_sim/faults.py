@@ -78,6 +78,7 @@ class Fault:
     counts: Counter[str] = field(default_factory=Counter)
     rng: np.random.Generator = field(init=False)
     _carry: float = 0.0  # unknown-id: fractional frames owed
+    _covered: float = 0.0  # unknown-id: run time already injected into
     _stuck: dict[int, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -262,11 +263,13 @@ class FaultSet:
         return hit
 
     def apply_frames(self, block: FrameBlock, t0: float, until: float | None = None,
-                     ) -> FrameBlock:
+                     end: float | None = None) -> FrameBlock:
         """Frame faults on a sorted block; ``t0`` is the run's start on the bus clock.
 
         Delayed frames due after ``until`` (bus clock) are held for the next call;
-        ``until=None`` flushes them (the end of a run).
+        ``until=None`` flushes them (the end of a run). ``end`` is the bus time this
+        block covers up to (default ``until``, else its last frame): injected frames
+        fill the time up to it.
         """
         if not self.faults:
             return block
@@ -317,7 +320,9 @@ class FaultSet:
                 block = FrameBlock(ts, block.ids, block.data, block.dlc)
                 f.counts["delayed"] += int(hit.sum())
         for f in self.of("unknown-id"):
-            block = self._inject_unknown(f, block, t0)
+            upto = end if end is not None else until if until is not None else (
+                float(block.ts[-1]) if len(block) else t0)
+            block = self._inject_unknown(f, block, t0, upto - t0)
         block = FrameBlock.concat([self._pending, block]).sorted()
         if until is None:
             self._pending = FrameBlock.empty()
@@ -325,15 +330,16 @@ class FaultSet:
         ready, self._pending = block.split_at(until)
         return ready
 
-    def _inject_unknown(self, f: Fault, block: FrameBlock, t0: float) -> FrameBlock:
-        if not len(block):
-            return block
+    def _inject_unknown(self, f: Fault, block: FrameBlock, t0: float, upto: float,
+                        ) -> FrameBlock:
+        """``rate`` frames/s of an unknown id over run time [covered, upto)."""
         rate = float(f.params.get("rate", 10.0))
-        lo, hi = max(float(block.ts[0]) - t0, f.start), min(float(block.ts[-1]) - t0, f.end)
+        lo, hi = max(f._covered, f.start), min(upto, f.end)
+        f._covered = max(f._covered, upto)
         if hi <= lo or rate <= 0:
             return block
         owed = f._carry + (hi - lo) * rate
-        n = int(owed)
+        n = int(owed + 1e-9)
         f._carry = owed - n
         if n == 0:
             return block

@@ -168,28 +168,28 @@ class SkinParams:
 #: Systematic offsets of effective taxel origins (mm) that Fig. 4.7's discussion
 #: infers: R's origin "displaced slightly along the −y global axis" (its weakly
 #: negative torque slope), and D, embedded between the faces, slightly off its axis.
-_EFFECTIVE_OFFSET_MM = {"R": (0.0, -1.0), "D": (0.8, 0.0)}
+_EFFECTIVE_OFFSET_MM = {"R": (0.0, -1.0), "D": (-0.8, 0.0)}
 
 #: Per-taxel nominal values, *assumed* magnitudes with the qualitative pattern of
-#: Fig. 4.6/4.7 and Table 4.1 (shear ≈ 1 %/N along s1; normal ≈ 0.4 %/N; N2's torque
+#: Fig. 4.6/4.7 and Table 4.1 (shear ≈ 1 %/N along s1; normal ≈ 0.45 %/N; N2's torque
 #: response appreciable and bending past −20 N·mm, N1's smaller; D softer in
 #: compression, "compressible inhomogeneities", §4.6.1.2).
 _SHEAR_GAIN = 0.010
-_NORMAL_GAIN = 0.004
+_NORMAL_GAIN = 0.0045
 _NOMINAL: dict[str, dict[str, object]] = {
-    "N1": dict(shear_coupling=(0.0004, -0.0010), torque_gain=-1.2e-4, torque_knee=-25.0,
+    "N1": dict(shear_coupling=(0.0020, -0.0006), torque_gain=2.0e-4, torque_knee=-25.0,
                torque_knee_ratio=0.8, pressure_transient=1.0),
-    "N2": dict(shear_coupling=(-0.0004, 0.0010), torque_gain=2.6e-4, torque_knee=-20.0,
+    "N2": dict(shear_coupling=(0.0015, 0.0006), torque_gain=3.5e-4, torque_knee=-20.0,
                torque_knee_ratio=0.35, pressure_transient=0.8),
     "L": dict(secondary=0.12, compression=0.85, normal_coupling=0.0030,
               pressure_transient=-0.6),
     "R": dict(secondary=0.12, compression=0.85, normal_coupling=0.0030,
               pressure_transient=-0.7),
-    "L'": dict(secondary=0.12, compression=0.85, normal_coupling=0.0015,
+    "L'": dict(secondary=0.12, compression=0.85, normal_coupling=0.0030,
                pressure_transient=-0.5),
-    "R'": dict(secondary=0.12, compression=0.85, normal_coupling=0.0015,
+    "R'": dict(secondary=0.12, compression=0.85, normal_coupling=0.0030,
                pressure_transient=-0.5),
-    "D": dict(secondary=0.25, compression=0.6, normal_coupling=0.0015,
+    "D": dict(secondary=0.25, compression=0.6, normal_coupling=0.0020,
               pressure_transient=0.6),
 }
 
