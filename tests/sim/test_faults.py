@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from seaskin_gateway.core.icd import load_icd
 from seaskin_gateway.core.types import SkinError
-
 from seaskin_sim.engine import Simulation
 from seaskin_sim.faults import FaultError, FaultSet
 from seaskin_sim.mcu.frames import FrameBlock

@@ -6,7 +6,6 @@ import cantools
 import numpy as np
 from seaskin_gateway.core.icd import default_dbc_path, load_icd
 from seaskin_gateway.core.types import SkinError
-
 from seaskin_sim.mcu.framing import FRAME_TIME_S, depth_frames, status_frames, taxel_frames
 
 

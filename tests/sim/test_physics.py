@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from seaskin_gateway.core.geometry import load_skin
-
 from seaskin_sim.physics import SkinModel, fabricate, nominal_params
 from seaskin_sim.physics.dynamics import equilibration_tau_s
 from seaskin_sim.physics.mechanics import strain
