@@ -1,7 +1,8 @@
 """The grip numbers in a terminal (for a slow tether or SSH): one table per vehicle.
 
-Subscribes to ``seaskin/**`` over Zenoh like ``monitor`` and redraws a few times a
-second. ``--once`` prints one snapshot and exits (1 if nothing arrived).
+Subscribes over Zenoh like ``monitor`` (to everything but the taxels, the heaviest
+stream) and redraws a few times a second. ``--once`` prints one snapshot and exits
+(1 if nothing arrived).
 """
 
 from __future__ import annotations

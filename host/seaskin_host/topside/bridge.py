@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from seaskin_gateway.core.schema import (
+    ROOT,
     all_vehicles,
     check_name,
     command_request,
@@ -42,17 +43,33 @@ class CommandResult:
                 "result": self.result, "reason": self.reason}
 
 
-def subscribe(session: Any, hub: Hub,
-              notify: Callable[[Message], None] | None = None) -> Any:
-    """Feed every ``seaskin/**`` sample into ``hub`` (and to ``notify``, if given);
-    returns the subscriber (keep it)."""
+# Everything but the taxels (the heaviest stream), for views that show no heatmap.
+WITHOUT_TAXELS = (f"{ROOT}/*/gripper/*/wrench", f"{ROOT}/*/gripper/*/status",
+                  f"{ROOT}/*/depth", f"{ROOT}/*/gateway/health", f"{ROOT}/*/gateway/log")
+
+
+class Subscription:
+    """The Zenoh subscribers feeding a hub; :meth:`undeclare` them when done."""
+
+    def __init__(self, subscribers: list[Any]) -> None:
+        self.subscribers = subscribers
+
+    def undeclare(self) -> None:
+        for s in self.subscribers:
+            s.undeclare()
+
+
+def subscribe(session: Any, hub: Hub, notify: Callable[[Message], None] | None = None,
+              keys: tuple[str, ...] = (all_vehicles(),)) -> Subscription:
+    """Feed every sample on ``keys`` (default ``seaskin/**``) into ``hub`` (and to
+    ``notify``, if given)."""
 
     def on_sample(sample: Any) -> None:
         msg = hub.ingest(str(sample.key_expr), sample.payload.to_bytes())
         if msg is not None and notify is not None:
             notify(msg)
 
-    return session.declare_subscriber(all_vehicles(), on_sample)
+    return Subscription([session.declare_subscriber(k, on_sample) for k in keys])
 
 
 def send_command(session: Any, vehicle: str, finger: str | None, command: str,

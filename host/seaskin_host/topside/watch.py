@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.live import Live
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
-from .bridge import subscribe
+from .bridge import WITHOUT_TAXELS, subscribe
 from .hub import Hub
 from .terminal import render
 from .view import build_view
@@ -31,7 +31,8 @@ def watch_once(settings: ZenohSettings, wait_s: float, stale_after: float) -> in
     hub = Hub()
     got_wrench = threading.Event()
     sub = subscribe(session, hub,
-                    lambda m: got_wrench.set() if m.topic == "wrench" else None)
+                    lambda m: got_wrench.set() if m.topic == "wrench" else None,
+                    keys=WITHOUT_TAXELS)
     try:
         if not got_wrench.wait(wait_s):
             print(f"seaskin-host watch: no wrench within {wait_s:g} s "
@@ -50,7 +51,7 @@ def watch_live(settings: ZenohSettings, rate_hz: float, stale_after: float,
                duration: float) -> int:
     session = settings.open()
     hub = Hub()
-    sub = subscribe(session, hub)
+    sub = subscribe(session, hub, keys=WITHOUT_TAXELS)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
