@@ -57,3 +57,17 @@ def test_a_child_that_never_gets_ready_times_out(tmp_path: Path) -> None:
     pgid = sup.pgids()[0]
     sup.stop_all(timeout_s=2)
     assert group_members(pgid) == []
+
+
+def test_a_finished_child_restarts_with_its_log_appended(tmp_path: Path) -> None:
+    sup = Supervisor(tmp_path)
+    first = sup.start(ChildSpec("sim", ("sh", "-c", "echo streaming $$"), r"streaming (\d+)"))
+    first.popen.wait(10)
+    assert sup.first_dead() is first
+    again = sup.restart(first)
+    assert again.match is not None and int(again.match.group(1)) == again.popen.pid
+    assert sup.children == [again] and again.popen.pid != first.popen.pid
+    again.popen.wait(10)
+    sup.stop_all()
+    log = (tmp_path / "sim.log").read_text().split()
+    assert log == ["streaming", str(first.popen.pid), "streaming", str(again.popen.pid)]

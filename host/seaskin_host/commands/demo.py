@@ -4,6 +4,7 @@ Starts a Zenoh router, a python-can ``remote`` server, the gateway (the demo con
 the shipped model), the simulator streaming a dive with three fingers, and the
 dashboard; the gateway sends MAVLink to 127.0.0.1:14550 (where a ground station
 listens). Prints the dashboard's URL; Ctrl-C, SIGTERM or --duration stop everything.
+When the simulator finishes its scenario (a dive ends at the surface), it starts again.
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL",
                         help="where the gateway sends MAVLink (pymavlink URL)")
     parser.add_argument("--scenario", default="dive", help="simulator scenario")
+    parser.add_argument("--depth-m", type=float, default=30.0,
+                        help="the dive's depth, m (default 30: grasps ~45 s in)")
+    parser.add_argument("--descent-m-s", type=float, default=1.0,
+                        help="the dive's descent and ascent speed, m/s")
     parser.add_argument("--fingers", type=int, default=3, help="simulated fingers")
     parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
                         help="simulator fault, e.g. overload:start=5,fz=40 (repeatable)")
@@ -49,5 +54,6 @@ def run(args: argparse.Namespace) -> int:
     return run_demo(DemoOptions(
         duration_s=args.duration, dashboard_port=args.port, router_port=args.router_port,
         can_port=args.can_port, mavlink=args.mavlink, scenario=args.scenario,
+        depth_m=args.depth_m, descent_m_s=args.descent_m_s,
         fingers=args.fingers, faults=tuple(args.fault), config=args.config,
         model=args.model, workdir=args.workdir))

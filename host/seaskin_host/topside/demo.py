@@ -47,6 +47,8 @@ class DemoOptions:
     can_port: int = 0  # 0: any free port
     mavlink: str = "udpout:127.0.0.1:14550"
     scenario: str = "dive"
+    depth_m: float = 30.0  # the dive's depth: first grasp after 5 s + descent + 10 s
+    descent_m_s: float = 1.0
     fingers: int = 3
     faults: tuple[str, ...] = ()
     config: Path | None = None  # the gateway config to start from (default: the demo's)
@@ -195,6 +197,9 @@ def run_demo(opts: DemoOptions) -> int:
         sim_argv = [tool("seaskin-sim"), "stream", "--scenario", opts.scenario,
                     "--interface", "remote", "--channel", can_channel,
                     "--fingers", str(opts.fingers)]
+        if opts.scenario == "dive":
+            sim_argv += ["--depth-m", f"{opts.depth_m:g}",
+                         "--descent-m-s", f"{opts.descent_m_s:g}"]
         for fault in opts.faults:
             sim_argv += ["--fault", fault]
         sim = sup.start(ChildSpec("sim", (*sim_argv, *opts.extra_sim_args), r"streaming"))
@@ -209,6 +214,11 @@ def run_demo(opts: DemoOptions) -> int:
         end = time.monotonic() + opts.duration_s if opts.duration_s > 0 else None
         while end is None or time.monotonic() < end:
             dead = sup.first_dead()
+            if dead is not None and dead.spec.name == "sim" and dead.popen.returncode == 0:
+                say(f"simulator finished scenario {opts.scenario!r}: starting it again")
+                sup.restart(dead)
+                say(f"process groups {' '.join(str(p) for p in sup.pgids())}")
+                continue
             if dead is not None:
                 failed = (f"{dead.spec.name} exited with code {dead.popen.returncode}; "
                           f"its log: {dead.log_path}\n{dead.last_lines()}")

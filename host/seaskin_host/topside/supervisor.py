@@ -44,10 +44,11 @@ class ChildSpec:
 class Child:
     """A running child: its process group, its log, and the lines it printed."""
 
-    def __init__(self, spec: ChildSpec, log_dir: Path, env: dict[str, str]) -> None:
+    def __init__(self, spec: ChildSpec, log_dir: Path, env: dict[str, str],
+                 append: bool = False) -> None:
         self.spec = spec
         self.log_path = log_dir / f"{spec.name}.log"
-        self._log = self.log_path.open("w", encoding="utf-8")
+        self._log = self.log_path.open("a" if append else "w", encoding="utf-8")
         self.popen = subprocess.Popen(
             list(spec.argv), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, text=True, bufsize=1, start_new_session=True, env=env)
@@ -93,6 +94,10 @@ class Child:
     def last_lines(self, n: int = 12) -> str:
         return "\n".join(f"  {self.spec.name}| {line}" for line in list(self.tail)[-n:])
 
+    def join(self, timeout_s: float = 5.0) -> None:
+        """Wait for the reader to finish the log (after the child exited)."""
+        self._reader.join(timeout_s)
+
     @property
     def alive(self) -> bool:
         return self.popen.poll() is None
@@ -127,6 +132,16 @@ class Supervisor:
                  child.pgid)
         child.wait_ready()
         return child
+
+    def restart(self, child: Child) -> Child:
+        """Start a finished child's spec again (its group must be empty); waits ready."""
+        child.signal_group(signal.SIGKILL)  # anything its leader left behind
+        child.join()
+        fresh = Child(child.spec, self.log_dir, self.env, append=True)
+        self.children[self.children.index(child)] = fresh
+        log.debug("restarted %s (pid %d)", child.spec.name, fresh.popen.pid)
+        fresh.wait_ready()
+        return fresh
 
     def first_dead(self) -> Child | None:
         return next((c for c in self.children if not c.alive), None)
