@@ -43,6 +43,7 @@ class LiveFigures:
     gateway_p99_ms: float
     gateway_received: float  # share of samples whose wrench arrived
     cpu_share: float  # of one core
+    transport_cpu_share: float  # a bare python-can receiver thread, same frames (whole run)
     rss_mb: float
     peak_rss_mb: float
 
@@ -132,7 +133,7 @@ def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
 
 
 def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: Path,
-                   ) -> tuple[np.ndarray, int]:
+                   ) -> tuple[np.ndarray, int, float]:
     import can
 
     from ..core.icd import load_icd
@@ -141,8 +142,10 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
     bus = can.Bus(interface="remote", channel=channel)
     got: list[tuple[int, int, float]] = []
     stop = threading.Event()
+    cpu: list[float] = []
 
     def rx() -> None:
+        c0, w0 = time.thread_time(), time.monotonic()
         while not stop.is_set():
             m = bus.recv(0.1)
             if m is None:
@@ -150,6 +153,7 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
             np_ = icd.taxel.get(m.arbitration_id)
             if np_ is not None and np_[1] == 3:
                 got.append((np_[0], m.data[0], time.time()))
+        cpu.append((time.thread_time() - c0) / (time.monotonic() - w0))
 
     th = threading.Thread(target=rx, daemon=True)
     th.start()
@@ -167,7 +171,7 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
     sends = np.load(out)
     a = np.array(got) if got else np.zeros((0, 3))
     lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
-    return lat, int(sends["t_last"].shape[0])
+    return lat, int(sends["t_last"].shape[0]), cpu[0] if cpu else float("nan")
 
 
 def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Path,
@@ -182,7 +186,7 @@ def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Pat
 
 
 def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
-             say: Any = print) -> LiveFigures:
+             say: Any = print, pin_core: int | None = None) -> LiveFigures:
 
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
@@ -199,7 +203,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             procs.append(srv)
             _wait_port(can_port, srv)
             say(f"live: transport alone, {nodes} × {rate:g} Hz × 4 frames for {seconds:g} s")
-            t_lat, n_sent = _transport_run(channel, nodes, rate, seconds, tmp)
+            t_lat, n_sent, t_cpu = _transport_run(channel, nodes, rate, seconds, tmp)
             rtr = subprocess.Popen([gateway, "router", "--listen", router],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
@@ -209,6 +213,9 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                                   stdout=subprocess.PIPE, text=True)
             procs.append(gw)
             _wait_line(gw, "seaskin-gateway: running", 60)
+            if pin_core is not None:  # every thread of it (Zenoh's and ORT's too)
+                for task in Path(f"/proc/{gw.pid}/task").iterdir():
+                    os.sched_setaffinity(int(task.name), {pin_core})
             session = client_settings([router]).open()
             got: list[tuple[int, int, float]] = []
             lock = threading.Lock()
@@ -257,5 +264,6 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        transport_received=t_ok.size / max(1, n_sent),
                        gateway_p50_ms=pct(g_ok, 50), gateway_p99_ms=pct(g_ok, 99),
                        gateway_received=g_ok.size / max(1.0, n_total),
-                       cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0), rss_mb=rss,
+                       cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
+                       transport_cpu_share=t_cpu, rss_mb=rss,
                        peak_rss_mb=hwm)

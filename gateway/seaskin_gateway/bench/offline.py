@@ -69,8 +69,11 @@ def inference_rate(cfg: GatewayConfig, batch: int = 64, min_s: float = 1.0) -> f
     return n / (time.perf_counter() - t0)
 
 
-def straightforward(log: Path, out: Path, cfg: GatewayConfig) -> int:
-    """The loop a first version would be: per frame, per sample, no batching."""
+def straightforward(log: Path, out: Path, cfg: GatewayConfig,
+                    max_samples: int | None = None) -> int:
+    """The loop a first version would be: per frame, per sample, no batching.
+
+    Stops after ``max_samples`` (a prefix of the same log: it is slow)."""
     import can
     import cantools
 
@@ -115,22 +118,35 @@ def straightforward(log: Path, out: Path, cfg: GatewayConfig) -> int:
                                 "wrench": dict(zip(("fx", "fy", "fz", "tz"),
                                                    map(float, w), strict=True))}) + "\n")
             n += 1
+            if max_samples is not None and n >= max_samples:
+                break
     return n
 
 
-def run_offline(log: Path, cfg: GatewayConfig, tmp: Path, say: Any = print) -> OfflineFigures:
-    say(f"offline: {log}")
+def run_offline(log: Path, cfg: GatewayConfig, tmp: Path, say: Any = print,
+                simple_samples: int = 10_000) -> OfflineFigures:
+    """One round of every figure, interleaved (so a load change hits them all alike)."""
     blf, frames = blf_read_rate(log)
-    say(f"  python-can BLF read: {blf:,.0f} frames/s ({frames:,} frames)")
     infer = inference_rate(cfg)
-    say(f"  onnxruntime batch-64 inference: {infer:,.0f} samples/s")
     t0 = time.perf_counter()
-    n_simple = straightforward(log, tmp / "straightforward.jsonl", cfg)
+    n_simple = straightforward(log, tmp / "straightforward.jsonl", cfg, simple_samples)
     simple = n_simple / (time.perf_counter() - t0)
-    say(f"  straightforward loop: {simple:,.0f} samples/s")
     t0 = time.perf_counter()
     counters = replay_log(log, tmp / "replay.mcap", cfg)
     replay = counters["samples"] / (time.perf_counter() - t0)
-    say(f"  gateway replay → MCAP: {replay:,.0f} samples/s")
     ceiling = 1.0 / (4.0 / blf + 1.0 / infer)
+    say(f"  round: read {blf:,.0f} frames/s, infer {infer:,.0f}/s, ceiling {ceiling:,.0f}/s, "
+        f"straightforward {simple:,.0f}/s, replay {replay:,.0f} samples/s")
     return OfflineFigures(frames, counters["samples"], blf, infer, ceiling, simple, replay)
+
+
+def best_offline(log: Path, cfg: GatewayConfig, tmp: Path, *, rounds: int = 3,
+                 say: Any = print) -> OfflineFigures:
+    """Each figure's best over ``rounds`` (a shared machine's load only ever slows)."""
+    runs = [run_offline(log, cfg, tmp, say) for _ in range(max(1, rounds))]
+    blf = max(r.blf_frames_per_s for r in runs)
+    infer = max(r.infer_samples_per_s for r in runs)
+    return OfflineFigures(runs[0].frames, runs[0].samples, blf, infer,
+                          1.0 / (4.0 / blf + 1.0 / infer),
+                          max(r.straightforward_samples_per_s for r in runs),
+                          max(r.replay_samples_per_s for r in runs))

@@ -1,0 +1,113 @@
+"""Benchmark the gateway and print its figures (``make bench``).
+
+Offline (this process pinned to one core): a BLF dive log (``seaskin-sim dive`` makes one
+unless --log is given) replayed with inference into MCAP, beside the ceiling (python-can's
+BLF read rate ÷ 4 frames a sample, combined with onnxruntime's batch-64 inference rate)
+and a straightforward loop (cantools per frame, one inference and one json.dumps per
+sample), all measured in this run; each figure is the best of --rounds.
+
+Live: a paced sender (2 fingers × 1 kHz × 4 frames = 8,000 frames/s) over python-can's
+``remote`` interface, first to a plain receiver (the transport alone), then through
+``seaskin-gateway run`` (pinned to one core) to a Zenoh subscriber: latency p50/p99 from
+a sample's last frame leaving the sender to its wrench arriving, the gateway's CPU share
+of its core and its resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+NAME = "bench"
+HELP = "measure replay throughput, live latency, CPU and memory"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", type=Path, help="model folder (default: the demo's)")
+    parser.add_argument("--log", type=Path, help="BLF dive log (default: simulate one)")
+    parser.add_argument("--rounds", type=int, default=3, help="offline rounds (best of)")
+    parser.add_argument("--seconds", type=float, default=8.0, help="live streaming time")
+    parser.add_argument("--rate", type=float, default=1000.0, help="live sample rate, Hz")
+    parser.add_argument("--fingers", type=int, default=2, help="live fingers")
+    parser.add_argument("--skip-live", action="store_true")
+    parser.add_argument("--skip-offline", action="store_true")
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def _simulated_log(tmp: Path) -> Path:
+    exe = Path(sys.executable).parent / "seaskin-sim"
+    if not exe.exists():
+        from ..core.errors import SeaskinError
+
+        raise SeaskinError("no --log given and seaskin-sim is not installed to make one")
+    _say("making a dive log with seaskin-sim (2 fingers, 20 m, 3 grasps)…")
+    subprocess.run([str(exe), "dive", "--out", str(tmp / "dive"), "--fingers", "2",
+                    "--depth-m", "20", "--grasps", "3", "--no-progress",
+                    "--t0", "1780000000"], check=True, stdout=subprocess.DEVNULL)
+    return tmp / "dive" / "taxels.blf"
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from ..bench.live import run_live
+    from ..bench.offline import best_offline
+    from ..core.gateway_config import FingerConfig, load_gateway_config
+    from ..core.geometry import load_skin
+
+    cfg = load_gateway_config().with_model(args.model)
+    cfg = dataclasses.replace(cfg, fingers=tuple(
+        FingerConfig(f"f{n}", n, load_skin()) for n in range(2)))
+    core = sorted(os.sched_getaffinity(0))[-1]
+    model = cfg.model.path
+    _say(f"seaskin-gateway bench: model {model}; offline pinned to cpu {core}")
+    with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
+        tmp = Path(d)
+        if not args.skip_offline:
+            log = args.log or _simulated_log(tmp)
+            saved = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, {core})
+            try:
+                f = best_offline(log, cfg, tmp, rounds=args.rounds, say=_say)
+            finally:
+                os.sched_setaffinity(0, saved)
+            _say(f"offline replay of {log.name}: {f.frames:,} frames, {f.samples:,} samples, "
+                 f"one core, best of {args.rounds}")
+            _say(f"  python-can BLF read              {f.blf_frames_per_s:>10,.0f} frames/s  "
+                 f"({f.blf_frames_per_s / 4:,.0f} samples/s)")
+            _say(f"  onnxruntime batch-64 inference   {f.infer_samples_per_s:>10,.0f} samples/s")
+            _say(f"  ceiling (read ÷ 4 + inference)   {f.ceiling_samples_per_s:>10,.0f} samples/s")
+            _say(f"  straightforward loop             "
+                 f"{f.straightforward_samples_per_s:>10,.0f} samples/s")
+            _say(f"  seaskin-gateway replay → MCAP    {f.replay_samples_per_s:>10,.0f} samples/s"
+                 f"  = {f.vs_straightforward:.1f}× the straightforward loop (target ≥ 2×), "
+                 f"{100 * f.vs_ceiling:.0f} % of the ceiling (target ≥ 60 %)")
+        if not args.skip_live:
+            assert model is not None
+            lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
+                          say=_say, pin_core=core)
+            _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
+                 f"frames/s over python-can remote for {args.seconds:g} s")
+            _say(f"  transport alone      p50 {lv.transport_p50_ms:8.2f} ms  p99 "
+                 f"{lv.transport_p99_ms:8.2f} ms  ({100 * lv.transport_received:.1f} % "
+                 "of samples received)")
+            _say(f"  through the gateway  p50 {lv.gateway_p50_ms:8.2f} ms  p99 "
+                 f"{lv.gateway_p99_ms:8.2f} ms  ({100 * lv.gateway_received:.1f} % of "
+                 "wrenches received)")
+            _say(f"  p99 beyond the transport's: "
+                 f"{lv.gateway_p99_ms - lv.transport_p99_ms:.2f} ms (target < 1 ms)")
+            if lv.transport_p50_ms > 1.0:
+                _say("  note: the transport alone is backlogged (p50 > 1 ms): at this rate "
+                     "python-can remote, not the gateway, sets the latency on this machine")
+            _say(f"  gateway CPU {100 * lv.cpu_share:.0f} % of one core (target < 25 %); a bare "
+                 f"remote receiver of the same frames: {100 * lv.transport_cpu_share:.0f} %")
+            _say(f"  gateway resident memory {lv.rss_mb:.0f} MB, peak {lv.peak_rss_mb:.0f} MB "
+                 "(target < 150 MB)")
+    return 0
