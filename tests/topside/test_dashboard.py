@@ -76,6 +76,7 @@ def test_overload_alarm_stands_out_within_a_second(page: Any, gateways: Any,
     classes = page.get_attribute(panel("rov1", "middle"), "class")
     assert "alarm" in classes.split()
     assert "alarm" not in page.get_attribute(panel("rov1", "thumb"), "class").split()
+    page.wait_for_function("document.title.includes('rov1/middle overload')", timeout=2000)
     page.screenshot(path=str(artifacts / "dashboard_fake_overload.png"), full_page=True)
     g1.set("middle", fz=3.0, flags=set())
     wait_field(page, "rov1", "middle", "alarms", "t === 'none'")

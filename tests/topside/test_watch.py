@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
+from pathlib import Path
 
 from support import script
 
@@ -29,6 +31,23 @@ def test_watch_once_prints_every_finger_with_alarms(router: str) -> None:
     title = next(line for line in lines if "rov7" in line)
     assert "12.50 m" in title and "227.0 kPa" in title
     assert "seed7-cnn ab12cd34ef56" in out.stdout and "1:02:05" in out.stdout
+
+
+def test_watch_once_with_a_zenoh_config_file(router: str, tmp_path: Path) -> None:
+    conf = tmp_path / "topside.json5"
+    conf.write_text(json.dumps({"mode": "client", "connect": {"endpoints": [router]},
+                                "scouting": {"multicast": {"enabled": False}}}))
+    g = FakeGateway(router, "rov9", ("d",))
+    g.set("d", fz=2.75)
+    try:
+        with Pump([g], rate_hz=50.0):
+            out = subprocess.run([script("seaskin-host"), "watch", "--once", "--zenoh",
+                                  str(conf), "--wait", "15"],
+                                 capture_output=True, text=True, timeout=60)
+    finally:
+        g.close()
+    assert out.returncode == 0, out.stderr
+    assert "rov9" in out.stdout and "2.75" in out.stdout
 
 
 def test_watch_once_without_data_says_so(router: str) -> None:

@@ -371,12 +371,20 @@ function connect() {
   };
 }
 
-// Staleness needs no message to arrive: re-evaluate on a clock.
+// Staleness needs no message to arrive: re-evaluate on a clock. The tab's title names
+// the severe alarms, so an operator sees them from another window too.
 setInterval(() => {
+  const severe = [];
   for (const v of vehicles.values()) {
     renderVehicle(v);
-    for (const f of v.fingers.values()) renderFinger(f);
+    for (const f of v.fingers.values()) {
+      renderFinger(f);
+      const a = alarmsOf(f).filter((x) => SEVERE.has(x));
+      if (a.length) severe.push(`${v.name}/${f.name} ${a.join(",")}`);
+    }
   }
+  const title = severe.length ? `(!) ${severe.join(" · ")} · seaskin` : "seaskin · grip";
+  if (document.title !== title) document.title = title;
 }, 250);
 
 fetch("/api/config").then((r) => r.json()).then((cfg) => {
