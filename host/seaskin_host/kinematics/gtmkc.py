@@ -13,9 +13,11 @@ forced to unit length, so the grid's scale is learned with them; the axes are th
 directions. The EM's M-step minimises the expected squared error over (ω1, ω2) by
 Gauss-Newton on ``Lᵀ W(ω) − L⁻¹ A`` (B = ΦᵀGΦ = LLᵀ, A = ΦᵀRf: 15 residuals, 6 unknowns).
 
-Two priors on the grid points: ``"equal"`` (the published GTM) and ``"learned"`` (the
-default: each point's weight is re-estimated every M-step). With equal weights a grid
-wider than the motion lets the fit fold w1 toward w2 at high noise.
+Two priors on the grid points: ``"equal"`` (the published GTM) and ``"learned"`` (each
+point's weight re-estimated every M-step). A reference implementation with unit ω (grid
+in radians) folds w1 toward w2 at high noise when the grid is wider than the motion and
+needs learned weights; here ω's free length rescales the grid and the equal-weight fit
+measured better at every noise level (see docs/kinematics.md), so it is the default.
 
 Initialisation is PCA of the observations (the plane through the origin of the first
 two principal directions); which component is w1 is decided by a short EM run of both
@@ -40,6 +42,7 @@ from .threads import one_blas_thread
 
 Array = NDArray[np.float64]
 Prior = Literal["learned", "equal"]
+DEFAULT_PRIOR: Prior = "equal"
 _FLOOR = np.float32(-60.0)  # log-responsibility floor: e^-60 ≈ 1e-26 is still normal
 
 
@@ -184,9 +187,8 @@ def _em(f: Array, grid: Array, state: _State, *, order: int, prior: Prior,
             state.prior = g / n
         state.iterations += 1
         moved = float(np.max(so3.angle_between_axes(old, so3.unit(state.omega))))
-        gain = loglik - state.loglik
         state.loglik = loglik
-        if moved < tol and gain < 1e-6 * abs(loglik):
+        if moved < tol:
             break
     return state
 
@@ -247,9 +249,9 @@ def newton_raphson(rotations: Array, axes: Array, theta: Array, iterations: int 
 
 
 @one_blas_thread
-def fit_gtmkc(rotations: Array, dof: int = 2, *, order: int = 3, prior: Prior = "learned",
+def fit_gtmkc(rotations: Array, dof: int = 2, *, order: int = 3, prior: Prior = DEFAULT_PRIOR,
               grid: GridSpec | None = None, published_sign: bool = False,
-              max_iter: int = 300, tol: float = 1e-4, trial_iter: int = 10,
+              max_iter: int = 150, tol: float = 3e-4, trial_iter: int = 10,
               refine_angles: bool = True, check: bool = True) -> AxisEstimate:
     """Estimate the joint axes of N×3×3 relative rotations by GTM-KC."""
     t0 = time.perf_counter()

@@ -16,7 +16,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-
 from seaskin_gateway.core.errors import DataError
 
 from . import so3
@@ -127,5 +126,5 @@ def save_angles(path: str | Path, angles: Array) -> Path:
 
 def save_npz(path: str | Path, rotations: Array, **extra: Array) -> Path:
     p = Path(path)
-    np.savez(p, F=rotations, **extra)
+    np.savez(p, F=rotations, **extra)  # type: ignore[arg-type]
     return p
