@@ -72,3 +72,18 @@ def test_router_config_relays_between_two_clients() -> None:
         b.close()
     finally:
         stop_process(proc)
+
+
+def test_a_taken_default_port_falls_back_to_a_free_one(capsys) -> None:
+    import socket
+
+    from seaskin_host.topside.demo import choose_port
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        taken = busy.getsockname()[1]
+        port = choose_port(None, taken, "dashboard")
+        assert port != taken and port > 0
+        assert f"port {taken} is taken: dashboard on {port}" in capsys.readouterr().out
+        assert choose_port(4321, taken, "dashboard") == 4321  # asked for: as asked

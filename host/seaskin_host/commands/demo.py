@@ -19,9 +19,11 @@ HELP = "run simulator -> gateway -> Zenoh/MAVLink -> dashboard on this machine"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=0.0,
                         help="stop after this many seconds (0: run until Ctrl-C)")
-    parser.add_argument("--port", type=int, default=8080, help="dashboard port (0: any)")
-    parser.add_argument("--router-port", type=int, default=7447,
-                        help="Zenoh router port (0: any free port)")
+    parser.add_argument("--port", type=int, help="dashboard port (default 8080, or any "
+                        "free one if 8080 is taken; 0: any)")
+    parser.add_argument("--router-port", type=int,
+                        help="Zenoh router port (default 7447, or any free one if taken; "
+                             "0: any)")
     parser.add_argument("--can-port", type=int, default=0,
                         help="python-can remote server port (0: any free port)")
     parser.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL",

@@ -42,8 +42,8 @@ GATEWAY_READY_S = 60.0  # model load and Zenoh connect on a busy 2-core machine
 @dataclass(frozen=True)
 class DemoOptions:
     duration_s: float = 0.0  # 0: until signalled
-    dashboard_port: int = 8080
-    router_port: int = 7447
+    dashboard_port: int | None = None  # None: 8080 if free, else any; 0: any
+    router_port: int | None = None  # None: 7447 if free, else any; 0: any
     can_port: int = 0  # 0: any free port
     mavlink: str = "udpout:127.0.0.1:14550"
     scenario: str = "dive"
@@ -61,10 +61,28 @@ class _Interrupted(Exception):
     """A signal asked the demo to stop."""
 
 
-def free_port() -> int:
+DEFAULT_DASHBOARD_PORT = 8080
+DEFAULT_ROUTER_PORT = 7447
+
+
+def free_port(preferred: int = 0) -> int:
+    """``preferred`` if nothing listens on it (0: any free port)."""
     with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
+        try:
+            s.bind(("127.0.0.1", preferred))
+        except OSError:
+            s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def choose_port(asked: int | None, default: int, what: str) -> int:
+    """The port asked for (0: any); not asked: ``default``, or any if it is taken."""
+    if asked is not None:
+        return asked or free_port()
+    port = free_port(default)
+    if port != default:
+        say(f"port {default} is taken: {what} on {port}")
+    return port
 
 
 def tool(name: str) -> str:
@@ -158,7 +176,8 @@ def run_demo(opts: DemoOptions) -> int:
     workdir = opts.workdir or Path(tempfile.mkdtemp(prefix="seaskin-demo-"))
     workdir.mkdir(parents=True, exist_ok=True)
     sup = Supervisor(workdir)
-    router = f"tcp/127.0.0.1:{opts.router_port or free_port()}"
+    router = f"tcp/127.0.0.1:{choose_port(opts.router_port, DEFAULT_ROUTER_PORT, 'router')}"
+    dashboard_port = choose_port(opts.dashboard_port, DEFAULT_DASHBOARD_PORT, "dashboard")
     can_port = opts.can_port or free_port()
     can_channel = f"ws://127.0.0.1:{can_port}/"
     config, vehicle = gateway_config(opts.config or demo_config_path(),
@@ -190,7 +209,7 @@ def run_demo(opts: DemoOptions) -> int:
         say(f"gateway {vehicle!r} up (pid {gateway.popen.pid}); MAVLink to {opts.mavlink}")
         monitor = sup.start(ChildSpec("monitor", (
             tool("seaskin-host"), "monitor", "--mode", "client", "--connect", router,
-            "--port", str(opts.dashboard_port)), r"dashboard: (http://\S+)"))
+            "--port", str(dashboard_port)), r"dashboard: (http://\S+)"))
         assert monitor.match is not None
         url = monitor.match.group(1)
         say(f"dashboard up at {url}")
