@@ -22,6 +22,7 @@ from support import script
 
 from . import rig
 
+GAP_S = 0.1  # the assembler's silence timeout
 DIVE = ["--fingers", "2", "--depth-m", "2", "--grasps", "1", "--no-progress"]
 
 
@@ -42,15 +43,19 @@ def _replay(log: Path, model: Path, out: Path) -> tuple[dict[str, int], list[dic
     return counters, records
 
 
-def _truth(log: Path) -> dict[str, Any]:
-    """Samples complete / partial on the bus, duplicates, unknown ids, bad DLCs."""
+def _truth(*logs: Path) -> dict[str, Any]:
+    """Samples complete / partial on the bus, duplicates, unknown ids, bad DLCs.
+
+    A node's frames more than GAP_S apart (log time) start a new run of seqs."""
     import can
 
     icd = load_icd()
     parts: dict[tuple[int, int], Counter[int]] = defaultdict(Counter)
     head: dict[int, int] = {}
+    last_t: dict[int, float] = {}
     c: Counter[str] = Counter()
-    for m in can.LogReader(str(log)):
+    frames = (m for log in logs for m in can.LogReader(str(log)))
+    for m in frames:
         kind = icd.kind(m.arbitration_id)
         if kind is None:
             c["unknown_ids"] += 1
@@ -61,6 +66,9 @@ def _truth(log: Path) -> dict[str, Any]:
         if kind != "taxel":
             continue
         f = icd.decode_taxel(m.arbitration_id, bytes(m.data))
+        if m.timestamp - last_t.get(f.node, m.timestamp) > GAP_S:
+            head[f.node] += 1024  # a silence: a new run of seqs (never merged with the old)
+        last_t[f.node] = m.timestamp
         prev = head.get(f.node)
         if prev is None:
             useq = f.seq
