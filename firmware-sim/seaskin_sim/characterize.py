@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
-
 from seaskin_gateway.core.types import SkinGeometry
 
 from .physics import SkinModel, SkinParams
@@ -142,7 +141,8 @@ def plot_all(params: SkinParams, geometry: SkinGeometry, out: Path, seed: int = 
 
     out.mkdir(parents=True, exist_ok=True)
     names = [t.name for t in params.taxels]
-    colours = dict(zip(names, plt.get_cmap("tab10").colors, strict=False))
+    cmap = plt.get_cmap("tab10")
+    colours = {name: cmap(i % 10) for i, name in enumerate(names)}
     paths = []
 
     # Fig. 3.5 ------------------------------------------------------------------------

@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from seaskin_gateway.core.geometry import load_skin
-from support import script
-
 from seaskin_sim.characterize import force_sweeps, torque_sweep
 from seaskin_sim.physics import fabricate
+from support import script
 
 PARAMS = fabricate(load_skin(), "SK-0042")
 
