@@ -29,7 +29,7 @@ log = logging.getLogger("seaskin.sim")
 
 #: Generate this much ahead of the bus clock (s): small enough that a SKIN_CMD takes
 #: effect within a few samples.
-CHUNK_S = 0.01
+CHUNK_S = 0.025
 MAX_RATE_HZ = 2000
 
 
