@@ -52,7 +52,7 @@ class _Columns:
 
     def add_message(self, m: Any) -> None:
         data = bytes(m.data)
-        ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id or len(data) > 8)
+        ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
         raw = np.frombuffer(data[:8].ljust(8, b"\0"), "<u8").astype(np.uint64)
         self.add(np.array([m.arbitration_id if ok else 0]), raw, np.array([len(data)]),
                  np.array([m.timestamp]), np.array([ok]))

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.gateway_config import load_gateway_config
     from ..engine import build_engine
     from ..service import GatewayService
-    from ..sinks.base import Sink
+    from ..sinks.base import Alarm, Sink
 
     cfg = load_gateway_config(args.config).with_model(args.model)
     if args.interface or args.channel:
@@ -61,10 +61,20 @@ def run(args: argparse.Namespace) -> int:
             from ..sinks.mavlink_sink import MavlinkSink
 
             sinks.append(MavlinkSink(cfg, service.tare_for_mavlink))
-        if cfg.divelog.enabled:
+        if cfg.divelog.enabled:  # first: health then carries the guard's alarm and counters
+            from ..diskguard import GuardedSink
             from ..sinks.divelog import DiveLog
 
-            sinks.append(DiveLog(cfg))
+            def announce(alarm: Alarm) -> None:
+                for s in sinks:
+                    if s is not guard:
+                        s.on_alarm(alarm)
+
+            guard = GuardedSink(lambda: DiveLog(cfg), cfg.divelog.folder, announce=announce)
+            sinks.insert(0, guard)
+        from ..watchdog import Watchdog
+
+        sinks.append(Watchdog.from_environment())  # systemd sd_notify; inert outside it
         service.sinks = sinks
         outs = [f"zenoh {cfg.zenoh.mode} {','.join(cfg.zenoh.connect)}"
                 if cfg.zenoh.enabled else "",

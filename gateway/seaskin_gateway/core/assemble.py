@@ -234,13 +234,16 @@ class Assembler:
                 self._depth.append(icd.decode_depth(frame_id, data, timestamp))
                 self._c.depth += 1
             elif kind == "status":
-                self._status.append(icd.decode_status(frame_id, data, timestamp))
-                self._c.status += 1
+                self._on_status(icd.decode_status(frame_id, data, timestamp))
             else:
                 icd.messages[frame_id].unpack(data)  # DLC check
                 self._c.commands += 1
         except FrameError:
             self._c.bad_frames += 1
+
+    def _on_status(self, st: SkinStatus) -> None:
+        self._status.append(st)
+        self._c.status += 1
 
     def push_message(self, msg: Any) -> None:
         """A python-can ``Message``."""
@@ -278,8 +281,7 @@ class Assembler:
                 self._depth.append(icd.decode_depth(fid, data, ts))
                 c.depth += 1
             else:
-                self._status.append(icd.decode_status(fid, data, ts))
-                c.status += 1
+                self._on_status(icd.decode_status(fid, data, ts))
         self._taxel_range(cols, start, len(cols))
         self._key += len(batch)
 
@@ -500,8 +502,7 @@ def iter_log_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[Fr
     try:
         for m in reader:
             data = bytes(m.data)
-            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id
-                      or len(data) > 8)
+            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
             ids.append(m.arbitration_id if ok else 0)
             dlcs.append(len(data))
             datas.append(data if len(data) == 8 else data[:8].ljust(8, b"\0"))

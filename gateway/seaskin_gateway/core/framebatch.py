@@ -31,7 +31,9 @@ class FrameBatch:
     """Frames in arrival order: id, payload as a little-endian u64, DLC, timestamp.
 
     ``valid`` is False for frames that cannot be data frames of the ICD at all
-    (error frames, remote frames, 29-bit ids, CAN FD payloads longer than 8 bytes).
+    (error frames, remote frames, 29-bit ids). ``raw`` holds the first 8 payload bytes,
+    ``dlc`` the real payload length (a CAN FD frame longer than 8 bytes has a known id's
+    wrong length, or is an unknown id, as for the per-frame path).
     """
 
     ids: IntArray
@@ -53,8 +55,7 @@ class FrameBatch:
         valid: list[bool] = []
         for m in msgs:
             data = bytes(m.data)
-            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id
-                      or len(data) > 8)
+            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
             ids.append(m.arbitration_id if ok else 0)
             dlcs.append(len(data))
             datas.append(data[:8].ljust(8, b"\0"))
@@ -138,9 +139,10 @@ class BatchDecoder:
                                  f[f"sat_ch{2 * part + 1}"])
 
     def kinds(self, batch: FrameBatch) -> FrameKinds:
-        ids = np.where(batch.valid, batch.ids, 0) & (ID_SPACE - 1)
+        in_space = (batch.ids >= 0) & (batch.ids < ID_SPACE)  # a corrupt log may hold more
+        ids = np.where(batch.valid & in_space, batch.ids, 0)
         k = self.kind[ids]
-        known = batch.valid & (self.dlc[ids] >= 0)
+        known = batch.valid & in_space & (self.dlc[ids] >= 0)
         bad_dlc = known & (self.dlc[ids] != batch.dlc)
         bad = ~batch.valid | bad_dlc
         ok = ~bad

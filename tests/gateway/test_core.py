@@ -1,0 +1,172 @@
+"""The pure core in-process: baseline, contact, depth, filters, flags, config errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from seaskin_gateway.core.assemble import SampleArrays
+from seaskin_gateway.core.baseline import Baseline
+from seaskin_gateway.core.errors import ConfigError
+from seaskin_gateway.core.filter import LowPass, MovingAverage
+from seaskin_gateway.core.flags import BIT, names
+from seaskin_gateway.core.gateway_config import BaselineConfig, load_gateway_config
+from seaskin_gateway.core.pipeline import Pipeline
+from seaskin_gateway.core.types import DepthReading, Flag, SkinError, SkinStatus
+
+RATE = 500.0
+N_TAX = 7
+
+
+def feed(b: Baseline, v: np.ndarray, t0: float = 0.0, **kw):
+    t = t0 + np.arange(v.shape[0]) / RATE
+    return t, b.update(t, v, **kw)
+
+
+def noise(n: int, seed: int = 0, sd: float = 3e-4) -> np.ndarray:
+    return np.random.default_rng(seed).normal(0, sd, (n, N_TAX)) + np.linspace(0.1, 0.7, N_TAX)
+
+
+def test_auto_tare_then_contact_with_hysteresis_and_frozen_drift() -> None:
+    b = Baseline(N_TAX, BaselineConfig(drift_tau_s=5.0))
+    v = noise(1000)
+    _, out = feed(b, v)
+    assert b.state == "settled"
+    assert out.unsettled[:250].all() and not out.unsettled[250:].any()
+    assert np.allclose(b.v0, v[:250].mean(axis=0), atol=2e-4)
+    # a press on N1: +20 mV ramping in and out
+    press = np.zeros((600, N_TAX))
+    press[:, 0] = np.concatenate([np.linspace(0, 0.02, 100), np.full(400, 0.02),
+                                  np.linspace(0.02, 0, 100)])
+    v0_before = b.v0.copy()
+    _, out = feed(b, noise(600, 1) + press, t0=2.0)
+    on = np.flatnonzero(out.contact)
+    assert out.contact[150:500].all() and not out.contact[:10].any()
+    # hysteresis: contact ends later on the way down than it began on the way up
+    assert 600 - on[-1] < on[0]
+    assert np.allclose(b.v0, v0_before, atol=1e-4)  # frozen: the press did not leak in
+    # unloaded again, past release_s: drift is tracked
+    drift = noise(3000, 2) + 0.002
+    feed(b, drift, t0=4.0)
+    assert not b.contact
+    assert abs(float(np.mean(b.v0 - v0_before)) - 0.002) < 0.001
+    applied = b.tare()
+    assert applied.applied and len(applied.baseline_v) == N_TAX
+
+
+def test_tare_refused_in_contact_applied_after() -> None:
+    b = Baseline(N_TAX)
+    feed(b, noise(300))
+    loaded = noise(100, 3)
+    loaded[:, 2] += 0.05
+    feed(b, loaded, t0=1.0)
+    r = b.tare()
+    assert not r.applied and "in contact" in r.reason
+    feed(b, noise(600, 4), t0=1.2)  # released, and past release_s
+    assert b.tare().applied
+
+
+def test_not_still_at_start_keeps_collecting() -> None:
+    b = Baseline(N_TAX)
+    wobbly = noise(250)
+    wobbly[:, 1] += np.sin(np.arange(250) / 10) * 0.02  # someone touching it at power-up
+    feed(b, wobbly)
+    assert b.state == "settling"
+    feed(b, noise(600, 5), t0=0.5)
+    assert b.state == "settled"
+
+
+def test_pressure_transient_is_followed_not_read_as_contact() -> None:
+    b = Baseline(N_TAX, BaselineConfig(transient_tau_s=0.5, settle_s=10.0))
+    feed(b, noise(500))
+    n = 3000
+    t = 1.0 + np.arange(n) / RATE
+    # unloaded taxels creep by 3 mV over 2 s while the vehicle descends
+    v = noise(n, 6) + np.minimum(t - 1.0, 2.0)[:, None] * 0.0015
+    out_tr = b.update(t, v, np.full(n, 200_000.0), np.ones(n, bool))
+    assert not out_tr.contact.any() and out_tr.unsettled.all()
+    b2 = Baseline(N_TAX, BaselineConfig(transient_tau_s=0.5, settle_s=10.0,
+                                        drift_tau_s=30.0, contact_on_v=0.002))
+    feed(b2, noise(500))
+    out_slow = b2.update(t, v, np.full(n, 200_000.0), np.zeros(n, bool))
+    assert out_slow.contact.any()  # the same creep, tracked slowly, would read as force
+
+
+def test_depth_bins_restore_a_baseline_seen_before() -> None:
+    b = Baseline(N_TAX, BaselineConfig(depth_bin_pa=50_000.0, contact_on_v=0.05,
+                                       drift_tau_s=0.2))
+    feed(b, noise(500), pressure_pa=np.full(500, 101_325.0))
+    surface = b.v0.copy()
+    feed(b, noise(500, 7) + 0.01, t0=1.0, pressure_pa=np.full(500, 600_000.0))
+    assert not np.allclose(b.v0, surface, atol=1e-3)
+    feed(b, noise(10, 8) + 0.01, t0=2.0, pressure_pa=np.full(10, 101_325.0))
+    assert np.allclose(b.v0, surface, atol=1e-3)  # back at the surface bin
+
+
+@pytest.mark.parametrize("chunks", [[1000], [1, 999], [37] * 27 + [1]])
+def test_filters_are_chunking_invariant(chunks: list[int]) -> None:
+    x = np.random.default_rng(1).normal(size=(1000, 4))
+    ma, lp = MovingAverage(10), LowPass(50.0, 500.0)
+    ys, zs, i = [], [], 0
+    for c in chunks:
+        ys.append(ma.apply(x[i:i + c]))
+        zs.append(lp.apply(x[i:i + c]))
+        i += c
+    y = np.concatenate(ys)
+    want = np.array([x[max(0, k - 9):k + 1].mean(axis=0) for k in range(1000)])
+    assert np.allclose(y, want)
+    z_ref = LowPass(50.0, 500.0).apply(x)
+    assert np.allclose(np.concatenate(zs), z_ref)
+
+
+def test_pipeline_flags(tmp_path: Path) -> None:
+    cfg_file = tmp_path / "gw.toml"
+    cfg_file.write_text('[[finger]]\nname = "a"\nnode = 0\n[[finger]]\nname = "b"\nnode = 1\n'
+                        "[limits]\nfz = 1.0\n")
+    cfg = load_gateway_config(cfg_file)
+    pipe = Pipeline(cfg, lambda img: np.tile(img.reshape(img.shape[0], -1).sum(axis=1,
+                                                                              keepdims=True)
+                                             * 100, (1, 4)).astype(np.float64))
+    n = 400
+    counts = np.tile(np.arange(8) * 1000, (n, 1))
+    t = 100.0 + np.arange(n) / RATE
+    t[300:] += 0.5  # a silence: the next sample is stale
+    sat = np.zeros((n, 8), bool)
+    sat[350, 3] = True
+    counts[380:, 0] += 400_000  # big load on N1 → contact and overload
+    pipe.push_depth([DepthReading(0, 101_325, 10.0, False, 99.9)])
+    pipe.push_status([SkinStatus(0, 1000, 500, 3, SkinError.NONE, 99.0),
+                      SkinStatus(0, 2000, 500, 3, SkinError.ADC_FAULT, 100.7)])
+    out = pipe.process(SampleArrays(np.zeros(n, np.int64), np.arange(n) % 256, t, counts, sat))
+    f = [names(int(m)) for m in out.flags]
+    assert "baseline_unsettled" in f[0] and "baseline_unsettled" not in f[299]
+    assert "stale" in f[300] and "stale" not in f[301]
+    assert "saturated" in f[350] and "saturated" not in f[349]
+    assert {"contact", "overload"} <= set(f[390]) and "contact" not in f[370]
+    assert "depth_unknown" not in f[10] and "depth_unknown" in f[399]  # DEPTH 1 s old
+    assert "sensor_fault" not in f[100] and "sensor_fault" in f[399]  # ADC fault at 100.7
+    assert pipe.current_flags(pipe.fingers[1], 101.5) & BIT[Flag.STALE]  # never heard from
+
+
+@pytest.mark.parametrize("text, key", [
+    ('[[finger]]\nname = "a"\nnode = 0\n[baseline]\ntare_secs = 1\n', "baseline.tare_secs"),
+    ('[[finger]]\nname = "a"\nnode = 0\n[[finger]]\nname = "b"\nnode = 0\n', "finger[1].node"),
+    ('[[finger]]\nname = "a b"\nnode = 0\n', "finger[0].name"),
+    ('[[finger]]\nname = "a"\nnode = 0\n[filter]\nkind = "kalman"\n', "filter.kind"),
+    ('[[finger]]\nname = "a"\nnode = 0\n[mavlink]\nsystem_id = "one"\n', "mavlink.system_id"),
+    ('[gateway]\nvehicle = "rov1"\n', "finger"),
+])
+def test_config_errors_name_file_and_key(tmp_path: Path, text: str, key: str) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_gateway_config(p)
+    assert str(p) in str(e.value) and key in str(e.value)
+
+
+def test_demo_config_loads() -> None:
+    cfg = load_gateway_config()
+    assert [f.node for f in cfg.fingers] == [0, 1, 2]
+    assert cfg.bus.interface == "remote" and cfg.zenoh.mode == "client"
+    assert cfg.filter.window_samples == 10
