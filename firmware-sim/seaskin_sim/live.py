@@ -27,8 +27,8 @@ from .mcu.frames import FrameBlock
 
 log = logging.getLogger("seaskin.sim")
 
-#: Generate this much ahead of the bus clock (s): small enough that a SKIN_CMD takes
-#: effect within a few samples.
+#: Generate this much ahead of the bus clock (s): a SKIN_CMD takes effect within it,
+#: and per-chunk overhead stays small at 2 kHz.
 CHUNK_S = 0.025
 MAX_RATE_HZ = 2000
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
+from typing import Any
 
 from seaskin_gateway.core.errors import SeaskinError
 
@@ -42,3 +44,24 @@ def check_rate(rate: float) -> float:
     if not 1.0 <= rate <= 2000.0:
         raise SeaskinError(f"--rate {rate:g}: the MCU samples at 1..2000 Hz")
     return rate
+
+
+def run_file_scenario(args: argparse.Namespace, name: str, options: dict[str, Any],
+                      meta: dict[str, Any]) -> dict[str, Any]:
+    """Build scenario ``name``, simulate it into ``args.out``, print a JSON line."""
+    from ..engine import Simulation
+    from ..faults import FaultSet
+    from ..files import run_to_files
+    from ..scenarios import build
+
+    scenario = build(name, seed=args.seed, **options)
+    faults = FaultSet(args.fault, args.fault_seed)
+    sim = Simulation(scenario, check_rate(args.rate), args.seed, args.serial, args.skin,
+                     faults, args.t0, variability=args.variability)
+    summary = run_to_files(sim, args.out, f"taxels.{args.format}",
+                           {"seed": args.seed, "variability": args.variability, **meta},
+                           progress=not args.no_progress)
+    print(json.dumps({"out": str(args.out), "frames": summary["frames"],
+                      "duration_s": summary["duration_s"], "elapsed_s": summary["elapsed_s"],
+                      **meta}))
+    return summary

@@ -8,9 +8,8 @@ DIR/meta.json and DIR/faults.json.
 from __future__ import annotations
 
 import argparse
-import json
 
-from ._common import add_fault_options, add_file_options, add_skin_options, check_rate
+from ._common import add_fault_options, add_file_options, add_skin_options, run_file_scenario
 
 NAME = "dive"
 HELP = "a dive with several fingers (descent, grasps, ascent) to a CAN log"
@@ -34,25 +33,13 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_gateway.core.errors import SeaskinError
     from seaskin_gateway.core.types import MAX_NODES
 
-    from ..engine import Simulation
-    from ..faults import FaultSet
-    from ..files import run_to_files
-    from ..scenarios import build
-
     if not 1 <= args.fingers <= MAX_NODES:
         raise SeaskinError(f"--fingers {args.fingers}: the ICD has nodes 0..{MAX_NODES - 1}")
     if args.depth_m < 0 or args.descent_m_s <= 0:
         raise SeaskinError("--depth-m must be >= 0 and --descent-m-s > 0")
-    scenario = build("dive", nodes=args.fingers, seed=args.seed, depth_m=args.depth_m,
-                     descent_m_s=args.descent_m_s, grasps=args.grasps,
-                     surface_c=args.surface_c, deep_c=args.deep_c)
-    faults = FaultSet(args.fault, args.fault_seed)
-    sim = Simulation(scenario, check_rate(args.rate), args.seed, args.serial, args.skin,
-                     faults, args.t0, variability=args.variability)
-    summary = run_to_files(sim, args.out, f"taxels.{args.format}",
-                           {"seed": args.seed, "depth_m": args.depth_m,
-                            "fingers": args.fingers, "variability": args.variability},
-                           progress=not args.no_progress)
-    print(json.dumps({"out": str(args.out), "frames": summary["frames"],
-                      "duration_s": summary["duration_s"], "elapsed_s": summary["elapsed_s"]}))
+    run_file_scenario(args, "dive",
+                      {"nodes": args.fingers, "depth_m": args.depth_m,
+                       "descent_m_s": args.descent_m_s, "grasps": args.grasps,
+                       "surface_c": args.surface_c, "deep_c": args.deep_c},
+                      {"fingers": args.fingers, "depth_m": args.depth_m})
     return 0

@@ -9,9 +9,8 @@ DIR/loads.csv (the ground truth per load), DIR/meta.json and DIR/faults.json.
 from __future__ import annotations
 
 import argparse
-import json
 
-from ._common import add_fault_options, add_file_options, add_skin_options, check_rate
+from ._common import add_fault_options, add_file_options, add_skin_options, run_file_scenario
 
 NAME = "testbed"
 HELP = "the calibration protocol: N random loads to a CAN log and reference.csv"
@@ -34,26 +33,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from seaskin_gateway.core.errors import SeaskinError
 
-    from ..engine import Simulation
-    from ..faults import FaultSet
-    from ..files import run_to_files
-    from ..scenarios import build
-
     if args.loads < 1:
         raise SeaskinError(f"--loads {args.loads}: need at least one load")
     if not 0.0 < args.pressure_kpa <= 100_000:
         raise SeaskinError(f"--pressure-kpa {args.pressure_kpa:g}: must be in (0, 100000]")
-    scenario = build("testbed", loads=args.loads, seed=args.seed,
-                     pressure_kpa=args.pressure_kpa, temperature_c=args.temperature_c,
-                     jitter_mm=args.jitter_mm, hold_s=args.hold_s)
-    faults = FaultSet(args.fault, args.fault_seed)
-    sim = Simulation(scenario, check_rate(args.rate), args.seed, args.serial, args.skin,
-                     faults, args.t0, variability=args.variability)
-    summary = run_to_files(sim, args.out, f"taxels.{args.format}",
-                           {"seed": args.seed, "pressure_kpa": args.pressure_kpa,
-                            "temperature_c": args.temperature_c,
-                            "variability": args.variability},
-                           progress=not args.no_progress)
-    print(json.dumps({"out": str(args.out), "frames": summary["frames"],
-                      "loads": args.loads, "elapsed_s": summary["elapsed_s"]}))
+    if args.hold_s <= 0 or args.jitter_mm < 0:
+        raise SeaskinError("--hold-s must be > 0 and --jitter-mm >= 0")
+    run_file_scenario(args, "testbed",
+                      {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
+                       "temperature_c": args.temperature_c, "jitter_mm": args.jitter_mm,
+                       "hold_s": args.hold_s},
+                      {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
+                       "temperature_c": args.temperature_c})
     return 0

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .base import Scenario, depth_to_kpa
-from .grasp import Keys, grasp_keys
+from .grasp import grasp_series
 from .tracks import Track
 
 THERMOCLINE_M = 30.0
@@ -31,17 +31,7 @@ def build(nodes: int = 2, seed: int = 0, depth_m: float = 100.0, descent_m_s: fl
     t_desc = surface_s
     t_bottom = t_desc + depth_m / descent_m_s
     t = t_bottom + settle_s
-    keys: list[Keys] = [[(0.0, [0.0] * 4)] for _ in range(nodes)]
-    ckeys: list[Keys] = [[(0.0, [0.0, 0.0])] for _ in range(nodes)]
-    rows = []
-    for g in range(grasps):
-        gk, row, t_end = grasp_keys(rng, t, nodes, slip=bool(g % 3 == 2))
-        for n in range(nodes):
-            keys[n] += gk[n]
-            c = np.clip(rng.normal(0.0, jitter_mm, 2), -2.5 * jitter_mm, 2.5 * jitter_mm)
-            ckeys[n] += [(t + 0.1, ckeys[n][-1][1]), (t + 0.3, [float(c[0]), float(c[1])])]
-        rows.append({"grasp": g, **row})
-        t = t_end + 2.0
+    keys, ckeys, rows, t = grasp_series(rng, t, nodes, grasps, jitter_mm, 2.0)
     t_ascent = t + settle_s
     t_surface = t_ascent + depth_m / descent_m_s
     end = t_surface + surface_s

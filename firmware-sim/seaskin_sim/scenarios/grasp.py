@@ -54,14 +54,17 @@ def grasp_keys(rng: np.random.Generator, t0: float, nodes: int, slip: bool,
     return keys, row, t_end
 
 
-def build(nodes: int = 1, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
-          pressure_kpa: float = 101.325, temperature_c: float = 20.0,
-          jitter_mm: float = 1.0, duration: float | None = None, **_: Any) -> Scenario:
-    rng = np.random.default_rng(seed)
+def grasp_series(rng: np.random.Generator, t: float, nodes: int, grasps: int,
+                 jitter_mm: float, gap_s: float,
+                 ) -> tuple[list[Keys], list[Keys], list[dict[str, Any]], float]:
+    """``grasps`` grasps from time t, ``gap_s`` apart; every third one slips.
+
+    Returns per-node wrench keys, per-node contact keys (the contact moves while the
+    finger is open), one row per grasp, and the time after the last gap.
+    """
     keys: list[Keys] = [[(0.0, [0.0] * 4)] for _ in range(nodes)]
     ckeys: list[Keys] = [[(0.0, [0.0, 0.0])] for _ in range(nodes)]
     rows = []
-    t = 1.0
     for g in range(grasps):
         gk, row, t_end = grasp_keys(rng, t, nodes, slip=bool(g % 3 == 2))
         for n in range(nodes):
@@ -69,8 +72,15 @@ def build(nodes: int = 1, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
             c = np.clip(rng.normal(0.0, jitter_mm, 2), -2.5 * jitter_mm, 2.5 * jitter_mm)
             ckeys[n] += [(t + 0.1, ckeys[n][-1][1]), (t + 0.3, [float(c[0]), float(c[1])])]
         rows.append({"grasp": g, **row})
-        t = t_end + rest_s
-    period = t
+        t = t_end + gap_s
+    return keys, ckeys, rows, t
+
+
+def build(nodes: int = 1, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
+          pressure_kpa: float = 101.325, temperature_c: float = 20.0,
+          jitter_mm: float = 1.0, duration: float | None = None, **_: Any) -> Scenario:
+    rng = np.random.default_rng(seed)
+    keys, ckeys, rows, period = grasp_series(rng, 1.0, nodes, grasps, jitter_mm, rest_s)
     return Scenario("grasp", [Track.of(k, period=period) for k in keys],
                     [Track.of(k, period=period) for k in ckeys], constant([pressure_kpa]),
                     constant([temperature_c]), duration, rows,
