@@ -154,7 +154,7 @@ CASES = [
 ]
 
 
-IN_PROCESSES = ("unknown key (typo)", "run: bus cannot open", "sha256 mismatch")
+IN_PROCESSES = ("unknown key (typo)", "sha256 mismatch")
 
 
 def _check(case: Case, rc: int, stderr: str) -> None:

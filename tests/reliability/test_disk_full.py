@@ -121,6 +121,7 @@ def test_guarded_dive_log_survives_a_full_disk(tmp_path: Path, tiny_fs: Path,
     assert not resumed.truncated and len(resumed.topic("/wrench")) > 100
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="run.py does not wire diskguard.GuardedSink yet: on "
                    "ENOSPC the dive log's OSError ends the gateway (traceback, exit 1)")
 def test_gateway_process_keeps_running_when_the_disk_fills(tmp_path: Path, tiny_fs: Path,

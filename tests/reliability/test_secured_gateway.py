@@ -23,6 +23,10 @@ from support import free_port, free_udp_port, script
 
 from . import rig
 
+# real gateway processes (~25 s): the ACL itself is shown in make test by
+# test_keys_and_zenoh_acl.py; these run with `make test-slow`
+pytestmark = pytest.mark.slow
+
 
 def _session(config: Path | dict[str, Any]) -> Any:
     import zenoh

@@ -8,11 +8,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 from seaskin_gateway.core import schema
 
 from . import rig
 
 SILENCE_AT_S, SILENCE_S, STALE_S = 4.0, 2.0, 0.1
+
+# ~20 s of processes: kept out of `make test` to hold the suite's time budget
+pytestmark = pytest.mark.slow
 
 
 def test_silent_finger_is_flagged_stale_in_time(tmp_path: Path, can_remote,

@@ -7,9 +7,7 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-import pytest
 from seaskin_gateway.watchdog import Watchdog, notify_address, watchdog_interval_s
 
 CHILD = """
@@ -37,12 +35,13 @@ def _collect(sock: socket.socket, until: bytes, timeout: float = 15.0) -> list[b
     return out
 
 
-@pytest.mark.parametrize("abstract", [False, True])
-def test_child_sends_ready_watchdog_and_stopping(tmp_path: Path, abstract: bool) -> None:
+def test_child_sends_ready_watchdog_and_stopping() -> None:
+    """A child process stands for the gateway; an abstract datagram socket for systemd
+    (path sockets such as /run/systemd/notify differ only in the address: see
+    test_environment_parsing)."""
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-    name = f"@seaskin-test-{os.getpid()}-{time.monotonic_ns()}" if abstract \
-        else str(tmp_path / "notify.sock")
-    sock.bind("\0" + name[1:] if abstract else name)
+    name = f"@seaskin-test-{os.getpid()}-{time.monotonic_ns()}"
+    sock.bind("\0" + name[1:])
     env = {**os.environ, "NOTIFY_SOCKET": name, "WATCHDOG_USEC": "100000"}
     with sock:
         proc = subprocess.Popen([sys.executable, "-c", CHILD], env=env)
