@@ -24,9 +24,8 @@ from support import script
 from . import rig
 from .test_sim_faults_replay import _truth
 
-pytestmark = pytest.mark.slow
-
 SOAK_S = float(os.environ.get("SEASKIN_SOAK_S", "3600"))
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(int(3 * SOAK_S) + 900)]
 SAMPLE_EVERY_S = 2.0
 
 
