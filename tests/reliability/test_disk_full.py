@@ -7,8 +7,8 @@ by remounting the tmpfs larger.
 * ``test_guarded_dive_log_…`` runs the gateway's own loop (GatewayService, the real
   DiveLog) in-process with :class:`seaskin_gateway.diskguard.GuardedSink` wired as the
   hook describes;
-* ``test_gateway_process_…`` does the same with the real `seaskin-gateway run`; it is a
-  strict xfail until run.py wires the guard (today a full disk kills the gateway).
+* ``test_gateway_keeps_publishing_…`` does the same with the real `seaskin-gateway run`
+  (which wires the guard), watched over Zenoh.
 """
 
 from __future__ import annotations
@@ -66,6 +66,7 @@ class Recorder(Sink):
         self.alarms.append(alarm)
 
 
+@pytest.mark.slow  # the same in-process, with the guard's internals in view
 def test_guarded_dive_log_survives_a_full_disk(tmp_path: Path, tiny_fs: Path,
                                                 can_remote) -> None:
     import can
@@ -121,26 +122,53 @@ def test_guarded_dive_log_survives_a_full_disk(tmp_path: Path, tiny_fs: Path,
     assert not resumed.truncated and len(resumed.topic("/wrench")) > 100
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="run.py does not wire diskguard.GuardedSink yet: on "
-                   "ENOSPC the dive log's OSError ends the gateway (traceback, exit 1)")
-def test_gateway_process_keeps_running_when_the_disk_fills(tmp_path: Path, tiny_fs: Path,
-                                                           can_remote) -> None:
+def test_gateway_keeps_publishing_on_a_full_disk(tmp_path: Path, tiny_fs: Path, can_remote,
+                                                 zenoh_router) -> None:
+    """The real `seaskin-gateway run`: wrenches keep flowing over Zenoh with the disk full,
+    the health payload carries the alarm, and logging resumes into new files."""
+    import zenoh
+    from seaskin_gateway.core import schema
+
     cfg = rig.write_config(tmp_path / "gw.toml", channel=can_remote.channel,
-                           model_dir=rig.model(tmp_path / "model"), divelog=tiny_fs)
+                           model_dir=rig.model(tmp_path / "model"), divelog=tiny_fs,
+                           zenoh=[zenoh_router.endpoint])
+    wrenches: list[float] = []
+    health: list[dict[str, Any]] = []
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", f'["{zenoh_router.endpoint}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    session.declare_subscriber(schema.key_wrench("rov1", "*"),
+                               lambda s: wrenches.append(1.0))
+    session.declare_subscriber(schema.key_health("rov1"), lambda s: health.append(
+        schema.loads(s.payload.to_bytes())))
     sim = rig.sim(can_remote.channel, "--duration", "120")
     try:
         gw = rig.gateway(cfg)
         try:
-            rig.wait_for(lambda: any("No space left" in e or "suspended" in e
-                                     for e in gw.err) or gw.popen.poll() is not None,
-                         90, "the disk to fill")
-            rig.wait_for(lambda: gw.popen.poll() is not None, 5, "(a crash, if any)")
-        except AssertionError:
-            pass  # still running after 5 s: what we want
+            first = set(tiny_fs.iterdir())
+            rig.wait_for(lambda: any(ALARM in h["alarms"] for h in health), 90,
+                         "the disk-full alarm in the gateway's health")
+            at_alarm = len(wrenches)
+            rig.wait_for(lambda: len(wrenches) > at_alarm + 2000, 30,
+                         "wrenches to keep flowing with the disk full")
+            assert gw.popen.poll() is None
+            _grow(tiny_fs)
+            rig.wait_for(lambda: ALARM not in health[-1]["alarms"], 30, "the alarm to clear")
+            rig.wait_for(lambda: any(p.suffix == ".mcap" and p.stat().st_size > 50_000
+                                     for p in set(tiny_fs.iterdir()) - first), 30,
+                         "logging to resume into a new MCAP")
+            assert gw.popen.poll() is None
         finally:
-            alive = gw.popen.poll() is None
-            gw.stop()
-        assert alive, "".join(gw.err)[-1500:]
+            rc = gw.stop()
+        assert rc == 0, "".join(gw.err)[-1500:]
+        c = health[-1]["counters"]
+        print(f"\n[disk-full] gateway process: {len(wrenches)} wrenches published, "
+              f"{c.get('divelog_lost_frames')} frames not logged while full, resumed "
+              f"{c.get('divelog_resumes')}x")
+        assert c["divelog_failures"] >= 1 and c["divelog_resumes"] >= 1
+        assert "Traceback" not in "".join(gw.err)
     finally:
         sim.stop()
+        session.close()

@@ -249,7 +249,7 @@ def test_assembler_random_noise(capsys: pytest.CaptureFixture[str]) -> None:
     assert fig.crashes == 0
 
 
-# -- findings: hostile inputs the assembler gets wrong today (strict xfail: fix, then drop) -
+# -- findings of the fuzzers: fixed ones stay as tests; open ones are strict xfails ------
 def _frames(specs: list[tuple[int, int, list[int], tuple[int, ...], float]]) -> list[can.Message]:
     out = []
     for node, seq, counts, parts, t in specs:
@@ -278,18 +278,17 @@ def test_fast_reboot_with_seq_collision_is_not_mixed() -> None:
         assert len({c // 1000 for c in s.counts}) == 1, f"seq {s.seq} mixed: {s.counts}"
 
 
-@pytest.mark.xfail(strict=True, raises=KeyError,
-                   reason="BatchDecoder masks ids with 0x7FF: a standard-id frame above 0x7FF "
-                   "(a corrupt log) aliases onto a TAXEL id and push_batch raises KeyError")
 def test_batch_path_survives_standard_ids_above_11_bits() -> None:
+    """Found by this fuzzer: the batch path once masked ids with 0x7FF (a corrupt log's
+    standard id above 11 bits aliased onto a TAXEL id and raised KeyError)."""
     fid, data = ICD.encode_sample(0, 0, [0] * 8)[0]
     msg = can.Message(arbitration_id=fid + 0x800, data=data, is_extended_id=False, check=False)
     batch = _batched([msg], 1)
     assert batch.counters() == _live([msg]).counters()
 
 
-@pytest.mark.xfail(strict=True, reason="an unknown id with a CAN FD payload (> 8 bytes) "
-                   "counts as unknown_ids live but as bad_frames in push_batch")
 def test_paths_agree_on_unknown_fd_frames() -> None:
+    """Found by this fuzzer: an unknown id with a CAN FD payload (> 8 bytes) once counted
+    as unknown_ids live but as bad_frames in push_batch."""
     msg = can.Message(arbitration_id=0x7FF, data=bytes(12), is_extended_id=False, check=False)
     assert _batched([msg], 1).counters() == _live([msg]).counters()
