@@ -123,18 +123,25 @@ def check_tare_refused_in_contact(page: Any) -> None:
 
 
 def check_overload_within_a_second(page: Any) -> None:
-    """From the first overloaded sample on the bus to the alarm on the screen: < 1 s."""
-    wait_field(page, "rov1", "f1", "alarms", "t.includes('overload')", timeout_ms=40000)
-    onsets = [o for o in page.evaluate("window.seaskinAlarmOnsets")
-              if o["finger"] == "f1" and o["alarm"] == "overload"]
-    assert onsets, "the overload began before the page was watching"
-    onset = onsets[0]
+    """From the first overloaded sample on the bus to the alarm on the screen: < 1 s.
+
+    The page logs every alarm onset it shows (whenever it happens, whatever the test
+    was looking at then): the overload's must be there, shown live and standing out."""
+    find = ("() => window.seaskinAlarmOnsets.filter("
+            "o => o.vehicle === 'rov1' && o.finger === 'f1' && o.alarm === 'overload')")
+    page.wait_for_function(f"({find})().length > 0", timeout=40000)
+    onset = page.evaluate(find)[0]
     assert abs(onset["sample_t"] - time.time()) < 120  # the bus clock is a wall clock
     latency = onset["shown_at"] - onset["sample_t"]
-    assert 0 <= latency < 1.0, f"overload shown {latency:.3f} s after its sample"
-    assert "alarm" in (page.get_attribute(panel("rov1", "f1"), "class") or "").split()
-    for other in ("f0", "f2"):
-        assert "overload" not in field_text(page, "rov1", other, "alarms")
+    legs = (f"bus to gateway publication {onset['t_pub'] - onset['sample_t']:.3f} s, "
+            f"to the dashboard's batch {onset['served_at'] - onset['t_pub']:.3f} s, "
+            f"to the screen {onset['shown_at'] - onset['served_at']:.3f} s")
+    print(f"overload alarm latency {latency:.3f} s ({legs})")
+    assert 0 <= latency < 1.0, f"overload shown {latency:.3f} s after its sample ({legs})"
+    assert "alarm" in onset["shown_as"].split() and "overload" in onset["shown_text"]
+    others = page.evaluate("window.seaskinAlarmOnsets.filter(o => o.alarm === 'overload' "
+                           "&& o.finger !== 'f1').length")
+    assert others == 0  # the overload was injected on node 1 only
 
 
 def run_demo_for(seconds: float, workdir: Path) -> None:

@@ -83,6 +83,8 @@ class Hub:
     def __init__(self, *, max_events: int = 2000, series_hz: float = 30.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self._lock = threading.Lock()
+        # called (from the ingesting thread) when an alarm or contact change arrives
+        self.on_alarm: Callable[[], None] | None = None
         self._series_period = 1.0 / series_hz
         self._series_t: dict[tuple[str, str], float] = {}
         self._clock = clock
@@ -115,11 +117,12 @@ class Hub:
             self._received += 1
             self._latest[k] = msg
             event = topic in EVENT_TOPICS
+            changed = False
             if topic == "wrench" and finger is not None:
                 sig = wrench_signature(payload)
                 if self._signature.get((vehicle, finger)) != sig:
                     self._signature[(vehicle, finger)] = sig
-                    event = True
+                    event = changed = True
                 t = payload.get("t")
                 if isinstance(t, int | float):
                     last = self._series_t.get((vehicle, finger))
@@ -134,6 +137,8 @@ class Hub:
                 self._pending.dirty.pop(k, None)
             else:
                 self._pending.dirty[k] = msg
+        if changed and self.on_alarm is not None:
+            self.on_alarm()
         return msg
 
     def drain(self) -> list[Message]:

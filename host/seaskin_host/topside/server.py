@@ -9,8 +9,10 @@ Routes::
     POST /api/command   {"vehicle", "finger", "command": "tare"} -> the gateway's answer
     GET  /ws            WebSocket: {"type": "hello"} then {"type": "batch", "items": [...]}
 
-Every ``1/rate_hz`` s the hub is drained into one batch sent to every page; a page that
-cannot keep up loses whole batches, counted and shown to it (``lagged``).
+Every ``1/rate_hz`` s the hub is drained into one batch sent to every page, and at once
+(at most every ``MIN_FLUSH_S``) when a wrench's flags or contact state change, so an
+alarm does not wait for the display clock; a page that cannot keep up loses whole
+batches, counted and shown to it (``lagged``).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ log = logging.getLogger(__name__)
 
 STATIC_DIR = Path(str(resources.files("seaskin_host.topside") / "static"))
 CLIENT_QUEUE = 64
+MIN_FLUSH_S = 0.005
 
 Commander = Callable[[str, str | None, str], CommandResult]
 
@@ -109,13 +112,30 @@ class Dashboard:
 
     async def _broadcast_forever(self) -> None:
         period = 1.0 / self.options.rate_hz
-        while True:
-            await asyncio.sleep(period)  # the display's frame clock
-            messages = self.hub.drain()
-            if messages and self.clients:
-                text = batch_json(messages, self.hub)
-                for c in self.clients:
-                    c.offer(text)
+        loop = asyncio.get_running_loop()
+        wake = asyncio.Event()
+
+        def on_alarm() -> None:
+            loop.call_soon_threadsafe(wake.set)
+
+        self.hub.on_alarm = on_alarm
+        try:
+            while True:
+                # the display's frame clock, or sooner for an alarm
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(wake.wait(), period)
+                wake.clear()
+                self._flush()
+                await asyncio.sleep(MIN_FLUSH_S)  # bounds the flush rate if flags flicker
+        finally:
+            self.hub.on_alarm = None
+
+    def _flush(self) -> None:
+        messages = self.hub.drain()
+        if messages and self.clients:
+            text = batch_json(messages, self.hub)
+            for c in self.clients:
+                c.offer(text)
 
     async def _index(self, _req: web.Request) -> web.StreamResponse:
         return web.FileResponse(STATIC_DIR / "index.html")

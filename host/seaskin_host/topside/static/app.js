@@ -100,7 +100,10 @@ function onWrench(f, d) {
     for (const flag of d.flags || []) {
       if (flag === "contact" || before.has(flag)) continue;
       window.seaskinAlarmOnsets.push({ vehicle: f.vehicle, finger: f.name, alarm: flag,
-                                       sample_t: d.t, t_pub: d.t_pub, shown_at: shownAt });
+                                       sample_t: d.t, t_pub: d.t_pub, served_at: servedAt,
+                                       shown_at: shownAt,
+                                       shown_as: f.el.className,
+                                       shown_text: field(f.el, "alarms").textContent });
     }
     if (window.seaskinAlarmOnsets.length > MAX_ONSETS) window.seaskinAlarmOnsets.splice(0, 50);
   }
@@ -346,6 +349,7 @@ async function tare(f) {
 // ---- connection -----------------------------------------------------------------------
 
 let backoff = 500;
+let servedAt = null;  // the server's clock when it sent the batch being handled
 function connect() {
   const conn = document.getElementById("conn");
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
@@ -356,6 +360,7 @@ function connect() {
       display = msg.display;
       if (!skin.taxels.length) skin = msg.skin;
     } else if (msg.type === "batch") {
+      servedAt = msg.server_time;
       for (const item of msg.items) onItem(item);
       const c = msg.counters || {};
       document.getElementById("counters").textContent =
