@@ -23,8 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="chamber pressure, absolute kPa (default 101.325)")
     parser.add_argument("--temperature-c", type=float, default=20.0,
                         help="water temperature, °C (default 20)")
-    parser.add_argument("--jitter-mm", type=float, default=0.4,
-                        help="contact-centre jitter between loads, 1 σ mm (default 0.4)")
+    parser.add_argument("--jitter-mm", type=float, default=0.25,
+                        help="contact-centre jitter between loads, 1 σ mm (default 0.25)")
     parser.add_argument("--hold-s", type=float, default=2.0, help="hold per load, s (default 2)")
     add_skin_options(parser)
     add_fault_options(parser)

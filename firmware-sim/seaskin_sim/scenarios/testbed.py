@@ -24,7 +24,7 @@ TZ_RANGE_NMM = (-30.0, 30.0)
 
 
 def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float = 101.325,
-          temperature_c: float = 20.0, jitter_mm: float = 0.4, lead_in_s: float = 1.0,
+          temperature_c: float = 20.0, jitter_mm: float = 0.25, lead_in_s: float = 1.0,
           baseline_s: float = 0.6, ramp_s: float = 0.5, hold_s: float = 2.0,
           endless: bool = False, **_: Any) -> Scenario:
     rng = np.random.default_rng(seed)
