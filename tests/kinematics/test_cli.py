@@ -107,28 +107,51 @@ def test_too_few_samples(tmp_path: Path, dataset: sim.Dataset) -> None:
     assert "too few" in line and "5 samples" in line
 
 
-def test_degenerate_motion_names_the_axis(tmp_path: Path) -> None:
-    d = sim.simulate(np.random.default_rng(13), n=600, l1_deg=0.5)
+@pytest.mark.parametrize(("method", "limits", "axis"),
+                         [("fast", {"l1_deg": 0.5}, "axis 1"),
+                          ("gtm-kc", {"l2_deg": 1.0}, "axis 2")])
+def test_degenerate_motion_names_the_axis(tmp_path: Path, method: str,
+                                          limits: dict[str, float], axis: str) -> None:
+    d = sim.simulate(np.random.default_rng(13), n=600, **limits)
     path = tmp_path / "flat.npz"
     np.savez(path, F=d.rotations)
-    line = _error_line(_run("estimate", "--input", str(path), "--dof", "2"))
-    assert "degenerate motion" in line and "axis 1" in line and "barely moved" in line
+    line = _error_line(_run("estimate", "--input", str(path), "--dof", "2", "--method",
+                            method, "--grid", "12"))
+    assert "degenerate motion" in line and axis in line and "barely moved" in line
 
 
-def test_bad_files_and_columns(tmp_path: Path) -> None:
-    missing = _error_line(_run("estimate", "--input", str(tmp_path / "nope.npz"), "--dof", "1"))
-    assert "no such file" in missing
+def _in_process_error(capsys: pytest.CaptureFixture[str], *args: str) -> str:
+    """The same CLI path (argument parsing, run_cli's error printing) without a process."""
+    from seaskin_host.cli import main
+
+    code = main(["kinematics", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_bad_files_and_columns(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    def error(path: Path) -> str:
+        return _in_process_error(capsys, "estimate", "--input", str(path), "--dof", "1")
+
+    assert "no such file" in error(tmp_path / "nope.npz")
     npz = tmp_path / "other.npz"
     np.savez(npz, R=np.eye(3)[None].repeat(20, 0))
-    assert "no array 'F'" in _error_line(_run("estimate", "--input", str(npz), "--dof", "1"))
+    assert "no array 'F'" in error(npz)
     cols = tmp_path / "cols.csv"
     cols.write_text("w,x,y,z\n1,0,0,0\n")
-    assert "needs columns" in _error_line(_run("estimate", "--input", str(cols), "--dof", "1"))
+    assert "needs columns" in error(cols)
     text = tmp_path / "text.csv"
     text.write_text("qw,qx,qy,qz\n1,0,0,zero\n")
-    line = _error_line(_run("estimate", "--input", str(text), "--dof", "1"))
+    line = error(text)
     assert "line 2" in line and "'zero' is not a number" in line
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip")
-    assert "not a readable .npz" in _error_line(_run("estimate", "--input", str(junk),
-                                                     "--dof", "1"))
+    assert "not a readable .npz" in error(junk)
+    unit = tmp_path / "scaled.csv"
+    unit.write_text("qw,qx,qy,qz\n" + "2,0,0,0\n" * 12)
+    assert "not a unit quaternion" in error(unit)
+    other = tmp_path / "x.txt"
+    other.write_text("1")
+    assert "unknown format" in error(other)

@@ -265,6 +265,11 @@ def fit_gtmkc(rotations: Array, dof: int = 2, *, order: int = 3, prior: Prior = 
     f_rot = check_rotations(rotations, dof) if check else np.asarray(rotations, dtype=float)
     if check:
         check_total_motion(f_rot)
+        # The invariant fit names a joint that barely moved more reliably than the EM
+        # (which can fit a folded manifold to it); it costs ~1% of a GTM-KC fit.
+        from .fast import fit_fast
+
+        fit_fast(f_rot, dof)
     f = so3.log(f_rot)
     dirs = pca_directions(f, dof)
     orders = [dirs] if dof == 1 else [dirs, dirs[::-1].copy()]

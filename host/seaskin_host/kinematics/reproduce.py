@@ -305,9 +305,9 @@ def non_orthogonal(cfg: ReproduceConfig, rep: Report, fits: dict[str, Fit]) -> N
 
 
 def timing(cfg: ReproduceConfig, rep: Report, fits: dict[str, Fit]) -> None:
+    """Wall and CPU time per fit; ratios on CPU time, which other tenants do not inflate."""
     d = sim.simulate(_rng(cfg, 29), n=cfg.timing_samples)
-    rows = []
-    fast_min = None
+    measured: dict[str, tuple[list[float], list[float]]] = {}
     for name, fit in fits.items():
         wall, cpu = [], []
         for _ in range(cfg.timing_repeats if name == "fast" else max(cfg.timing_repeats // 3, 2)):
@@ -315,18 +315,22 @@ def timing(cfg: ReproduceConfig, rep: Report, fits: dict[str, Fit]) -> None:
             fit(d.rotations, 2)
             wall.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
-        best = min(wall)
-        if name == "fast":
-            fast_min = best
-        rows.append([name, f"{best * 1000:.1f} ms", f"{np.median(wall) * 1000:.1f} ms",
-                     f"{min(cpu) * 1000:.1f} ms", f"{PUBLISHED_SECONDS / best:.0f}×",
-                     "—" if fast_min is None or name == "fast" else f"{best / fast_min:.0f}×"])
+        measured[name] = (wall, cpu)
+    base = min(measured["fast"][1]) if "fast" in measured else None
+    rows = []
+    for name, (wall, cpu) in measured.items():
+        best = min(cpu)
+        rows.append([name, f"{min(wall) * 1000:.1f} ms", f"{np.median(wall) * 1000:.1f} ms",
+                     f"{best * 1000:.1f} ms", f"{np.median(cpu) * 1000:.1f} ms",
+                     f"{PUBLISHED_SECONDS / best:.0f}×",
+                     "—" if base is None or name == "fast" else f"{best / base:.0f}×"])
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    rep.section(f"Timing — 2-DOF, N = {cfg.timing_samples}, one BLAS thread, this machine "
-                f"(load average {load:.1f} on {os.cpu_count()} cores during the run)",
-                _table(["method", "best wall", "median wall", "best CPU",
-                        f"speed-up vs the dissertation's {PUBLISHED_SECONDS} s",
-                        "slower than fast by"], rows))
+    rep.section(f"Timing — 2-DOF, N = {cfg.timing_samples}, no noise, one BLAS thread, this "
+                f"machine (load average {load:.1f} on {os.cpu_count()} cores: wall time "
+                "includes waiting for a core, CPU time does not)",
+                _table(["method", "best wall", "median wall", "best CPU", "median CPU",
+                        f"faster than the dissertation's {PUBLISHED_SECONDS} s (CPU)",
+                        "CPU time vs fast"], rows))
 
 
 def peer_table(cfg: ReproduceConfig, rep: Report) -> None:
