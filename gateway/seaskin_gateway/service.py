@@ -59,13 +59,16 @@ class GatewayService:
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         end = None if not duration_s else time.monotonic() + duration_s
         recv = self.bus.recv
+        batch_s = self.cfg.bus.batch_s
         while not stop.is_set() and (end is None or time.monotonic() < end):
             msg = recv(timeout=0.02)
             msgs = []
             if msg is not None:
                 msgs.append(msg)
+                until = time.monotonic() + batch_s
                 for _ in range(_MAX_BATCH - 1):
-                    m = recv(timeout=0.0)
+                    wait = until - time.monotonic() if batch_s else 0.0
+                    m = recv(timeout=max(0.0, wait))
                     if m is None:
                         break
                     msgs.append(m)

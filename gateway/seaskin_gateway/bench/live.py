@@ -175,18 +175,20 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
 
 
 def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Path,
-                    mav_port: int) -> Path:
+                    mav_port: int, batch_s: float) -> Path:
     fingers = "".join(f'[[finger]]\nname = "f{n}"\nnode = {n}\n' for n in range(nodes))
     cfg = tmp / "bench.toml"
     cfg.write_text(f'[gateway]\nvehicle = "bench"\n[bus]\ninterface = "remote"\n'
-                   f'channel = "{channel}"\n{fingers}[model]\npath = "{model}"\n'
+                   f'channel = "{channel}"\nbatch_s = {batch_s}\n'
+                   f'{fingers}[model]\npath = "{model}"\n'
                    f'[filter]\nrate_hz = 1000.0\n[zenoh]\nmode = "client"\n'
                    f'connect = ["{router}"]\n[mavlink]\nurl = "udpout:127.0.0.1:{mav_port}"\n')
     return cfg
 
 
 def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
-             say: Any = print, pin_core: int | None = None) -> LiveFigures:
+             say: Any = print, pin_core: int | None = None, batch_s: float = 0.0,
+             ) -> LiveFigures:
 
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
@@ -208,7 +210,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
             _wait_port(z_port, rtr)
-            cfg = _gateway_config(tmp, channel, router, nodes, model, _free_port())
+            cfg = _gateway_config(tmp, channel, router, nodes, model, _free_port(), batch_s)
             gw = subprocess.Popen([gateway, "-q", "run", "--config", str(cfg)],
                                   stdout=subprocess.PIPE, text=True)
             procs.append(gw)

@@ -33,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=8.0, help="live streaming time")
     parser.add_argument("--rate", type=float, default=1000.0, help="live sample rate, Hz")
     parser.add_argument("--fingers", type=int, default=2, help="live fingers")
+    parser.add_argument("--batch-ms", type=float, default=0.0,
+                        help="the gateway's [bus] batch_s in ms (collect frames this long)")
     parser.add_argument("--skip-live", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
 
@@ -92,9 +94,10 @@ def run(args: argparse.Namespace) -> int:
         if not args.skip_live:
             assert model is not None
             lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
-                          say=_say, pin_core=core)
+                          say=_say, pin_core=core, batch_s=args.batch_ms / 1000)
             _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
-                 f"frames/s over python-can remote for {args.seconds:g} s")
+                 f"frames/s over python-can remote for {args.seconds:g} s, gateway batch "
+                 f"{args.batch_ms:g} ms")
             _say(f"  transport alone      p50 {lv.transport_p50_ms:8.2f} ms  p99 "
                  f"{lv.transport_p99_ms:8.2f} ms  ({100 * lv.transport_received:.1f} % "
                  "of samples received)")

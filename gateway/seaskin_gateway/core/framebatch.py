@@ -24,6 +24,7 @@ BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
 
 ID_SPACE = 1 << 11  # CAN 2.0A
+_SMALL = 48  # frames: below this, decode with plain integers
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,8 @@ class BatchDecoder:
         sb = np.empty(n, bool)
         ids = batch.ids[index]
         raw = batch.raw[index]
+        if n <= _SMALL:
+            return self._taxels_small(index, ids, raw, batch.t[index])
         for fid in np.unique(ids).tolist():
             sel = ids == fid
             r = raw[sel]
@@ -176,6 +179,22 @@ class BatchDecoder:
             sa[sel] = _extract(f_sa, r) != 0
             sb[sel] = _extract(f_sb, r) != 0
         return TaxelColumns(index, node, part, seq, a, b, sa, sb, batch.t[index])
+
+
+    def _taxels_small(self, index: IntArray, ids: IntArray, raw: npt.NDArray[np.uint64],
+                      t: FloatArray) -> TaxelColumns:
+        """A few frames (the live loop's usual turn): plain integer field extraction is
+        cheaper than numpy's per-call overhead; same result."""
+        rows = []
+        for fid, r in zip(ids.tolist(), raw.tolist(), strict=True):
+            nd, pt, f_seq, f_a, f_b, f_sa, f_sb = self._fields[fid]
+            rows.append((nd, pt, f_seq.extract(r), f_a.extract(r), f_b.extract(r),
+                         f_sa.extract(r) != 0, f_sb.extract(r) != 0))
+        cols = list(zip(*rows, strict=True)) if rows else [()] * 7
+        return TaxelColumns(index, np.array(cols[0], np.int64), np.array(cols[1], np.int64),
+                            np.array(cols[2], np.int64), np.array(cols[3], np.int64),
+                            np.array(cols[4], np.int64), np.array(cols[5], bool),
+                            np.array(cols[6], bool), t)
 
 
 def decode_taxels(icd: Icd, batch: FrameBatch) -> TaxelColumns:

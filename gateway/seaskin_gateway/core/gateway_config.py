@@ -31,6 +31,7 @@ class BusConfig:
     receive_own_messages: bool = False
     window: int = 4  # reordering window, samples
     gap_s: float = 0.1  # a silence this long resets a node's pending samples
+    batch_s: float = 0.0  # after a frame, keep collecting this long before processing
 
 
 @dataclass(frozen=True)
@@ -200,7 +201,8 @@ def config_from_section(sec: Section) -> GatewayConfig:
                     bitrate=b.get("bitrate", int, None, min=10_000, max=8_000_000),
                     receive_own_messages=b.get("receive_own_messages", bool, False),
                     window=b.get("window", int, 4, min=1, max=64),
-                    gap_s=b.get("gap_s", float, 0.1, min=0.001))
+                    gap_s=b.get("gap_s", float, 0.1, min=0.001),
+                    batch_s=b.get("batch_s", float, 0.0, min=0.0, max=0.1))
     b.done()
 
     fingers: list[FingerConfig] = []
