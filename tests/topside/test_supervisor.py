@@ -71,3 +71,31 @@ def test_a_finished_child_restarts_with_its_log_appended(tmp_path: Path) -> None
     sup.stop_all()
     log = (tmp_path / "sim.log").read_text().split()
     assert log == ["streaming", str(first.popen.pid), "streaming", str(again.popen.pid)]
+
+
+def test_children_end_when_the_supervisor_is_killed(tmp_path: Path) -> None:
+    """SIGKILL leaves no cleanup to do; the children still get SIGTERM (setpriv)."""
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    if not shutil.which("setpriv"):
+        pytest.skip("util-linux setpriv is not installed")
+    code = ("import sys, pathlib\n"
+            "from seaskin_host.topside.supervisor import ChildSpec, Supervisor\n"
+            "sup = Supervisor(pathlib.Path(sys.argv[1]))\n"
+            "c = sup.start(ChildSpec('a', ('sleep', '300'), None))\n"
+            "print(c.pgid, flush=True)\n"
+            "sys.stdin.read()\n")
+    boss = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    assert boss.stdout is not None
+    pgid = int(boss.stdout.readline())
+    assert group_members(pgid)
+    boss.kill()
+    boss.wait(10)
+    deadline = time.monotonic() + 10
+    while group_members(pgid) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the kernel delivers the parent-death signal; nothing to await
+    assert group_members(pgid) == []

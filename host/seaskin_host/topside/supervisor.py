@@ -4,7 +4,10 @@ The demo's building block. Each child's output (stdout and stderr) goes to its o
 file and is scanned for a *ready* line; :meth:`Supervisor.start` returns once the line
 was printed (or the child died, or the timeout passed). :meth:`Supervisor.stop_all`
 sends SIGTERM to every child's process group, newest first, waits, and SIGKILLs the
-group of any child still alive: nothing is left behind, grandchildren included.
+group of any child still alive: nothing is left behind, grandchildren included. Where
+util-linux's ``setpriv`` exists, each child also gets SIGTERM should the supervisor die
+without cleaning up (SIGKILL): ``prctl(PR_SET_PDEATHSIG)``, set by ``setpriv`` before it
+execs the command (the same pid; Python's ``preexec_fn`` is unsafe with threads).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import contextlib
 import logging
 import os
 import re
+import shutil
 import signal
 import subprocess
 import threading
@@ -27,6 +31,8 @@ from seaskin_gateway.core.errors import SeaskinError
 log = logging.getLogger(__name__)
 
 TAIL_LINES = 30
+_SETPRIV = shutil.which("setpriv")
+_PARENT_DEATH = (_SETPRIV, "--pdeathsig", "TERM", "--") if _SETPRIV else ()
 
 
 class ChildFailed(SeaskinError):
@@ -50,7 +56,7 @@ class Child:
         self.log_path = log_dir / f"{spec.name}.log"
         self._log = self.log_path.open("a" if append else "w", encoding="utf-8")
         self.popen = subprocess.Popen(
-            list(spec.argv), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            [*_PARENT_DEATH, *spec.argv], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, text=True, bufsize=1, start_new_session=True, env=env)
         self.pgid = self.popen.pid  # start_new_session: the child leads its own group
         self.tail: deque[str] = deque(maxlen=TAIL_LINES)
