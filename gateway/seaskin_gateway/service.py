@@ -68,6 +68,8 @@ class GatewayService:
                 until = time.monotonic() + batch_s
                 for _ in range(_MAX_BATCH - 1):
                     wait = until - time.monotonic() if batch_s else 0.0
+                    if batch_s and wait <= 0:
+                        break  # the batch is due: never hold frames longer than batch_s
                     m = recv(timeout=max(0.0, wait))
                     if m is None:
                         break
