@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import asyncio
-import functools
 import logging
 import signal
 
 from seaskin_gateway.core.types import SkinGeometry
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
-from .bridge import send_command, subscribe
 from .hub import Hub
+from .link import ZenohLink
 from .server import Dashboard, DisplayOptions, serve
 
 log = logging.getLogger(__name__)
@@ -19,15 +18,13 @@ log = logging.getLogger(__name__)
 
 def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: int,
                 options: DisplayOptions, duration: float = 0.0) -> int:
-    session = settings.open()
+    hub = Hub(series_hz=options.rate_hz)
+    link = ZenohLink(settings, hub).start()
     try:
-        hub = Hub(series_hz=options.rate_hz)
-        subscriber = subscribe(session, hub)
-        dashboard = Dashboard(hub, functools.partial(send_command, session), skin, options)
+        dashboard = Dashboard(hub, link.command, skin, options, link_state=lambda: link.state)
         asyncio.run(_serve(dashboard, host, port, duration, settings.describe()))
-        subscriber.undeclare()
     finally:
-        session.close()
+        link.close()
     return 0
 
 

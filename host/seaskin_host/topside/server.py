@@ -61,8 +61,8 @@ def skin_json(skin: SkinGeometry) -> dict[str, Any]:
          "axis": list(t.axis)} for t in skin.taxels]}
 
 
-def batch_json(messages: list[Message], hub: Hub) -> str:
-    return json.dumps({"type": "batch", "server_time": time.time(),
+def batch_json(messages: list[Message], hub: Hub, zenoh: str) -> str:
+    return json.dumps({"type": "batch", "server_time": time.time(), "zenoh": zenoh,
                        "counters": hub.counters().to_json(),
                        "items": [m.to_json() for m in messages]}, separators=(",", ":"))
 
@@ -86,8 +86,10 @@ class Dashboard:
     """The aiohttp application around one hub."""
 
     def __init__(self, hub: Hub, commander: Commander, skin: SkinGeometry,
-                 options: DisplayOptions = DisplayOptions()) -> None:
+                 options: DisplayOptions = DisplayOptions(),
+                 link_state: Callable[[], str] = lambda: "connected") -> None:
         self.hub = hub
+        self.link_state = link_state
         self.commander = commander
         self.skin = skin
         self.options = options
@@ -119,8 +121,14 @@ class Dashboard:
             loop.call_soon_threadsafe(wake.set)
 
         self.hub.on_alarm = on_alarm
+        link = self.link_state()
         try:
             while True:
+                if self.link_state() != link:  # tell the pages (no batch may be coming)
+                    link = self.link_state()
+                    text = json.dumps({"type": "link", "zenoh": link})
+                    for c in self.clients:
+                        c.offer(text)
                 # the display's frame clock, or sooner for an alarm
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(wake.wait(), period)
@@ -133,7 +141,7 @@ class Dashboard:
     def _flush(self) -> None:
         messages = self.hub.drain()
         if messages and self.clients:
-            text = batch_json(messages, self.hub)
+            text = batch_json(messages, self.hub, self.link_state())
             for c in self.clients:
                 c.offer(text)
 
@@ -148,6 +156,7 @@ class Dashboard:
         views = build_view(self.hub.snapshot(), self.hub.now(),
                            stale_after=self.options.stale_after_s)
         return web.json_response({"vehicles": [v.to_json() for v in views],
+                                  "zenoh": self.link_state(),
                                   "counters": self.hub.counters().to_json()})
 
     async def _command(self, req: web.Request) -> web.Response:
@@ -182,10 +191,11 @@ class Dashboard:
         sender: asyncio.Task[None] | None = None
         try:
             await ws.send_str(json.dumps({"type": "hello", "display": self.options.to_json(),
-                                          "skin": skin_json(self.skin)}))
+                                          "skin": skin_json(self.skin),
+                                          "zenoh": self.link_state()}))
             snapshot = self.hub.snapshot()
             if snapshot:
-                await ws.send_str(batch_json(snapshot, self.hub))
+                await ws.send_str(batch_json(snapshot, self.hub, self.link_state()))
             sender = asyncio.create_task(self._send_forever(client))
             async for msg in ws:  # the page sends nothing we need; this sees it close
                 if msg.type == WSMsgType.ERROR:

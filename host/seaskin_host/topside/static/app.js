@@ -348,6 +348,12 @@ async function tare(f) {
 
 // ---- connection -----------------------------------------------------------------------
 
+function showZenoh(state) {
+  const el = document.getElementById("zenoh");
+  el.textContent = state === "connected" ? "zenoh connected" : `zenoh ${state}`;
+  el.className = state === "connected" ? "zenoh" : "zenoh down";
+}
+
 let backoff = 500;
 let servedAt = null;  // the server's clock when it sent the batch being handled
 function connect() {
@@ -356,6 +362,7 @@ function connect() {
   ws.onopen = () => { backoff = 500; conn.textContent = "live"; conn.className = "conn up"; };
   ws.onmessage = (ev) => {
     const msg = JSON.parse(ev.data);
+    if (msg.zenoh !== undefined) showZenoh(msg.zenoh);
     if (msg.type === "hello") {
       display = msg.display;
       if (!skin.taxels.length) skin = msg.skin;

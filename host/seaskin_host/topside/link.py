@@ -1,0 +1,89 @@
+"""The monitor's Zenoh session, opened in the background and retried until it works.
+
+A top-side monitor is often started before the vehicle (or its tether) is up: a client
+session cannot open without its router. :class:`ZenohLink` validates the settings at
+once (a bad config is a user error, reported before anything starts), then keeps trying
+to open the session every ``retry_s`` while the dashboard already serves the page (which
+says so). Once open, Zenoh itself reconnects after a cut link.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any
+
+from seaskin_gateway.core.errors import ConfigError
+from seaskin_gateway.zenoh_conf import ZenohSettings
+
+from .bridge import CommandResult, Subscription, send_command, subscribe
+from .hub import Hub
+
+log = logging.getLogger(__name__)
+
+
+class ZenohLink:
+    def __init__(self, settings: ZenohSettings, hub: Hub, retry_s: float = 2.0) -> None:
+        settings.to_config()  # raises ConfigError now for a bad file or value
+        self.settings = settings
+        self.hub = hub
+        self.retry_s = retry_s
+        self._session: Any = None
+        self._subscription: Subscription | None = None
+        self._state = f"connecting ({settings.describe()})"
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._connect, name="zenoh-link", daemon=True)
+
+    def start(self) -> ZenohLink:
+        self._thread.start()
+        return self
+
+    def _connect(self) -> None:
+        attempts = 0
+        while not self._stop.is_set():
+            attempts += 1
+            try:
+                session = self.settings.open()
+            except ConfigError as exc:
+                self._state = f"connecting ({self.settings.describe()}): {exc.reason}"
+                if attempts == 1:
+                    log.warning("zenoh: %s; retrying every %g s", exc.reason, self.retry_s)
+                self._stop.wait(self.retry_s)  # the router may come up later
+                continue
+            with self._lock:
+                if self._stop.is_set():
+                    session.close()
+                    return
+                self._session = session
+                self._subscription = subscribe(session, self.hub)
+                self._state = "connected"
+            log.info("zenoh: connected (%s) after %d attempt(s)", self.settings.describe(),
+                     attempts)
+            return
+
+    @property
+    def state(self) -> str:
+        """'connected', or 'connecting (…)' with the last reason."""
+        return self._state
+
+    def wait_connected(self, timeout_s: float) -> bool:
+        self._thread.join(timeout_s)
+        return self._session is not None
+
+    def command(self, vehicle: str, finger: str | None, command: str) -> CommandResult:
+        session = self._session
+        if session is None:
+            return CommandResult(vehicle, finger, command, "error",
+                                 f"not connected to Zenoh: {self._state}")
+        return send_command(session, vehicle, finger, command)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(10)
+        with self._lock:
+            if self._subscription is not None:
+                self._subscription.undeclare()
+            if self._session is not None:
+                self._session.close()
+            self._session = None
