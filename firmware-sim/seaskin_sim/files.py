@@ -66,7 +66,7 @@ def run_to_files(sim: Simulation, out: Path, log_name: str = "taxels.blf",
     _write_loads(out / "loads.csv", sim.scenario.loads, sim.t0)
     summary = {
         "version": __version__, "scenario": sim.scenario.name, "log": log_name,
-        "t0": sim.t0, "duration_s": sim.scenario.duration, "rate_hz": sim.rate_hz,
+        "t0": sim.t0, "duration_s": round(sim.scenario.duration, 6), "rate_hz": sim.rate_hz,
         "nodes": sim.nodes, "serials": sim.serials, "skin_file": str(sim.geometry.source
                                                                       or sim.geometry.name),
         "frames": sink.frames, "samples_per_node": sim.samples,

@@ -75,9 +75,10 @@ HYSTERESIS_FRACTION = 0.02
 EQUILIBRATION_LOW = (103.0, 10.0)  # (kPa, s)
 EQUILIBRATION_HIGH = (830.0, 2400.0)
 #: Magnitude of the transient: ΔR/R0 per kPa of step, drawn per taxel (sign too).
-#: *Assumed* 2e-5/kPa (a 100 kPa step reads like ~0.2 N of shear before it settles);
+#: *Assumed* 1e-5/kPa (a 100 kPa step reads like ~0.1 N of shear before it settles; a
+#: 100 m descent at 1 m/s leaves the baseline ~60 mV off, decaying over tens of minutes);
 #: the equilibrated baseline itself does not depend on pressure (Fig. 3.5a).
-PRESSURE_TRANSIENT_PER_KPA = 2.0e-5
+PRESSURE_TRANSIENT_PER_KPA = 1.0e-5
 
 #: Baseline temperature coefficient: EGaIn's resistance rises with temperature.
 #: ΔR0/R0 = α·(T − 20 °C) with α = 8.6e-4 /K. *Not in the dissertation* (it reports no
