@@ -6,11 +6,12 @@ waited on by the lines it prints, never by fixed sleeps.
 
 from __future__ import annotations
 
+import os
 import queue
 import subprocess
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -54,10 +55,12 @@ def write_config(path: Path, *, channel: str, model_dir: Path, fingers: int = 2,
 class Proc:
     """A child process whose stdout and stderr lines are collected by threads."""
 
-    def __init__(self, args: Sequence[str], *, prefix: Sequence[str] = ()) -> None:
+    def __init__(self, args: Sequence[str], *, prefix: Sequence[str] = (),
+                 env: Mapping[str, str] | None = None) -> None:
         self.args = list(args)
         self.popen = subprocess.Popen([*prefix, *args], stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE, text=True, bufsize=1)
+                                      stderr=subprocess.PIPE, text=True, bufsize=1,
+                                      env=None if env is None else {**os.environ, **env})
         self.out: list[str] = []
         self.err: list[str] = []
         self._lines: queue.Queue[str] = queue.Queue()
@@ -97,9 +100,10 @@ class Proc:
         return int(self.popen.returncode)
 
 
-def gateway(config: Path, *extra: str, prefix: Sequence[str] = ()) -> Proc:
+def gateway(config: Path, *extra: str, prefix: Sequence[str] = (),
+            env: Mapping[str, str] | None = None) -> Proc:
     p = Proc([script("seaskin-gateway"), "run", "--config", str(config), *extra],
-             prefix=prefix)
+             prefix=prefix, env=env)
     p.wait_line("seaskin-gateway: running")
     return p
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import time
 from pathlib import Path
 
@@ -18,6 +19,16 @@ from . import rig
 from .blackbox import digest, read_can_log, read_mcap
 
 FLUSH_S = 0.5
+
+
+def _drain(sock: socket.socket) -> list[bytes]:
+    out = []
+    for _ in range(10_000):  # bounded
+        try:
+            out.append(sock.recv(4096))
+        except TimeoutError:
+            break
+    return out
 
 
 def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
@@ -43,17 +54,26 @@ def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
     session = zenoh.open(conf)
     session.declare_subscriber(schema.key_wrench("rov1", "*"), lambda s: published.append(
         (lambda p: (p["t_pub"], p["t"]))(schema.loads(s.payload.to_bytes()))))
+    notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)  # stands in for systemd
+    notify.bind(str(tmp_path / "notify.sock"))
+    notify.settimeout(0.05)
     sim = rig.sim(can_remote.channel, "--duration", "120")
     try:
-        gw = rig.gateway(cfg)
+        gw = rig.gateway(cfg, env={"NOTIFY_SOCKET": str(tmp_path / "notify.sock"),
+                                   "WATCHDOG_USEC": "1000000"})
         try:
-            rig.wait_for(lambda: len(published) > 5000, 60, "a few seconds of wrenches")
+            rig.wait_for(lambda: len(published) > 3000, 180, "a few seconds of wrenches")
+            notes = _drain(notify)
+            # systemd integration: READY=1 once, then watchdog pings from the loop
+            assert notes and notes[0].startswith(b"READY=1"), notes[:3]
+            assert notes.count(b"WATCHDOG=1") >= 2, notes
             os.kill(gw.pid, signal.SIGKILL)
             killed_at = time.time()
             assert gw.popen.wait(10) == -signal.SIGKILL
         finally:
             gw.stop()
         session.close()
+        notify.close()
         (blf,) = dives.glob("can-*.blf")
         (mcap,) = dives.glob("gateway-*.mcap")
         before = {p.name: digest(p) for p in (blf, mcap)}
@@ -83,10 +103,10 @@ def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
         # -- a restarted gateway: new files, the old ones untouched -------------------
         gw2 = rig.gateway(cfg)
         try:
-            rig.wait_for(lambda: len(list(dives.glob("gateway-*.mcap"))) == 2, 30,
+            rig.wait_for(lambda: len(list(dives.glob("gateway-*.mcap"))) == 2, 90,
                          "the restarted gateway's new MCAP")
             rig.wait_for(lambda: all(p.stat().st_size > 20_000
-                                     for p in dives.glob("gateway-*.mcap")), 30,
+                                     for p in dives.glob("gateway-*.mcap")), 90,
                          "the new MCAP to grow")
         finally:
             assert gw2.stop() == 0

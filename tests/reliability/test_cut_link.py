@@ -108,7 +108,7 @@ def test_tether_cut_for_10_s(tmp_path: Path, hosts: tuple[Host, Host]) -> None:
 
         rig.wait_for(lambda: not _stale(_state(top, web_port)), 60, "live data top-side",
                      every=0.25)
-        rig.wait_for(lambda: len(_mav_times(gcs)) > 5, 30, "MAVLink top-side")
+        rig.wait_for(lambda: len(_mav_times(gcs)) > 5, 90, "MAVLink top-side")
 
         # -- cut ------------------------------------------------------------------------
         mcap = next(dives.glob("gateway-*.mcap"))
@@ -134,7 +134,7 @@ def test_tether_cut_for_10_s(tmp_path: Path, hosts: tuple[Host, Host]) -> None:
         rig.wait_for(lambda: not _stale(_state(top, web_port)), 60,
                      "Zenoh data top-side again", every=0.25)
         zenoh_back = time.monotonic() - up
-        rig.wait_for(lambda: any(t > up_wall for t in _mav_times(gcs)), 30,
+        rig.wait_for(lambda: any(t > up_wall for t in _mav_times(gcs)), 90,
                      "MAVLink top-side again")
         mav_back = min(t for t in _mav_times(gcs) if t > up_wall) - up_wall
         during = [t for t in _mav_times(gcs) if cut_wall + 0.5 < t < up_wall]

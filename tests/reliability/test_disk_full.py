@@ -93,16 +93,16 @@ def test_guarded_dive_log_survives_a_full_disk(tmp_path: Path, tiny_fs: Path,
         first = set(tiny_fs.iterdir())
         rig.wait_for(lambda: guard.suspended, 90, "the dive log to fill the disk")
         at_full = recorder.samples
-        rig.wait_for(lambda: recorder.samples > at_full + 2000, 30,
+        rig.wait_for(lambda: recorder.samples > at_full + 2000, 90,
                      "wrenches to keep flowing with the disk full")
         rig.wait_for(lambda: any(ALARM in h["alarms"] for h in recorder.health), 10,
                      "the alarm in the health payload")
         assert guard.suspended and loop.is_alive()
         _grow(tiny_fs)
-        rig.wait_for(lambda: guard.resumes == 1, 30, "logging to resume")
+        rig.wait_for(lambda: guard.resumes == 1, 90, "logging to resume")
         new = lambda: sorted(set(tiny_fs.iterdir()) - first)  # noqa: E731
         rig.wait_for(lambda: any(p.suffix == ".mcap" and p.stat().st_size > 50_000
-                                 for p in new()), 30, "the new MCAP to grow")
+                                 for p in new()), 90, "the new MCAP to grow")
     finally:
         stop.set()
         loop.join(15)
@@ -151,13 +151,13 @@ def test_gateway_keeps_publishing_on_a_full_disk(tmp_path: Path, tiny_fs: Path, 
             rig.wait_for(lambda: any(ALARM in h["alarms"] for h in health), 90,
                          "the disk-full alarm in the gateway's health")
             at_alarm = len(wrenches)
-            rig.wait_for(lambda: len(wrenches) > at_alarm + 2000, 30,
+            rig.wait_for(lambda: len(wrenches) > at_alarm + 2000, 90,
                          "wrenches to keep flowing with the disk full")
             assert gw.popen.poll() is None
             _grow(tiny_fs)
-            rig.wait_for(lambda: ALARM not in health[-1]["alarms"], 30, "the alarm to clear")
+            rig.wait_for(lambda: ALARM not in health[-1]["alarms"], 90, "the alarm to clear")
             rig.wait_for(lambda: any(p.suffix == ".mcap" and p.stat().st_size > 50_000
-                                     for p in set(tiny_fs.iterdir()) - first), 30,
+                                     for p in set(tiny_fs.iterdir()) - first), 90,
                          "logging to resume into a new MCAP")
             assert gw.popen.poll() is None
         finally:

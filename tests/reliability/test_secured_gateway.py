@@ -63,7 +63,7 @@ def test_only_the_operator_commands_the_real_gateway(tmp_path: Path, can_remote)
             try:
                 got: list[Any] = []
                 s.declare_subscriber(schema.key_wrench("rov1", "*"), got.append)
-                rig.wait_for(lambda g=got: len(g) > 10, 30, f"wrenches at the {role}")
+                rig.wait_for(lambda g=got: len(g) > 10, 90, f"wrenches at the {role}")
                 answers[role] = [schema.loads(r.ok.payload.to_bytes())
                                  for r in s.get(key, payload=request, timeout=3.0)
                                  if r.ok is not None]

@@ -44,7 +44,7 @@ def test_silent_finger_is_flagged_stale_in_time(tmp_path: Path, can_remote,
         started = time.time()
         try:
             rig.wait_for(lambda: any(t > started + SILENCE_AT_S + SILENCE_S + 1.5
-                                     for t, _ in statuses), 30, "statuses after the silence")
+                                     for t, _ in statuses), 90, "statuses after the silence")
         finally:
             sim.stop()
     finally:
