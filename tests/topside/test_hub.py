@@ -92,3 +92,21 @@ def test_view_marks_silence_stale_and_uses_status_flags_until_a_wrench() -> None
     clock.t += 2.0
     [v] = build_view(hub.snapshot(), clock(), stale_after=1.0, vehicle_stale_after=3.0)
     assert v.stale and "stale" in v.alarms
+
+
+def test_taxels_are_parsed_only_when_drained_and_only_the_latest() -> None:
+    hub = Hub()
+    key = schema.key_taxels("rov", "f0")
+    for seq in range(300):
+        hub.ingest(key, schema.dumps(schema.taxels_payload(
+            vehicle="rov", finger="f0", node=0, seq=seq, t=seq / 500, names=["N1"],
+            taxel_v=[seq * 1e-4], saturated=[False])))
+    hub.ingest(key, b"garbage")  # the newest is bad: counted when it is parsed
+    assert hub.counters().bad_payloads == 0
+    assert hub.drain() == [] and hub.counters().bad_payloads == 1
+    hub.ingest(key, schema.dumps(schema.taxels_payload(
+        vehicle="rov", finger="f0", node=0, seq=301, t=0.602, names=["N1"],
+        taxel_v=[0.5], saturated=[False])))
+    [m] = hub.drain()
+    assert (m.topic, m.payload["seq"], m.payload["taxel_v"]) == ("taxels", 301, [0.5])
+    assert hub.snapshot() == [m] and hub.counters().received == 302

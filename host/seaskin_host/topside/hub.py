@@ -26,6 +26,10 @@ from seaskin_gateway.core.schema import loads, parse_key
 # Topics whose every message is an event (low rate, and each one says something new).
 EVENT_TOPICS = frozenset({"status", "health", "log"})
 
+# Topics only ever shown as their latest value: kept as bytes, parsed when drained (at
+# the display rate, not the full rate: the taxels are half of all messages).
+LAZY_TOPICS = frozenset({"taxels"})
+
 # Flags that are not alarms: "contact" is a state, shown on its own.
 NOT_ALARMS = frozenset({"contact"})
 
@@ -75,6 +79,7 @@ Key = tuple[str, str | None, str]
 class _Pending:
     events: deque[Message] = field(default_factory=deque)
     dirty: dict[Key, Message] = field(default_factory=dict)
+    raw: set[Key] = field(default_factory=set)  # lazy keys with new bytes
 
 
 class Hub:
@@ -96,15 +101,24 @@ class Hub:
         self._bad = 0
         self._foreign = 0
         self._events_dropped = 0
+        self._raw: dict[Key, tuple[bytes, float]] = {}  # lazy topics' unparsed latest
 
     def ingest(self, key: str, data: bytes | bytearray | memoryview | str) -> Message | None:
-        """Take one Zenoh sample; returns the message, or None if it is not ours or bad."""
+        """Take one Zenoh sample; returns the message, or None if it is not ours, bad, or
+        of a lazy topic (parsed later)."""
         parsed = parse_key(key)
         if parsed is None:
             with self._lock:
                 self._foreign += 1
             return None
         vehicle, finger, topic = parsed
+        if topic in LAZY_TOPICS:
+            raw = data.encode() if isinstance(data, str) else bytes(data)
+            with self._lock:
+                self._received += 1
+                self._raw[(vehicle, finger, topic)] = (raw, self._clock())
+                self._pending.raw.add((vehicle, finger, topic))
+            return None
         try:
             payload = loads(data)
         except ValueError:
@@ -141,20 +155,37 @@ class Hub:
             self.on_alarm()
         return msg
 
+    def _parse_raw(self, k: Key) -> Message | None:
+        """The lazy key's pending bytes as the latest message (under the lock)."""
+        entry = self._raw.pop(k, None)
+        if entry is None:
+            return self._latest.get(k)
+        try:
+            payload = loads(entry[0])
+        except ValueError:
+            self._bad += 1
+            return None
+        msg = Message(k[2], k[0], k[1], payload, entry[1])
+        self._latest[k] = msg
+        return msg
+
     def drain(self) -> list[Message]:
         """Events in arrival order, then the latest of everything else that changed."""
         with self._lock:
             pending, self._pending = self._pending, _Pending()
-        return [*pending.events, *pending.dirty.values()]
+            lazy = [m for m in (self._parse_raw(k) for k in pending.raw) if m is not None]
+        return [*pending.events, *pending.dirty.values(), *lazy]
 
     def snapshot(self) -> list[Message]:
         """The latest message of every (vehicle, finger, topic) seen so far."""
         with self._lock:
+            for k in list(self._raw):
+                self._parse_raw(k)
             return list(self._latest.values())
 
     def latest(self, vehicle: str, finger: str | None, topic: str) -> Message | None:
         with self._lock:
-            return self._latest.get((vehicle, finger, topic))
+            return self._parse_raw((vehicle, finger, topic))
 
     def counters(self) -> HubCounters:
         with self._lock:
