@@ -186,3 +186,43 @@ def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_r
     blf = next((tmp_path / "divelog").glob("can-*.blf"))
     assert sum(1 for _ in can.BLFReader(str(blf))) == final["frames"]
     assert next((tmp_path / "divelog").glob("gateway-*.mcap")).stat().st_size > 0
+
+
+def test_dive_log_mcap_holds_the_zenoh_wrench_payloads(tmp_path: Path) -> None:
+    """The live dive log's wrench stream is the Zenoh JSON payload (Foxglove-readable)."""
+    import numpy as np
+    from mcap.reader import make_reader
+    from seaskin_gateway.core import schema
+    from seaskin_gateway.core.gateway_config import load_gateway_config
+    from seaskin_gateway.core.pipeline import WrenchBatch
+    from seaskin_gateway.sinks.divelog import DiveLog
+
+    cfg = load_gateway_config()
+    n = 30
+    b = WrenchBatch(np.arange(n) % 3, np.arange(n), 1.78e9 + np.arange(n) / 500,
+                    np.zeros((n, 8)), np.zeros((n, 7)), np.zeros((n, 7)), np.ones((n, 4)),
+                    np.ones((n, 4)) / 2, np.full(n, 2e5), np.zeros(n, np.int64),
+                    np.zeros(n, bool), np.zeros((n, 7), bool))
+    log = DiveLog(cfg, tmp_path)
+    log.on_frames([can.Message(arbitration_id=0x100, data=bytes(8), timestamp=1.78e9)])
+    log.on_wrenches(b)
+    log.flush()  # what a crash right now would leave: the messages are readable already
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    seen = 0
+    with open(log.mcap_path, "rb") as f:
+        try:
+            for r in StreamReader(f, skip_magic=False).records:
+                seen += isinstance(r, Message)
+        except Exception:  # the unfinished tail (no footer yet)
+            pass
+    assert seen == n
+    log.close()
+    with open(log.mcap_path, "rb") as f:
+        msgs = [(c.topic, schema.loads(m.data)) for _, c, m in make_reader(f).iter_messages()]
+    assert len(msgs) == n
+    topic, p = msgs[0]
+    assert topic == "seaskin/rov1/gripper/f0/wrench" and p["raw"]["fx"] == 1.0
+    assert p["filtered"]["tz"] == 0.5 and p["t"] == b.t[0]
+    assert sum(1 for _ in can.BLFReader(str(log.can_path))) == 1

@@ -1,6 +1,6 @@
 """The black box: every raw CAN frame through python-can's size-rotating logger (BLF by
-default) and the wrench/depth/health/status streams as MCAP, both flushed at least every
-``flush_s`` (≤ 1 s), so a crash loses at most that much.
+default) and the wrench/depth/health/status streams as MCAP (JSON: the Zenoh payloads),
+both flushed at least every ``flush_s`` (≤ 1 s), so a crash loses at most that much.
 
 Files in ``[divelog] folder``: ``can-<UTC time>.blf`` (rotated at ``max_bytes`` by
 python-can into ``can-<time>_<timestamp>_#NNN.blf``) and ``gateway-<UTC time>.mcap``;
@@ -46,7 +46,7 @@ class DiveLog(Sink):
             if not self.can_path.exists() and not self.mcap_path.exists():
                 break
         self._can = can.SizedRotatingLogger(str(self.can_path), max_bytes=d.max_bytes)
-        self._mcap = McapOut(self.mcap_path, cfg)
+        self._mcap = McapOut(self.mcap_path, cfg, wrench_encoding="json")
         self._flush_s = d.flush_s
         self._next_flush = time.monotonic() + self._flush_s
         self.frames = 0

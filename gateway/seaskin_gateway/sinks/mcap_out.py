@@ -7,7 +7,9 @@ Topics (``<v>`` the vehicle, ``<f>`` a finger; the same names as the Zenoh keys)
     seaskin/<v>/gateway/health       1 Hz, live (JSON)
     seaskin/<v>/gripper/<f>/status   1 Hz, live (JSON)
 
-The full-rate wrench stream is binary (CDR with the ROS 2 message definition
+The live dive log (``wrench_encoding="json"``) writes the wrench stream as the Zenoh
+wrench payload (JSON, ``core.schema.wrench_payload``); the replay's wrench stream is binary
+(CDR with the ROS 2 message definition
 :data:`GRIP_WRENCH_MSG` in the file, which Foxglove decodes) because formatting ~30
 floats of JSON per sample cost more than everything else in a replay; it is encoded
 for a whole batch at once with a numpy structured array. Taxel volts are not repeated
@@ -19,6 +21,7 @@ chunk and flushes the file; the live service calls it at least once a second.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -32,6 +35,7 @@ from ..core.gateway_config import GatewayConfig
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from .base import Sink
+from .records import zenoh_payloads
 
 _OBJ = {"type": "object"}
 GRIP_WRENCH_NAME = "seaskin_msgs/msg/GripWrench"
@@ -154,7 +158,7 @@ class McapOut(Sink):
     name = "mcap"
 
     def __init__(self, path: str | Path, cfg: GatewayConfig, *, chunk_size: int = 1 << 20,
-                 ) -> None:
+                 wrench_encoding: str = "cdr") -> None:
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
@@ -165,13 +169,18 @@ class McapOut(Sink):
             raise DataError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         self._w = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._w.start(profile="", library="seaskin-gateway")
-        self._s_wrench = self._w.register_schema(GRIP_WRENCH_NAME, "ros2msg",
-                                                 GRIP_WRENCH_MSG.encode())
         self._s_obj = self._w.register_schema("seaskin.Object", "jsonschema",
                                               json.dumps(_OBJ).encode())
+        self._json = wrench_encoding == "json"
+        if self._json:  # the Zenoh wrench payload, as the live dive log keeps it
+            self._s_wrench = self._s_obj
+        else:
+            self._s_wrench = self._w.register_schema(GRIP_WRENCH_NAME, "ros2msg",
+                                                     GRIP_WRENCH_MSG.encode())
         self._ch_wrench = {f.node: self._w.register_channel(
-            schema.key_wrench(cfg.vehicle, f.name), "cdr", self._s_wrench)
-            for f in cfg.fingers}
+            schema.key_wrench(cfg.vehicle, f.name), "json" if self._json else "cdr",
+            self._s_wrench) for f in cfg.fingers}
+        self._fingers = {f.node: (f.name, f.frame_id) for f in cfg.fingers}
         self._ch: dict[str, int] = {}
         self._bulk = _BulkMessages(self._w, CDR_DTYPE.itemsize)
         self._seq = 0
@@ -195,6 +204,14 @@ class McapOut(Sink):
         if n == 0:
             return
         times = (batch.t * 1e9).astype(np.int64)
+        if self._json:
+            rows = zenoh_payloads(batch, self.cfg.vehicle, self._fingers, None, time.time())
+            for (node, payload, _), ns in zip(rows, times.tolist(), strict=True):
+                self._seq += 1
+                self._w.add_message(self._ch_wrench[node], ns, payload, ns, self._seq)
+            self.messages += n
+            self.last_t = float(batch.t[-1])
+            return
         channels = np.array([self._ch_wrench[int(x)] for x in batch.node.tolist()]
                             if n < 64 else _lookup(self._ch_wrench, batch.node))
         seqs = self._seq + 1 + np.arange(n)
