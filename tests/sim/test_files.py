@@ -75,7 +75,7 @@ def test_testbed_log_format_decodes_with_cantools(tmp_path: Path) -> None:
 
 def test_dive_has_depth_status_and_node_column(tmp_path: Path) -> None:
     _run("dive", "--out", str(tmp_path), "--fingers", "2", "--depth-m", "10",
-         "--descent-m-s", "2", "--grasps", "1")
+         "--descent-m-s", "2", "--grasps", "1", "--rate", "100")
     icd = load_icd()
     kinds: dict[str, list[float]] = {}
     pressures = []

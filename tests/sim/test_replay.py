@@ -9,14 +9,17 @@ from pathlib import Path
 from typing import Any
 
 import can
+import pytest
 from support import script, stop_process
 
 
-def _log(tmp_path: Path) -> Path:
-    subprocess.run([script("seaskin-sim"), "testbed", "--out", str(tmp_path), "--loads", "1",
+@pytest.fixture(scope="module")
+def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("replay")
+    subprocess.run([script("seaskin-sim"), "testbed", "--out", str(out), "--loads", "1",
                     "--hold-s", "0.5", "--no-progress"], check=True, capture_output=True,
                    timeout=120)
-    return tmp_path / "taxels.blf"
+    return out / "taxels.blf"
 
 
 def _replay(channel: str, log: Path, bus: Any, *args: str) -> tuple[list[can.Message],
@@ -42,8 +45,7 @@ def _replay(channel: str, log: Path, bus: Any, *args: str) -> tuple[list[can.Mes
     return msgs, json.loads(proc.stdout.read().strip().splitlines()[-1])
 
 
-def test_replay_sends_the_log_with_exact_drops(tmp_path: Path, can_remote: Any) -> None:
-    log = _log(tmp_path)
+def test_replay_sends_the_log_with_exact_drops(log: Path, can_remote: Any) -> None:
     recorded = [(m.arbitration_id, bytes(m.data)) for m in can.LogReader(str(log))]
     bus = can_remote.bus()
     try:
@@ -57,8 +59,7 @@ def test_replay_sends_the_log_with_exact_drops(tmp_path: Path, can_remote: Any) 
     assert summary["frames_sent"] == len(want)
 
 
-def test_replay_paces_at_the_requested_speed(tmp_path: Path, can_remote: Any) -> None:
-    log = _log(tmp_path)
+def test_replay_paces_at_the_requested_speed(log: Path, can_remote: Any) -> None:
     stamps = [m.timestamp for m in can.LogReader(str(log))]
     span = stamps[-1] - stamps[0]
     bus = can_remote.bus()
@@ -71,10 +72,12 @@ def test_replay_paces_at_the_requested_speed(tmp_path: Path, can_remote: Any) ->
     assert summary["elapsed_s"] >= 0.9 * span / 4
 
 
-def test_replay_rejects_channel_faults_and_missing_logs(tmp_path: Path) -> None:
+def test_replay_rejects_channel_faults_and_missing_logs(
+        log: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from seaskin_sim.cli import main
+
     for args, words in ((["nolog.blf"], "no such log"),
-                        ([str(tmp_path), "--fault", "stuck:channel=1"], "replay can only")):
-        out = subprocess.run([script("seaskin-sim"), "replay", *args], capture_output=True,
-                             text=True, timeout=60)
-        assert out.returncode == 2
-        assert words in out.stderr and "Traceback" not in out.stderr
+                        ([str(log), "--fault", "stuck:channel=1"], "replay can only")):
+        assert main(["replay", *args]) == 2
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err
