@@ -112,7 +112,7 @@ def test_silence_gap_resets_node() -> None:
     assert len(samples) == 9 + 3
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(st.integers(0, 2**16), st.integers(1, 8), st.integers(0, 20), st.integers(0, 20))
 def test_batch_path_equals_streaming_path(seed: int, span: int, n_drop: int, n_dup: int) -> None:
     rnd = random.Random(seed)

@@ -93,7 +93,6 @@ class LimitsConfig:
 class FlagsConfig:
     stale_s: float = 0.1
     depth_timeout_s: float = 1.0
-    status_timeout_s: float = 3.0
     ood: bool = True
 
 
@@ -253,8 +252,7 @@ def config_from_section(sec: Section) -> GatewayConfig:
     li.done()
 
     fg = sec.section("flags")
-    flags = FlagsConfig(**_read(fg, FlagsConfig(), stale_s=pos, depth_timeout_s=pos,
-                                status_timeout_s=pos))
+    flags = FlagsConfig(**_read(fg, FlagsConfig(), stale_s=pos, depth_timeout_s=pos))
     fg.done()
 
     z = sec.section("zenoh")
