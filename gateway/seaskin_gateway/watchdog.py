@@ -65,6 +65,9 @@ class Watchdog(Sink):
         self.errors = 0
         if address is not None:
             self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+            # Never block the loop: a datagram queue that nobody drains (10 deep by
+            # default) must cost a lost notification, not a stalled gateway.
+            self._sock.setblocking(False)
 
     @classmethod
     def from_environment(cls, env: Mapping[str, str] | None = None) -> Watchdog:
@@ -76,7 +79,8 @@ class Watchdog(Sink):
         return self._sock is not None
 
     def notify(self, **fields: str | int) -> bool:
-        """Send ``KEY=value`` lines; False (and counted) if systemd cannot be reached."""
+        """Send ``KEY=value`` lines; False (and counted) if systemd cannot be reached or
+        its queue is full (non-blocking: the loop never waits for systemd)."""
         if self._sock is None or self.address is None:
             return False
         text = "\n".join(f"{k.upper()}={v}" for k, v in fields.items())

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import threading
 import time
 from pathlib import Path
 
@@ -21,14 +22,15 @@ from .blackbox import digest, read_can_log, read_mcap
 FLUSH_S = 0.5
 
 
-def _drain(sock: socket.socket) -> list[bytes]:
-    out = []
-    for _ in range(10_000):  # bounded
+def _drain(sock: socket.socket, out: list[bytes]) -> None:
+    """What systemd would read from NOTIFY_SOCKET, until the socket is closed."""
+    while True:
         try:
             out.append(sock.recv(4096))
         except TimeoutError:
-            break
-    return out
+            continue
+        except OSError:
+            return
 
 
 def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
@@ -56,24 +58,25 @@ def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
         (lambda p: (p["t_pub"], p["t"]))(schema.loads(s.payload.to_bytes()))))
     notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)  # stands in for systemd
     notify.bind(str(tmp_path / "notify.sock"))
-    notify.settimeout(0.05)
+    notify.settimeout(0.2)
+    notes: list[bytes] = []
+    threading.Thread(target=_drain, args=(notify, notes), daemon=True).start()
     sim = rig.sim(can_remote.channel, "--duration", "120")
     try:
         gw = rig.gateway(cfg, env={"NOTIFY_SOCKET": str(tmp_path / "notify.sock"),
                                    "WATCHDOG_USEC": "1000000"})
         try:
             rig.wait_for(lambda: len(published) > 3000, 180, "a few seconds of wrenches")
-            notes = _drain(notify)
             # systemd integration: READY=1 once, then watchdog pings from the loop
             assert notes and notes[0].startswith(b"READY=1"), notes[:3]
-            assert notes.count(b"WATCHDOG=1") >= 2, notes
+            assert notes.count(b"WATCHDOG=1") >= 4, notes  # every 0.5 s, seconds in
             os.kill(gw.pid, signal.SIGKILL)
             killed_at = time.time()
             assert gw.popen.wait(10) == -signal.SIGKILL
         finally:
             gw.stop()
         session.close()
-        notify.close()
+        notify.close()  # ends the drain thread
         (blf,) = dives.glob("can-*.blf")
         (mcap,) = dives.glob("gateway-*.mcap")
         before = {p.name: digest(p) for p in (blf, mcap)}

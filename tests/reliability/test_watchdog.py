@@ -69,3 +69,20 @@ def test_environment_parsing() -> None:
     assert not wd.enabled
     wd.poll(0.0)
     assert wd.sent == 0
+
+
+def test_a_systemd_that_does_not_read_never_blocks_the_loop() -> None:
+    """Found by the SIGKILL test: with a blocking socket the gateway stalled once the
+    (10-deep) datagram queue filled; now a full queue costs a notification, counted."""
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    name = f"@seaskin-test-full-{os.getpid()}-{time.monotonic_ns()}"
+    sock.bind("\0" + name[1:])
+    with sock:
+        wd = Watchdog(notify_address({"NOTIFY_SOCKET": name}), 0.001)
+        t0 = time.monotonic()
+        for i in range(2000):  # far more than the queue holds
+            wd.poll(i * 0.001)
+        elapsed = time.monotonic() - t0
+        wd.close()
+    assert elapsed < 5.0
+    assert wd.sent >= 2 and wd.errors > 0
