@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--csv", default="ablation.csv", help="CSV to write (default %(default)s)")
     p.add_argument("--only", action="append", metavar="CONFIG",
                    help="run only this configuration (repeatable), e.g. 'All'")
-    add_fit_arguments(p, epochs=40)
+    add_fit_arguments(p, epochs=30, rows_per_epoch=8000)
 
 
 def run(args: argparse.Namespace) -> int:

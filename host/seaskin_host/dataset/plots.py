@@ -25,15 +25,15 @@ def plot_phases(built: Built, out: str | Path, loads: int = 3) -> Path:
     tx, ref = built.taxels, built.reference
     m = (tx.t >= t0) & (tx.t <= t1)
     r = (ref.t >= t0) & (ref.t <= t1)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, dpi=100)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 6), sharex=True, dpi=100)
     for i, (name, k) in enumerate((("fx [N]", 1.0), ("fy [N]", 1.0), ("fz [N]", 1.0),
                                    ("τz [N·mm]", 1000.0))):
         a1.plot(ref.t[r] - t0, ref.wrench[r, i] * k, lw=1, label=name)
     a1.set_ylabel("reference")
-    a1.legend(loc="upper right", fontsize=8, ncol=4)
+    a1.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     v = tx.taxel_v[m]
     a2.plot(tx.t[m] - t0, (v - v[:50].mean(axis=0)) * 1000.0, lw=0.8)
-    a2.legend(ds.taxel_names, loc="upper right", fontsize=8, ncol=7)
+    a2.legend(ds.taxel_names, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     a2.set_ylabel("taxel Δ volts [mV]")
     a2.set_xlabel(f"time since {t0:.1f} s [s]")
     for trial in keep:

@@ -23,13 +23,15 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class FitConfig:
-    epochs: int = 60
+    epochs: int = 40
     batch_size: int = 256
     lr: float = 3e-3
-    patience: int = 10  # epochs without validation improvement before stopping
+    patience: int = 15  # epochs without validation improvement before stopping
     seed: int = 7
     threads: int = 1  # torch intra-op threads (see set_threads)
     rows_per_epoch: int = 0  # >0: each epoch trains on a fresh random subset this large
+    weight_decay: float = 0.0  # AdamW decoupled weight decay
+    schedule: str = "cosine"  # "cosine": anneal over `epochs`; "plateau": halve when val stalls
     progress: bool = True
     label: str = "train"
 
@@ -88,9 +90,10 @@ def fit(model: nn.Module, x_train: npt.NDArray[np.floating], y_train: npt.NDArra
     xv = torch.as_tensor(x_val, dtype=torch.float32)
     yv = torch.as_tensor(y_val, dtype=torch.float32)
     inv_std = 1.0 / model.out_std  # type: ignore[operator]
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
-                                                       patience=max(1, cfg.patience // 3))
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
+                                                         patience=max(1, cfg.patience // 3))
+    cosine = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, cfg.epochs))
     gen = torch.Generator().manual_seed(cfg.seed)
     best = (float("inf"), 0, copy.deepcopy(model.state_dict()))
     train_hist: list[float] = []
@@ -117,7 +120,10 @@ def fit(model: nn.Module, x_train: npt.NDArray[np.floating], y_train: npt.NDArra
         with torch.no_grad():
             val = float((((model(xv) - yv) * inv_std) ** 2).mean())
         val_hist.append(val)
-        sched.step(val)
+        if cfg.schedule == "cosine":
+            cosine.step()
+        else:
+            plateau.step(val)
         if val < best[0]:
             best = (val, epoch, copy.deepcopy(model.state_dict()))
         log.debug("%s epoch %d: train %.3e val %.3e", cfg.label, epoch, train_hist[-1], val)

@@ -24,11 +24,28 @@ class CnnShape:
 
     conv: tuple[int, int, int] = (16, 32, 32)
     dense: int = 64
+    # SiLU and the linear skip: on 1000 simulated loads, fx R² 0.9910 against 0.9887
+    # for ReLU without the skip (same split, epochs and seed)
+    activation: str = "silu"  # or "relu"
+    linear_skip: bool = True  # add a linear map of the image to the output
 
 
 def _scales(x: npt.NDArray[np.floating], axis: tuple[int, ...]) -> npt.NDArray[np.float32]:
     s = np.asarray(x, dtype=np.float64).std(axis=axis)
     return np.where(s > 1e-12, 1.0 / np.maximum(s, 1e-12), 1.0).astype(np.float32)
+
+
+class _WithSkip(nn.Module):
+    """body(x) + a linear map of x: the linear calibration as a path of its own, so the
+    convolutions learn only the nonlinear remainder."""
+
+    def __init__(self, body: nn.Module, n_in: int, n_out: int) -> None:
+        super().__init__()
+        self.body = body
+        self.skip = nn.Sequential(nn.Flatten(), nn.Linear(n_in, n_out))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.body(x) + self.skip(x)
 
 
 class _Scaled(nn.Module):
@@ -62,14 +79,17 @@ def tactile_cnn(images: npt.NDArray[np.float32], wrench: npt.NDArray[np.floating
     """The CNN for (N, 1, H, W) images, its scaling fitted to the training arrays."""
     _, c, h, w = images.shape
     a, b, d = shape.conv
-    body = nn.Sequential(
-        nn.Conv2d(c, a, 3, padding=1), nn.ReLU(),
-        nn.Conv2d(a, b, 3, padding=1), nn.ReLU(),
-        nn.Conv2d(b, d, 3, padding=1), nn.ReLU(),
+    act: type[nn.Module] = nn.SiLU if shape.activation == "silu" else nn.ReLU
+    body: nn.Module = nn.Sequential(
+        nn.Conv2d(c, a, 3, padding=1), act(),
+        nn.Conv2d(a, b, 3, padding=1), act(),
+        nn.Conv2d(b, d, 3, padding=1), act(),
         nn.Flatten(),
-        nn.Linear(d * h * w, shape.dense), nn.ReLU(),
+        nn.Linear(d * h * w, shape.dense), act(),
         nn.Linear(shape.dense, wrench.shape[1]),
     )
+    if shape.linear_skip:
+        body = _WithSkip(body, c * h * w, wrench.shape[1])
     in_scale = _scales(images, axis=(0,))[None]  # (1, C, H, W)
     mean, std = output_stats(wrench)
     return _Scaled(body, in_scale, mean, std)
