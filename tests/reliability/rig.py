@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from gateway.gwkit import tiny_model
 from support import script, stop_process
@@ -113,6 +113,23 @@ def sim(channel: str, *extra: str, fingers: int = 2, prefix: Sequence[str] = ())
               "--fingers", str(fingers), *extra], prefix=prefix)
     p.wait_line("seaskin-sim: streaming")
     return p
+
+
+def zenoh_session(config: Path | Mapping[str, Any] | str) -> Any:
+    """A real Zenoh session: from a JSON5 file, from ``{json5 path: value}``, or a client
+    of the router at an endpoint (multicast scouting off in every case)."""
+    import json
+
+    import zenoh
+
+    if isinstance(config, Path):
+        return zenoh.open(zenoh.Config.from_file(str(config)))
+    if isinstance(config, str):
+        config = {"mode": "client", "connect/endpoints": [config]}
+    conf = zenoh.Config()
+    for k, v in {"scouting/multicast/enabled": False, **config}.items():
+        conf.insert_json5(k, json.dumps(v))
+    return zenoh.open(conf)
 
 
 def wait_for(cond: Callable[[], object], timeout: float, what: str,

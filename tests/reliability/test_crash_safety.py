@@ -41,7 +41,6 @@ def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
     gateway had finished more than 1 s before the SIGKILL must be in the MCAP, and
     their frames in the BLF — whatever the gateway's lag behind the bus.
     """
-    import zenoh
     from seaskin_gateway.core import schema
 
     dives = tmp_path / "dives"
@@ -49,11 +48,7 @@ def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
                            model_dir=rig.model(tmp_path / "model"), divelog=dives,
                            flush_s=FLUSH_S, zenoh=[zenoh_router.endpoint])
     published: list[tuple[float, float]] = []  # (t_pub, t) of every wrench seen
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", f'["{zenoh_router.endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    session = rig.zenoh_session(zenoh_router.endpoint)
     session.declare_subscriber(schema.key_wrench("rov1", "*"), lambda s: published.append(
         (lambda p: (p["t_pub"], p["t"]))(schema.loads(s.payload.to_bytes()))))
     notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)  # stands in for systemd

@@ -126,7 +126,6 @@ def test_gateway_keeps_publishing_on_a_full_disk(tmp_path: Path, tiny_fs: Path, 
                                                  zenoh_router) -> None:
     """The real `seaskin-gateway run`: wrenches keep flowing over Zenoh with the disk full,
     the health payload carries the alarm, and logging resumes into new files."""
-    import zenoh
     from seaskin_gateway.core import schema
 
     cfg = rig.write_config(tmp_path / "gw.toml", channel=can_remote.channel,
@@ -134,11 +133,7 @@ def test_gateway_keeps_publishing_on_a_full_disk(tmp_path: Path, tiny_fs: Path, 
                            zenoh=[zenoh_router.endpoint])
     wrenches: list[float] = []
     health: list[dict[str, Any]] = []
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", f'["{zenoh_router.endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    session = rig.zenoh_session(zenoh_router.endpoint)
     session.declare_subscriber(schema.key_wrench("rov1", "*"),
                                lambda s: wrenches.append(1.0))
     session.declare_subscriber(schema.key_health("rov1"), lambda s: health.append(

@@ -8,7 +8,6 @@ session without a certificate, or with one from another CA, cannot open at all.
 
 from __future__ import annotations
 
-import json
 import stat
 import subprocess
 import time
@@ -20,6 +19,8 @@ import pytest
 from seaskin_gateway.core import schema
 from seaskin_gateway.security import pki
 from support import free_port, script, stop_process, wait_port
+
+from . import rig
 
 VEHICLE = "rov1"
 
@@ -68,15 +69,7 @@ def test_keys_are_never_silently_overwritten(secured: tuple[Path, int]) -> None:
     assert (out / "mavlink.key").read_bytes() == before
 
 
-def _open(config: Path | dict[str, Any]) -> Any:
-    import zenoh
-
-    if isinstance(config, Path):
-        return zenoh.open(zenoh.Config.from_file(str(config)))
-    conf = zenoh.Config()
-    for k, v in config.items():
-        conf.insert_json5(k, json.dumps(v))
-    return zenoh.open(conf)
+_open = rig.zenoh_session
 
 
 def _wait(cond: Any, timeout: float = 5.0) -> bool:

@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-import json
 import subprocess
 import time
 from pathlib import Path
@@ -28,15 +27,7 @@ from . import rig
 pytestmark = pytest.mark.slow
 
 
-def _session(config: Path | dict[str, Any]) -> Any:
-    import zenoh
-
-    if isinstance(config, Path):
-        return zenoh.open(zenoh.Config.from_file(str(config)))
-    conf = zenoh.Config()
-    for k, v in config.items():
-        conf.insert_json5(k, json.dumps(v))
-    return zenoh.open(conf)
+_session = rig.zenoh_session
 
 
 def test_only_the_operator_commands_the_real_gateway(tmp_path: Path, can_remote) -> None:

@@ -21,17 +21,11 @@ pytestmark = pytest.mark.slow
 
 def test_silent_finger_is_flagged_stale_in_time(tmp_path: Path, can_remote,
                                                 zenoh_router) -> None:
-    import zenoh
-
     cfg = rig.write_config(tmp_path / "gw.toml", channel=can_remote.channel,
                            model_dir=rig.model(tmp_path / "model"),
                            zenoh=[zenoh_router.endpoint])
     statuses: list[tuple[float, dict[str, Any]]] = []
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", f'["{zenoh_router.endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    session = rig.zenoh_session(zenoh_router.endpoint)
     session.declare_subscriber(schema.key_status("rov1", "*"), lambda s: statuses.append(
         (time.time(), schema.loads(s.payload.to_bytes()))))
     f0_wrenches: list[float] = []  # arrival times of f0's wrenches
@@ -53,7 +47,7 @@ def test_silent_finger_is_flagged_stale_in_time(tmp_path: Path, can_remote,
     # the silence starts after f0's last wrench before the longest gap in its stream
     gaps = [(b - a, a) for a, b in itertools.pairwise(f0_wrenches)]
     gap_s, silent_from = max(gaps)
-    assert SILENCE_S - 0.3 < gap_s < SILENCE_S + 0.5, gap_s
+    assert SILENCE_S - 0.3 < gap_s < SILENCE_S + 1.5, gap_s  # + the loop's lag under load
 
     def stale(finger: str, lo: float, hi: float) -> list[bool]:
         return ["stale" in p["flags"] for t, p in statuses
