@@ -72,12 +72,12 @@ def test_newton_raphson_improves_on_the_pseudoinverse_angles() -> None:
     assert err_nr < 2.0
 
 
-def test_default_prior_survives_a_grid_wider_than_the_motion_at_high_noise() -> None:
-    """The fold trap: a 2× grid at 24° noise must not drag w1 toward w2."""
-    rng = np.random.default_rng(6)
-    wide = GridSpec(16, scale=2.0)
-    errs = []
-    for _ in range(2):
-        d = sim.simulate(rng, n=800, noise_max_deg=24.0)
-        errs.append(_errors_deg(fit_gtmkc(d.rotations, grid=wide).axes[0], d.axes[0]))
-    assert max(errs) < 10.0
+def test_learned_prior_beats_equal_weights_on_a_grid_wider_than_the_motion() -> None:
+    """The fold trap: a 2× grid at 24° noise. On this dataset (from the reproduce ablation,
+    seed (2022, 27, 2, 4)) the equal-weight fit folds w1 ~90°; learned weights do not."""
+    d = sim.simulate(np.random.default_rng([2022, 27, 2, 4]), n=2000, noise_max_deg=24.0)
+    wide = GridSpec(30, scale=2.0)
+    equal = _errors_deg(fit_gtmkc(d.rotations, grid=wide, prior="equal").axes[0], d.axes[0])
+    learned = _errors_deg(fit_gtmkc(d.rotations, grid=wide).axes[0], d.axes[0])
+    assert learned < 5.0
+    assert equal > learned + 10.0

@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     est.add_argument("--order", type=int, choices=(1, 2, 3), default=3,
                      help="GTM-KC: BCH order (default 3)")
     est.add_argument("--prior", choices=("learned", "equal"), default=None,
-                     help="GTM-KC: latent grid weights (default: see docs/kinematics.md)")
+                     help="GTM-KC: latent grid weights (default learned; equal = as published)")
     est.add_argument("--grid", type=int, default=30, help="GTM-KC: grid points per joint")
     est.set_defaults(kin_run=_estimate)
 

@@ -13,11 +13,10 @@ forced to unit length, so the grid's scale is learned with them; the axes are th
 directions. The EM's M-step minimises the expected squared error over (ω1, ω2) by
 Gauss-Newton on ``Lᵀ W(ω) − L⁻¹ A`` (B = ΦᵀGΦ = LLᵀ, A = ΦᵀRf: 15 residuals, 6 unknowns).
 
-Two priors on the grid points: ``"equal"`` (the published GTM) and ``"learned"`` (each
-point's weight re-estimated every M-step). A reference implementation with unit ω (grid
-in radians) folds w1 toward w2 at high noise when the grid is wider than the motion and
-needs learned weights; here ω's free length rescales the grid and the equal-weight fit
-measured better at every noise level (see docs/kinematics.md), so it is the default.
+Two priors on the grid points: ``"equal"`` (the published GTM) and ``"learned"`` (the
+default: each point's weight re-estimated every M-step). With equal weights a grid wider
+than the motion lets the fit fold w1 (up to 90°) at high noise; learned weights do not
+(docs/kinematics.md, "grid prior").
 
 Initialisation is PCA of the observations (the plane through the origin of the first
 two principal directions); which component is w1 is decided by a short EM run of both
@@ -42,7 +41,7 @@ from .threads import one_blas_thread
 
 Array = NDArray[np.float64]
 Prior = Literal["learned", "equal"]
-DEFAULT_PRIOR: Prior = "equal"
+DEFAULT_PRIOR: Prior = "learned"
 _FLOOR = np.float32(-60.0)  # log-responsibility floor: e^-60 ≈ 1e-26 is still normal
 
 
