@@ -126,9 +126,9 @@ def test_tether_cut_for_10_s(tmp_path: Path, hosts: tuple[Host, Host]) -> None:
             time.sleep(0.5)
         assert gw.popen.poll() is None, "".join(gw.err)[-2000:]
         grew = mcap.stat().st_size - size_at_cut
+        up_wall = time.time()  # before: packets queued while down flush at once
         top.link(True)
         up = time.monotonic()
-        up_wall = time.time()
 
         # -- resume by themselves -------------------------------------------------------
         rig.wait_for(lambda: not _stale(_state(top, web_port)), 60,
