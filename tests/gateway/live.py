@@ -17,30 +17,31 @@ from seaskin_gateway.zenoh_conf import client_settings
 from support import script
 
 
-def start_reading(proc: subprocess.Popen[str]) -> queue.Queue[str]:
-    """Lines of ``proc``'s stdout, read by a thread into a queue."""
-    lines: queue.Queue[str] = queue.Queue()
+def start_reading(proc: subprocess.Popen[str]) -> queue.Queue[str | None]:
+    """Lines of ``proc``'s stdout, read by a thread into a queue; None at its end."""
+    lines: queue.Queue[str | None] = queue.Queue()
 
     def pump() -> None:
         assert proc.stdout is not None
         for line in proc.stdout:
             lines.put(line)
+        lines.put(None)
 
     threading.Thread(target=pump, daemon=True).start()
     return lines
 
 
-def wait_line(lines: queue.Queue[str], needle: str, proc: subprocess.Popen[str],
+def wait_line(lines: queue.Queue[str | None], needle: str, proc: subprocess.Popen[str],
               timeout: float = 30.0) -> str:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
             line = lines.get(timeout=0.2)
         except queue.Empty:
-            if proc.poll() is not None and lines.empty():
-                raise RuntimeError(f"process exited ({proc.returncode}) before {needle!r}"
-                                   ) from None
             continue
+        if line is None:  # its stdout ended
+            lines.put(None)
+            raise RuntimeError(f"process exited ({proc.poll()}) before {needle!r}")
         if needle in line:
             return line
     raise TimeoutError(f"no line with {needle!r} within {timeout}s")

@@ -149,11 +149,13 @@ def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_r
         if sim is not None:
             stop_process(sim)
         gw.send_signal(signal.SIGTERM)
-        try:
-            _, err = gw.communicate(timeout=20)
+        try:  # stdout belongs to the reading thread: wait, then read stderr only
+            gw.wait(timeout=20)
         except subprocess.TimeoutExpired:
             gw.kill()
-            _, err = gw.communicate()
+            gw.wait()
+        assert gw.stderr is not None
+        err = gw.stderr.read()
         zl.close()
         gcs.close()
     assert gw.returncode == 0, err

@@ -18,6 +18,7 @@ from .flags import BIT
 from .pipeline import WrenchBatch
 from .types import Flag
 
+_ALARM_BITS = BIT[Flag.OVERLOAD] | BIT[Flag.SENSOR_FAULT]
 SLIP_MU = 0.8
 SLIP_MIN_FZ = 0.5
 
@@ -35,6 +36,9 @@ class AlarmEdges:
         out: list[tuple[str, str, str]] = []
         if len(batch) == 0:
             return out
+        quiet = not (batch.contact.any() or (batch.flags & _ALARM_BITS).any())
+        if quiet and not any(self.active.values()):
+            return out  # the usual case: nothing to raise, nothing to re-arm
         wf = batch.wrench_filtered
         shear = np.hypot(wf[:, 0], wf[:, 1])
         fz = np.abs(wf[:, 2])

@@ -29,7 +29,7 @@ from .filter import WrenchFilter, make_filter
 from .flags import BIT, OodCheck
 from .gateway_config import FingerConfig, GatewayConfig
 from .icd import Icd, load_icd
-from .types import DepthReading, Flag, SkinStatus
+from .types import MAX_NODES, DepthReading, Flag, SkinStatus
 
 FloatArray = npt.NDArray[np.float64]
 Estimate = Callable[[npt.NDArray[np.float32]], npt.NDArray[np.float64]]
@@ -99,6 +99,8 @@ class Pipeline:
         self.fingers = [FingerState(f, cfg, self.icd, ood if cfg.flags.ood else None)
                         for f in cfg.fingers]
         self._by_node = {f.cfg.node: f for f in self.fingers}
+        self._configured = np.zeros(MAX_NODES + 1, bool)  # node → has a finger
+        self._configured[list(self._by_node)] = True
         self._limits = np.asarray(cfg.limits.as_tuple())
         self.unconfigured = 0
 
@@ -121,7 +123,9 @@ class Pipeline:
 
     # -- the work ---------------------------------------------------------------------
     def process(self, samples: SampleArrays) -> WrenchBatch:
-        keep = np.isin(samples.node, list(self._by_node))
+        nodes = samples.node
+        keep = self._configured[np.clip(nodes, 0, MAX_NODES)]
+        keep &= nodes < MAX_NODES
         if not keep.all():
             self.unconfigured += int((~keep).sum())
             samples = samples.select(keep)
