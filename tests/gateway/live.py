@@ -60,9 +60,12 @@ def wait_for(cond: Callable[[], Any], timeout: float, what: str) -> Any:
 
 def gateway_proc(config: Path, *extra: str, env: dict[str, str] | None = None,
                  ) -> subprocess.Popen[str]:
-    return subprocess.Popen([script("seaskin-gateway"), "run", "--config", str(config), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, **(env or {})})
+    """``seaskin-gateway run``; stdout piped (read it with start_reading), stderr to
+    ``<config folder>/gateway.err`` (a pipe nobody reads could fill and stall it)."""
+    with open(config.parent / "gateway.err", "w") as err:
+        return subprocess.Popen([script("seaskin-gateway"), "run", "--config", str(config),
+                                 *extra], stdout=subprocess.PIPE, stderr=err, text=True,
+                                env={**os.environ, **(env or {})})
 
 
 @dataclass

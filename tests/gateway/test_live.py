@@ -154,8 +154,7 @@ def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_r
         except subprocess.TimeoutExpired:
             gw.kill()
             gw.wait()
-        assert gw.stderr is not None
-        err = gw.stderr.read()
+        err = (tmp_path / "gateway.err").read_text()
         zl.close()
         gcs.close()
     assert gw.returncode == 0, err
