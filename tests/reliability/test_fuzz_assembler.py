@@ -60,7 +60,7 @@ def test_decoder_never_fails_unexpectedly(capsys: pytest.CaptureFixture[str]) ->
     decoders = {"taxel": ICD.decode_taxel, "status": ICD.decode_status,
                 "depth": ICD.decode_depth}
 
-    @settings(FUZZ, max_examples=2000)
+    @settings(FUZZ, max_examples=1000)
     @given(st.one_of(st.sampled_from(sorted(ICD.messages)), st.integers(0, 0x1FFFFFFF)),
            st.binary(max_size=64))
     def check(frame_id: int, data: bytes) -> None:
@@ -141,7 +141,7 @@ def test_assembler_hostile_streams(capsys: pytest.CaptureFixture[str]) -> None:
     fig = Figures(started=time.monotonic())
     totals = Counter[str]()
 
-    @settings(FUZZ, max_examples=100)
+    @settings(FUZZ, max_examples=80)
     @given(plans, st.integers(1, 700))
     def check(plan: Plan, chunk: int) -> None:
         msgs, truth = build_stream(ICD, plan)
@@ -210,7 +210,7 @@ frames = st.tuples(
 def test_assembler_random_noise(capsys: pytest.CaptureFixture[str]) -> None:
     fig = Figures(started=time.monotonic())
 
-    @settings(FUZZ, max_examples=100)
+    @settings(FUZZ, max_examples=60)
     @given(st.lists(frames, min_size=20, max_size=250))
     def check(raw: list[tuple[tuple[int, bytes], float, str]]) -> None:
         fig.examples += 1

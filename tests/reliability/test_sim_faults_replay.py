@@ -23,7 +23,7 @@ from support import script
 from . import rig
 
 GAP_S = 0.1  # the assembler's silence timeout
-DIVE = ["--fingers", "2", "--depth-m", "2", "--grasps", "1", "--no-progress"]
+DIVE = ["--fingers", "2", "--depth-m", "2", "--grasps", "1", "--rate", "250", "--no-progress"]
 
 
 def _dive(out: Path, *faults: str) -> dict[str, Any]:
@@ -126,9 +126,9 @@ def test_channel_and_status_faults_flag_the_right_finger(replayed: dict[str, Any
     sat_in, n_in = flagged("saturated", 0, 12.1, 13.9)
     sat_other, _ = flagged("saturated", 1, 12.1, 13.9)
     sat_out, _ = flagged("saturated", 0, 15.0, 20.0)
-    assert n_in > 500 and sat_in == n_in and sat_other == 0 and sat_out == 0
+    assert n_in > 300 and sat_in == n_in and sat_other == 0 and sat_out == 0
     fault_in, n_in = flagged("sensor_fault", 1, 16.5, 17.9)  # SKIN_STATUS is 1 Hz
     fault_other, _ = flagged("sensor_fault", 0, 16.5, 17.9)
-    assert n_in > 500 and fault_in == n_in and fault_other == 0
+    assert n_in > 300 and fault_in == n_in and fault_other == 0
     depth = [r for r in records if 20.2 <= r["t"] - t0 < 21.8]
     assert depth and all({"depth_unknown", "sensor_fault"} & set(r["flags"]) for r in depth)
