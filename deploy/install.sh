@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Install the seaskin gateway on a Debian-based ROV companion computer (as root):
 #   sudo deploy/install.sh            # venv in /opt/seaskin/venv, units, user, keys
+# To serve a top-side over the tether, name the router's tether address for the keys:
+#   sudo SEASKIN_KEYS_ARGS="--san 192.168.2.2 --endpoint tls/192.168.2.2:7447" deploy/install.sh
 # Edge install only (numpy, python-can, cantools, onnxruntime, zenoh, pymavlink, mcap):
 # never torch. Idempotent: existing config and keys are kept.
 set -euo pipefail
@@ -34,7 +36,7 @@ echo "== configuration and keys"
 [ -f "$ETC/rov.toml" ] || install -m 0644 "$SRC/deploy/rov.toml" "$ETC/rov.toml"
 if [ ! -f "$ETC/secrets/mavlink.key" ]; then
     "$PREFIX/venv/bin/seaskin-gateway" keys generate --out "$ETC/secrets" \
-        --endpoint tls/localhost:7447 ${SEASKIN_SANS:-}
+        --endpoint tls/localhost:7447 ${SEASKIN_KEYS_ARGS:-}
     rm -f "$ETC/secrets/ca.key"   # the CA key stays with whoever issues certificates
 fi
 chgrp -R seaskin "$ETC/secrets"
