@@ -19,6 +19,8 @@ def test_exact_at_zero_noise(seed: int, separation: float | None) -> None:
     d = sim.simulate(np.random.default_rng(seed), n=1500, separation_deg=separation)
     r = fit_fast(d.rotations)
     assert _errors_deg(r.axes, d.axes).max() < 1e-5
+    assert r.axes[1] @ d.axes[1] > 0  # signed so that the mean θ2 (here 0°–135°) is ≥ 0
+    assert np.mean(r.angles, axis=0).min() >= 0
     # Joint angles in closed form, with the sign convention of the estimated axes.
     signs = np.sign(np.sum(r.axes * d.axes, axis=1))
     np.testing.assert_allclose(r.angles * signs, d.angles, atol=1e-6)

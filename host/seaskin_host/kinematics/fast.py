@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from . import so3
 from .checks import check_motion, check_rotations, check_total_motion
-from .result import AxisEstimate
+from .result import AxisEstimate, canonical_signs
 from .threads import one_blas_thread
 
 Array = NDArray[np.float64]
@@ -193,8 +193,6 @@ def fit_fast(rotations: Array, dof: int = 2, *, free_constant: bool = False,
     if dof == 1:
         w, cost = fit_1dof(f)
         angles = joint_angles_1dof(f, w)
-        if np.mean(angles) < 0:
-            w, angles = -w, -angles
         axes = w[None, :]
         iters = 1
     else:
@@ -210,6 +208,7 @@ def fit_fast(rotations: Array, dof: int = 2, *, free_constant: bool = False,
         cost /= len(f)
         angles = joint_angles_2dof(f, w1, w2)
         axes = np.stack([w1, w2])
+    axes, angles = canonical_signs(axes, angles)
     if check:
         check_motion(angles, axes)
     seconds = time.perf_counter() - t0

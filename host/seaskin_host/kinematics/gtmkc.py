@@ -36,7 +36,7 @@ from seaskin_gateway.core.errors import DataError
 
 from . import so3
 from .checks import check_motion, check_rotations, check_total_motion
-from .result import AxisEstimate
+from .result import AxisEstimate, canonical_signs
 from .threads import one_blas_thread
 
 Array = NDArray[np.float64]
@@ -284,6 +284,7 @@ def fit_gtmkc(rotations: Array, dof: int = 2, *, order: int = 3, prior: Prior = 
     angles = inverse_kinematics(f, omega, order, published_sign)
     if refine_angles and dof == 2:
         angles = newton_raphson(f_rot, axes, angles)
+    axes, angles = canonical_signs(axes, angles)
     if check:
         check_motion(angles, axes)
     seconds = time.perf_counter() - t0
