@@ -108,6 +108,21 @@ def test_topside_subscribes_only_the_operator_commands(secured: tuple[Path, int]
         assert results["topside"] == []  # refused by the router's ACL
         assert results["operator"] == [True]
         assert len(seen) == 1  # only the operator's query reached the gateway
+        # nor may a watcher publish into seaskin/**: a forged wrench reaches nobody
+        forged: list[Any] = []
+        honest: list[Any] = []
+        listener = _open(out / "zenoh-operator.json5")
+        forger = _open(out / "zenoh-topside.json5")
+        try:
+            listener.declare_subscriber(key_wrench, lambda s: (
+                forged if s.payload.to_bytes() == b"forged" else honest).append(s))
+            fake = forger.declare_publisher(key_wrench)
+            # both publish; once the honest samples flow, the forged ones had every chance
+            assert _wait(lambda: (pub.put(b"{}"), fake.put(b"forged"), len(honest) > 5)[2])
+            assert forged == []
+        finally:
+            forger.close()
+            listener.close()
     finally:
         gateway.close()
 

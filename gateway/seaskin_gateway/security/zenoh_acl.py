@@ -4,7 +4,7 @@ Identities are certificate common names (see :mod:`.pki`):
 
 =========  ==============================================================
 gateway    publishes ``seaskin/**``, serves the command queryable
-topside    subscribes to ``seaskin/**`` (dashboards, watch, loggers)
+topside    subscribes to ``seaskin/**`` (dashboards, watch, loggers); never publishes
 operator   as topside, and may query ``seaskin/*/gateway/command``
 =========  ==============================================================
 
@@ -41,19 +41,25 @@ def access_control() -> dict[str, Any]:
         "rules": [
             {"id": "publish-telemetry", "permission": "allow", "flows": ["ingress", "egress"],
              "messages": ALL_MESSAGES, "key_exprs": everything},
-            {"id": "subscribe-telemetry", "permission": "allow",
-             "flows": ["ingress", "egress"], "messages": ["declare_subscriber", "put"],
-             "key_exprs": everything},
-            {"id": "send-commands", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": ["query", "reply", "declare_queryable"],
-             "key_exprs": command_keys()},
+            # watchers declare subscribers (towards the router) and receive samples
+            # (from it); they can never publish into seaskin/**
+            {"id": "subscribe-telemetry", "permission": "allow", "flows": ["ingress"],
+             "messages": ["declare_subscriber"], "key_exprs": everything},
+            {"id": "receive-telemetry", "permission": "allow", "flows": ["egress"],
+             "messages": ["put", "delete"], "key_exprs": everything},
+            # the operator's queries go in, the gateway's replies come back out
+            {"id": "send-commands", "permission": "allow", "flows": ["ingress"],
+             "messages": ["query"], "key_exprs": command_keys()},
+            {"id": "receive-replies", "permission": "allow", "flows": ["egress"],
+             "messages": ["reply"], "key_exprs": command_keys()},
         ],
         "subjects": [{"id": role, "cert_common_names": [role]} for role in ROLES],
         "policies": [
             {"id": "gateway", "rules": ["publish-telemetry"], "subjects": ["gateway"]},
-            {"id": "watchers", "rules": ["subscribe-telemetry"],
+            {"id": "watchers", "rules": ["subscribe-telemetry", "receive-telemetry"],
              "subjects": ["topside", "operator"]},
-            {"id": "operator", "rules": ["send-commands"], "subjects": ["operator"]},
+            {"id": "operator", "rules": ["send-commands", "receive-replies"],
+             "subjects": ["operator"]},
         ],
     }
 
