@@ -45,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
     print(format_scores({ev.card.name: ev.scores}))
     plots = Path(args.plots) if args.plots else Path(args.data) / f"eval-{ev.card.name}"
     paths = plot_pred_vs_true(ev.true, ev.pred, ev.scores, plots,
-                              f"{ev.card.name} on {Path(args.data).name} "
+                              f"{ev.card.name} on {Path(args.data).name}"
+                              f"{' held-out' if args.held_out else ''} "
                               f"({len(ds.trials)} trials)")
     print(f"plots: {', '.join(str(p) for p in paths)}")
     if args.json:

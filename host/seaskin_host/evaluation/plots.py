@@ -42,23 +42,22 @@ def plot_pred_vs_true(true: npt.NDArray[np.float64], pred: npt.NDArray[np.float6
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+
+    def save(fig: object, name: str) -> Path:
+        fig.suptitle(title, fontsize=9)  # type: ignore[attr-defined]
+        fig.tight_layout()  # type: ignore[attr-defined]
+        path = out / name
+        fig.savefig(path)  # type: ignore[attr-defined]
+        plt.close(fig)  # type: ignore[arg-type]
+        return path
+
     paths = []
     for i, axis in enumerate(OUTPUT_AXES):
         fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=110)
         _panel(ax, axis, true[:, i], pred[:, i], scores)
-        fig.suptitle(title, fontsize=9)
-        fig.tight_layout()
-        path = out / f"{prefix}_{axis}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save(fig, f"{prefix}_{axis}.png"))
     fig, axes = plt.subplots(2, 2, figsize=(8.5, 8.5), dpi=100)
     for i, (axis, ax) in enumerate(zip(OUTPUT_AXES, axes.flat, strict=True)):
         _panel(ax, axis, true[:, i], pred[:, i], scores)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = out / f"{prefix}.png"
-    fig.savefig(path)
-    plt.close(fig)
-    paths.append(path)
+    paths.append(save(fig, f"{prefix}.png"))
     return paths
