@@ -262,9 +262,9 @@ def _frames(specs: list[tuple[int, int, list[int], tuple[int, ...], float]]) -> 
 
 
 @pytest.mark.xfail(strict=True, reason="a node that reboots faster than gap_s and restarts "
-                   "its seq on a pending one gets its old and new parts mixed; the gateway "
-                   "should reset the node on a SKIN_STATUS uptime reset (RebootDetector) and "
-                   "the assembler should refuse parts far apart in time")
+                   "its seq on a pending one gets its old and new parts mixed; the assembler "
+                   "should reset the node when a SKIN_STATUS uptime goes backwards (see "
+                   "docs/reliability.md, hooks)")
 def test_fast_reboot_with_seq_collision_is_not_mixed() -> None:
     old = [100 + c for c in range(8)]
     new = [5000 + c for c in range(8)]
