@@ -52,8 +52,7 @@ def test_npz_json_is_one_object_with_the_axes(tmp_path: Path, dataset: sim.Datas
 def test_gtmkc_method_and_human_output(tmp_path: Path, dataset: sim.Dataset) -> None:
     path = tmp_path / "joint.npz"
     np.savez(path, F=dataset.rotations)
-    p = _run("estimate", "--input", str(path), "--dof", "2", "--method", "gtm-kc", "--json",
-             "--grid", "14")
+    p = _run("estimate", "--input", str(path), "--dof", "2", "--method", "gtm-kc", "--json")
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert out["method"] == "gtm-kc"

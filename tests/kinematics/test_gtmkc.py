@@ -14,7 +14,7 @@ from seaskin_host.kinematics.gtmkc import (
     newton_raphson,
 )
 
-SMALL = GridSpec(16)
+SMALL = GridSpec(24)
 
 
 def _errors_deg(est: np.ndarray, true: np.ndarray) -> np.ndarray:
@@ -34,7 +34,7 @@ def test_basis_times_mapping_is_the_bch_series() -> None:
 def test_two_dof_within_its_accuracy_class() -> None:
     rng = np.random.default_rng(2)
     errs = [_errors_deg(fit_gtmkc(d.rotations, grid=SMALL).axes, d.axes)
-            for d in (sim.simulate(rng, n=600) for _ in range(3))]
+            for d in (sim.simulate(rng, n=1000) for _ in range(3))]
     e = np.array(errs)
     assert e[:, 0].max() < 6.0  # w1 (the short ±30° joint): ~1–3° at zero noise
     assert e[:, 1].max() < 1.5
@@ -44,7 +44,7 @@ def test_published_bch_sign_biases_w1() -> None:
     rng = np.random.default_rng(3)
     good, bad = [], []
     for _ in range(3):
-        d = sim.simulate(rng, n=600)
+        d = sim.simulate(rng, n=1000)
         good.append(_errors_deg(fit_gtmkc(d.rotations, grid=SMALL).axes[0], d.axes[0]))
         bad.append(_errors_deg(fit_gtmkc(d.rotations, grid=SMALL, published_sign=True)
                                .axes[0], d.axes[0]))

@@ -52,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("--out", default="docs", metavar="DIR",
                      help="where the markdown report and img/kin_*.png go (docs)")
     rep.add_argument("--no-peer", action="store_true", help="skip the qmt comparison")
+    rep.add_argument("--prior", choices=("learned", "equal"), default=None,
+                     help="GTM-KC grid weights in every section but the prior ablation "
+                     "(default learned)")
     rep.add_argument("--sections", default=None, metavar="LIST",
                      help="comma-separated subset of t21,t22,sweep,prior,nonorth,timing,peer")
     rep.set_defaults(kin_run=_reproduce)
@@ -83,5 +86,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         cfg = cfg.with_datasets(args.datasets)
     if args.sections:
         cfg = cfg.with_sections(args.sections.split(","))
+    if args.prior:
+        cfg = cfg.with_prior(args.prior)
     reproduce(cfg, out_dir=args.out, peer=not args.no_peer, stream=sys.stdout)
     return 0

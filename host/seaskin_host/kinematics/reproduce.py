@@ -50,6 +50,7 @@ class ReproduceConfig:
     timing_repeats: int = 10
     peer_trials: int = 10
     sections: tuple[str, ...] = SECTIONS
+    prior: str = DEFAULT_PRIOR  # GTM-KC's grid weights outside the prior ablation
 
     @classmethod
     def quick(cls, seed: int = 2022) -> ReproduceConfig:
@@ -63,6 +64,11 @@ class ReproduceConfig:
             raise DataError(f"unknown section(s) {', '.join(bad)}; choose from "
                             f"{', '.join(SECTIONS)}")
         return replace(self, sections=tuple(names))
+
+    def with_prior(self, prior: str) -> ReproduceConfig:
+        if prior not in ("learned", "equal"):
+            raise DataError(f"prior must be learned or equal, not {prior!r}")
+        return replace(self, prior=prior)
 
     def with_datasets(self, n: int) -> ReproduceConfig:
         if n < 2:
@@ -178,10 +184,12 @@ def table_21(cfg: ReproduceConfig, rep: Report, fits: dict[str, Fit]) -> dict[st
 
 def table_22(cfg: ReproduceConfig, rep: Report, order3: Cell | None) -> None:
     variants: list[tuple[str, Fit | None]] = [
-        ("1", _gtm(order=1, grid=GridSpec(cfg.grid_points))),
-        ("2", _gtm(order=2, grid=GridSpec(cfg.grid_points))),
-        ("3", None if order3 is not None else _gtm(grid=GridSpec(cfg.grid_points))),
-        ("3, published −1/12 sign", _gtm(published_sign=True, grid=GridSpec(cfg.grid_points))),
+        ("1", _gtm(order=1, grid=GridSpec(cfg.grid_points), prior=cfg.prior)),
+        ("2", _gtm(order=2, grid=GridSpec(cfg.grid_points), prior=cfg.prior)),
+        ("3", None if order3 is not None else _gtm(grid=GridSpec(cfg.grid_points),
+                                                     prior=cfg.prior)),
+        ("3, published −1/12 sign", _gtm(published_sign=True, grid=GridSpec(cfg.grid_points),
+                                         prior=cfg.prior)),
     ]
     todo = {k: f for k, f in variants if f is not None}
     cells = run_cell(todo, _maker(cfg, (21, 2)), cfg.datasets, "Table 2.2")
@@ -357,14 +365,15 @@ def reproduce(cfg: ReproduceConfig, out_dir: str | Path = "docs", peer: bool = T
     rep = Report(out)
     img = Path(out_dir) / "img"
     g = GridSpec(cfg.grid_points)
-    fits: dict[str, Fit] = {"fast": _fast, f"GTM-KC ({DEFAULT_PRIOR})": _gtm(grid=g)}
+    gtm_name = f"GTM-KC ({cfg.prior})"
+    fits: dict[str, Fit] = {"fast": _fast, gtm_name: _gtm(grid=g, prior=cfg.prior)}
     print(f"## kinematics reproduce — seed {cfg.seed}, {cfg.datasets} datasets, "
           f"N = {cfg.samples}, GTM-KC grid {cfg.grid_points}², BCH order 3", file=out)
     t0 = time.perf_counter()
     order3 = None
     if "t21" in cfg.sections:
         two = table_21(cfg, rep, fits)
-        order3 = two[f"GTM-KC ({DEFAULT_PRIOR})"]
+        order3 = two[gtm_name]
     if "t22" in cfg.sections:
         table_22(cfg, rep, order3)
     if "sweep" in cfg.sections:
