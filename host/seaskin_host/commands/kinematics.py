@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="GTM-KC grid weights in every section but the prior ablation "
                      "(default learned)")
     rep.add_argument("--sections", default=None, metavar="LIST",
-                     help="comma-separated subset of t21,t22,sweep,prior,nonorth,timing,peer")
+                     help="comma-separated subset of t21,t22,sweep,prior,nonorth,ik,timing,peer")
     rep.set_defaults(kin_run=_reproduce)
 
 

@@ -32,7 +32,8 @@ Fit = Callable[[Array, int], AxisEstimate]
 PUBLISHED_T21 = {1: ((0.04, 0.13),), 2: ((0.17, 0.87), (0.03, 0.92))}
 PUBLISHED_T22 = {1: (11.6, 1.62), 2: (0.91, 1.71), 3: (0.87, 1.42)}
 PUBLISHED_SECONDS = 1.72  # Table 2.3, GTM-KC 2-DOF, N = 3000
-SECTIONS = ("t21", "t22", "sweep", "prior", "nonorth", "timing", "peer")
+SECTIONS = ("t21", "t22", "sweep", "prior", "nonorth", "ik", "timing", "peer")
+PUBLISHED_IK = (11.2, 1.4)  # §2.4.5: mean joint-angle error, eq. 2.17 vs Newton-Raphson
 
 
 @dataclass(frozen=True)
@@ -312,6 +313,41 @@ def non_orthogonal(cfg: ReproduceConfig, rep: Report, fits: dict[str, Fit]) -> N
                 "(bias / std; outliers > 15°)", _table(["max noise", "axis", *fits], rows))
 
 
+def inverse_kinematics_table(cfg: ReproduceConfig, rep: Report) -> None:
+    """§2.4.5: joint angles from eq. 2.17 alone, refined by Newton-Raphson, and the fast
+    method's closed form, each with the axes its own method estimated."""
+    from .gtmkc import newton_raphson
+
+    levels = (0.0, 6.0)
+    rows = []
+    for li, lv in enumerate(levels):
+        make = _maker(cfg, (31, li), noise_max_deg=lv)
+        errs: dict[str, list[float]] = {"eq. 2.17": [], "2.17 + Newton-Raphson": [],
+                                        "fast (closed form)": []}
+        count = min(cfg.datasets, 20)
+        prog = _Progress(count, f"inverse kinematics {lv:g}°")
+        for i in range(count):
+            d = make(i)
+            g = fit_gtmkc(d.rotations, check=False, refine_angles=False,
+                          grid=GridSpec(cfg.grid_points), prior=cfg.prior)  # type: ignore[arg-type]
+            sign = np.sign(np.sum(g.axes * d.axes, axis=1))
+            first = g.angles * sign
+            refined = newton_raphson(d.rotations, g.axes * sign[:, None], first)
+            fast = _fast(d.rotations, 2)
+            fsign = np.sign(np.sum(fast.axes * d.axes, axis=1))
+            for name, ang in (("eq. 2.17", first), ("2.17 + Newton-Raphson", refined),
+                              ("fast (closed form)", fast.angles * fsign)):
+                errs[name].append(float(np.degrees(np.abs(ang - d.angles)).mean()))
+            prog.update()
+        prog.close()
+        rows.append([f"{lv:g}°", *(f"{np.mean(v):.2f}°" for v in errs.values())])
+    rep.section(f"Inverse kinematics (§2.4.5) — mean joint-angle error, {min(cfg.datasets, 20)} "
+                f"datasets; the dissertation (motion capture): eq. 2.17 {PUBLISHED_IK[0]}°, "
+                f"Newton-Raphson {PUBLISHED_IK[1]}°",
+                _table(["max noise", "eq. 2.17", "2.17 + Newton-Raphson", "fast (closed form)"],
+                       rows))
+
+
 def timing(cfg: ReproduceConfig, rep: Report, fits: dict[str, Fit]) -> None:
     """Wall and CPU time per fit; ratios on CPU time, which other tenants do not inflate."""
     d = sim.simulate(_rng(cfg, 29), n=cfg.timing_samples)
@@ -382,6 +418,8 @@ def reproduce(cfg: ReproduceConfig, out_dir: str | Path = "docs", peer: bool = T
         prior_ablation(cfg, rep)
     if "nonorth" in cfg.sections:
         non_orthogonal(cfg, rep, fits)
+    if "ik" in cfg.sections:
+        inverse_kinematics_table(cfg, rep)
     if "timing" in cfg.sections:
         timing(cfg, rep, fits)
     if peer and "peer" in cfg.sections:
