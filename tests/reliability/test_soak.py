@@ -55,7 +55,7 @@ def test_one_hour_dive_at_max_speed(tmp_path: Path, can_remote) -> None:
     # a silence in the log is no gap on the bus and seq alone cannot tell the samples
     # apart (the live silence test covers it; see docs/reliability.md).
     grasps = max(1, int(SOAK_S // 180))
-    descent = 200.0 / max(SOAK_S - 26 * grasps - 10, 20)
+    descent = 200.0 / max(SOAK_S - 8 * grasps - 10, 20)  # a grasp takes ~8 s of dive
     dive = tmp_path / "dive"
     subprocess.run([script("seaskin-sim"), "dive", "--out", str(dive), "--fingers", "2",
                     "--depth-m", "100", "--descent-m-s", f"{descent:.4f}", "--grasps",
