@@ -140,11 +140,11 @@ class GuardedSink(Sink):
         self._call("on_status", statuses)
 
     def on_health(self, health: Mapping[str, Any]) -> None:
-        if isinstance(health, dict):  # the guard is first: later sinks see this
-            if isinstance(health.get("counters"), dict):
-                health["counters"].update(self.counters())
-            if self.suspended and isinstance(health.get("alarms"), list):
-                health["alarms"] = sorted({*health["alarms"], ALARM})
+        # the guard is first: later sinks see its alarm (its counters go through
+        # counters(), which the service merges into every health payload)
+        if (isinstance(health, dict) and self.suspended
+                and isinstance(health.get("alarms"), list)):
+            health["alarms"] = sorted({*health["alarms"], ALARM})
         self._call("on_health", health)
 
     def on_alarm(self, alarm: Alarm) -> None:

@@ -177,6 +177,8 @@ class GatewayService:
         c["unconfigured_samples"] = self.engine.pipeline.unconfigured
         c["published"] = self.published
         c["send_errors"] = self.send_errors
+        for s in self.sinks:
+            c.update(s.counters())
         return c
 
     def health(self) -> dict[str, Any]:

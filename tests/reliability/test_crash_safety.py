@@ -14,8 +14,6 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
-
 from . import rig
 from .blackbox import digest, read_can_log, read_mcap
 
@@ -117,10 +115,9 @@ def test_sigkill_mid_dive_loses_at_most_a_second(tmp_path: Path, can_remote,
         sim.stop()
 
 
-@pytest.mark.xfail(strict=True, reason="DiveLog names its files by the second and opens "
-                   "them with 'wb': a gateway restarted within the same second (systemd "
-                   "RestartSec=1s after a crash) truncates the previous run's files")
 def test_two_dive_logs_in_the_same_second_do_not_collide(tmp_path: Path) -> None:
+    """A gateway restarted within the same second (systemd RestartSec=1s after a crash)
+    starts new files and leaves the previous run's byte-identical."""
     import dataclasses
 
     from seaskin_gateway.core.gateway_config import load_gateway_config
@@ -134,5 +131,5 @@ def test_two_dive_logs_in_the_same_second_do_not_collide(tmp_path: Path) -> None
     names = {p.name: digest(p) for p in tmp_path.iterdir()}
     second = DiveLog(cfg)
     second.close()
-    assert {p.name: digest(tmp_path / p) for p in names} == names
+    assert {n: digest(tmp_path / n) for n in names} == names
     assert len(list(tmp_path.iterdir())) == 2 * len(names)

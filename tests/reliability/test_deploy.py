@@ -71,6 +71,7 @@ def test_rov_config_loads(tmp_path: Path) -> None:
     secrets = tmp_path / "etc" / "secrets"
     secrets.mkdir(parents=True)
     (secrets / "zenoh-gateway.json5").write_text("{}")
+    (secrets / "mavlink.key").write_text("00" * 32 + "\n")
     cfg_path = tmp_path / "rov.toml"
     cfg_path.write_text(text.replace("/etc/seaskin/", f"{tmp_path}/etc/"))
     cfg = load_gateway_config(cfg_path)
@@ -78,6 +79,7 @@ def test_rov_config_loads(tmp_path: Path) -> None:
     assert cfg.divelog.enabled and cfg.divelog.flush_s < 1.0
     assert all(e.startswith("tls/") for e in cfg.zenoh.connect)
     assert cfg.zenoh.config_file == secrets / "zenoh-gateway.json5"
+    assert cfg.mavlink.signing_key == secrets / "mavlink.key"  # commands must be signed
 
 
 def test_install_script_parses() -> None:

@@ -5,20 +5,18 @@
   (``[zenoh] config_file``). A top-side session receives wrenches but its commands
   never reach the gateway; the operator's `status` command is answered; a session
   without a certificate cannot open.
-* MAVLink: an unsigned COMMAND_LONG tare must be refused — a strict xfail until the
-  MAVLink sink installs :class:`seaskin_gateway.security.mavsign.CommandSigning`.
+* MAVLink signing of the real gateway's commands: ``test_signed_commands.py``.
 """
 
 from __future__ import annotations
 
 import subprocess
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 from seaskin_gateway.core import schema
-from support import free_port, free_udp_port, script
+from support import free_port, script
 
 from . import rig
 
@@ -70,36 +68,3 @@ def test_only_the_operator_commands_the_real_gateway(tmp_path: Path, can_remote)
     finally:
         for p in reversed(procs):
             p.stop()
-
-
-@pytest.mark.xfail(strict=True, reason="the MAVLink sink accepts unsigned COMMAND_LONG: "
-                   "it must install security.mavsign.CommandSigning ([mavlink] signing_key)")
-def test_unsigned_mavlink_tare_is_refused(tmp_path: Path, can_remote) -> None:
-    from pymavlink import mavutil
-    from seaskin_gateway.security.mavsign import use_mavlink2
-
-    port = free_udp_port()
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
-                                     source_component=190)
-    use_mavlink2(gcs)
-    cfg = rig.write_config(tmp_path / "gw.toml", channel=can_remote.channel,
-                           model_dir=rig.model(tmp_path / "model"),
-                           mavlink=f"udpout:127.0.0.1:{port}")
-    sim = rig.sim(can_remote.channel, "--duration", "120")
-    gw = rig.gateway(cfg)
-    try:
-        assert gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=20) is not None
-        acks = []
-        for _ in range(3):  # three unsigned tares, each given a second to be answered
-            gcs.mav.command_long_send(1, 158, 31010, 0, -1, 0, 0, 0, 0, 0, 0)
-            deadline = time.monotonic() + 1.0
-            while time.monotonic() < deadline:
-                m = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
-                if m is not None:
-                    acks.append(m.result)
-                    break
-        assert acks == [], f"unsigned tare answered with results {acks}"
-    finally:
-        gw.stop()
-        sim.stop()
-        gcs.close()

@@ -117,6 +117,7 @@ class MavlinkConfig:
     rate_hz: float = 10.0
     heartbeat_s: float = 1.0
     alarm_interval_s: float = 5.0
+    signing_key: Path | None = None  # MAVLink 2 signing: commands must be signed with it
 
 
 @dataclass(frozen=True)
@@ -273,7 +274,8 @@ def config_from_section(sec: Section) -> GatewayConfig:
                         component_id=mv.get("component_id", int, 158, min=1, max=255),
                         rate_hz=mv.get("rate_hz", float, 10.0, min=0.1, max=1000.0),
                         heartbeat_s=mv.get("heartbeat_s", float, 1.0, min=0.1),
-                        alarm_interval_s=mv.get("alarm_interval_s", float, 5.0, min=0.0))
+                        alarm_interval_s=mv.get("alarm_interval_s", float, 5.0, min=0.0),
+                        signing_key=mv.get_path("signing_key", None, must_exist=True))
     mv.done()
 
     dl = sec.section("divelog")

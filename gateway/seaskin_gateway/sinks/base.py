@@ -46,5 +46,9 @@ class Sink:
     def poll(self, now: float) -> None:
         """Periodic work (heartbeats, flushing, incoming commands); ``now`` is monotonic."""
 
+    def counters(self) -> dict[str, int]:
+        """This sink's own counters, merged into the health payload's ``counters``."""
+        return {}
+
     def close(self) -> None:
         """Flush and release everything."""

@@ -12,6 +12,11 @@ seaskin dialect, everything), STATUSTEXT alarms (rate-limited), COMMAND_LONG tar
 * COMMAND_LONG MAV_CMD_USER_1 (31010) addressed to our ids (or broadcast): tare;
   param1 = finger node, or −1 / NaN for all. Answered by COMMAND_ACK: ACCEPTED, or
   TEMPORARILY_REJECTED with a STATUSTEXT giving the reason (e.g. in contact).
+* With ``[mavlink] signing_key`` (MAVLink 2 signing, ``seaskin-gateway keys generate``)
+  everything sent is signed and a command is acted on only when signed with that key:
+  unsigned, wrongly signed and replayed commands are refused (no ACK) and counted in
+  the health counters (``mavlink_refused``…). Without a key, commands are not
+  authenticated (the demo); the ROV's config sets one.
 """
 
 from __future__ import annotations
@@ -62,7 +67,8 @@ class MavlinkSink(Sink):
 
             raise ConfigError(cfg.source, "mavlink.url", f"cannot open {m.url!r}: {exc}"
                               ) from None
-        self.mav = self.conn.mav
+        self.signing = self._signing(cfg) if m.signing_key is not None else None
+        self.mav = self.conn.mav  # after signing: use_mavlink2 makes a new MAVLink object
         self._period = 1.0 / m.rate_hz
         self._last_sent: dict[int, float] = {}
         self._last_alarm: dict[tuple[str, str], float] = {}
@@ -71,6 +77,26 @@ class MavlinkSink(Sink):
         self._names = {f.node: f.name for f in cfg.fingers}
         self._nodes = {f.name: f.node for f in cfg.fingers}
         self.sent = 0
+
+    def _signing(self, cfg: GatewayConfig) -> Any:
+        from ..core.errors import ConfigError
+        from ..security.mavsign import CommandSigning, use_mavlink2
+
+        key = cfg.mavlink.signing_key
+        try:
+            signing = CommandSigning.from_file(key)  # type: ignore[arg-type]
+        except (OSError, ValueError) as exc:
+            raise ConfigError(cfg.source, "mavlink.signing_key",
+                              f"cannot use {key}: {exc}; make one with "
+                              "`seaskin-gateway keys generate`") from None
+        use_mavlink2(self.conn, self.mod)
+        self.conn.mav.robust_parsing = True
+        signing.install(self.conn)
+        log.info("MAVLink signing on: only commands signed with %s are accepted", key)
+        return signing
+
+    def counters(self) -> dict[str, int]:
+        return {} if self.signing is None else self.signing.counters(self.conn)
 
     def _boot_ms(self) -> int:
         return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
@@ -135,6 +161,8 @@ class MavlinkSink(Sink):
                 and msg.target_component in (0, self.cfg.mavlink.component_id))
         if not ours:
             return
+        if self.signing is not None and not self.signing.accepts(self.conn, msg):
+            return  # unauthenticated: refused and counted, never answered
         if msg.command != MAV_CMD_TARE:
             self.mav.command_ack_send(msg.command, m.MAV_RESULT_UNSUPPORTED, 0, 0,
                                       msg.get_srcSystem(), msg.get_srcComponent())
