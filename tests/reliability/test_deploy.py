@@ -1,9 +1,8 @@
 """deploy/: the systemd units pass `systemd-analyze verify`, and the ROV config loads.
 
-The units name the installed paths (/opt/seaskin/venv, /etc/seaskin); on a machine
-where the gateway is installed they are verified as they are. Elsewhere (CI, a dev box)
-they are verified with the install prefix pointed at this checkout's venv — everything
-else byte for byte the same.
+The units start the gateway through ``/usr/bin/env`` with the install's venv first on
+PATH, so `systemd-analyze verify deploy/*.service` is clean as it stands, on the ROV and
+here alike.
 """
 
 from __future__ import annotations
@@ -11,7 +10,6 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -20,28 +18,19 @@ from support import ROOT
 
 DEPLOY = ROOT / "deploy"
 UNITS = sorted(DEPLOY.glob("*.service"))
-PREFIX = "/opt/seaskin/venv"
-
-
-def _units_for_this_machine(tmp_path: Path) -> list[Path]:
-    if Path(PREFIX, "bin", "seaskin-gateway").exists():
-        return UNITS
-    out = []
-    for unit in UNITS:
-        p = tmp_path / unit.name
-        p.write_text(unit.read_text().replace(PREFIX, sys.prefix))
-        out.append(p)
-    return out
+PREFIX = "/opt/seaskin/venv"  # install.sh's venv, first on the units' PATH
 
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
-def test_systemd_analyze_verify_is_clean(tmp_path: Path) -> None:
+def test_systemd_analyze_verify_is_clean() -> None:
     assert len(UNITS) >= 3
-    units = _units_for_this_machine(tmp_path)
-    proc = subprocess.run(["systemd-analyze", "verify", *map(str, units)],
+    proc = subprocess.run(["systemd-analyze", "verify", *map(str, UNITS)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.strip() == "" and proc.stderr.strip() == "", proc.stderr
+    for name in ("seaskin-gateway.service", "seaskin-router.service"):
+        text = (DEPLOY / name).read_text()
+        assert f"Environment=PATH={PREFIX}/bin:" in text and "ExecStart=/usr/bin/env " in text
 
 
 def _directives(unit: Path) -> dict[str, list[str]]:
