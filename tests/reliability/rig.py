@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from gateway.gwkit import tiny_model
+from gateway_tests.gwkit import tiny_model
 from support import script, stop_process
 
 

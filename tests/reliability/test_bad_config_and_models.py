@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from gateway.gwkit import clean_stream, write_log
+from gateway_tests.gwkit import clean_stream, write_log
 from support import script
 
 from . import rig

@@ -13,7 +13,7 @@ from seaskin_gateway.core.assemble import Assembler, read_samples
 from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
 from seaskin_gateway.core.icd import load_icd
 
-from gateway.gwkit import T0, Frame, clean_stream, shuffle_within, to_messages, write_log
+from gateway_tests.gwkit import T0, Frame, clean_stream, shuffle_within, to_messages, write_log
 
 
 def stream_assemble(frames: list[Frame]) -> tuple[list, Assembler]:

@@ -17,8 +17,8 @@ import can
 from seaskin_gateway.sinks.mavlink_sink import MAV_CMD_TARE, connect
 from support import free_udp_port, script, stop_process
 
-from gateway.gwkit import tiny_model
-from gateway.live import (
+from gateway_tests.gwkit import tiny_model
+from gateway_tests.live import (
     ZenohListener,
     gateway_proc,
     start_reading,

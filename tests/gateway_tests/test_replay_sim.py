@@ -14,8 +14,8 @@ from seaskin_gateway.core.geometry import load_skin
 from seaskin_gateway.core.icd import default_dbc_path
 from support import script
 
-from gateway.gwkit import tiny_model
-from gateway.test_replay import VPC, run_replay, write_config
+from gateway_tests.gwkit import tiny_model
+from gateway_tests.test_replay import VPC, run_replay, write_config
 
 T0 = 1_780_000_000.0
 FAULTS = ["drop:every=997", "duplicate:every=1499", "unknown-id:rate=3",

@@ -13,7 +13,7 @@ from seaskin_gateway.core.geometry import load_skin
 from seaskin_gateway.sinks.mcap_out import CDR_DTYPE
 from support import script
 
-from gateway.gwkit import clean_stream, model_weights, tiny_model, write_log
+from gateway_tests.gwkit import clean_stream, model_weights, tiny_model, write_log
 
 VPC = 1.2 / 2**23
 
