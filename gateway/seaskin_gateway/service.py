@@ -27,6 +27,7 @@ from .sinks.base import Alarm, Sink
 
 log = logging.getLogger(__name__)
 _MAX_BATCH = 2048  # frames taken off the bus per loop turn
+_SMALL_TURN = 64  # frames: up to this many, assembled one by one rather than in numpy
 _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
@@ -85,7 +86,12 @@ class GatewayService:
             s.on_frames(msgs)
         self._period_frames += len(msgs)
         self._bus_offset = float(msgs[-1].timestamp) - time.time()
-        eng.assembler.push_batch(FrameBatch.from_messages(msgs), eng.decoder)
+        if len(msgs) <= _SMALL_TURN:  # frame by frame in plain integers: cheaper for a few
+            push = eng.assembler.push_message
+            for m in msgs:
+                push(m)
+        else:
+            eng.assembler.push_batch(FrameBatch.from_messages(msgs), eng.decoder)
         statuses = eng.assembler.take_status()
         if statuses:
             eng.pipeline.push_status(statuses)

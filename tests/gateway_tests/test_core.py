@@ -170,3 +170,61 @@ def test_demo_config_loads() -> None:
     assert [f.node for f in cfg.fingers] == [0, 1, 2]
     assert cfg.bus.interface == "remote" and cfg.zenoh.mode == "client"
     assert cfg.filter.window_samples == 10
+
+
+def _stream(n: int = 3000) -> SampleArrays:
+    """Two fingers interleaved at 500 Hz: noise, two presses on each, a silence, a
+    saturated channel; counts as the ADC gives them."""
+    rng = np.random.default_rng(5)
+    node = np.tile([0, 1], n // 2)
+    t = 50.0 + np.repeat(np.arange(n // 2), 2) / RATE + node * 1e-4
+    t[2000:] += 0.4  # a silence: stale
+    counts = (np.tile(np.arange(8) * 20_000, (n, 1)) + rng.normal(0, 30, (n, 8))).astype(np.int64)
+    for lo, hi, ch in ((900, 1300, 0), (1500, 1700, 3), (2400, 2800, 5)):
+        press = np.hanning(hi - lo)[:, None] * 300_000
+        counts[lo:hi, ch:ch + 2] += press.astype(np.int64)
+    sat = np.zeros((n, 8), bool)
+    sat[2500:2510, 2] = True
+    return SampleArrays(node, np.arange(n) // 2 % 256, t, counts, sat)
+
+
+def _pipeline(tmp_path: Path) -> Pipeline:
+    cfg_file = tmp_path / "gw.toml"
+    cfg_file.write_text('[[finger]]\nname = "a"\nnode = 0\n[[finger]]\nname = "b"\nnode = 1\n'
+                        "[limits]\nfz = 2.0\n[filter]\nrate_hz = 500.0\n")
+    pipe = Pipeline(load_gateway_config(cfg_file),
+                    lambda img: np.tile(img.reshape(img.shape[0], -1).sum(axis=1, keepdims=True)
+                                        * 100, (1, 4)).astype(np.float64))
+    pipe.push_depth([DepthReading(0, 101_325, 10.0, False, 49.0)])
+    return pipe
+
+
+@pytest.mark.parametrize("turn", [1, 2, 3, 7])
+def test_live_turns_equal_one_batch(tmp_path: Path, turn: int) -> None:
+    """The live loop hands the pipeline a sample or two at a time (the small-call code
+    paths); replay hands it thousands. Both must give the same flags, contact and
+    wrenches. Taxel volts agree within 20 µV (0.5 % of the 4 mV contact threshold) once
+    the baseline is settled: the drift update runs once per call, so the samples rising
+    into a press before contact is declared pull V₀ a little differently. While settling,
+    the provisional baseline is the mean collected so far, which depends on the calls
+    (those samples carry baseline_unsettled)."""
+    s = _stream()
+    whole = _pipeline(tmp_path).process(s)
+    pipe = _pipeline(tmp_path)
+    parts = [pipe.process(s.select(np.arange(i, min(len(s), i + turn))))
+             for i in range(0, len(s), turn)]
+    assert sum(len(p) for p in parts) == len(s)
+    got = {k: np.concatenate([getattr(p, k) for p in parts]) for k in
+           ("node", "seq", "t", "flags", "contact", "saturated", "taxel_v", "wrench",
+            "wrench_filtered", "raw_v")}
+    for k in ("node", "seq", "t", "flags", "contact", "saturated", "raw_v"):
+        assert np.array_equal(got[k], getattr(whole, k)), k
+    settled = (whole.flags & BIT[Flag.BASELINE_UNSETTLED]) == 0
+    assert 0.8 < settled.mean() < 1.0
+    assert np.allclose(got["taxel_v"][settled], whole.taxel_v[settled], atol=2e-5)
+    assert np.allclose(got["wrench"][settled], whole.wrench[settled], atol=1e-3)
+    late = np.flatnonzero(settled)[20:]  # the filter's window is past the settling
+    assert np.allclose(got["wrench_filtered"][late], whole.wrench_filtered[late], atol=1e-3)
+    f = [set(names(int(m))) for m in whole.flags]
+    assert any("contact" in x for x in f) and any("stale" in x for x in f)
+    assert any("saturated" in x for x in f) and any("overload" in x for x in f)

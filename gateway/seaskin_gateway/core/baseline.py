@@ -39,6 +39,7 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 _MAX_DT = 0.1  # a longer sample interval (a gap) adds no drift weight beyond this
+_SMALL = 16  # samples: below this, per-sample bookkeeping is done with plain floats
 
 
 @dataclass(frozen=True)
@@ -150,8 +151,9 @@ class Baseline:
                  ) -> BaselineOut:
         cfg = self.cfg
         assert self.v0 is not None
-        if np.isfinite(p[0]):
-            b = self._bin_of(float(p[0]))
+        p0 = float(p[0])
+        if math.isfinite(p0):
+            b = self._bin_of(p0)
             if b != self._bin:
                 stored = self._bins.get(b)
                 if stored is not None and not self.contact:
@@ -163,22 +165,35 @@ class Baseline:
         contact = hysteresis(ratio, cfg.contact_off_ratio, self.contact)
         frozen, self.last_contact_t = frozen_mask(t, contact, self.last_contact_t,
                                                   cfg.release_s)
-        free = ~frozen
         prev_t = self.last_t if self.last_t is not None else float(t[0])
-        dts = np.clip(np.diff(t, prepend=prev_t), 0.0, _MAX_DT)
-        if free.any():
-            in_transient = bool(tr[free].any())
+        n = t.shape[0]
+        if n <= _SMALL:  # plain floats: a live turn holds a sample or two
+            ts, fz = t.tolist(), frozen.tolist()
+            dt_free = 0.0
+            for i in range(n):
+                if not fz[i]:
+                    dt_free += min(_MAX_DT, max(0.0, ts[i] - (ts[i - 1] if i else prev_t)))
+            n_free = n - sum(fz)
+            all_free = n_free == n
+        else:
+            free = ~frozen
+            dts = np.clip(np.diff(t, prepend=prev_t), 0.0, _MAX_DT)
+            dt_free = float(dts[free].sum())
+            n_free = int(free.sum())
+            all_free = n_free == n
+        if n_free:
+            vf, tf, trf = (v, t, tr) if all_free else (v[~frozen], t[~frozen], tr[~frozen])
+            in_transient = bool(trf.any())
             tau = cfg.transient_tau_s if in_transient else cfg.drift_tau_s
-            w = 1.0 - math.exp(-float(dts[free].sum()) / tau)
-            self.v0 = v0 + w * (v[free].mean(axis=0) - v0)
-            self._remember(t[free], v[free])
+            w = 1.0 - math.exp(-dt_free / tau)
+            self.v0 = v0 + w * (np.add.reduce(vf, axis=0) / n_free - v0)
+            self._remember(tf, vf)
             if not in_transient and self._bin is not None:
-                self._bins[self._bin] = self.v0.copy()
+                self._bins[self._bin] = self.v0  # v0 is replaced, never changed in place
         self.contact = bool(contact[-1])
         self.ratio = float(ratio[-1])
         self.last_t = float(t[-1])
-        return BaselineOut(dev, np.broadcast_to(v0, dev.shape).copy(), contact, tr.copy(),
-                           ratio)
+        return BaselineOut(dev, np.repeat(v0[None, :], n, axis=0), contact, tr.copy(), ratio)
 
     def _remember(self, t: FloatArray, v: FloatArray) -> None:
         self._recent.append((t, v))

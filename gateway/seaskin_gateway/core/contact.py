@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+_SMALL = 16  # samples
 
 
 def thresholds(sigma: FloatArray, on_v: float, k_sigma: float) -> FloatArray:
@@ -29,12 +30,19 @@ def load_ratio(taxel_v: FloatArray, theta: FloatArray) -> FloatArray:
     """r per sample: the largest |Ṽᵢ|/θᵢ over the taxels ([N, n] → [N])."""
     if taxel_v.shape[0] == 0:
         return np.zeros(0)
-    return np.asarray(np.max(np.abs(taxel_v) / theta, axis=-1), dtype=np.float64)
+    return np.asarray(np.maximum.reduce(np.abs(taxel_v) / theta, axis=-1), dtype=np.float64)
 
 
 def hysteresis(ratio: FloatArray, off_ratio: float, start: bool) -> BoolArray:
     """Contact per sample: on above 1, off below ``off_ratio``, else the previous state."""
     n = ratio.shape[0]
+    if n <= _SMALL:  # a live turn: a loop over plain floats is cheaper than numpy's calls
+        states: list[bool] = []
+        on = start
+        for r in ratio.tolist():
+            on = True if r > 1.0 else False if r < off_ratio else on
+            states.append(on)
+        return np.array(states, dtype=bool)
     state = np.full(n, -1, dtype=np.int8)
     state[ratio < off_ratio] = 0
     state[ratio > 1.0] = 1
@@ -52,6 +60,14 @@ def frozen_mask(t: FloatArray, contact: BoolArray, last_contact_t: float,
     Returns the mask and the updated time of the last contact sample.
     """
     n = t.shape[0]
+    if n <= _SMALL:
+        last_c = last_contact_t
+        held: list[bool] = []
+        for ti, ci in zip(t.tolist(), contact.tolist(), strict=True):
+            if ci:
+                last_c = max(last_c, ti)
+            held.append(ci or ti - last_c < release_s)
+        return np.array(held, dtype=bool), last_c
     ct = np.where(contact, t, -np.inf)
     last = np.maximum.accumulate(np.concatenate([[last_contact_t], ct]))[1:] if n else ct
     frozen = contact | (t - last < release_s)

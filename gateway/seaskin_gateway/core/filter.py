@@ -52,6 +52,9 @@ class MovingAverage:
             return x.copy()
         h = self._hist.shape[0]
         full = np.concatenate([self._hist, x]) if h else x
+        if x.shape[0] == 1:  # a live turn: the history holds at most n − 1 rows
+            self._hist = full[-(self.n - 1):] if self.n > 1 else full[:0]
+            return np.asarray(np.add.reduce(full, axis=0, keepdims=True) / full.shape[0])
         c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(full, axis=0)])
         end = np.arange(h + 1, h + 1 + x.shape[0])
         start = np.maximum(0, end - self.n)

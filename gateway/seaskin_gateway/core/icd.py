@@ -131,9 +131,10 @@ class Icd:
         self.volts_per_count = ch.scale
         self.adc_bits = ch.length
         self.full_scale_counts = (1 << (ch.length - 1)) - 1
-        # Hot-path tables, decided once: per taxel id the node, part, and the fields.
-        self._taxel_fields = {
-            fid: (node, part,
+        # Hot-path table, decided once: per TAXEL id (node, part, DLC, seq, a, b, sat_a,
+        # sat_b) — the node, the part, the payload length and the fields.
+        self.taxel_fields = {
+            fid: (node, part, self.messages[fid].length,
                   self.messages[fid].fields["seq"],
                   self.messages[fid].fields[f"ch{2 * part}"],
                   self.messages[fid].fields[f"ch{2 * part + 1}"],
@@ -180,7 +181,7 @@ class Icd:
     def decode_taxel(self, frame_id: int, data: bytes | bytearray,
                      timestamp: float = 0.0) -> TaxelFrame:
         try:
-            node, part, f_seq, f_a, f_b, f_sa, f_sb = self._taxel_fields[frame_id]
+            node, part, _, f_seq, f_a, f_b, f_sa, f_sb = self.taxel_fields[frame_id]
         except KeyError:
             raise FrameError(f"0x{frame_id:03X} is not a TAXEL frame") from None
         raw = self.messages[frame_id].unpack(data)
@@ -237,7 +238,7 @@ class Icd:
         fid = self.taxel_id.get((node, part))
         if fid is None:
             raise FrameError(f"no TAXEL_{node}_{part} in the ICD")
-        _, _, f_seq, f_a, f_b, f_sa, f_sb = self._taxel_fields[fid]
+        _, _, _, f_seq, f_a, f_b, f_sa, f_sb = self.taxel_fields[fid]
         raw = (f_seq.insert(seq) | f_a.insert(counts[0]) | f_b.insert(counts[1])
                | f_sa.insert(int(saturated[0])) | f_sb.insert(int(saturated[1])))
         return fid, self.messages[fid].pack(raw)

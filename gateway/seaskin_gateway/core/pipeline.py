@@ -14,6 +14,7 @@ Samples from nodes that no finger is configured for are counted and left out.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -55,6 +56,13 @@ class WrenchBatch:
     def __len__(self) -> int:
         return int(self.node.shape[0])
 
+    def select(self, rows: npt.NDArray[np.intp]) -> WrenchBatch:
+        return WrenchBatch(*(getattr(self, name)[rows] for name in _WRENCH_FIELDS))
+
+
+_WRENCH_FIELDS = tuple(WrenchBatch.__dataclass_fields__)
+_SMALL = 64  # rows: below this, grouping by finger is done with plain integers
+
 
 class FingerState:
     def __init__(self, cfg: FingerConfig, gw: GatewayConfig, icd: Icd,
@@ -72,6 +80,11 @@ class FingerState:
         self.status: SkinStatus | None = None
         self._status_t: list[float] = []
         self._status_bad: list[bool] = []
+
+    @property
+    def has_fault_history(self) -> bool:
+        """Any SKIN_STATUS with error bits among those kept (else no sample is faulted)."""
+        return any(self._status_bad)
 
     def push_status(self, s: SkinStatus) -> None:
         self.status = s
@@ -99,9 +112,21 @@ class Pipeline:
         self.fingers = [FingerState(f, cfg, self.icd, ood if cfg.flags.ood else None)
                         for f in cfg.fingers]
         self._by_node = {f.cfg.node: f for f in self.fingers}
-        self._configured = np.zeros(MAX_NODES + 1, bool)  # node → has a finger
-        self._configured[list(self._by_node)] = True
         self._limits = np.asarray(cfg.limits.as_tuple())
+        self._finger_of = np.full(MAX_NODES + 1, -1, np.int64)  # node → finger index
+        for k, f in enumerate(self.fingers):
+            if 0 <= f.cfg.node < MAX_NODES:
+                self._finger_of[f.cfg.node] = k
+        self._vpc = self.icd.volts_per_count
+        # Decided once: when every finger has the same wiring (channels) and the same
+        # image cells (always so with one model card), those stages run over whole calls.
+        maps = [f.fmap for f in self.fingers]
+        same_channels = len({tuple(m.geometry.channels) for m in maps}) == 1
+        same_cells = len({(m.geometry.image_shape, tuple(t.cell for t in m.geometry.taxels))
+                          for m in maps}) == 1
+        self._channels = self.fingers[0].channels if maps and same_channels else None
+        self._fmap = maps[0] if maps and same_cells else None
+        self._ood = ood if cfg.flags.ood else None
         self.unconfigured = 0
 
     # -- inputs besides samples --------------------------------------------------------
@@ -123,74 +148,86 @@ class Pipeline:
 
     # -- the work ---------------------------------------------------------------------
     def process(self, samples: SampleArrays) -> WrenchBatch:
-        nodes = samples.node
-        keep = self._configured[np.clip(nodes, 0, MAX_NODES)]
-        keep &= nodes < MAX_NODES
-        if not keep.all():
+        """Every configured sample of ``samples``, in input order.
+
+        The work is arranged so that its cost per call stays small when a call holds a
+        sample or two (the live loop) and per sample when it holds many (replay): rows
+        are grouped by finger (contiguous already in the live case, else one stable
+        sort), the stateless stages (volts, taxel order, image, estimate, flags) run
+        once over the whole call, and only the stateful ones (baseline, filter, stale)
+        run per finger, on contiguous slices.
+        """
+        fi = self._finger_of[np.clip(samples.node, 0, MAX_NODES)]
+        if (fi < 0).any():
+            keep = fi >= 0
             self.unconfigured += int((~keep).sum())
             samples = samples.select(keep)
+            fi = fi[keep]
         n = len(samples)
-        parts: list[tuple[FingerState, npt.NDArray[np.intp], FloatArray, BaselineOut,
-                          FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]] = []
-        images = []
-        for f in self.fingers:
-            sel = np.flatnonzero(samples.node == f.cfg.node)
-            if sel.size == 0:
-                continue
-            t = samples.t[sel]
-            raw_v = f.fmap.volts(samples.counts[sel])
-            d = self.depth.at(t)
-            b = f.baseline.update(t, f.fmap.taxel_volts(raw_v), d.pressure_pa, d.transient)
-            images.append(f.fmap.image(b.taxel_v))
-            parts.append((f, sel, raw_v, b, d.pressure_pa, d.fault, d.transient))
-        wrench_all = (self.estimate(np.concatenate(images)) if images
-                      else np.zeros((0, 4)))
-        n_tax = self.fingers[0].fmap.n_taxels if self.fingers else 0
-        out = _empty(n, n_tax)
-        row = 0
-        for f, sel, raw_v, b, depth_pa, depth_fault, _ in parts:
-            m = sel.size
-            w = wrench_all[row:row + m]
-            row += m
-            t = samples.t[sel]
-            sat = samples.saturated[sel][:, f.channels]
-            mask = self._flags(f, t, w, b, sat, depth_pa, depth_fault)
-            out.node[sel] = f.cfg.node
-            out.seq[sel] = samples.seq[sel]
-            out.t[sel] = t
-            out.raw_v[sel] = raw_v
-            out.taxel_v[sel] = b.taxel_v
-            out.baseline_v[sel] = b.baseline_v
-            out.wrench[sel] = w
-            out.wrench_filtered[sel] = f.filter.apply(w)
-            out.depth_pa[sel] = depth_pa
-            out.flags[sel] = mask
-            out.contact[sel] = b.contact
-            out.saturated[sel] = sat
-            f.last_t = float(t[-1])
-            f.samples += m
-            f.last_flags = int(mask[-1])
-            f.last_wrench = tuple(float(x) for x in w[-1])
-        return out
+        if n == 0:
+            return _empty(0, self.fingers[0].fmap.n_taxels if self.fingers else 0)
+        segs, order = _segments(fi)
+        if order is not None:
+            samples = samples.select(order)
+        t = samples.t
+        raw_v: FloatArray = np.multiply(samples.counts, self._vpc, dtype=np.float64)
+        d = self.depth.at(t)
+        if self._channels is not None:
+            tax_in = raw_v[:, self._channels]
+            sat = samples.saturated[:, self._channels]
+        else:
+            tax_in = np.concatenate([self.fingers[k].fmap.taxel_volts(raw_v[lo:hi])
+                                     for k, lo, hi in segs])
+            sat = np.concatenate([samples.saturated[lo:hi, self.fingers[k].channels]
+                                  for k, lo, hi in segs])
+        outs = [self.fingers[k].baseline.update(t[lo:hi], tax_in[lo:hi], d.pressure_pa[lo:hi],
+                                                d.transient[lo:hi]) for k, lo, hi in segs]
+        b = outs[0] if len(outs) == 1 else BaselineOut(
+            *(np.concatenate([getattr(o, name) for o in outs]) for name in _BASELINE_FIELDS))
+        if self._fmap is not None:
+            images = self._fmap.image(b.taxel_v)
+        else:
+            images = np.concatenate([self.fingers[k].fmap.image(b.taxel_v[lo:hi])
+                                     for k, lo, hi in segs])
+        w = np.asarray(self.estimate(images), dtype=np.float64)
+        prev = np.empty(n)
+        prev[1:] = t[:-1]
+        wf_parts = []
+        bad = d.fault
+        for k, lo, hi in segs:
+            f = self.fingers[k]
+            prev[lo] = f.last_t if f.last_t is not None else t[lo]
+            wf_parts.append(f.filter.apply(w[lo:hi]))
+            if f.has_fault_history:
+                bad = bad | np.concatenate([np.zeros(lo, bool), f.sensor_fault_at(t[lo:hi]),
+                                            np.zeros(n - hi, bool)])
+        wf = wf_parts[0] if len(wf_parts) == 1 else np.concatenate(wf_parts)
+        mask = self._flags(t - prev > self.cfg.flags.stale_s, w, b, sat, d.pressure_pa, bad)
+        last_w = w.tolist()
+        last_m = mask.tolist()
+        for k, lo, hi in segs:
+            f = self.fingers[k]
+            f.last_t = float(t[hi - 1])
+            f.samples += hi - lo
+            f.last_flags = last_m[hi - 1]
+            f.last_wrench = tuple(last_w[hi - 1])
+        out = WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
+                          d.pressure_pa, mask, b.contact, sat)
+        return out if order is None else out.select(np.argsort(order, kind="stable"))
 
-    def _flags(self, f: FingerState, t: FloatArray, w: FloatArray, b: BaselineOut,
+    def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
                sat: npt.NDArray[np.bool_], depth_pa: FloatArray,
-               depth_fault: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
-        cfg = self.cfg.flags
-        prev = f.last_t if f.last_t is not None else float(t[0])
-        gaps = np.diff(t, prepend=prev) > cfg.stale_s
-        bad = f.sensor_fault_at(t) | depth_fault
-        mask = (np.where(sat.any(axis=1), BIT[Flag.SATURATED], 0)
-                | np.where((np.abs(w) > self._limits).any(axis=1), BIT[Flag.OVERLOAD], 0)
-                | np.where(gaps, BIT[Flag.STALE], 0)
-                | np.where(b.unsettled, BIT[Flag.BASELINE_UNSETTLED], 0)
-                | np.where(np.isnan(depth_pa), BIT[Flag.DEPTH_UNKNOWN], 0)
-                | np.where(bad, BIT[Flag.SENSOR_FAULT], 0)
-                | np.where(b.contact, BIT[Flag.CONTACT], 0))
-        if f.ood is not None:
-            mask = mask | np.where(f.ood.distance(b.taxel_v) > f.ood.threshold,
-                                   BIT[Flag.OUT_OF_DISTRIBUTION], 0)
-        return np.asarray(mask, dtype=np.int64)
+               bad: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+        mask = sat.any(axis=1) * _B_SAT
+        mask |= (np.abs(w) > self._limits).any(axis=1) * _B_OVERLOAD
+        mask |= gaps * _B_STALE
+        mask |= b.unsettled * _B_UNSETTLED
+        mask |= np.isnan(depth_pa) * _B_DEPTH
+        mask |= bad * _B_FAULT
+        mask |= b.contact * _B_CONTACT
+        if self._ood is not None:
+            mask |= (self._ood.distance(b.taxel_v) > self._ood.threshold) * _B_OOD
+        return mask
 
     # -- commands and state ------------------------------------------------------------
     def tare(self, finger: str | None = None) -> dict[str, TareResult]:
@@ -218,3 +255,35 @@ def _empty(n: int, n_tax: int) -> WrenchBatch:
                        np.zeros((n, 8)), np.zeros((n, n_tax)), np.zeros((n, n_tax)),
                        np.zeros((n, 4)), np.zeros((n, 4)), np.full(n, math.nan),
                        np.zeros(n, np.int64), np.zeros(n, bool), np.zeros((n, n_tax), bool))
+
+
+_BASELINE_FIELDS = tuple(BaselineOut.__dataclass_fields__)
+_B_SAT = np.int64(BIT[Flag.SATURATED])
+_B_OVERLOAD = np.int64(BIT[Flag.OVERLOAD])
+_B_STALE = np.int64(BIT[Flag.STALE])
+_B_UNSETTLED = np.int64(BIT[Flag.BASELINE_UNSETTLED])
+_B_DEPTH = np.int64(BIT[Flag.DEPTH_UNKNOWN])
+_B_FAULT = np.int64(BIT[Flag.SENSOR_FAULT])
+_B_CONTACT = np.int64(BIT[Flag.CONTACT])
+_B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
+
+
+def _segments(fi: npt.NDArray[np.int64],
+              ) -> tuple[list[tuple[int, int, int]], npt.NDArray[np.intp] | None]:
+    """Rows grouped by finger index: ``[(finger, lo, hi)]`` over the rows in ``order``
+    (None when each finger's rows are contiguous already, as in a live turn)."""
+    n = fi.shape[0]
+    if n <= _SMALL:
+        ks = fi.tolist()
+        cuts = [i for i in range(1, n) if ks[i] != ks[i - 1]]
+        if len(cuts) + 1 == len(set(ks)):  # each finger in one run
+            bounds = [0, *cuts, n]
+            return [(ks[lo], lo, hi) for lo, hi in itertools.pairwise(bounds)], None
+    order = np.argsort(fi, kind="stable")
+    sk = fi[order]
+    edges = np.flatnonzero(sk[1:] != sk[:-1]) + 1
+    bounds = [0, *edges.tolist(), n]
+    segs = [(int(sk[lo]), lo, hi) for lo, hi in itertools.pairwise(bounds)]
+    if len(segs) == 1:
+        return segs, None
+    return segs, order
