@@ -1,4 +1,5 @@
-"""The fast JSON formatters produce exactly the schema's payloads."""
+"""The fast JSON formatters produce the schema's payloads: the same keys and values, numbers
+to the formatter's stated precision (SIG_DIGITS significant digits, times to the µs)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,27 @@ from seaskin_gateway.core import schema
 from seaskin_gateway.core.flags import BIT, names
 from seaskin_gateway.core.pipeline import WrenchBatch
 from seaskin_gateway.core.types import Flag
-from seaskin_gateway.sinks.records import zenoh_payloads
+from seaskin_gateway.sinks.records import SIG_DIGITS, zenoh_payloads
+
+REL = 10.0 ** (1 - SIG_DIGITS)
+
+
+def same(got: object, want: object, key: str = "") -> None:
+    """Equal structure; floats within the stated precision (``t*``: 1 µs)."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and got.keys() == want.keys(), key
+        for k in want:
+            same(got[k], want[k], k)
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), key
+        for g, w in zip(got, want, strict=True):
+            same(g, w, key)
+    elif isinstance(want, float):
+        assert isinstance(got, (int, float)), key
+        tol = 1e-6 if key.startswith("t") else REL * abs(want)
+        assert abs(got - want) <= tol, (key, got, want)
+    else:
+        assert got == want, key
 
 
 def batch(n: int = 5) -> WrenchBatch:
@@ -35,10 +56,25 @@ def test_zenoh_payloads_equal_schema() -> None:
             vehicle="rov9", finger=name, node=node, seq=int(b.seq[i]), t=float(b.t[i]),
             t_pub=123.5, raw=b.wrench[i], filtered=b.wrench_filtered[i],
             flags=names(int(b.flags[i])), contact=bool(b.contact[i]), frame_id=fid)
-        assert json.loads(wrench) == want
+        same(json.loads(wrench), want)
         assert schema.loads(wrench)["v"] == schema.SCHEMA_VERSION
         assert taxels is not None
-        assert json.loads(taxels) == schema.taxels_payload(
+        same(json.loads(taxels), schema.taxels_payload(
             vehicle="rov9", finger=name, node=node, seq=int(b.seq[i]), t=float(b.t[i]),
-            names=tnames[node], taxel_v=b.taxel_v[i], saturated=b.saturated[i])
+            names=tnames[node], taxel_v=b.taxel_v[i], saturated=b.saturated[i]))
     assert all(t is None for _, _, t in zenoh_payloads(b, "rov9", fingers, None, 1.0))
+
+
+def test_non_finite_numbers_become_null() -> None:
+    b = batch()
+    b.wrench[1, 2] = np.nan
+    b.taxel_v[3, 0] = np.inf
+    rows = zenoh_payloads(b, "rov9", {0: ("f0", ""), 1: ("f1", "")},
+                          {0: list("ABCDEFG"), 1: list("ABCDEFG")}, 1.0)
+    w1 = json.loads(rows[1][1])  # strict JSON: json.loads would reject NaN only if asked,
+    assert w1["raw"]["fz"] is None  # so check the text as well
+    assert b"NaN" not in rows[1][1] and b"Infinity" not in rows[3][2]
+    assert json.loads(rows[3][2])["taxel_v"][0] is None
+    same(json.loads(rows[0][1])["raw"], schema.wrench_payload(
+        vehicle="rov9", finger="f0", node=0, seq=250, t=float(b.t[0]), t_pub=1.0,
+        raw=b.wrench[0], filtered=b.wrench_filtered[0], flags=[], contact=False)["raw"])

@@ -35,7 +35,7 @@ from ..core.gateway_config import GatewayConfig
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from .base import Sink
-from .records import zenoh_payloads
+from .records import PayloadFormatter
 
 _OBJ = {"type": "object"}
 GRIP_WRENCH_NAME = "seaskin_msgs/msg/GripWrench"
@@ -180,7 +180,8 @@ class McapOut(Sink):
         self._ch_wrench = {f.node: self._w.register_channel(
             schema.key_wrench(cfg.vehicle, f.name), "json" if self._json else "cdr",
             self._s_wrench) for f in cfg.fingers}
-        self._fingers = {f.node: (f.name, f.frame_id) for f in cfg.fingers}
+        self._fmt = PayloadFormatter(cfg.vehicle, {f.node: (f.name, f.frame_id)
+                                                   for f in cfg.fingers}, None)
         self._ch: dict[str, int] = {}
         self._bulk = _BulkMessages(self._w, CDR_DTYPE.itemsize)
         self._seq = 0
@@ -205,7 +206,7 @@ class McapOut(Sink):
             return
         times = (batch.t * 1e9).astype(np.int64)
         if self._json:
-            rows = zenoh_payloads(batch, self.cfg.vehicle, self._fingers, None, time.time())
+            rows = self._fmt.rows(batch, time.time())
             for (node, payload, _), ns in zip(rows, times.tolist(), strict=True):
                 self._seq += 1
                 self._w.add_message(self._ch_wrench[node], ns, payload, ns, self._seq)

@@ -12,6 +12,9 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
 
 from ..core.flags import names
 from ..core.pipeline import WrenchBatch
@@ -31,48 +34,96 @@ def _wrench(w: list[float]) -> str:
             f'"tz":{_num(w[3])}}}')
 
 
+_FLAGS_JSON: dict[int, str] = {}
+
+
 def _flags_json(masks: list[int]) -> dict[int, str]:
-    return {m: json.dumps(sorted(names(m))) for m in set(masks)}
+    for m in set(masks):
+        if m not in _FLAGS_JSON:
+            _FLAGS_JSON[m] = json.dumps(sorted(names(m)))
+    return _FLAGS_JSON
+
+
+SIG_DIGITS = 9
+
+
+class PayloadFormatter:
+    """Zenoh (and MCAP) wrench/taxels payloads, with per-finger templates decided once:
+    the JSON of ``schema.wrench_payload`` / ``schema.taxels_payload`` (``fingers``:
+    node → (name, frame_id)), each row formatted in one ``%`` pass.
+
+    Numbers are written at :data:`SIG_DIGITS` significant digits (volts, N, N·m: far
+    finer than the ADC's 1.4·10⁻⁷ V step or the CNN's error) and times to the
+    microsecond; shortest-round-trip ``repr`` costs three times as much per number. A
+    row holding NaN or ±inf gets ``null`` there (strict JSON), through a slower path.
+    """
+
+    def __init__(self, vehicle: str, fingers: Mapping[int, tuple[str, str]],
+                 taxel_names: Mapping[int, list[str]] | None) -> None:
+        g = f"%.{SIG_DIGITS}g"
+        wr = "{" + ",".join(f'"{k}":{g}' for k in ("fx", "fy", "fz", "tz")) + "}"
+        v = _esc(json.dumps(vehicle))
+        self.with_taxels = taxel_names is not None
+        self._fast: dict[int, tuple[str, str]] = {}
+        for n, (name, fid) in fingers.items():
+            head = (f'{{"v":{SCHEMA_VERSION},"vehicle":{v},"finger":{_esc(json.dumps(name))},'
+                    f'"node":{n},"seq":%d,"t":%.6f,')
+            frame = _esc(json.dumps(fid or f"{name}_skin"))
+            wrench = (f'{head}"t_pub":%.6f,"frame_id":{frame},"raw":{wr},"filtered":{wr},'
+                      '"flags":%s,"contact":%s}')
+            taxels = ""
+            if taxel_names is not None:
+                names_ = taxel_names[n]
+                taxels = (f'{head}"names":{_esc(json.dumps(list(names_)))},"taxel_v":['
+                          + ",".join([g] * len(names_)) + '],"saturated":[%s]}')
+            self._fast[n] = (wrench, taxels)
+        self._slow = {n: (w.replace(g, "%s"), x.replace(g, "%s"))
+                      for n, (w, x) in self._fast.items()}
+
+    def rows(self, batch: WrenchBatch, t_pub: float) -> list[tuple[int, bytes, bytes | None]]:
+        """(node, wrench payload, taxels payload or None) per row."""
+        node = batch.node.tolist()
+        seq = batch.seq.tolist()
+        t = batch.t.tolist()
+        w = batch.wrench.tolist()
+        wf = batch.wrench_filtered.tolist()
+        fl = batch.flags.tolist()
+        contact = batch.contact.tolist()
+        fj = _flags_json(fl)
+        tax = self.with_taxels
+        finite = bool(np.isfinite(batch.wrench).all()
+                      and np.isfinite(batch.wrench_filtered).all()
+                      and (not tax or np.isfinite(batch.taxel_v).all()))
+        templates = self._fast if finite else self._slow
+        xs: list[list[float]] = batch.taxel_v.tolist() if tax else []
+        sat: list[list[bool]] = batch.saturated.tolist() if tax else []
+        out: list[tuple[int, bytes, bytes | None]] = []
+        for i in range(len(node)):
+            n = node[i]
+            w_t, x_t = templates[n]
+            ct = "true" if contact[i] else "false"
+            wi: list[Any] = w[i] if finite else [_num(x) for x in w[i]]
+            wfi: list[Any] = wf[i] if finite else [_num(x) for x in wf[i]]
+            wrench = (w_t % (seq[i], t[i], t_pub, *wi, *wfi, fj[fl[i]], ct)).encode()
+            taxels = None
+            if tax:
+                s_ = ",".join(["true" if x else "false" for x in sat[i]])
+                vals: list[Any] = xs[i] if finite else [_num(x) for x in xs[i]]
+                taxels = (x_t % (seq[i], t[i], *vals, s_)).encode()
+            out.append((n, wrench, taxels))
+        return out
 
 
 def zenoh_payloads(batch: WrenchBatch, vehicle: str, fingers: Mapping[int, tuple[str, str]],
                    taxel_names: Mapping[int, list[str]] | None, t_pub: float,
                    ) -> list[tuple[int, bytes, bytes | None]]:
-    """(node, wrench payload, taxels payload or None) per row, exactly the JSON of
-    ``schema.wrench_payload`` / ``schema.taxels_payload`` (``fingers``: node → (name,
-    frame_id)), formatted without building dicts."""
-    node = batch.node.tolist()
-    seq = batch.seq.tolist()
-    t = batch.t.tolist()
-    w = batch.wrench.tolist()
-    wf = batch.wrench_filtered.tolist()
-    fl = batch.flags.tolist()
-    contact = batch.contact.tolist()
-    fj = _flags_json(fl)
-    v = json.dumps(vehicle)
-    head = {n: f'{{"v":{SCHEMA_VERSION},"vehicle":{v},"finger":{json.dumps(name)},"node":{n},'
-            for n, (name, _) in fingers.items()}
-    frame = {n: json.dumps(fid or f"{name}_skin") for n, (name, fid) in fingers.items()}
-    tp = repr(t_pub)
-    tax = sat = None
-    tnames: dict[int, str] = {}
-    if taxel_names is not None:
-        tax = batch.taxel_v.tolist()
-        sat = batch.saturated.tolist()
-        tnames = {n: json.dumps(list(x)) for n, x in taxel_names.items()}
-    out = []
-    for i in range(len(node)):
-        n = node[i]
-        wrench = (f'{head[n]}"seq":{seq[i]},"t":{t[i]!r},"t_pub":{tp},"frame_id":{frame[n]},'
-                  f'"raw":{_wrench(w[i])},"filtered":{_wrench(wf[i])},"flags":{fj[fl[i]]},'
-                  f'"contact":{"true" if contact[i] else "false"}}}').encode()
-        taxels = None
-        if tax is not None and sat is not None:
-            s_ = ",".join(["true" if x else "false" for x in sat[i]])
-            taxels = (f'{head[n]}"seq":{seq[i]},"t":{t[i]!r},"names":{tnames[n]},'
-                      f'"taxel_v":{_list(tax[i])},"saturated":[{s_}]}}').encode()
-        out.append((n, wrench, taxels))
-    return out
+    """One-off :meth:`PayloadFormatter.rows` (a sink keeps its formatter instead)."""
+    return PayloadFormatter(vehicle, fingers, taxel_names).rows(batch, t_pub)
+
+
+def _esc(text: str) -> str:
+    """Literal text inside a ``%`` template."""
+    return text.replace("%", "%%")
 
 
 def wrench_rows(batch: WrenchBatch, finger_names: Mapping[int, str]) -> list[str]:

@@ -21,7 +21,7 @@ from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from ..zenoh_conf import ZenohSettings
 from .base import Sink
-from .records import zenoh_payloads
+from .records import PayloadFormatter
 
 log = logging.getLogger(__name__)
 CommandHandler = Callable[[dict[str, Any]], dict[str, Any]]
@@ -50,8 +50,9 @@ class ZenohSink(Sink):
                         for f in cfg.fingers}
         self._depth = dec(schema.key_depth(cfg.vehicle))
         self._health = dec(schema.key_health(cfg.vehicle))
-        self._fingers = {f.node: (f.name, f.frame_id) for f in cfg.fingers}
-        self._taxel_names = {f.node: list(f.skin.taxel_names) for f in cfg.fingers}
+        self._fmt = PayloadFormatter(
+            cfg.vehicle, {f.node: (f.name, f.frame_id) for f in cfg.fingers},
+            {f.node: list(f.skin.taxel_names) for f in cfg.fingers} if self._taxels else None)
         self._queryable = self.session.declare_queryable(schema.key_command(cfg.vehicle),
                                                          self._on_query)
         self.published = 0
@@ -60,8 +61,7 @@ class ZenohSink(Sink):
     def on_wrenches(self, batch: WrenchBatch) -> None:
         if len(batch) == 0:
             return
-        rows = zenoh_payloads(batch, self.vehicle, self._fingers,
-                              self._taxel_names if self._taxels else None, time.time())
+        rows = self._fmt.rows(batch, time.time())
         for node, wrench, taxels in rows:
             self._wrench[node].put(wrench)
             if taxels is not None:
