@@ -1,0 +1,687 @@
+"""The batch intake (seaskin_gateway.intake) against real parts.
+
+* Remote: a real python-can-remote server in its own process (the ``can_remote`` fixture);
+  what the intake decodes is compared with what a plain python-can client decodes from
+  the same stream. Byte-level cases (frames cut across reads, PING, CLOSE, masks, 16/64-bit
+  lengths) feed bytes written by can_remote's own server-side WebSocket/protocol classes
+  through an AF_UNIX socketpair, and compare with can_remote's own client-side decoder
+  reading the very same bytes.
+* SocketCAN: this kernel has no CAN/vcan, so real ``struct can_frame``/``canfd_frame``
+  bytes (from python-can's ``build_can_frame`` or packed by hand) travel over an AF_UNIX
+  datagram socketpair, and the result is compared with python-can's own
+  ``capture_message`` on the same datagram. SO_TIMESTAMPNS works on AF_UNIX sockets, so
+  the kernel timestamp path is exercised as well as the no-ancillary fallback.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import can
+import pytest
+from can.interfaces.socketcan import constants as sc
+from can.interfaces.socketcan.socketcan import (
+    RECEIVED_ANCILLARY_BUFFER_SIZE,
+    SocketcanBus,
+    build_can_frame,
+    capture_message,
+)
+from can_remote.protocol import RemoteError, RemoteProtocolBase
+from can_remote.websocket import CLOSE, PING, PONG, TEXT, WebSocket, WebsocketClosed
+from seaskin_gateway.intake import (
+    RecvIntake,
+    RemoteIntake,
+    SocketcanIntake,
+    decode_socketcan,
+    open_intake,
+)
+from support import stop_process
+
+FIELDS = ("timestamp", "arbitration_id", "is_extended_id", "is_remote_frame",
+          "is_error_frame", "is_fd", "bitrate_switch", "error_state_indicator", "dlc",
+          "channel", "is_rx")
+FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+
+
+def fields(m: can.Message, skip: Sequence[str] = ()) -> tuple[Any, ...]:
+    return (*(getattr(m, f) for f in FIELDS if f not in skip), bytes(m.data))
+
+
+def mixed_stream(n: int, seed: int = 7) -> list[can.Message]:
+    """Classic DLC 0..8, standard and extended ids, remote, error and CAN FD frames."""
+    rng = random.Random(seed)
+    out = []
+    for i in range(n):
+        ext = rng.random() < 0.4
+        arb = rng.getrandbits(29 if ext else 11)
+        kind = i % 10
+        if kind == 7:
+            m = can.Message(arbitration_id=arb, is_extended_id=ext, is_remote_frame=True,
+                            dlc=rng.randint(0, 8))
+        elif kind == 8:
+            m = can.Message(arbitration_id=arb, is_extended_id=ext, is_error_frame=True,
+                            data=rng.randbytes(8))
+        elif kind == 9:
+            m = can.Message(arbitration_id=arb, is_extended_id=ext, is_fd=True,
+                            bitrate_switch=rng.random() < 0.5,
+                            error_state_indicator=rng.random() < 0.3,
+                            data=rng.randbytes(rng.choice(FD_LENGTHS)))
+        else:
+            m = can.Message(arbitration_id=arb, is_extended_id=ext,
+                            data=rng.randbytes(rng.randint(0, 8)))
+        out.append(m)
+    return out
+
+
+def drain_n(intake: Any, n: int, deadline_s: float = 30.0,
+            max_frames: int = 2048) -> tuple[list[can.Message], list[int]]:
+    """Drain until n frames; the batch sizes too. Bounded by a deadline."""
+    out: list[can.Message] = []
+    sizes: list[int] = []
+    deadline = time.monotonic() + deadline_s
+    while len(out) < n:
+        assert time.monotonic() < deadline, f"only {len(out)}/{n} frames before the deadline"
+        got = intake.drain(timeout=0.5, max_frames=max_frames)
+        assert len(got) <= max_frames
+        if got:
+            sizes.append(len(got))
+        out += got
+    return out, sizes
+
+
+def recv_n(bus: can.BusABC, n: int, deadline_s: float = 30.0) -> list[can.Message]:
+    out: list[can.Message] = []
+    deadline = time.monotonic() + deadline_s
+    while len(out) < n:
+        assert time.monotonic() < deadline, f"only {len(out)}/{n} frames before the deadline"
+        m = bus.recv(0.5)
+        if m is not None:
+            out.append(m)
+    return out
+
+
+# ------------------------------------------------------------------------ remote, real
+
+
+def test_remote_stream_equals_plain_client(can_remote: Any) -> None:
+    n = 5000
+    sent = mixed_stream(n)
+    with can_remote.bus() as tx, can_remote.bus() as plain, can_remote.bus() as rx:
+        intake = open_intake(rx)
+        assert isinstance(intake, RemoteIntake) and intake.name == "remote-buffered"
+        for m in sent:
+            tx.send(m)
+        reference = recv_n(plain, n)
+        got, sizes = drain_n(intake, n, max_frames=512)
+        assert intake.drain(timeout=0.0) == []  # nothing extra
+        intake.close()
+    assert [fields(m) for m in got] == [fields(m) for m in reference]
+    # and the stream is what was sent (the virtual bus stamps its own time)
+    assert [fields(m, skip=("timestamp", "is_rx")) for m in got] == \
+           [fields(m, skip=("timestamp", "is_rx")) for m in sent]
+    assert {m.is_fd for m in got} == {True, False}
+    assert any(m.is_error_frame for m in got) and any(m.is_remote_frame for m in got)
+    assert max(sizes) > 1, "frames came one per drain: no batching happened"
+
+
+def test_remote_close_then_shutdown(can_remote: Any) -> None:
+    """intake.close() does the closing handshake through its own buffer; bus.shutdown()
+    afterwards is a no-op (python-can's would otherwise read the socket itself)."""
+    with can_remote.bus() as tx:
+        rx = can_remote.bus()
+        intake = open_intake(rx)
+        for m in mixed_stream(300):
+            tx.send(m)
+        drain_n(intake, 1)  # some frames read, more probably buffered or in flight
+        t0 = time.monotonic()
+        intake.close()
+        assert time.monotonic() - t0 < 2.0
+        assert rx._is_shutdown
+        rx.shutdown()  # no error, no hang
+        with pytest.raises(WebsocketClosed):
+            intake.drain(timeout=0.0)
+
+
+def test_remote_idle_times_out(can_remote: Any) -> None:
+    with can_remote.bus() as rx:
+        intake = open_intake(rx)
+        t0 = time.monotonic()
+        assert intake.drain(timeout=0.05) == []
+        assert time.monotonic() - t0 >= 0.045
+        assert intake.drain(timeout=0.0) == []
+        intake.close()
+
+
+def test_remote_set_filters_applied(can_remote: Any) -> None:
+    """Filters given at construction go to the server (in the bus request); filters set
+    later with set_filters() only live in the client, where RemoteBus.recv ignores them.
+    The intake applies them, as BusABC.recv would."""
+    sent = mixed_stream(400)
+    flt = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
+    end_mark = can.Message(arbitration_id=0x1FF, is_extended_id=False)  # matches
+    with can_remote.bus() as tx, can_remote.bus() as plain, can_remote.bus() as rx:
+        plain.set_filters(flt)
+        rx.set_filters(flt)
+        intake = open_intake(rx)
+        for m in [*sent, end_mark]:
+            tx.send(m)
+        want = [m for m in sent if not m.is_extended_id and m.arbitration_id & 0x100]
+        got, _ = drain_n(intake, len(want) + 1)
+        assert len(recv_n(plain, len(sent) + 1)) == len(sent) + 1  # the library's quirk
+        intake.close()
+    assert [fields(m, skip=("timestamp", "is_rx")) for m in got] == \
+           [fields(m, skip=("timestamp", "is_rx")) for m in [*want, end_mark]]
+
+
+# ------------------------------------------------------------- remote, byte level
+
+
+class SocketpairRemoteBus(can.BusABC):
+    """What RemoteIntake reads off can_remote's RemoteBus (``remote_protocol._ws``,
+    ``socket``, the filters, the shut-down flag), over one end of a socketpair instead of
+    a TCP connection whose server would never send a PING or a masked frame."""
+
+    def __init__(self, sock: socket.socket, **kwargs: Any) -> None:
+        ws = WebSocket(None, "can.binary+json.v1", sock=sock)
+        ws.mask = True  # a client masks what it sends
+        self.remote_protocol = RemoteProtocolBase(ws)
+        self.socket = sock
+        super().__init__(channel="socketpair", **kwargs)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.remote_protocol.send_msg(msg)
+
+
+class Wire:
+    """A client intake and can_remote's server-side WebSocket on the other end."""
+
+    def __init__(self, **bus_kwargs: Any) -> None:
+        self.client_sock, self.server_sock = socket.socketpair(socket.AF_UNIX,
+                                                               socket.SOCK_STREAM)
+        self.bus = SocketpairRemoteBus(self.client_sock, **bus_kwargs)
+        self.intake = RemoteIntake(self.bus)
+        self.ws = WebSocket(None, "can.binary+json.v1", sock=self.server_sock)  # unmasked
+        self.server = RemoteProtocolBase(self.ws)
+
+    def close(self) -> None:
+        self.bus.shutdown()
+        for s in (self.client_sock, self.server_sock):
+            s.close()
+
+
+@pytest.fixture
+def wire() -> Iterator[Wire]:
+    w = Wire()
+    yield w
+    w.close()
+
+
+def encode(*writes: Callable[[RemoteProtocolBase], object], masked: bool = False,
+           protocol: str = "can.binary+json.v1") -> list[bytes]:
+    """The exact bytes can_remote's server-side classes write, one item per write."""
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    with a, b:
+        ws = WebSocket(None, protocol, sock=a)
+        ws.mask = masked
+        proto = RemoteProtocolBase(ws)
+        out = []
+        for write in writes:
+            write(proto)
+            out.append(recv_all(b))
+        return out
+
+
+def recv_all(sock: socket.socket) -> bytes:
+    chunks = []
+    while True:
+        try:
+            chunks.append(sock.recv(1 << 20, socket.MSG_DONTWAIT))
+        except BlockingIOError:
+            return b"".join(chunks)
+
+
+def library_decode(blob: bytes) -> list[Any]:
+    """What can_remote's own client decoder makes of ``blob`` (events and Messages)."""
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    with a, b:
+        ws = WebSocket(None, "can.binary+json.v1", sock=b)
+        ws.mask = True
+        proto = RemoteProtocolBase(ws)
+        feeder = threading.Thread(target=a.sendall, args=(blob,))  # may exceed the buffer
+        feeder.start()
+        out = []
+        while (event := proto.recv(0.2)) is not None:
+            out.append(event)
+        feeder.join()
+        return [e for e in out if isinstance(e, can.Message)]
+
+
+def msg_writer(m: can.Message) -> Callable[[RemoteProtocolBase], object]:
+    return lambda p: p.send_msg(m)
+
+
+def test_remote_frames_cut_at_every_byte() -> None:
+    """7-bit and 16-bit lengths, binary and JSON, a classic and an FD frame: split the
+    stream at every byte; the frames completed before the cut come out of the first
+    drain, the rest out of the second, all equal to the library's decode."""
+    fd = can.Message(arbitration_id=0x1ABCDE, is_extended_id=True, is_fd=True,
+                     bitrate_switch=True, data=bytes(range(64)))
+    json_msg = {"timestamp": 12.5, "arbitration_id": 0x123, "is_extended_id": False,
+                "is_remote_frame": False, "is_error_frame": False, "dlc": 8,
+                "data": list(range(8))}
+    parts = encode(msg_writer(can.Message(arbitration_id=0x7FF, is_extended_id=False,
+                                          data=b"\x01\x02\x03", timestamp=1.25)),
+                   lambda p: p.send("message", json_msg),
+                   msg_writer(fd),
+                   lambda p: p.send("bus_response", {"channel_info": "y" * 200}),
+                   msg_writer(can.Message(arbitration_id=5, is_remote_frame=True, dlc=3,
+                                          is_extended_id=False)))
+    assert parts[1][1] & 0x7F == 126 and parts[3][1] & 0x7F == 126  # 16-bit lengths
+    blob = b"".join(parts)
+    reference = library_decode(blob)
+    assert len(reference) == 4
+    ends = [sum(map(len, parts[:i + 1])) for i in range(len(parts))]
+    message_parts = [0, 1, 2, 4]  # parts that carry a frame
+    for cut in range(1, len(blob)):
+        w = Wire()
+        try:
+            w.server_sock.sendall(blob[:cut])
+            first = w.intake.drain(timeout=0.0)
+            w.server_sock.sendall(blob[cut:])
+            second, _ = drain_n(w.intake, len(reference) - len(first), deadline_s=5)
+        finally:
+            w.close()
+        done = sum(1 for p in message_parts if ends[p] <= cut)
+        assert len(first) == done, cut
+        assert [fields(m) for m in first + second] == [fields(m) for m in reference], cut
+
+
+def test_remote_64bit_length_and_masked_frames(wire: Wire) -> None:
+    big_event = lambda p: p.send("noise", "z" * 70000)  # noqa: E731 - ignored, > 65535 bytes
+    stream = mixed_stream(40, seed=3)
+    parts = encode(*(msg_writer(m) for m in stream[:20]), big_event,
+                   *(msg_writer(m) for m in stream[20:]), masked=True)
+    blob = b"".join(parts)
+    assert blob[len(b"".join(parts[:20])) + 1] & 0x7F == 127  # 64-bit length, masked
+    reference = library_decode(blob)
+    assert len(reference) == 40
+    feeder = threading.Thread(target=wire.server_sock.sendall, args=(blob,))
+    feeder.start()
+    got, _ = drain_n(wire.intake, 40, deadline_s=10)
+    feeder.join()
+    assert [fields(m) for m in got] == [fields(m) for m in reference]
+
+
+def test_remote_many_frames_in_one_read(wire: Wire) -> None:
+    stream = mixed_stream(1500, seed=11)
+    blob = b"".join(encode(*(msg_writer(m) for m in stream)))
+    assert len(blob) < 65536
+    reference = library_decode(blob)
+    wire.server_sock.sendall(blob)
+    got = wire.intake.drain(timeout=1.0, max_frames=2048)
+    assert [fields(m) for m in got] == [fields(m) for m in reference]
+    # the max_frames cap: the rest stays buffered, in order
+    wire.server_sock.sendall(blob)
+    sizes = [len(b) for b in (wire.intake.drain(0.0, 400) for _ in range(4))]
+    assert sizes == [400, 400, 400, 300]
+    assert wire.intake.drain(timeout=0.0) == []
+
+
+def test_remote_json_protocol_messages(wire: Wire) -> None:
+    """A server that negotiated ``can.json.v1`` sends frames as JSON events."""
+    stream = [m for m in mixed_stream(60, seed=5) if not m.is_fd]
+    blob = b"".join(encode(*(msg_writer(m) for m in stream), protocol="can.json.v1"))
+    assert blob[0] & 0xF == TEXT
+    reference = library_decode(blob)
+    wire.server_sock.sendall(blob)
+    got, _ = drain_n(wire.intake, len(stream), deadline_s=5)
+    assert [fields(m) for m in got] == [fields(m) for m in reference]
+
+
+def test_remote_ping_is_answered(wire: Wire) -> None:
+    wire.ws.send_frame(PING, b"seaskin")
+    m = can.Message(arbitration_id=0x42, data=b"\x07", is_extended_id=False)
+    wire.server.send_msg(m)
+    got = wire.intake.drain(timeout=1.0)
+    assert [fields(x, skip=("is_rx",)) for x in got] == [fields(m, skip=("is_rx",))]
+    raw = recv_all(wire.server_sock)
+    assert raw[0] == 0x80 | PONG and raw[1] & 0x80, "a masked PONG, as a client sends"
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    with a, b:  # decoded by the library's own frame reader
+        a.sendall(raw)
+        assert WebSocket(None, "x", sock=b).read_frame() == (PONG, bytearray(b"seaskin"))
+
+
+def test_remote_ping_alone_does_not_end_the_wait(wire: Wire) -> None:
+    """A PING (no frame) mid-wait: drain keeps waiting for a frame until its timeout."""
+    wire.ws.send_frame(PING, b"")
+    t0 = time.monotonic()
+    assert wire.intake.drain(timeout=0.05) == []
+    assert time.monotonic() - t0 >= 0.045
+    assert recv_all(wire.server_sock)[0] == 0x80 | PONG
+
+
+def test_remote_close_raises_after_earlier_frames(wire: Wire) -> None:
+    m = can.Message(arbitration_id=0x10, data=b"ok", is_extended_id=False)
+    wire.server.send_msg(m)
+    wire.ws.close(1001, "going away")
+    assert [x.arbitration_id for x in wire.intake.drain(timeout=1.0)] == [0x10]
+    with pytest.raises(WebsocketClosed) as exc:
+        wire.intake.drain(timeout=1.0)
+    assert (exc.value.code, exc.value.reason) == (1001, "going away")
+    with pytest.raises(WebsocketClosed):  # and it stays closed
+        wire.intake.drain(timeout=0.0)
+    # the client answered with a CLOSE, as the library does
+    opcode, data = wire.ws.read_frame()
+    assert opcode == CLOSE and struct.unpack_from(">H", data)[0] == 1001
+
+
+def test_remote_socket_eof_raises_1006(wire: Wire) -> None:
+    wire.server_sock.close()
+    with pytest.raises(WebsocketClosed) as exc:
+        wire.intake.drain(timeout=1.0)
+    assert exc.value.code == 1006
+
+
+def test_remote_error_event_raises_between_frames(wire: Wire) -> None:
+    a = can.Message(arbitration_id=1, is_extended_id=False)
+    b = can.Message(arbitration_id=2, is_extended_id=False)
+    wire.server.send_msg(a)
+    wire.server.send_error("bus off")
+    wire.server.send_msg(b)
+    assert [m.arbitration_id for m in wire.intake.drain(timeout=1.0)] == [1]
+    with pytest.raises(RemoteError, match="bus off"):
+        wire.intake.drain(timeout=1.0)
+    assert [m.arbitration_id for m in wire.intake.drain(timeout=1.0)] == [2]
+
+
+def test_remote_bad_event_is_reported_back(wire: Wire) -> None:
+    """As the library: an event without a 'type' is answered with an error event."""
+    wire.ws.send(json.dumps({"payload": 1}))
+    assert wire.intake.drain(timeout=0.05) == []
+    reply = json.loads(wire.ws.read())
+    assert reply["type"] == "error" and "type" in reply["payload"]
+
+
+# ------------------------------------------------------------------------ socketcan
+
+
+class SocketpairCanBus:
+    """Stand-in for python-can's SocketcanBus, allowed only because SocketCAN cannot run
+    on this machine (no CAN/vcan in the kernel): the attributes SocketcanIntake reads,
+    with python-can's own filter matching."""
+
+    _matches_filters = can.BusABC._matches_filters
+
+    def __init__(self, sock: socket.socket, channel: str = "vcan0",
+                 filters: Any = None, kernel_filtered: bool = False) -> None:
+        self.socket = sock
+        self.channel = channel
+        self._filters = filters or None
+        self._is_filtered = kernel_filtered
+
+
+def can_pair(timestamps: bool = True) -> tuple[socket.socket, socket.socket]:
+    """(writer, reader): AF_UNIX datagrams; the reader stamps them as a CAN_RAW socket
+    does (SO_TIMESTAMPNS, the option SocketcanBus sets)."""
+    w, r = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    if timestamps:
+        r.setsockopt(socket.SOL_SOCKET, sc.SO_TIMESTAMPNS, 1)
+    return w, r
+
+
+def raw_classic(can_id: int, length: int, data: bytes, len8_dlc: int = 0) -> bytes:
+    """``struct can_frame`` packed by hand (16 bytes)."""
+    return struct.pack("=IBBBB8s", can_id, length, 0, 0, len8_dlc, data)
+
+
+def raw_fd(can_id: int, length: int, flags: int, data: bytes) -> bytes:
+    """``struct canfd_frame`` packed by hand (72 bytes)."""
+    return struct.pack("=IBBBB64s", can_id, length, flags, 0, 0, data)
+
+
+def frame_cases() -> list[bytes]:
+    eff, rtr, err = sc.CAN_EFF_FLAG, sc.CAN_RTR_FLAG, sc.CAN_ERR_FLAG
+    built = [build_can_frame(m) for m in mixed_stream(60, seed=13)]
+    by_hand = [
+        raw_classic(0x123, 3, b"abc"),
+        raw_classic(eff | 0x1ABCDEF0, 8, bytes(range(8))),
+        raw_classic(rtr | 0x55, 4, b""),
+        raw_classic(eff | rtr | 0x1FFFFFFF, 0, b""),
+        raw_classic(err | 0x004, 8, b"\x00\x10\x00\x00\x00\x00\x00\x00"),
+        raw_classic(0x7FF, 8, bytes(8), len8_dlc=13),  # DLC 13 with 8 data bytes
+        raw_fd(0x100, 64, sc.CANFD_BRS | sc.CANFD_FDF, bytes(range(64))),
+        raw_fd(eff | 0x0ABCDE, 12, sc.CANFD_ESI | sc.CANFD_FDF, bytes(range(12))),
+        raw_fd(0x200, 13, sc.CANFD_FDF, bytes(range(13))),  # not a valid length: rounds up
+        raw_fd(0x300, 0, 0, b""),
+    ]
+    return built + by_hand
+
+
+@pytest.mark.parametrize("get_channel", [False, True])
+def test_socketcan_decode_equals_capture_message(get_channel: bool) -> None:
+    """Same datagram, same kernel timestamp: peeked for our decoder, then consumed by
+    python-can's capture_message; every field equal."""
+    w, r = can_pair()
+    with w, r:
+        for frame in frame_cases():
+            w.send(frame)
+            peeked = r.recvmsg(sc.CANFD_MTU, RECEIVED_ANCILLARY_BUFFER_SIZE, socket.MSG_PEEK)
+            assert len(peeked[1]) == 1  # the SO_TIMESTAMPNS datum
+            ours = decode_socketcan(*peeked, get_channel)
+            theirs = capture_message(r, get_channel)
+            assert theirs is not None
+            assert fields(ours) == fields(theirs), frame.hex()
+
+
+def test_socketcan_drain_takes_everything_in_one_call() -> None:
+    frames = frame_cases()
+    (w, r), (w2, r2) = can_pair(), can_pair()
+    with w, r, w2, r2:
+        t0 = time.time()
+        for f in frames:
+            w.send(f)
+            w2.send(f)
+        t1 = time.time()
+        intake = SocketcanIntake(SocketpairCanBus(r))
+        got = intake.drain(timeout=1.0)
+        reference = [capture_message(r2) for _ in frames]
+        assert intake.drain(timeout=0.0) == []
+    for m in reference:
+        assert m is not None
+        m.channel = "vcan0"  # what SocketcanBus._recv_internal sets on a bound bus
+    assert [fields(m, skip=("timestamp",)) for m in got] == \
+           [fields(m, skip=("timestamp",)) for m in reference if m is not None]
+    stamps = [m.timestamp for m in got]
+    assert stamps == sorted(stamps) and t0 - 0.001 <= stamps[0] and stamps[-1] <= t1 + 0.001
+    assert {m.is_fd for m in got} == {True, False}
+
+
+def test_socketcan_without_ancillary_uses_wall_clock() -> None:
+    w, r = can_pair(timestamps=False)
+    with w, r:
+        t0 = time.time()
+        w.send(raw_classic(0x1, 1, b"\x01"))
+        got = SocketcanIntake(SocketpairCanBus(r)).drain(timeout=1.0)
+        t1 = time.time()
+    assert len(got) == 1 and t0 <= got[0].timestamp <= t1
+
+
+def test_socketcan_filters_as_busabc_recv() -> None:
+    frames = frame_cases()
+    flt = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
+    w, r = can_pair()
+    with w, r:
+        for f in frames:
+            w.send(f)
+        got = SocketcanIntake(SocketpairCanBus(r, filters=flt)).drain(timeout=1.0)
+        assert got and all(not m.is_extended_id and m.arbitration_id & 0x100 for m in got)
+        want = [m for m in (decode_socketcan(f, [], 0, None, False) for f in frames)
+                if not m.is_extended_id and m.arbitration_id & 0x100]
+        assert [m.arbitration_id for m in got] == [m.arbitration_id for m in want]
+        # filtered in the kernel: the intake takes every frame as it comes
+        for f in frames:
+            w.send(f)
+        bus = SocketpairCanBus(r, filters=flt, kernel_filtered=True)
+        assert len(SocketcanIntake(bus).drain(timeout=1.0)) == len(frames)
+
+
+def test_socketcan_max_frames_and_timeout() -> None:
+    w, r = can_pair()
+    with w, r:
+        intake = SocketcanIntake(SocketpairCanBus(r, channel=""))
+        for i in range(10):
+            w.send(raw_classic(i, 1, bytes([i])))
+        sizes = [len(intake.drain(0.0, 4)) for _ in range(3)]
+        assert sizes == [4, 4, 2]
+        t0 = time.monotonic()
+        assert intake.drain(timeout=0.05) == []
+        assert time.monotonic() - t0 >= 0.045
+
+
+# ------------------------------------------------------------------------ selection
+
+
+def test_open_intake_picks_by_bus_type(can_remote: Any) -> None:
+    with can_remote.bus() as rb:
+        assert open_intake(rb).name == "remote-buffered"
+        assert isinstance(open_intake(rb, kind="recv"), RecvIntake)
+        unknown: Any = "fast"  # a config typo
+        with pytest.raises(ValueError):
+            open_intake(rb, kind=unknown)
+    with can.Bus(interface="virtual", channel="intake-sel") as vb:
+        assert open_intake(vb).name == "recv"
+    # A real SocketcanBus cannot be opened here (no CAN in this kernel): an instance of the
+    # class without its __init__, on a socketpair, is enough to check the dispatch.
+    w, r = can_pair()
+    with w, r:
+        scb = SocketcanBus.__new__(SocketcanBus)
+        scb.socket, scb.channel, scb._filters, scb._is_filtered = r, "vcan0", None, False
+        intake = open_intake(scb)
+        assert intake.name == "socketcan-batch"
+        w.send(raw_classic(0x321, 2, b"hi"))
+        assert [m.arbitration_id for m in intake.drain(timeout=1.0)] == [0x321]
+
+
+def test_open_intake_without_can_remote(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On the ROV python-can-remote is absent: open_intake must still work."""
+    for name in [n for n in sys.modules if n == "can_remote" or n.startswith("can_remote.")]:
+        monkeypatch.setitem(sys.modules, name, None)  # makes `import can_remote…` fail
+    with can.Bus(interface="virtual", channel="intake-noremote") as tx, \
+            can.Bus(interface="virtual", channel="intake-noremote") as rx:
+        intake = open_intake(rx)
+        assert intake.name == "recv"
+        for i in range(5):
+            tx.send(can.Message(arbitration_id=i, is_extended_id=False))
+        assert [m.arbitration_id for m in intake.drain(timeout=1.0)] == list(range(5))
+        assert intake.drain(timeout=0.0) == []
+
+
+# ------------------------------------------------------------------------ benchmark
+
+# A load generator in its own process (so its CPU and GIL stay out of the measurement):
+# n classic 8-byte frames, in ticks of 8 frames per ms (2 skins × 1 kHz × 4 frames) when
+# paced, or as fast as it can.
+SENDER = """
+import sys, time, can
+channel, n, paced = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
+with can.Bus(interface="remote", channel=channel) as tx:
+    sys.stdout.write("ready\\n"); sys.stdout.flush(); sys.stdin.readline()
+    t = time.perf_counter()
+    for i in range(n):
+        tx.send(can.Message(arbitration_id=0x100 + i % 8, is_extended_id=False,
+                            data=i.to_bytes(8, "little")))
+        if paced and i % 8 == 7:
+            t += 0.001
+            time.sleep(max(0.0, t - time.perf_counter()))
+"""
+
+READERS = ("bus.recv", "drain", "drain every 5 ms")
+
+
+@pytest.mark.slow
+def test_benchmark_remote_intake_vs_recv(can_remote: Any) -> None:
+    """Prints CPU µs/frame: plain bus.recv vs RemoteIntake.drain, one server, one run.
+
+    "8 kfps": the sender paces the gateway's rate while the receiver reads; "drain every
+    5 ms" sleeps between drains as a loop with a batch window would. "backlog": every
+    frame is queued before reading starts (the best case for batching).
+    """
+    n = 6000
+    rows = []
+    for scenario in ("8 kfps", "backlog"):
+        for reader in READERS:
+            if scenario == "backlog" and reader == "drain every 5 ms":
+                continue
+            rows.append((scenario, reader, *_bench_one(can_remote, scenario, reader, n)))
+    print()
+    print(f"{'scenario':<8} {'reader':<17} {'CPU µs/frame':>12} {'wall µs/frame':>13} "
+          f"{'frames/call':>11} {'core % at 8 kfps':>16}")
+    for scenario, reader, cpu, wall, per_call in rows:
+        print(f"{scenario:<8} {reader:<17} {cpu:>12.2f} {wall:>13.2f} {per_call:>11.1f} "
+              f"{cpu * 8000 / 1e4:>16.1f}")
+
+
+def _bench_one(can_remote: Any, scenario: str, reader: str,
+               n: int) -> tuple[float, float, float]:
+    with subprocess.Popen(
+            [sys.executable, "-c", SENDER, can_remote.channel, str(n),
+             "1" if scenario == "8 kfps" else "0"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE) as sender:
+        try:
+            return _run_reader(can_remote, sender, scenario, reader, n)
+        finally:
+            stop_process(sender)
+
+
+def _run_reader(can_remote: Any, sender: subprocess.Popen[bytes], scenario: str,
+                reader: str, n: int) -> tuple[float, float, float]:
+    assert sender.stdout is not None and sender.stdin is not None
+    assert sender.stdout.readline() == b"ready\n"
+    with can_remote.bus() as probe, can_remote.bus() as rx:
+        intake = RemoteIntake(rx)
+        sender.stdin.write(b"go\n")
+        sender.stdin.flush()
+        if scenario == "backlog":
+            # the server has forwarded (nearly) all once a sibling client has them all
+            recv_n(probe, n, deadline_s=60)
+        result = _cpu_per_frame(_reader(reader, rx, intake), n)
+        intake.close()
+    assert sender.wait(30) == 0
+    return result
+
+
+def _reader(reader: str, rx: can.BusABC, intake: RemoteIntake) -> Callable[[], int]:
+    if reader == "bus.recv":
+        return lambda: int(rx.recv(1.0) is not None)
+    if reader == "drain":
+        return lambda: len(intake.drain(1.0))
+
+    def paced() -> int:
+        time.sleep(0.005)  # the loop's batch window (pacing, not waiting for an event)
+        return len(intake.drain(1.0))
+
+    return paced
+
+
+def _cpu_per_frame(read: Callable[[], int], n: int) -> tuple[float, float, float]:
+    """(CPU µs/frame of this thread, wall µs/frame, frames per call) reading n frames."""
+    cpu, wall = time.thread_time(), time.perf_counter()
+    got = calls = 0
+    deadline = time.monotonic() + 60
+    while got < n:
+        assert time.monotonic() < deadline, f"only {got}/{n} frames before the deadline"
+        k = read()
+        got += k
+        calls += bool(k)
+    return ((time.thread_time() - cpu) / n * 1e6, (time.perf_counter() - wall) / n * 1e6,
+            n / max(calls, 1))
