@@ -100,7 +100,7 @@ class GatewayService:
             eng.pipeline.push_depth(depth)
             for s in self.sinks:
                 s.on_depth(depth)
-        samples = eng.assembler.take_arrays()
+        samples = eng.assembler.take_arrays(by_node=True)
         if len(samples) == 0:
             return
         batch = eng.pipeline.process(samples)

@@ -49,11 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for i in range(n):
             due = t0 + i * period
-            while True:
-                d = due - time.monotonic()
-                if d <= 0:
-                    break
-                time.sleep(d if d > 2e-4 else 0)
+            d = due - time.monotonic()
+            if d > 0:  # sleep, never spin: a spinning sender would take a core from the
+                time.sleep(d)  # processes under test (latency counts from the real send)
             row = msgs[i]
             for node in range(a.nodes):
                 for k in range(4):

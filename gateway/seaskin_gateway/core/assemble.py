@@ -448,22 +448,26 @@ class Assembler:
     def take_samples(self) -> list[Sample]:
         return list(self.take_arrays().samples())
 
-    def take_arrays(self) -> SampleArrays:
-        """Completed samples since the last take, in completion (arrival) order."""
+    def take_arrays(self, *, by_node: bool = False) -> SampleArrays:
+        """Completed samples since the last take, in completion (arrival) order; with
+        ``by_node``, grouped by node (completion order within each), which spares the
+        pipeline a permutation (the live loop: its sinks publish per finger)."""
         blocks = self._blocks
-        if self._rows:
-            rows = self._rows
-            n = len(rows)
-            blocks.append((np.fromiter((r[0] for r in rows), np.int64, n), SampleArrays(
-                np.fromiter((r[1] for r in rows), np.int64, n),
-                np.fromiter((r[2] for r in rows), np.int64, n),
-                np.fromiter((r[3] for r in rows), np.float64, n),
-                np.array([r[4] for r in rows], np.int64).reshape(n, CHANNELS_PER_NODE),
-                np.array([r[5] for r in rows], bool).reshape(n, CHANNELS_PER_NODE))))
+        rows = self._rows
+        if not blocks:  # frame-by-frame rows only (push_batch makes them node by node)
+            if not rows:
+                return SampleArrays.empty()
+            if len(rows) > 1:
+                rows.sort(key=lambda r: r[0])  # completion order (nearly sorted: cheap)
+                if by_node:
+                    rows.sort(key=lambda r: r[1])  # stable: completion order within a node
+            self._rows = []
+            return _rows_to_arrays(rows)
+        if rows:
+            blocks.append((np.fromiter((r[0] for r in rows), np.int64, len(rows)),
+                           _rows_to_arrays(rows)))
             self._rows = []
         self._blocks = []
-        if not blocks:
-            return SampleArrays.empty()
         if len(blocks) == 1:
             keys, out = blocks[0]
         else:
@@ -471,6 +475,8 @@ class Assembler:
             out = concat_samples([b for _, b in blocks])
         if keys.shape[0] > 1 and not (np.diff(keys) > 0).all():
             out = out.select(np.argsort(keys, kind="stable"))
+        if by_node and len(out) > 1:
+            out = out.select(np.argsort(out.node, kind="stable"))
         return out
 
     def take_depth(self) -> list[DepthReading]:
@@ -542,6 +548,16 @@ def read_samples(path: str | Path, icd: Icd | None = None, *, window: int = 4,
     parts.append(asm.take_arrays())
     return LogSamples(concat_samples(parts), DepthArrays.from_readings(asm.take_depth()),
                       asm.take_status(), asm.counters(), str(path))
+
+
+def _rows_to_arrays(rows: list[tuple[int, int, int, float, list[int], list[bool]]],
+                    ) -> SampleArrays:
+    n = len(rows)
+    return SampleArrays(np.fromiter((r[1] for r in rows), np.int64, n),
+                        np.fromiter((r[2] for r in rows), np.int64, n),
+                        np.fromiter((r[3] for r in rows), np.float64, n),
+                        np.array([r[4] for r in rows], np.int64).reshape(n, CHANNELS_PER_NODE),
+                        np.array([r[5] for r in rows], bool).reshape(n, CHANNELS_PER_NODE))
 
 
 def concat_samples(parts: list[SampleArrays]) -> SampleArrays:

@@ -21,6 +21,7 @@ import numpy.typing as npt
 from .gateway_config import FilterConfig
 
 FloatArray = npt.NDArray[np.float64]
+_SMALL = 4  # rows
 
 
 class WrenchFilter(Protocol):
@@ -52,9 +53,15 @@ class MovingAverage:
             return x.copy()
         h = self._hist.shape[0]
         full = np.concatenate([self._hist, x]) if h else x
-        if x.shape[0] == 1:  # a live turn: the history holds at most n − 1 rows
+        m = x.shape[0]
+        if m <= _SMALL:  # a live turn: a window sum per new row beats the cumsum's calls
+            out = np.empty_like(x)
+            for i in range(m):
+                end = h + i + 1
+                lo = max(0, end - self.n)
+                out[i] = np.add.reduce(full[lo:end], axis=0) / (end - lo)
             self._hist = full[-(self.n - 1):] if self.n > 1 else full[:0]
-            return np.asarray(np.add.reduce(full, axis=0, keepdims=True) / full.shape[0])
+            return out
         c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(full, axis=0)])
         end = np.arange(h + 1, h + 1 + x.shape[0])
         start = np.maximum(0, end - self.n)
