@@ -57,9 +57,9 @@ class MovingAverage:
         if m <= _SMALL:  # a live turn: a window sum per new row beats the cumsum's calls
             out = np.empty_like(x)
             for i in range(m):
-                end = h + i + 1
-                lo = max(0, end - self.n)
-                out[i] = np.add.reduce(full[lo:end], axis=0) / (end - lo)
+                stop = h + i + 1
+                first = max(0, stop - self.n)
+                out[i] = np.add.reduce(full[first:stop], axis=0) / (stop - first)
             self._hist = full[-(self.n - 1):] if self.n > 1 else full[:0]
             return out
         c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(full, axis=0)])
