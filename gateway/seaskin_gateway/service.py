@@ -55,30 +55,32 @@ class GatewayService:
         self._bus_offset = 0.0  # bus clock − wall clock, from the latest frame
         self.published = 0
         self.send_errors = 0
+        self.intake: Any = None  # set by run()
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        """Turns until ``stop``: take every frame readable now (the intake reads them in
+        as few calls as the interface allows), process them, do the periodic work.
+        With ``[bus] batch_s``, a turn waits that long after its first frame."""
+        from .intake import IntakeKind, open_intake
+
         end = None if not duration_s else time.monotonic() + duration_s
-        recv = self.bus.recv
+        kind: IntakeKind = "recv" if self.cfg.bus.intake == "recv" else "auto"
+        intake = self.intake = open_intake(self.bus, kind=kind)
+        log.info("bus intake: %s", intake.name)
         batch_s = self.cfg.bus.batch_s
-        while not stop.is_set() and (end is None or time.monotonic() < end):
-            msg = recv(timeout=0.02)
-            msgs = []
-            if msg is not None:
-                msgs.append(msg)
-                until = time.monotonic() + batch_s
-                for _ in range(_MAX_BATCH - 1):
-                    wait = until - time.monotonic() if batch_s else 0.0
-                    if batch_s and wait <= 0:
-                        break  # the batch is due: never hold frames longer than batch_s
-                    m = recv(timeout=max(0.0, wait))
-                    if m is None:
-                        break
-                    msgs.append(m)
-            with self.lock:
-                if msgs:
-                    self.process(msgs)
-                self.periodic(time.monotonic())
+        try:
+            while not stop.is_set() and (end is None or time.monotonic() < end):
+                msgs = intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
+                if msgs and batch_s:
+                    time.sleep(batch_s)  # never hold a frame longer than batch_s
+                    msgs += intake.drain(timeout=0.0, max_frames=_MAX_BATCH - len(msgs))
+                with self.lock:
+                    if msgs:
+                        self.process(msgs)
+                    self.periodic(time.monotonic())
+        finally:
+            intake.close()
 
     def process(self, msgs: Sequence[Any]) -> None:
         eng = self.engine

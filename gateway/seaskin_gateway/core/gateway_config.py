@@ -32,6 +32,7 @@ class BusConfig:
     window: int = 4  # reordering window, samples
     gap_s: float = 0.1  # a silence this long resets a node's pending samples
     batch_s: float = 0.0  # after a frame, keep collecting this long before processing
+    intake: str = "auto"  # "auto": batch reads where the interface allows; "recv": per frame
 
 
 @dataclass(frozen=True)
@@ -202,7 +203,8 @@ def config_from_section(sec: Section) -> GatewayConfig:
                     receive_own_messages=b.get("receive_own_messages", bool, False),
                     window=b.get("window", int, 4, min=1, max=64),
                     gap_s=b.get("gap_s", float, 0.1, min=0.001),
-                    batch_s=b.get("batch_s", float, 0.0, min=0.0, max=0.1))
+                    batch_s=b.get("batch_s", float, 0.0, min=0.0, max=0.1),
+                    intake=b.get("intake", str, "auto", choices=("auto", "recv")))
     b.done()
 
     fingers: list[FingerConfig] = []

@@ -218,15 +218,19 @@ class Pipeline:
     def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
                sat: npt.NDArray[np.bool_], depth_pa: FloatArray,
                bad: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
-        mask = sat.any(axis=1) * _B_SAT
-        mask |= (np.abs(w) > self._limits).any(axis=1) * _B_OVERLOAD
-        mask |= gaps * _B_STALE
-        mask |= b.unsettled * _B_UNSETTLED
-        mask |= np.isnan(depth_pa) * _B_DEPTH
-        mask |= bad * _B_FAULT
-        mask |= b.contact * _B_CONTACT
+        conds = [sat.any(axis=1), (np.abs(w) > self._limits).any(axis=1), gaps, b.unsettled,
+                 np.isnan(depth_pa), bad, b.contact]
+        bits: tuple[np.int64, ...] = _CONDITION_BITS
         if self._ood is not None:
-            mask |= (self._ood.distance(b.taxel_v) > self._ood.threshold) * _B_OOD
+            conds.append(self._ood.distance(b.taxel_v) > self._ood.threshold)
+            bits = (*bits, _B_OOD)
+        if w.shape[0] <= _SMALL_FLAGS:  # combine in plain ints: fewer numpy calls
+            cols = [c.tolist() for c in conds]
+            return np.array([sum(bit for bit, c in zip(bits, row, strict=True) if c)
+                             for row in zip(*cols, strict=True)], dtype=np.int64)
+        mask = np.zeros(w.shape[0], np.int64)
+        for bit, c in zip(bits, conds, strict=True):
+            mask |= c * bit
         return mask
 
     # -- commands and state ------------------------------------------------------------
@@ -266,6 +270,8 @@ _B_DEPTH = np.int64(BIT[Flag.DEPTH_UNKNOWN])
 _B_FAULT = np.int64(BIT[Flag.SENSOR_FAULT])
 _B_CONTACT = np.int64(BIT[Flag.CONTACT])
 _B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
+_CONDITION_BITS = (_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT, _B_CONTACT)
+_SMALL_FLAGS = 8  # rows
 
 
 def _segments(fi: npt.NDArray[np.int64],
