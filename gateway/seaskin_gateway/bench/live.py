@@ -46,6 +46,8 @@ class LiveFigures:
     transport_cpu_share: float  # a bare python-can receiver thread, same frames (whole run)
     rss_mb: float
     peak_rss_mb: float
+    harness_cpu_share: float = float("nan")  # server + pacer + router + subscriber, in cores
+    cores: int = 1
 
 
 def _free_port() -> int:
@@ -234,9 +236,12 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             pacer = _pacer(channel, nodes, rate, seconds, out)
             procs.append(pacer)
             _wait_line(pacer, "pacer: streaming", 120)
+            others = (srv.pid, rtr.pid, pacer.pid)
             cpu0, w0 = _cpu_s(gw.pid), time.monotonic()
+            h0 = sum(_cpu_s(pid) for pid in others) + time.process_time()
             _wait_line(pacer, "pacer: done", seconds * 3 + 60)
             cpu1, w1 = _cpu_s(gw.pid), time.monotonic()
+            h1 = sum(_cpu_s(pid) for pid in others) + time.process_time()
             rss, hwm = _mem_mb(gw.pid)
             deadline = time.monotonic() + 5
             while time.monotonic() < deadline:  # let in-flight wrenches arrive
@@ -268,4 +273,5 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        gateway_received=g_ok.size / max(1.0, n_total),
                        cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
                        transport_cpu_share=t_cpu, rss_mb=rss,
-                       peak_rss_mb=hwm)
+                       peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / max(1e-9, w1 - w0),
+                       cores=len(os.sched_getaffinity(0)))

@@ -111,6 +111,8 @@ def run(args: argparse.Namespace) -> int:
                      "python-can remote, not the gateway, sets the latency on this machine")
             _say(f"  gateway CPU {100 * lv.cpu_share:.0f} % of one core (target < 25 %); a bare "
                  f"remote receiver of the same frames: {100 * lv.transport_cpu_share:.0f} %")
+            _say(f"  the test harness itself (remote server, sender, Zenoh router, subscriber) "
+                 f"took {lv.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
             _say(f"  gateway resident memory {lv.rss_mb:.0f} MB, peak {lv.peak_rss_mb:.0f} MB "
                  "(target < 150 MB)")
     return 0
