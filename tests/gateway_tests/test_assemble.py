@@ -143,3 +143,27 @@ def test_read_samples_from_log(tmp_path: Path, suffix: str) -> None:
     want = np.array([s.counts[(1, i)] for i in range(400)])
     assert np.array_equal(n1.counts, want)
     assert np.allclose(n1.t, [s.t[(1, i)] for i in range(400)], atol=2e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(-(1 << 23), (1 << 23) - 1), min_size=8, max_size=8),
+       st.lists(st.booleans(), min_size=8, max_size=8), st.integers(0, 255),
+       st.integers(0, 7))
+def test_frame_path_decodes_like_the_icd(counts: list[int], sat: list[bool], seq: int,
+                                         node: int) -> None:
+    """The per-frame hot path (plain shifts and masks) equals Icd.decode_taxel, at the
+    int24 extremes and with saturation bits."""
+    icd = load_icd()
+    frames = icd.encode_sample(node, seq, counts, sat)
+    asm = Assembler(icd)
+    for fid, data in frames:
+        asm.push(fid, data, 5.0)
+    (s,) = asm.take_samples()
+    want_c, want_s = [], []
+    for fid, data in frames:
+        f = icd.decode_taxel(fid, data, 5.0)
+        want_c.extend(f.counts)
+        want_s.extend(f.saturated)
+    assert (s.node, s.seq) == (node, seq)
+    assert list(s.counts) == want_c == counts
+    assert list(s.saturated) == want_s == sat

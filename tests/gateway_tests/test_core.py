@@ -196,6 +196,9 @@ def _pipeline(tmp_path: Path) -> Pipeline:
                     lambda img: np.tile(img.reshape(img.shape[0], -1).sum(axis=1, keepdims=True)
                                         * 100, (1, 4)).astype(np.float64))
     pipe.push_depth([DepthReading(0, 101_325, 10.0, False, 49.0)])
+    pipe.push_status([SkinStatus(1, 1000, 500, 3, SkinError.NONE, 49.0),
+                      SkinStatus(1, 4000, 500, 3, SkinError.BROWN_OUT, 52.0),
+                      SkinStatus(1, 5000, 500, 3, SkinError.NONE, 52.5)])
     return pipe
 
 
@@ -211,8 +214,18 @@ def test_live_turns_equal_one_batch(tmp_path: Path, turn: int) -> None:
     s = _stream()
     whole = _pipeline(tmp_path).process(s)
     pipe = _pipeline(tmp_path)
+    small = pipe._process_small
+    calls: list[int] = []
+
+    def counted(samples: SampleArrays, segs: list[tuple[int, int, int]]):
+        calls.append(len(samples))
+        return small(samples, segs)
+
+    pipe._process_small = counted
     parts = [pipe.process(s.select(np.arange(i, min(len(s), i + turn))))
              for i in range(0, len(s), turn)]
+    if turn <= 2:  # each finger's rows contiguous: the plain-float path took the turns
+        assert sum(calls) > 0.8 * len(s)
     assert sum(len(p) for p in parts) == len(s)
     got = {k: np.concatenate([getattr(p, k) for p in parts]) for k in
            ("node", "seq", "t", "flags", "contact", "saturated", "taxel_v", "wrench",
@@ -228,3 +241,4 @@ def test_live_turns_equal_one_batch(tmp_path: Path, turn: int) -> None:
     f = [set(names(int(m))) for m in whole.flags]
     assert any("contact" in x for x in f) and any("stale" in x for x in f)
     assert any("saturated" in x for x in f) and any("overload" in x for x in f)
+    assert any("sensor_fault" in x for x in f) and "sensor_fault" not in f[-1]

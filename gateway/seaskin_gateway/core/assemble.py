@@ -218,12 +218,15 @@ class Assembler:
         self._c.frames += 1
         self._key += 1
         icd = self.icd
-        tf = None if is_extended else icd.taxel_fields.get(frame_id)
-        if tf is not None and len(data) == tf[2]:  # the hot path: a well-formed TAXEL frame
+        tb = None if is_extended else icd.taxel_bits.get(frame_id)
+        if tb is not None and len(data) == tb[2]:  # the hot path: a well-formed TAXEL frame
             raw = int.from_bytes(data, "little")
-            node, part, _, f_seq, f_a, f_b, f_sa, f_sb = tf
-            self._taxel(node, part, f_seq.extract(raw), f_a.extract(raw), f_b.extract(raw),
-                        f_sa.extract(raw) != 0, f_sb.extract(raw) != 0, timestamp, self._key)
+            node, part, _, s_sh, s_m, a_sh, a_m, a_sg, b_sh, b_m, b_sg, sa_sh, sb_sh = tb
+            a = (raw >> a_sh) & a_m
+            b = (raw >> b_sh) & b_m
+            self._taxel(node, part, (raw >> s_sh) & s_m, a - ((a & a_sg) << 1),
+                        b - ((b & b_sg) << 1), (raw >> sa_sh) & 1 == 1, (raw >> sb_sh) & 1 == 1,
+                        timestamp, self._key)
             return
         kind = None if is_extended else icd.kind(frame_id)
         if kind is None:

@@ -28,11 +28,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from .contact import frozen_mask, hysteresis, load_ratio, thresholds
+from .contact import (
+    frozen_mask,
+    frozen_rows,
+    hysteresis,
+    hysteresis_rows,
+    load_ratio,
+    thresholds,
+)
 from .gateway_config import BaselineConfig
 
 FloatArray = npt.NDArray[np.float64]
@@ -40,6 +48,15 @@ BoolArray = npt.NDArray[np.bool_]
 
 _MAX_DT = 0.1  # a longer sample interval (a gap) adds no drift weight beyond this
 _SMALL = 16  # samples: below this, per-sample bookkeeping is done with plain floats
+
+
+def _free_dt(t: list[float], frozen: list[bool], prev_t: float) -> float:
+    """Drift weight time: the sample intervals (each at most _MAX_DT) of free samples."""
+    total = 0.0
+    for i, fz in enumerate(frozen):
+        if not fz:
+            total += min(_MAX_DT, max(0.0, t[i] - (t[i - 1] if i else prev_t)))
+    return total
 
 
 @dataclass(frozen=True)
@@ -65,6 +82,7 @@ class Baseline:
         self.v0: FloatArray | None = None
         self.sigma = np.zeros(n_taxels)
         self.theta = thresholds(self.sigma, self.cfg.contact_on_v, self.cfg.contact_sigma)
+        self._theta_list: list[float] = self.theta.tolist()
         self.contact = False
         self.ratio = 0.0
         self.last_contact_t = -math.inf
@@ -72,7 +90,7 @@ class Baseline:
         self.tares = 0
         self._buf: list[FloatArray] = []
         self._buf_t: list[FloatArray] = []
-        self._recent: list[tuple[FloatArray, FloatArray]] = []  # free samples (t, V)
+        self._recent: list[tuple[Any, Any]] = []  # free samples (t, V): arrays or lists
         self._bins: dict[int, FloatArray] = {}
         self._bin: int | None = None
 
@@ -142,6 +160,7 @@ class Baseline:
         self.v0 = np.asarray(v0, dtype=np.float64)
         self.sigma = np.asarray(sigma, dtype=np.float64)
         self.theta = thresholds(self.sigma, self.cfg.contact_on_v, self.cfg.contact_sigma)
+        self._theta_list = self.theta.tolist()
         self._buf, self._buf_t = [], []
 
     def _bin_of(self, pressure_pa: float) -> int:
@@ -151,14 +170,7 @@ class Baseline:
                  ) -> BaselineOut:
         cfg = self.cfg
         assert self.v0 is not None
-        p0 = float(p[0])
-        if math.isfinite(p0):
-            b = self._bin_of(p0)
-            if b != self._bin:
-                stored = self._bins.get(b)
-                if stored is not None and not self.contact:
-                    self.v0 = stored.copy()
-                self._bin = b
+        self._enter_bin(float(p[0]))
         v0 = self.v0
         dev = v - v0
         ratio = load_ratio(dev, self.theta)
@@ -168,11 +180,8 @@ class Baseline:
         prev_t = self.last_t if self.last_t is not None else float(t[0])
         n = t.shape[0]
         if n <= _SMALL:  # plain floats: a live turn holds a sample or two
-            ts, fz = t.tolist(), frozen.tolist()
-            dt_free = 0.0
-            for i in range(n):
-                if not fz[i]:
-                    dt_free += min(_MAX_DT, max(0.0, ts[i] - (ts[i - 1] if i else prev_t)))
+            fz = frozen.tolist()
+            dt_free = _free_dt(t.tolist(), fz, prev_t)
             n_free = n - sum(fz)
             all_free = n_free == n
         else:
@@ -195,7 +204,52 @@ class Baseline:
         self.last_t = float(t[-1])
         return BaselineOut(dev, np.repeat(v0[None, :], n, axis=0), contact, tr.copy(), ratio)
 
-    def _remember(self, t: FloatArray, v: FloatArray) -> None:
+    def settled_rows(self, t: list[float], v: list[list[float]], p: list[float],
+                     tr: list[bool]) -> tuple[list[list[float]], list[float], list[bool]]:
+        """:meth:`update` for a few samples once settled, in plain floats (the live loop's
+        turns): the same arithmetic as the array path, one V₀ for the call. Returns
+        (Ṽ rows, the V₀ used, contact per sample); samples in a transient are the ones
+        flagged ``baseline_unsettled``, as on the array path."""
+        cfg = self.cfg
+        assert self.v0 is not None
+        self._enter_bin(p[0])
+        v0 = self.v0.tolist()
+        theta = self._theta_list
+        dev = [[x - b for x, b in zip(row, v0, strict=True)] for row in v]
+        ratio = [max([abs(x) / th for x, th in zip(r, theta, strict=True)]) for r in dev]
+        contact = hysteresis_rows(ratio, cfg.contact_off_ratio, self.contact)
+        frozen, self.last_contact_t = frozen_rows(t, contact, self.last_contact_t,
+                                                  cfg.release_s)
+        prev_t = self.last_t if self.last_t is not None else t[0]
+        free = [i for i, fz in enumerate(frozen) if not fz]
+        if free:
+            vf = [v[i] for i in free]
+            in_transient = any(tr[i] for i in free)
+            tau = cfg.transient_tau_s if in_transient else cfg.drift_tau_s
+            w = 1.0 - math.exp(-_free_dt(t, frozen, prev_t) / tau)
+            k = len(free)
+            self.v0 = np.array([b + w * (sum(col) / k - b)
+                                for b, col in zip(v0, zip(*vf, strict=True), strict=True)])
+            self._remember([t[i] for i in free], vf)
+            if not in_transient and self._bin is not None:
+                self._bins[self._bin] = self.v0
+        self.contact = contact[-1]
+        self.ratio = ratio[-1]
+        self.last_t = t[-1]
+        return dev, v0, contact
+
+    def _enter_bin(self, p0: float) -> None:
+        """Entering a pressure bin seen before (unloaded) restores its baseline."""
+        if math.isfinite(p0):
+            b = self._bin_of(p0)
+            if b != self._bin:
+                stored = self._bins.get(b)
+                if stored is not None and not self.contact:
+                    self.v0 = stored.copy()
+                self._bin = b
+
+    def _remember(self, t: FloatArray | list[float], v: FloatArray | list[list[float]],
+                  ) -> None:
         self._recent.append((t, v))
         newest = float(t[-1])
         while self._recent and float(self._recent[0][0][-1]) < newest - self.cfg.tare_s:

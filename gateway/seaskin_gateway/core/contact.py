@@ -37,12 +37,7 @@ def hysteresis(ratio: FloatArray, off_ratio: float, start: bool) -> BoolArray:
     """Contact per sample: on above 1, off below ``off_ratio``, else the previous state."""
     n = ratio.shape[0]
     if n <= _SMALL:  # a live turn: a loop over plain floats is cheaper than numpy's calls
-        states: list[bool] = []
-        on = start
-        for r in ratio.tolist():
-            on = True if r > 1.0 else False if r < off_ratio else on
-            states.append(on)
-        return np.array(states, dtype=bool)
+        return np.array(hysteresis_rows(ratio.tolist(), off_ratio, start), dtype=bool)
     state = np.full(n, -1, dtype=np.int8)
     state[ratio < off_ratio] = 0
     state[ratio > 1.0] = 1
@@ -61,15 +56,32 @@ def frozen_mask(t: FloatArray, contact: BoolArray, last_contact_t: float,
     """
     n = t.shape[0]
     if n <= _SMALL:
-        last_c = last_contact_t
-        held: list[bool] = []
-        for ti, ci in zip(t.tolist(), contact.tolist(), strict=True):
-            if ci:
-                last_c = max(last_c, ti)
-            held.append(ci or ti - last_c < release_s)
+        held, last_c = frozen_rows(t.tolist(), contact.tolist(), last_contact_t, release_s)
         return np.array(held, dtype=bool), last_c
     ct = np.where(contact, t, -np.inf)
     last = np.maximum.accumulate(np.concatenate([[last_contact_t], ct]))[1:] if n else ct
     frozen = contact | (t - last < release_s)
     new_last = float(last[-1]) if n else last_contact_t
     return np.asarray(frozen), new_last
+
+
+def hysteresis_rows(ratio: list[float], off_ratio: float, start: bool) -> list[bool]:
+    """:func:`hysteresis` over plain floats (a few samples)."""
+    states: list[bool] = []
+    on = start
+    for r in ratio:
+        on = True if r > 1.0 else False if r < off_ratio else on
+        states.append(on)
+    return states
+
+
+def frozen_rows(t: list[float], contact: list[bool], last_contact_t: float,
+                release_s: float) -> tuple[list[bool], float]:
+    """:func:`frozen_mask` over plain values (a few samples)."""
+    last = last_contact_t
+    held: list[bool] = []
+    for ti, ci in zip(t, contact, strict=True):
+        if ci:
+            last = max(last, ti)
+        held.append(ci or ti - last < release_s)
+    return held, last

@@ -143,6 +143,19 @@ class Icd:
             for fid, (node, part) in self.taxel.items()
         }
 
+        # The same as plain integers for the live loop's per-frame decode: per TAXEL id
+        # (node, part, DLC, seq shift, seq mask, then shift, mask and sign bit for a and b,
+        # then the shifts of the two 1-bit saturation flags).
+        self.taxel_bits: dict[int, tuple[int, ...]] = {}
+        for fid, (node, part, dlc, f_seq, f_a, f_b, f_sa, f_sb) in self.taxel_fields.items():
+            if f_sa.length != 1 or f_sb.length != 1 or f_seq.signed:
+                continue  # an unusual layout: decode_taxel's general path handles it
+            self.taxel_bits[fid] = (
+                node, part, dlc, f_seq.start, f_seq.mask,
+                f_a.start, f_a.mask, (1 << (f_a.length - 1)) if f_a.signed else 0,
+                f_b.start, f_b.mask, (1 << (f_b.length - 1)) if f_b.signed else 0,
+                f_sa.start, f_sb.start)
+
     def _check(self) -> None:
         nodes = {n for n, _ in self.taxel_id}
         if not nodes:
