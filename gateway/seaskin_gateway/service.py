@@ -274,6 +274,13 @@ class GatewayService:
         return bool(reply["ok"]), str(reply["reason"])
 
     def close(self) -> None:
+        """Stop: samples still incomplete are given up and counted as dropped (so the
+        final counters account for every frame), then every sink is closed (flushed)."""
+        with self.lock:
+            pending = self.engine.assembler.pending()
+            self.engine.assembler.flush()
+        if pending:
+            log.info("stopping: %d incomplete samples counted as dropped", pending)
         for s in self.sinks:
             try:
                 s.close()

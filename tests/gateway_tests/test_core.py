@@ -242,3 +242,26 @@ def test_live_turns_equal_one_batch(tmp_path: Path, turn: int) -> None:
     assert any("contact" in x for x in f) and any("stale" in x for x in f)
     assert any("saturated" in x for x in f) and any("overload" in x for x in f)
     assert any("sensor_fault" in x for x in f) and "sensor_fault" not in f[-1]
+
+
+def test_service_close_counts_pending_samples_as_dropped(tmp_path: Path) -> None:
+    """Stopping the gateway accounts for every frame: a sample still incomplete at the
+    stop is counted as dropped, not forgotten."""
+    import can
+    from seaskin_gateway.core.assemble import Assembler
+    from seaskin_gateway.core.framebatch import BatchDecoder
+    from seaskin_gateway.core.icd import load_icd
+    from seaskin_gateway.engine import Engine
+    from seaskin_gateway.service import GatewayService
+
+    pipe = _pipeline(tmp_path)
+    icd = load_icd()
+    eng = Engine(pipe.cfg, icd, None, pipe, Assembler(icd), BatchDecoder(icd))  # type: ignore[arg-type]
+    svc = GatewayService(eng, None, [])
+    frames = icd.encode_sample(0, 7, list(range(8))) + icd.encode_sample(1, 7, list(range(8)))
+    msgs = [can.Message(arbitration_id=fid, data=data, timestamp=10.0 + i * 1e-4,
+                        is_extended_id=False) for i, (fid, data) in enumerate(frames[:6])]
+    svc.process(msgs)  # node 0 complete, node 1 two parts of four
+    assert svc.counters()["samples"] == 1 and svc.counters()["dropped"] == 0
+    svc.close()
+    assert svc.counters()["dropped"] == 1

@@ -123,8 +123,9 @@ def test_one_hour_dive_at_max_speed(tmp_path: Path, can_remote) -> None:
           f"{max(s[2] for s in samples)}), {n} readings; whole soak "
           f"{time.monotonic() - t_begin:.0f} s")
     assert final["samples"] == complete, "samples complete on the bus were lost"
-    # A sample still pending when the gateway stops is not counted (run does not flush
-    # its assembler at shutdown): at most a window's worth per node.
+    # A sample still pending when the gateway stops is counted as dropped (the service
+    # flushes its assembler at shutdown); frames still unread in the socket at the stop
+    # are in neither count.
     assert 0 <= seen["partial"] - final["dropped"] <= 2 * 4
     assert final["unknown_ids"] == truth["unknown_ids"] == seen["unknown_ids"]
     assert final["bad_frames"] == truth["bad_frames"] == seen["bad_frames"]
