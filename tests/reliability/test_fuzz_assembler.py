@@ -261,11 +261,11 @@ def _frames(specs: list[tuple[int, int, list[int], tuple[int, ...], float]]) -> 
     return out
 
 
-@pytest.mark.xfail(strict=True, reason="a node that reboots faster than gap_s and restarts "
-                   "its seq on a pending one gets its old and new parts mixed; the assembler "
-                   "should reset the node when a SKIN_STATUS uptime goes backwards (see "
-                   "docs/reliability.md, hooks)")
 def test_fast_reboot_with_seq_collision_is_not_mixed() -> None:
+    """Found by this fuzzer (session 1, a strict xfail until session 2): a node that
+    reboots faster than gap_s and restarts its seq on a pending one got its old and new
+    parts mixed. Every SKIN_STATUS now says when its node booted (time − uptime); parts
+    started before that are dropped and counted."""
     old = [100 + c for c in range(8)]
     new = [5000 + c for c in range(8)]
     msgs = _frames([(0, 0, old, (0, 1, 2, 3), 0.0), (0, 1, old, (0, 1), 0.002)])
@@ -273,9 +273,49 @@ def test_fast_reboot_with_seq_collision_is_not_mixed() -> None:
     msgs.append(can.Message(arbitration_id=fid, data=data, timestamp=0.004,
                             is_extended_id=False))
     msgs += _frames([(0, 1, new, (0, 1, 2, 3), 0.006)])
-    asm = _live(msgs)
-    for s in asm.take_samples():
-        assert len({c // 1000 for c in s.counts}) == 1, f"seq {s.seq} mixed: {s.counts}"
+    for asm in (_live(msgs), _batched(msgs, 5)):
+        out = asm.take_samples()
+        for s in out:
+            assert len({c // 1000 for c in s.counts}) == 1, f"seq {s.seq} mixed: {s.counts}"
+        assert [(s.seq, s.counts[0]) for s in out] == [(0, 100), (1, 5000)]
+        assert asm.counters().dropped == 1  # the old life's half sample
+
+
+def test_new_life_frames_before_the_boot_status_are_kept() -> None:
+    """The other side of the reboot rule: a rebooted node's first TAXEL frames may reach
+    the bus before its SKIN_STATUS (a swap); they started after its boot and are kept,
+    while its old life's pending parts are dropped."""
+    old = [100 + c for c in range(8)]
+    new = [5000 + c for c in range(8)]
+    msgs = _frames([(0, 10, old, (0, 1), 0.0), (0, 200, new, (0, 1), 0.300)])
+    fid, data = ICD.encode_status(0, 50, 500, 3)  # booted 50 ms before this status
+    msgs.append(can.Message(arbitration_id=fid, data=data, timestamp=0.301,
+                            is_extended_id=False))
+    msgs += _frames([(0, 200, new, (2, 3), 0.302)])
+    for asm in (_live(msgs), _batched(msgs, 3)):
+        out = asm.take_samples()
+        assert [(s.seq, s.counts) for s in out] == [(200, tuple(new))]
+        assert asm.counters().dropped == 1
+
+
+def test_running_node_statuses_change_nothing() -> None:
+    """A running node's SKIN_STATUS (boot long ago) between its frames, even one per
+    sample, leaves assembly exactly as without it."""
+    counts = [[1000 * i + c for c in range(8)] for i in range(40)]
+    base = _frames([(0, i % 256, counts[i], (0, 2, 1, 3), 100.0 + i * 0.002)
+                    for i in range(40)])
+    with_status = []
+    for i, m in enumerate(base):
+        with_status.append(m)
+        if i % 4 == 1:  # mid-sample
+            fid, data = ICD.encode_status(0, 99_000_000 + i, 500, 3)
+            with_status.append(can.Message(arbitration_id=fid, data=data,
+                                           timestamp=m.timestamp, is_extended_id=False))
+    a, b = _live(base), _live(with_status)
+    assert a.take_samples() == b.take_samples()
+    ca, cb = a.counters(), b.counters()
+    assert (ca.samples, ca.dropped, ca.duplicates) == (cb.samples, cb.dropped, cb.duplicates)
+    assert ca.samples == 40 and cb.status == 40
 
 
 def test_batch_path_survives_standard_ids_above_11_bits() -> None:

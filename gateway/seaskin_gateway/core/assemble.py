@@ -40,6 +40,9 @@ Rules (the same for both paths, which share :class:`Assembler`):
   samples ahead is newer, otherwise older).
 * Frames with an id the ICD does not know count as ``unknown_ids``; frames whose DLC is
   wrong for their id (and error/remote/29-bit frames) as ``bad_frames``.
+* A node's SKIN_STATUS gives its boot time (bus time − ``uptime_ms``, plus 5 ms): its
+  pending samples started before that are from before a reboot, and are **dropped**;
+  so a node rebooting faster than ``gap_s`` never gets old and new parts mixed.
 """
 
 from __future__ import annotations
@@ -61,6 +64,8 @@ SEQ_MOD = 256
 _PARTS = np.arange(4)
 _HALF = SEQ_MOD // 2
 _COMPLETE = 0b1111
+_BOOT_SLACK_S = 0.005  # uptime's 1 ms steps and the status frame's queueing: a node
+#                         streams nothing in its first 5 ms after boot
 
 
 @dataclass(frozen=True)
@@ -254,6 +259,28 @@ class Assembler:
     def _on_status(self, st: SkinStatus) -> None:
         self._status.append(st)
         self._c.status += 1
+        self._since_boot(st.node, st.timestamp - st.uptime_ms / 1000.0 + _BOOT_SLACK_S)
+
+    def _since_boot(self, node: int, boot_t: float) -> None:
+        """A SKIN_STATUS says when its node booted (bus time − uptime). Samples the node
+        started before that are from a previous life: after a reboot faster than
+        ``gap_s`` they are dropped (counted) here, so that the new life's seqs, which
+        restart anywhere, are never mixed with old parts. A running node's boot lies
+        far back: nothing changes."""
+        st = self._nodes.get(node)
+        if st is None:
+            return
+        if st.last_t is not None and st.last_t < boot_t:  # not heard since the boot
+            self.reset_node(node)
+            return
+        old = [seq for seq, p in st.pending.items() if p[1] < boot_t]
+        if not old:
+            return
+        for seq in old:
+            del st.pending[seq]
+        self._c.dropped += len(old)
+        st.done = set()  # the new life's seqs say nothing about the old ones
+        st.head = (max(st.pending, key=lambda q: st.pending[q][1]) if st.pending else None)
 
     def push_message(self, msg: Any) -> None:
         """A python-can ``Message``."""
