@@ -43,7 +43,9 @@ def model_args() -> list[str]:
 
 # The injected overload: simulator time (which lags the wall clock on a loaded machine,
 # so the alarm latency is measured from the overloaded sample's own bus time).
-OVERLOAD_AT_S = 3.0  # during the first grasp's hold
+OVERLOAD_AT_S = 8.0  # during the second grasp's hold (7.7–10.1 s): the page must be live
+# before it, or its first wrench of f1 already carries the flag and no onset is seen (at
+# 3 s, a slow Chromium start on a loaded machine sometimes missed it)
 
 
 def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
