@@ -66,14 +66,12 @@ _SMALL_CALL = 8  # rows: up to this many, the plain-float path (a live turn)
 
 
 class FingerState:
-    def __init__(self, cfg: FingerConfig, gw: GatewayConfig, icd: Icd,
-                 ood: OodCheck | None) -> None:
+    def __init__(self, cfg: FingerConfig, gw: GatewayConfig, icd: Icd) -> None:
         self.cfg = cfg
         self.fmap = FeatureMap(cfg.skin, icd.volts_per_count)
         self.channels = np.asarray(cfg.skin.channels, dtype=np.intp)
         self.baseline = Baseline(self.fmap.n_taxels, gw.baseline)
         self.filter: WrenchFilter = make_filter(gw.filter)
-        self.ood = ood
         self.last_t: float | None = None
         self.samples = 0
         self.last_flags = 0
@@ -113,8 +111,7 @@ class Pipeline:
         self.depth = DepthTracker(timeout_s=cfg.flags.depth_timeout_s,
                                   step_pa=cfg.baseline.pressure_step_pa,
                                   settle_s=cfg.baseline.settle_s)
-        self.fingers = [FingerState(f, cfg, self.icd, ood if cfg.flags.ood else None)
-                        for f in cfg.fingers]
+        self.fingers = [FingerState(f, cfg, self.icd) for f in cfg.fingers]
         self._by_node = {f.cfg.node: f for f in self.fingers}
         self._limits = np.asarray(cfg.limits.as_tuple())
         self._finger_of = np.full(MAX_NODES + 1, -1, np.int64)  # node → finger index
@@ -159,11 +156,12 @@ class Pipeline:
         """Every configured sample of ``samples``, in input order.
 
         The work is arranged so that its cost per call stays small when a call holds a
-        sample or two (the live loop) and per sample when it holds many (replay): rows
-        are grouped by finger (contiguous already in the live case, else one stable
-        sort), the stateless stages (volts, taxel order, image, estimate, flags) run
-        once over the whole call, and only the stateful ones (baseline, filter, stale)
-        run per finger, on contiguous slices.
+        sample or two (the live loop) and per sample when it holds many (replay). A live
+        turn (≤ 8 samples, fingers settled, each finger's rows contiguous) takes
+        :meth:`_process_small`. Otherwise rows are grouped by finger (one stable sort at
+        most), the stateless stages (volts, taxel order, image, estimate, flags) run once
+        over the whole call, and the stateful ones (baseline, filter, stale) per finger,
+        on contiguous slices.
         """
         if 0 < len(samples) <= _SMALL_CALL:  # a live turn: decided in plain integers
             segs_small = self._small_segments(samples.node.tolist())
@@ -328,10 +326,6 @@ class Pipeline:
         if self._ood is not None:
             conds.append(self._ood.distance(b.taxel_v) > self._ood.threshold)
             bits = (*bits, _B_OOD)
-        if w.shape[0] <= _SMALL_FLAGS:  # combine in plain ints: fewer numpy calls
-            cols = [c.tolist() for c in conds]
-            return np.array([sum(bit for bit, c in zip(bits, row, strict=True) if c)
-                             for row in zip(*cols, strict=True)], dtype=np.int64)
         mask = np.zeros(w.shape[0], np.int64)
         for bit, c in zip(bits, conds, strict=True):
             mask |= c * bit
@@ -375,7 +369,6 @@ _B_FAULT = np.int64(BIT[Flag.SENSOR_FAULT])
 _B_CONTACT = np.int64(BIT[Flag.CONTACT])
 _B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
 _CONDITION_BITS = (_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT, _B_CONTACT)
-_SMALL_FLAGS = 8  # rows
 
 
 def _segments(fi: npt.NDArray[np.int64],
