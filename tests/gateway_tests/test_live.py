@@ -54,6 +54,7 @@ tz = 1000.0
 [zenoh]
 mode = "client"
 connect = ["{router}"]
+congestion = "block"  # this test checks that every sample reaches Zenoh: lossless
 [mavlink]
 url = "udpout:127.0.0.1:{mav_port}"
 system_id = 7

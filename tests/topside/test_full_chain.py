@@ -45,7 +45,9 @@ def model_args() -> list[str]:
 # so the alarm latency is measured from the overloaded sample's own bus time).
 OVERLOAD_AT_S = 8.0  # during the second grasp's hold (7.7–10.1 s): the page must be live
 # before it, or its first wrench of f1 already carries the flag and no onset is seen (at
-# 3 s, a slow Chromium start on a loaded machine sometimes missed it)
+# 3 s, a slow Chromium start on a loaded machine sometimes missed it). At 8 s the gateway
+# once lagged 0.6–0.9 s here: Zenoh back-pressure from the top-side's subscriber, which
+# [zenoh] congestion = "drop" (the default) removed (bus → publication 0.05 s).
 
 
 def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:

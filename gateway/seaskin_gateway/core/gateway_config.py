@@ -105,6 +105,7 @@ class ZenohConfig:
     listen: tuple[str, ...] = ()
     config_file: Path | None = None
     publish_taxels: bool = True
+    congestion: str = "drop"  # full-rate streams: "drop" for a slow subscriber, or "block"
     health_period_s: float = 1.0
     status_period_s: float = 1.0
 
@@ -265,6 +266,7 @@ def config_from_section(sec: Section) -> GatewayConfig:
                       listen=tuple(z.get_list("listen", str, [])),
                       config_file=z.get_path("config_file", None, must_exist=True),
                       publish_taxels=z.get("publish_taxels", bool, True),
+                      congestion=z.get("congestion", str, "drop", choices=("drop", "block")),
                       health_period_s=z.get("health_period_s", float, 1.0, min=0.01),
                       status_period_s=z.get("status_period_s", float, 1.0, min=0.01))
     z.done()

@@ -40,7 +40,13 @@ class ZenohSink(Sink):
         self.settings = ZenohSettings(z.config_file, z.mode, z.connect, z.listen)
         self.session = self.settings.open()
         dec = self.session.declare_publisher
-        cc = zenoh.CongestionControl.BLOCK  # nothing dropped silently
+        # A subscriber too slow for the full-rate streams must not stall the gateway (with
+        # BLOCK, back-pressure through the router held its loop up to ~1 s in the demo);
+        # the dive log keeps every sample and every payload carries its seq, so a
+        # consumer sees what it missed. [zenoh] congestion = "block" restores lossless
+        # delivery at the price of that stall.
+        cc = (zenoh.CongestionControl.BLOCK if z.congestion == "block"
+              else zenoh.CongestionControl.DROP)
         self._wrench = {f.node: dec(schema.key_wrench(cfg.vehicle, f.name), express=True,
                                     congestion_control=cc) for f in cfg.fingers}
         self._taxels = ({f.node: dec(schema.key_taxels(cfg.vehicle, f.name), express=True,
