@@ -55,7 +55,6 @@ class GatewayService:
         self._bus_offset = 0.0  # bus clock − wall clock, from the latest frame
         self.published = 0
         self.send_errors = 0
-        self.intake: Any = None  # set by run()
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
@@ -66,7 +65,7 @@ class GatewayService:
 
         end = None if not duration_s else time.monotonic() + duration_s
         kind: IntakeKind = "recv" if self.cfg.bus.intake == "recv" else "auto"
-        intake = self.intake = open_intake(self.bus, kind=kind)
+        intake = open_intake(self.bus, kind=kind)
         log.info("bus intake: %s", intake.name)
         batch_s = self.cfg.bus.batch_s
         try:
