@@ -46,6 +46,7 @@ class GatewayService:
         self._latency: list[float] = []
         self._period_samples: dict[int, int] = {}
         self._period_frames = 0
+        self._period_turns = 0  # process() calls: the live path's cost follows these
         self._last_period = time.monotonic()
         self._rates: dict[str, float] = {}
         self._next_health = 0.0
@@ -86,6 +87,7 @@ class GatewayService:
         for s in self.sinks:
             s.on_frames(msgs)
         self._period_frames += len(msgs)
+        self._period_turns += 1
         self._bus_offset = float(msgs[-1].timestamp) - time.time()
         if len(msgs) <= _SMALL_TURN:  # frame by frame in plain integers: cheaper for a few
             push = eng.assembler.push_message
@@ -159,7 +161,7 @@ class GatewayService:
         dt = now - self._last_period
         if dt <= 0:
             return
-        rates = {"frames": self._period_frames / dt}
+        rates = {"frames": self._period_frames / dt, "turns": self._period_turns / dt}
         total = 0
         for f in self.cfg.fingers:
             n = self._period_samples.get(f.node, 0)
@@ -168,6 +170,7 @@ class GatewayService:
         rates["samples"] = total / dt
         self._rates = rates
         self._period_frames = 0
+        self._period_turns = 0
         self._period_samples = {}
         self._last_period = now
 

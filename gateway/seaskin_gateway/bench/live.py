@@ -48,6 +48,10 @@ class LiveFigures:
     peak_rss_mb: float
     harness_cpu_share: float = float("nan")  # server + pacer + router + subscriber, in cores
     cores: int = 1
+    threads: tuple[tuple[str, float], ...] = ()  # the gateway's CPU share by thread name
+    turns_per_s: float = float("nan")  # the gateway's loop turns (from its health)
+    inner_p50_ms: float = float("nan")  # its own sample bus t → publish, median over periods
+    inner_p99_ms: float = float("nan")
 
 
 def _free_port() -> int:
@@ -100,6 +104,21 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _thread_cpu_s(pid: int) -> dict[str, float]:
+    """CPU seconds per thread name (threads of one name summed; digits dropped)."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            comm = (task / "comm").read_text().strip()
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:  # the thread ended meanwhile
+            continue
+        name = "".join(c for c in comm if not c.isdigit()).strip("-_ ") or comm
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
 def _mem_mb(pid: int) -> tuple[float, float]:
     rss = hwm = 0.0
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -135,7 +154,7 @@ def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
 
 
 def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: Path,
-                   ) -> tuple[np.ndarray, int, float]:
+                   pin_core: int | None) -> tuple[np.ndarray, int, float]:
     import can
 
     from ..core.icd import load_icd
@@ -147,6 +166,8 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
     cpu: list[float] = []
 
     def rx() -> None:
+        if pin_core is not None:  # where the gateway will be (0: this thread only)
+            os.sched_setaffinity(0, {pin_core})
         c0, w0 = time.thread_time(), time.monotonic()
         while not stop.is_set():
             m = bus.recv(0.1)
@@ -191,7 +212,10 @@ def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Pat
 def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
              say: Any = print, pin_core: int | None = None, batch_s: float = 0.0,
              ) -> LiveFigures:
-
+    """With ``pin_core``, the gateway (and in the transport run, the receiver thread)
+    runs on that core. The harness is left to the scheduler: confined to the other core
+    of a 2-core machine it saturates it and the transport's own latency grows tenfold."""
+    cores = len(os.sched_getaffinity(0))
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
         tmp = Path(d)
@@ -207,19 +231,18 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             procs.append(srv)
             _wait_port(can_port, srv)
             say(f"live: transport alone, {nodes} × {rate:g} Hz × 4 frames for {seconds:g} s")
-            t_lat, n_sent, t_cpu = _transport_run(channel, nodes, rate, seconds, tmp)
+            t_lat, n_sent, t_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core)
             rtr = subprocess.Popen([gateway, "router", "--listen", router],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
             _wait_port(z_port, rtr)
             cfg = _gateway_config(tmp, channel, router, nodes, model, _free_port(), batch_s)
-            gw = subprocess.Popen([gateway, "-q", "run", "--config", str(cfg)],
+            # taskset before exec: every thread it starts (Zenoh's, ORT's) inherits the core
+            pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
+            gw = subprocess.Popen([*pin, gateway, "-q", "run", "--config", str(cfg)],
                                   stdout=subprocess.PIPE, text=True)
             procs.append(gw)
             _wait_line(gw, "seaskin-gateway: running", 60)
-            if pin_core is not None:  # every thread of it (Zenoh's and ORT's too)
-                for task in Path(f"/proc/{gw.pid}/task").iterdir():
-                    os.sched_setaffinity(int(task.name), {pin_core})
             session = client_settings([router]).open()
             got: list[tuple[int, int, float]] = []
             lock = threading.Lock()
@@ -231,6 +254,10 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                     got.append((p["node"], p["seq"], rx))
 
             sub = session.declare_subscriber("seaskin/bench/gripper/*/wrench", on_sample)
+            healths: list[dict[str, Any]] = []
+            hsub = session.declare_subscriber(
+                "seaskin/bench/gateway/health",
+                lambda sample: healths.append(schema.loads(sample.payload.to_bytes())))
             say("live: through the gateway")
             out = tmp / "gateway.npz"
             pacer = _pacer(channel, nodes, rate, seconds, out)
@@ -238,9 +265,11 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             _wait_line(pacer, "pacer: streaming", 120)
             others = (srv.pid, rtr.pid, pacer.pid)
             cpu0, w0 = _cpu_s(gw.pid), time.monotonic()
+            th0 = _thread_cpu_s(gw.pid)
             h0 = sum(_cpu_s(pid) for pid in others) + time.process_time()
             _wait_line(pacer, "pacer: done", seconds * 3 + 60)
             cpu1, w1 = _cpu_s(gw.pid), time.monotonic()
+            th1 = _thread_cpu_s(gw.pid)
             h1 = sum(_cpu_s(pid) for pid in others) + time.process_time()
             rss, hwm = _mem_mb(gw.pid)
             deadline = time.monotonic() + 5
@@ -250,6 +279,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                         break
                 time.sleep(0.05)
             sub.undeclare()
+            hsub.undeclare()
             session.close()
             pacer.wait(30)
             sends = np.load(out)
@@ -259,6 +289,12 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
         finally:
             for p in reversed(procs):
                 _stop(p)
+    # health periods at full rate: turns/s, and the gateway's own bus t → publish latency
+    full = [h for h in healths
+            if h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * nodes * rate]
+    turns = float(np.median([h["rates_hz"].get("turns", np.nan) for h in full])) if full \
+        else float("nan")
+    inner = [h["latency_ms"] for h in full if h.get("latency_ms")]
     t_ok = t_lat[np.isfinite(t_lat)] * 1e3
     g_ok = g_lat[np.isfinite(g_lat)] * 1e3
     n_total = float(sends["t_last"].shape[0])
@@ -274,4 +310,11 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
                        transport_cpu_share=t_cpu, rss_mb=rss,
                        peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / max(1e-9, w1 - w0),
-                       cores=len(os.sched_getaffinity(0)))
+                       cores=cores, turns_per_s=turns,
+                       inner_p50_ms=float(np.median([x["p50"] for x in inner])) if inner
+                       else float("nan"),
+                       inner_p99_ms=float(np.median([x["p99"] for x in inner])) if inner
+                       else float("nan"),
+                       threads=tuple(sorted(
+                           ((k, (v - th0.get(k, 0.0)) / max(1e-9, w1 - w0))
+                            for k, v in th1.items()), key=lambda kv: -kv[1])))

@@ -104,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
             _say(f"  through the gateway  p50 {lv.gateway_p50_ms:8.2f} ms  p99 "
                  f"{lv.gateway_p99_ms:8.2f} ms  ({100 * lv.gateway_received:.1f} % of "
                  "wrenches received)")
+            _say(f"  inside the gateway   p50 {lv.inner_p50_ms:8.2f} ms  p99 "
+                 f"{lv.inner_p99_ms:8.2f} ms  (first frame's bus time → publish, its health;"
+                 f" {lv.turns_per_s:,.0f} loop turns/s)")
             _say(f"  p99 beyond the transport's: "
                  f"{lv.gateway_p99_ms - lv.transport_p99_ms:.2f} ms (target < 1 ms)")
             if lv.transport_p50_ms > 1.0:
@@ -111,6 +114,9 @@ def run(args: argparse.Namespace) -> int:
                      "python-can remote, not the gateway, sets the latency on this machine")
             _say(f"  gateway CPU {100 * lv.cpu_share:.0f} % of one core (target < 25 %); a bare "
                  f"remote receiver of the same frames: {100 * lv.transport_cpu_share:.0f} %")
+            busy = [f"{name} {100 * share:.0f} %" for name, share in lv.threads if share >= 0.005]
+            if busy:
+                _say("  gateway CPU by thread: " + ", ".join(busy))
             _say(f"  the test harness itself (remote server, sender, Zenoh router, subscriber) "
                  f"took {lv.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
             _say(f"  gateway resident memory {lv.rss_mb:.0f} MB, peak {lv.peak_rss_mb:.0f} MB "

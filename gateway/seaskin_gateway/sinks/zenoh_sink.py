@@ -44,12 +44,14 @@ class ZenohSink(Sink):
         # BLOCK, back-pressure through the router held its loop up to ~1 s in the demo);
         # the dive log keeps every sample and every payload carries its seq, so a
         # consumer sees what it missed. [zenoh] congestion = "block" restores lossless
-        # delivery at the price of that stall.
+        # delivery at the price of that stall. Not express: an express put flushes its
+        # own batch (36 µs a put against 5 µs here, same delivery latency) and at 4,000
+        # puts/s overflowed the queue, dropping ~2 % (docs/gateway.md, Zenoh).
         cc = (zenoh.CongestionControl.BLOCK if z.congestion == "block"
               else zenoh.CongestionControl.DROP)
-        self._wrench = {f.node: dec(schema.key_wrench(cfg.vehicle, f.name), express=True,
+        self._wrench = {f.node: dec(schema.key_wrench(cfg.vehicle, f.name), express=False,
                                     congestion_control=cc) for f in cfg.fingers}
-        self._taxels = ({f.node: dec(schema.key_taxels(cfg.vehicle, f.name), express=True,
+        self._taxels = ({f.node: dec(schema.key_taxels(cfg.vehicle, f.name), express=False,
                                      congestion_control=cc) for f in cfg.fingers}
                         if z.publish_taxels else {})
         self._status = {f.name: dec(schema.key_status(cfg.vehicle, f.name))
