@@ -30,6 +30,8 @@ import numpy as np
 
 from ..core import schema
 from ..core.errors import SeaskinError
+from ..core.estimate import Estimator
+from ..core.geometry import load_skin
 from ..zenoh_conf import client_settings
 
 
@@ -44,6 +46,7 @@ class LiveFigures:
     gateway_received: float  # share of samples whose wrench arrived
     cpu_share: float  # of one core
     transport_cpu_share: float  # a bare python-can receiver thread, same frames (whole run)
+    floor_cpu_share: float  # the same plus one inference of all fingers per sample period
     rss_mb: float
     peak_rss_mb: float
     harness_cpu_share: float = float("nan")  # server + pacer + router + subscriber, in cores
@@ -154,7 +157,10 @@ def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
 
 
 def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: Path,
-                   pin_core: int | None) -> tuple[np.ndarray, int, float]:
+                   pin_core: int | None, infer: Any = None) -> tuple[np.ndarray, int, float]:
+    """A bare receiver; with ``infer`` (a call running one inference of ``nodes`` images)
+    it calls that whenever the last node's sample completes: the least any Python gateway
+    on this bus and model must do."""
     import can
 
     from ..core.icd import load_icd
@@ -176,6 +182,8 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
             np_ = icd.taxel.get(m.arbitration_id)
             if np_ is not None and np_[1] == 3:
                 got.append((np_[0], m.data[0], time.time()))
+                if infer is not None and np_[0] == nodes - 1:
+                    infer()
         cpu.append((time.thread_time() - c0) / (time.monotonic() - w0))
 
     th = threading.Thread(target=rx, daemon=True)
@@ -232,6 +240,12 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             _wait_port(can_port, srv)
             say(f"live: transport alone, {nodes} × {rate:g} Hz × 4 frames for {seconds:g} s")
             t_lat, n_sent, t_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core)
+            say("live: transport + one inference per period (the floor)")
+            est = Estimator.load(model, [load_skin()])
+            images = np.zeros((nodes, *[int(d or 1) for d in est.card.input_shape[1:]]),
+                              np.float32)
+            _, _, floor_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core,
+                                             lambda: est.run(images))
             rtr = subprocess.Popen([gateway, "router", "--listen", router],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
@@ -308,7 +322,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        gateway_p50_ms=pct(g_ok, 50), gateway_p99_ms=pct(g_ok, 99),
                        gateway_received=g_ok.size / max(1.0, n_total),
                        cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
-                       transport_cpu_share=t_cpu, rss_mb=rss,
+                       transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=rss,
                        peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / max(1e-9, w1 - w0),
                        cores=cores, turns_per_s=turns,
                        inner_p50_ms=float(np.median([x["p50"] for x in inner])) if inner
