@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 
-from seaskin_gateway.cli_support import run_cli
+from seaskin_gateway.cli_support import console, run_cli
 
 from . import __version__
 
@@ -16,5 +15,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "seaskin_sim.commands", __version__, argv)
 
 
+entry = console(main)  # the console script (pyproject's [project.scripts])
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

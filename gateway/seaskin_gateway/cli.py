@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .cli_support import run_cli
+from .cli_support import console, run_cli
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -15,5 +14,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "seaskin_gateway.commands", __version__, argv)
 
 
+entry = console(main)  # the console script (pyproject's [project.scripts])
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -12,17 +12,22 @@ Command modules keep heavy imports (onnxruntime, zenoh, pymavlink, torch) inside
 ``run`` so that ``--help`` stays fast and never needs them. Logging is configured here
 and only here. A :class:`SeaskinError` prints as one line ``error: …`` with exit code 2;
 Ctrl-C exits 130. Tracebacks are for bugs only (``--debug`` shows them for everything).
+Console scripts end through :func:`exit_process`.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
+import contextlib
 import importlib
 import logging
+import os
 import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from types import ModuleType
+from typing import NoReturn
 
 from .core.errors import SeaskinError
 
@@ -87,3 +92,30 @@ def run_cli(prog: str, description: str, package: str, version: str,
         return 130
     except BrokenPipeError:
         return 0
+
+
+def exit_process(code: int) -> NoReturn:
+    """End a console script with ``code``.
+
+    A process that used Zenoh skips the interpreter's finalization: by then the command
+    has closed its sessions and files, and the exit handlers (logging's flush among
+    them) are run here first. Zenoh's Rust threads may still enter Python while it
+    finalizes (a callback in flight, a callback object dropped after ``close``). Such a
+    thread is stopped by ``pthread_exit``, whose forced unwind Rust's ``catch_unwind``
+    swallows: glibc aborts ("FATAL: exception not rethrown", exit −6, once in ~15 demo
+    shutdowns), or finalization waits for the thread forever.
+    """
+    if "zenoh" not in sys.modules:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
+def console(main: Callable[[], int]) -> Callable[[], NoReturn]:
+    """A console-script entry point: ``main()``, then :func:`exit_process`."""
+    def entry() -> NoReturn:
+        exit_process(main())
+    return entry
