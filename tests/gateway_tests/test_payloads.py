@@ -78,3 +78,12 @@ def test_non_finite_numbers_become_null() -> None:
     same(json.loads(rows[0][1])["raw"], schema.wrench_payload(
         vehicle="rov9", finger="f0", node=0, seq=250, t=float(b.t[0]), t_pub=1.0,
         raw=b.wrench[0], filtered=b.wrench_filtered[0], flags=[], contact=False)["raw"])
+
+
+def test_huge_finite_numbers_stay_numbers() -> None:
+    """The formatter checks finiteness with one sum; an overflowing sum must not null a
+    finite value (it only takes the slower per-value path)."""
+    b = batch()
+    b.wrench[:, 0] = 1.5e308
+    rows = zenoh_payloads(b, "rov9", {0: ("f0", ""), 1: ("f1", "")}, None, 1.0)
+    assert all(json.loads(w)["raw"]["fx"] == 1.5e308 for _, w, _ in rows)

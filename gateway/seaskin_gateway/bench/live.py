@@ -258,14 +258,11 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             procs.append(gw)
             _wait_line(gw, "seaskin-gateway: running", 60)
             session = client_settings([router]).open()
-            got: list[tuple[int, int, float]] = []
-            lock = threading.Lock()
+            raw: list[tuple[bytes, float]] = []  # parsed after the run: the harness's
+            # CPU competes with the gateway on this machine, so it does the least it can
 
             def on_sample(sample: Any) -> None:
-                rx = time.time()
-                p = schema.loads(sample.payload.to_bytes())
-                with lock:
-                    got.append((p["node"], p["seq"], rx))
+                raw.append((sample.payload.to_bytes(), time.time()))  # list.append: atomic
 
             sub = session.declare_subscriber("seaskin/bench/gripper/*/wrench", on_sample)
             healths: list[dict[str, Any]] = []
@@ -288,17 +285,17 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             rss, hwm = _mem_mb(gw.pid)
             deadline = time.monotonic() + 5
             while time.monotonic() < deadline:  # let in-flight wrenches arrive
-                with lock:
-                    if len(got) >= n_sent:
-                        break
+                if len(raw) >= n_sent:
+                    break
                 time.sleep(0.05)
             sub.undeclare()
             hsub.undeclare()
             session.close()
             pacer.wait(30)
             sends = np.load(out)
-            with lock:
-                a = np.array(got) if got else np.zeros((0, 3))
+            got = [(p["node"], p["seq"], rx) for p, rx in
+                   ((schema.loads(b), rx) for b, rx in list(raw))]
+            a = np.array(got) if got else np.zeros((0, 3))
             g_lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
         finally:
             for p in reversed(procs):

@@ -14,8 +14,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
 from ..core.flags import names
 from ..core.pipeline import WrenchBatch
 from ..core.schema import SCHEMA_VERSION
@@ -79,6 +77,7 @@ class PayloadFormatter:
             self._fast[n] = (wrench, taxels)
         self._slow = {n: (w.replace(g, "%s"), x.replace(g, "%s"))
                       for n, (w, x) in self._fast.items()}
+        self._sat_json: dict[tuple[bool, ...], str] = {}  # at most 2⁸ per taxel count
 
     def rows(self, batch: WrenchBatch, t_pub: float) -> list[tuple[int, bytes, bytes | None]]:
         """(node, wrench payload, taxels payload or None) per row."""
@@ -91,23 +90,27 @@ class PayloadFormatter:
         contact = batch.contact.tolist()
         fj = _flags_json(fl)
         tax = self.with_taxels
-        finite = bool(np.isfinite(batch.wrench).all()
-                      and np.isfinite(batch.wrench_filtered).all()
-                      and (not tax or np.isfinite(batch.taxel_v).all()))
-        templates = self._fast if finite else self._slow
         xs: list[list[float]] = batch.taxel_v.tolist() if tax else []
         sat: list[list[bool]] = batch.saturated.tolist() if tax else []
+        # one sum for the lot: NaN and ±inf propagate (an overflow only takes the slow path)
+        total = sum(map(sum, w)) + sum(map(sum, wf)) + (sum(map(sum, xs)) if tax else 0.0)
+        finite = math.isfinite(total)
+        templates = self._fast if finite else self._slow
+        sat_json = self._sat_json
         out: list[tuple[int, bytes, bytes | None]] = []
         for i in range(len(node)):
             n = node[i]
             w_t, x_t = templates[n]
-            ct = "true" if contact[i] else "false"
             wi: list[Any] = w[i] if finite else [_num(x) for x in w[i]]
             wfi: list[Any] = wf[i] if finite else [_num(x) for x in wf[i]]
-            wrench = (w_t % (seq[i], t[i], t_pub, *wi, *wfi, fj[fl[i]], ct)).encode()
+            wrench = (w_t % (seq[i], t[i], t_pub, *wi, *wfi, fj[fl[i]],
+                             "true" if contact[i] else "false")).encode()
             taxels = None
             if tax:
-                s_ = ",".join(["true" if x else "false" for x in sat[i]])
+                key = tuple(sat[i])
+                s_ = sat_json.get(key)
+                if s_ is None:
+                    s_ = sat_json[key] = ",".join(["true" if x else "false" for x in key])
                 vals: list[Any] = xs[i] if finite else [_num(x) for x in xs[i]]
                 taxels = (x_t % (seq[i], t[i], *vals, s_)).encode()
             out.append((n, wrench, taxels))
