@@ -104,18 +104,22 @@ def test_depth_bins_restore_a_baseline_seen_before() -> None:
     assert np.allclose(b.v0, surface, atol=1e-3)  # back at the surface bin
 
 
-@pytest.mark.parametrize("chunks", [[1000], [1, 999], [37] * 27 + [1]])
-def test_filters_are_chunking_invariant(chunks: list[int]) -> None:
-    x = np.random.default_rng(1).normal(size=(1000, 4))
-    ma, lp = MovingAverage(10), LowPass(50.0, 500.0)
+@pytest.mark.parametrize("chunks", [[1000], [1, 999], [37] * 27 + [1],
+                                    [1, 2, 3, 4, 5, 4, 3, 2, 1] * 100,  # row path, resums
+                                    [1] * 1500 + [40, 3, 200]])
+@pytest.mark.parametrize("window", [1, 10])
+def test_filters_are_chunking_invariant(chunks: list[int], window: int) -> None:
+    n = sum(chunks)
+    x = np.random.default_rng(1).normal(size=(n, 4)) * 1e3
+    ma, lp = MovingAverage(window), LowPass(50.0, 500.0)
     ys, zs, i = [], [], 0
     for c in chunks:
         ys.append(ma.apply(x[i:i + c]))
         zs.append(lp.apply(x[i:i + c]))
         i += c
     y = np.concatenate(ys)
-    want = np.array([x[max(0, k - 9):k + 1].mean(axis=0) for k in range(1000)])
-    assert np.allclose(y, want)
+    want = np.array([x[max(0, k - window + 1):k + 1].mean(axis=0) for k in range(n)])
+    assert np.allclose(y, want, rtol=1e-12, atol=1e-9)
     z_ref = LowPass(50.0, 500.0).apply(x)
     assert np.allclose(np.concatenate(zs), z_ref)
 

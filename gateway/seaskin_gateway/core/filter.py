@@ -13,6 +13,7 @@ Filters are vectorised over a chunk and carry their state between chunks; one pe
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Protocol
 
 import numpy as np
@@ -22,6 +23,7 @@ from .gateway_config import FilterConfig
 
 FloatArray = npt.NDArray[np.float64]
 _SMALL = 4  # rows
+_RESUM = 1024  # rows: the running sums are recomputed exactly this often
 
 
 class WrenchFilter(Protocol):
@@ -41,36 +43,65 @@ class NoFilter:
 
 
 class MovingAverage:
-    """Mean of the last ``n`` inputs (fewer right after a reset)."""
+    """Mean of the last ``n`` inputs (fewer right after a reset).
+
+    State: the last ``n − 1`` inputs as plain rows and their column sums. A call of a
+    few rows (a live turn) updates the sums row by row (recomputed exactly every
+    :data:`_RESUM` rows, so rounding cannot accumulate); a longer call uses cumulative
+    sums over [state, input]. Both give the window mean to rounding.
+    """
 
     def __init__(self, n: int) -> None:
         self.n = max(1, n)
-        self._hist = np.zeros((0, 4))
+        self._rows: deque[list[float]] = deque(maxlen=self.n - 1 if self.n > 1 else 0)
+        self._sum = [0.0, 0.0, 0.0, 0.0]
+        self._since_resum = 0
 
     def apply(self, x: FloatArray) -> FloatArray:
         x = np.asarray(x, dtype=np.float64)
-        if x.shape[0] == 0:
-            return x.copy()
-        h = self._hist.shape[0]
-        full = np.concatenate([self._hist, x]) if h else x
         m = x.shape[0]
-        if m <= _SMALL:  # a live turn: a window sum per new row beats the cumsum's calls
-            out = np.empty_like(x)
-            for i in range(m):
-                stop = h + i + 1
-                first = max(0, stop - self.n)
-                out[i] = np.add.reduce(full[first:stop], axis=0) / (stop - first)
-            self._hist = full[-(self.n - 1):] if self.n > 1 else full[:0]
-            return out
+        if m == 0:
+            return x.copy()
+        if m <= _SMALL:
+            return np.array(self._apply_rows(x.tolist()))
+        rows = self._rows
+        h = len(rows)
+        full = np.concatenate([np.array(rows).reshape(h, x.shape[1]), x]) if h else x
         c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(full, axis=0)])
-        end = np.arange(h + 1, h + 1 + x.shape[0])
+        end = np.arange(h + 1, h + 1 + m)
         start = np.maximum(0, end - self.n)
         out = (c[end] - c[start]) / (end - start)[:, None]
-        self._hist = full[-(self.n - 1):] if self.n > 1 else full[:0]
+        self._set_rows(full[full.shape[0] - min(full.shape[0], self.n - 1):].tolist())
         return np.asarray(out)
 
+    def _apply_rows(self, xs: list[list[float]]) -> list[list[float]]:
+        rows, s, keep = self._rows, self._sum, self.n - 1
+        out = []
+        for x in xs:
+            k = len(rows) + 1
+            out.append([(a + b) / k for a, b in zip(s, x, strict=True)])
+            if keep:
+                if len(rows) == keep:
+                    old = rows[0]
+                    s = [a - o + b for a, o, b in zip(s, old, x, strict=True)]
+                else:
+                    s = [a + b for a, b in zip(s, x, strict=True)]
+                rows.append(x)
+        self._sum = s
+        self._since_resum += len(xs)
+        if self._since_resum >= _RESUM:
+            self._set_rows(list(rows))
+        return out
+
+    def _set_rows(self, rows: list[list[float]]) -> None:
+        self._rows.clear()
+        self._rows.extend(rows)
+        self._sum = [math.fsum(col) for col in zip(*rows, strict=True)] if rows \
+            else [0.0, 0.0, 0.0, 0.0]
+        self._since_resum = 0
+
     def reset(self) -> None:
-        self._hist = np.zeros((0, 4))
+        self._set_rows([])
 
 
 class LowPass:
