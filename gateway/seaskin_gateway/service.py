@@ -31,6 +31,8 @@ _SMALL_TURN = 64  # frames: up to this many, assembled one by one rather than in
 _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
+_PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this often at
+# most (a live turn comes every ~0.5 ms; the checks cost ~35 µs); SKIN_CMDs go at once
 
 
 class GatewayService:
@@ -60,7 +62,8 @@ class GatewayService:
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         """Turns until ``stop``: take every frame readable now (the intake reads them in
-        as few calls as the interface allows), process them, do the periodic work.
+        as few calls as the interface allows), process them, do the periodic work (at
+        most every 5 ms, and whenever a frame to the skins is waiting).
         With ``[bus] batch_s``, a turn waits that long after its first frame."""
         from .intake import IntakeKind, open_intake
 
@@ -69,6 +72,7 @@ class GatewayService:
         intake = open_intake(self.bus, kind=kind)
         log.info("bus intake: %s", intake.name)
         batch_s = self.cfg.bus.batch_s
+        next_periodic = 0.0
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
                 msgs = intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
@@ -78,7 +82,10 @@ class GatewayService:
                 with self.lock:
                     if msgs:
                         self.process(msgs)
-                    self.periodic(time.monotonic())
+                    now = time.monotonic()
+                    if now >= next_periodic or self._outbox:
+                        self.periodic(now)
+                        next_periodic = now + _PERIODIC_S
         finally:
             intake.close()
 
