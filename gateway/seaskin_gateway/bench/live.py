@@ -32,6 +32,7 @@ from ..core import schema
 from ..core.errors import SeaskinError
 from ..core.estimate import Estimator
 from ..core.geometry import load_skin
+from ..intake import open_intake
 from ..zenoh_conf import client_settings
 
 
@@ -158,9 +159,10 @@ def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
 
 def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: Path,
                    pin_core: int | None, infer: Any = None) -> tuple[np.ndarray, int, float]:
-    """A bare receiver; with ``infer`` (a call running one inference of ``nodes`` images)
-    it calls that whenever the last node's sample completes: the least any Python gateway
-    on this bus and model must do."""
+    """A bare python-can receiver. With ``infer`` (a call running one inference of
+    ``nodes`` images) it reads through the gateway's batch intake instead and calls
+    ``infer`` whenever the last node's sample completes: the least a Python gateway on
+    this bus and model must do."""
     import can
 
     from ..core.icd import load_icd
@@ -175,15 +177,24 @@ def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: P
         if pin_core is not None:  # where the gateway will be (0: this thread only)
             os.sched_setaffinity(0, {pin_core})
         c0, w0 = time.thread_time(), time.monotonic()
-        while not stop.is_set():
-            m = bus.recv(0.1)
-            if m is None:
-                continue
-            np_ = icd.taxel.get(m.arbitration_id)
-            if np_ is not None and np_[1] == 3:
-                got.append((np_[0], m.data[0], time.time()))
-                if infer is not None and np_[0] == nodes - 1:
-                    infer()
+        if infer is None:  # python-can's own receive, frame by frame
+            while not stop.is_set():
+                m = bus.recv(0.1)
+                if m is None:
+                    continue
+                np_ = icd.taxel.get(m.arbitration_id)
+                if np_ is not None and np_[1] == 3:
+                    got.append((np_[0], m.data[0], time.time()))
+        else:  # the gateway's batch intake, as the gateway reads
+            intake = open_intake(bus)
+            while not stop.is_set():
+                for m in intake.drain(timeout=0.1, max_frames=2048):
+                    np_ = icd.taxel.get(m.arbitration_id)
+                    if np_ is not None and np_[1] == 3:
+                        got.append((np_[0], m.data[0], time.time()))
+                        if np_[0] == nodes - 1:
+                            infer()
+            intake.close()
         cpu.append((time.thread_time() - c0) / (time.monotonic() - w0))
 
     th = threading.Thread(target=rx, daemon=True)

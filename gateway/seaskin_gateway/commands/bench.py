@@ -112,9 +112,10 @@ def run(args: argparse.Namespace) -> int:
             if lv.transport_p50_ms > 1.0:
                 _say("  note: the transport alone is backlogged (p50 > 1 ms): at this rate "
                      "python-can remote, not the gateway, sets the latency on this machine")
-            _say(f"  gateway CPU {100 * lv.cpu_share:.0f} % of one core (target < 25 %); a bare "
-                 f"remote receiver of the same frames: {100 * lv.transport_cpu_share:.0f} %, "
-                 f"with one inference of {args.fingers} images per sample period "
+            _say(f"  gateway CPU {100 * lv.cpu_share:.0f} % of one core (target < 25 %)")
+            _say(f"  floors, same frames: a bare python-can receiver "
+                 f"{100 * lv.transport_cpu_share:.0f} %; the gateway's batch intake plus one "
+                 f"inference of {args.fingers} images per sample period, nothing else "
                  f"{100 * lv.floor_cpu_share:.0f} %")
             busy = [f"{name} {100 * share:.0f} %" for name, share in lv.threads if share >= 0.005]
             if busy:
