@@ -56,6 +56,8 @@ class LiveFigures:
     turns_per_s: float = float("nan")  # the gateway's loop turns (from its health)
     inner_p50_ms: float = float("nan")  # its own sample bus t → publish, median over periods
     inner_p99_ms: float = float("nan")
+    hop_p50_ms: float = float("nan")  # Zenoh alone: the payload's t_pub → the subscriber
+    hop_p99_ms: float = float("nan")
 
 
 def _free_port() -> int:
@@ -304,8 +306,9 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             session.close()
             pacer.wait(30)
             sends = np.load(out)
-            got = [(p["node"], p["seq"], rx) for p, rx in
-                   ((schema.loads(b), rx) for b, rx in list(raw))]
+            parsed = [(schema.loads(b), rx) for b, rx in list(raw)]
+            got = [(p["node"], p["seq"], rx) for p, rx in parsed]
+            hop = np.array([rx - p["t_pub"] for p, rx in parsed]) * 1e3  # publish → here
             a = np.array(got) if got else np.zeros((0, 3))
             g_lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
         finally:
@@ -328,6 +331,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        transport_p50_ms=pct(t_ok, 50), transport_p99_ms=pct(t_ok, 99),
                        transport_received=t_ok.size / max(1, n_sent),
                        gateway_p50_ms=pct(g_ok, 50), gateway_p99_ms=pct(g_ok, 99),
+                       hop_p50_ms=pct(hop, 50), hop_p99_ms=pct(hop, 99),
                        gateway_received=g_ok.size / max(1.0, n_total),
                        cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
                        transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=rss,
