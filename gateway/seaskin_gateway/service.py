@@ -32,7 +32,7 @@ _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNIN
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
 _PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this often at
-# most (a live turn comes every ~0.5 ms; the checks cost ~35 µs); SKIN_CMDs go at once
+# most (live turns come 250–1,000 times a second; the checks cost ~35 µs); SKIN_CMDs at once
 
 
 class GatewayService:
