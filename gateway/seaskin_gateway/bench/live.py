@@ -105,24 +105,32 @@ def _stop(proc: subprocess.Popen[Any]) -> None:
             proc.wait(5)
 
 
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+def _stat_cpu_s(stat: Path) -> float:
+    """utime + stime (s) from a /proc …/stat file (a process's or one thread's)."""
+    fields = stat.read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_s(pid: int) -> float:
+    return _stat_cpu_s(Path(f"/proc/{pid}/stat"))
 
 
 def _thread_cpu_s(pid: int) -> dict[str, float]:
     """CPU seconds per thread name (threads of one name summed; digits dropped)."""
     out: dict[str, float] = {}
-    tick = os.sysconf("SC_CLK_TCK")
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
             comm = (task / "comm").read_text().strip()
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            cpu = _stat_cpu_s(task / "stat")
         except OSError:  # the thread ended meanwhile
             continue
         name = "".join(c for c in comm if not c.isdigit()).strip("-_ ") or comm
-        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick
+        out[name] = out.get(name, 0.0) + cpu
     return out
+
+
+def _median(values: list[float]) -> float:
+    return float(np.median(values)) if values else float("nan")
 
 
 def _mem_mb(pid: int) -> tuple[float, float]:
@@ -235,7 +243,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
              ) -> LiveFigures:
     """With ``pin_core``, the gateway (and in the transport run, the receiver thread)
     runs on that core. The harness is left to the scheduler: confined to the other core
-    of a 2-core machine it saturates it and the transport's own latency grows tenfold."""
+    of a 2-core machine it saturated it (the transport's own p99 went 5 → 16 ms)."""
     cores = len(os.sched_getaffinity(0))
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
@@ -317,8 +325,6 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
     # health periods at full rate: turns/s, and the gateway's own bus t → publish latency
     full = [h for h in healths
             if h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * nodes * rate]
-    turns = float(np.median([h["rates_hz"].get("turns", np.nan) for h in full])) if full \
-        else float("nan")
     inner = [h["latency_ms"] for h in full if h.get("latency_ms")]
     t_ok = t_lat[np.isfinite(t_lat)] * 1e3
     g_ok = g_lat[np.isfinite(g_lat)] * 1e3
@@ -336,11 +342,10 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
                        transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=rss,
                        peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / max(1e-9, w1 - w0),
-                       cores=cores, turns_per_s=turns,
-                       inner_p50_ms=float(np.median([x["p50"] for x in inner])) if inner
-                       else float("nan"),
-                       inner_p99_ms=float(np.median([x["p99"] for x in inner])) if inner
-                       else float("nan"),
+                       cores=cores,
+                       turns_per_s=_median([h["rates_hz"].get("turns", np.nan) for h in full]),
+                       inner_p50_ms=_median([x["p50"] for x in inner]),
+                       inner_p99_ms=_median([x["p99"] for x in inner]),
                        threads=tuple(sorted(
                            ((k, (v - th0.get(k, 0.0)) / max(1e-9, w1 - w0))
                             for k, v in th1.items()), key=lambda kv: -kv[1])))
