@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from seaskin_gateway.ports import free_ports as free_ports  # re-exported for the suites
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 ARTIFACTS = ROOT / "tests" / "artifacts"

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from support import free_port, script
+from support import free_ports, script
 
 from . import rig
 from .netns import Host, NetnsUnavailable, two_hosts
@@ -74,7 +74,7 @@ def _mav_times(gcs: rig.Proc) -> list[float]:
 
 def test_tether_cut_for_10_s(tmp_path: Path, hosts: tuple[Host, Host]) -> None:
     rov, top = hosts
-    can_port, router_port, mav_port, web_port = (free_port() for _ in range(4))
+    can_port, router_port, mav_port, web_port = free_ports(4)
     channel = f"ws://127.0.0.1:{can_port}/"
     dives = tmp_path / "dives"
     cfg = rig.write_config(tmp_path / "gw.toml", channel=channel,

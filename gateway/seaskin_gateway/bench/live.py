@@ -33,6 +33,7 @@ from ..core.errors import SeaskinError
 from ..core.estimate import Estimator
 from ..core.geometry import load_skin
 from ..intake import open_intake
+from ..ports import free_ports
 from ..zenoh_conf import client_settings
 
 
@@ -58,14 +59,6 @@ class LiveFigures:
     inner_p99_ms: float = float("nan")
     hop_p50_ms: float = float("nan")  # Zenoh alone: the payload's t_pub → the subscriber
     hop_p99_ms: float = float("nan")
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _wait_port(port: int, proc: subprocess.Popen[Any], timeout: float = 30.0) -> None:
@@ -248,7 +241,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
         tmp = Path(d)
-        can_port, z_port = _free_port(), _free_port()
+        can_port, z_port, mav_port = free_ports(3)
         channel = f"ws://127.0.0.1:{can_port}/"
         router = f"tcp/127.0.0.1:{z_port}"
         procs: list[subprocess.Popen[Any]] = []
@@ -271,7 +264,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
             _wait_port(z_port, rtr)
-            cfg = _gateway_config(tmp, channel, router, nodes, model, _free_port(), batch_s)
+            cfg = _gateway_config(tmp, channel, router, nodes, model, mav_port, batch_s)
             # taskset before exec: every thread it starts (Zenoh's, ORT's) inherits the core
             pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
             gw = subprocess.Popen([*pin, gateway, "-q", "run", "--config", str(cfg)],
