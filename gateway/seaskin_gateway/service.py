@@ -27,12 +27,27 @@ from .sinks.base import Alarm, Sink
 
 log = logging.getLogger(__name__)
 _MAX_BATCH = 2048  # frames taken off the bus per loop turn
-_SMALL_TURN = 64  # frames: up to this many, assembled one by one rather than in numpy
+_SMALL_TURN = 256  # frames: up to this many, assembled one by one rather than in numpy
+# (measured: 72 frames cost 280 µs one by one and 830 µs in numpy, 288 frames 1,100 / 880)
 _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
 _PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this often at
 # most (live turns come 250–1,000 times a second; the checks cost ~35 µs); SKIN_CMDs at once
+
+
+def _wait_for_turn(intake: Any, start: float) -> list[Any]:
+    """A batched turn's frames: sleep until ``start`` (monotonic), then take what is
+    readable; if nothing came meanwhile, wait for the next frame as an unbatched turn does.
+
+    One wake a turn, not two (a select woken by the first frame, then a sleep): on this
+    project's 2-core VM every wake from idle costs the loop ~150–350 µs of CPU in cold
+    caches (``seaskin-gateway bench`` measures it as "wake cost")."""
+    wait = start - time.monotonic()
+    if wait > 0:
+        time.sleep(wait)
+    msgs: list[Any] = intake.drain(timeout=0.0, max_frames=_MAX_BATCH)
+    return msgs or intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
 
 
 class GatewayService:
@@ -64,7 +79,9 @@ class GatewayService:
         """Turns until ``stop``: take every frame readable now (the intake reads them in
         as few calls as the interface allows), process them, do the periodic work (at
         most every 5 ms, and whenever a frame to the skins is waiting).
-        With ``[bus] batch_s``, a turn waits that long after its first frame."""
+        With ``[bus] batch_s``, turns start at most every ``batch_s`` while frames keep
+        coming: the loop sleeps to the next turn's start and takes what came meanwhile, so
+        it wakes once a turn (a wake is not free: see :func:`_wait_for_turn`)."""
         from .intake import IntakeKind, open_intake
 
         end = None if not duration_s else time.monotonic() + duration_s
@@ -73,12 +90,14 @@ class GatewayService:
         log.info("bus intake: %s", intake.name)
         batch_s = self.cfg.bus.batch_s
         next_periodic = 0.0
+        next_turn = 0.0
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
-                msgs = intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
-                if msgs and batch_s:
-                    time.sleep(batch_s)  # never hold a frame longer than batch_s
-                    msgs += intake.drain(timeout=0.0, max_frames=_MAX_BATCH - len(msgs))
+                if batch_s:
+                    msgs = _wait_for_turn(intake, next_turn)
+                    next_turn = time.monotonic() + batch_s
+                else:
+                    msgs = intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
                 with self.lock:
                     if msgs:
                         self.process(msgs)

@@ -1,0 +1,121 @@
+"""The live loop's turns on a real python-can bus (``virtual``): with ``[bus] batch_s`` it
+takes a turn at most every ``batch_s`` while frames keep coming, loses none of them, and
+does not spin once they stop."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import can
+import pytest
+from seaskin_gateway import intake as intake_mod
+from seaskin_gateway.core.gateway_config import load_gateway_config
+from seaskin_gateway.core.icd import load_icd
+from seaskin_gateway.engine import build_engine
+from seaskin_gateway.service import GatewayService
+from seaskin_gateway.sinks.base import Sink
+
+from .gwkit import tiny_model
+
+PERIODS = 150
+PERIOD_S = 0.002
+
+
+class _Turns(Sink):
+    """Counts the loop's turns (one ``on_frames`` each) and sets ``done`` once every
+    sample was published."""
+
+    name = "turns"
+
+    def __init__(self, expect: int) -> None:
+        self.turns = 0
+        self.frames = 0
+        self.samples = 0
+        self.expect = expect
+        self.done = threading.Event()
+
+    def on_frames(self, msgs: Any) -> None:
+        self.turns += 1
+        self.frames += len(msgs)
+
+    def on_wrenches(self, batch: Any) -> None:
+        self.samples += len(batch)
+        if self.samples >= self.expect:
+            self.done.set()
+
+
+def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
+         ) -> tuple[_Turns, float, int]:
+    """Stream PERIODS × 2 samples, 2 ms apart, into a running service; its turns, how long
+    the streaming took, and the intake calls it made in 0.2 s of silence afterwards."""
+    model = tmp_path / "model"
+    if not model.exists():
+        tiny_model(model)
+    cfg_file = tmp_path / "gw.toml"
+    cfg_file.write_text(f'[[finger]]\nname = "a"\nnode = 0\n[[finger]]\nname = "b"\n'
+                        f'node = 1\n[bus]\nbatch_s = {batch_s}\n[model]\npath = "{model}"\n')
+    eng = build_engine(load_gateway_config(cfg_file))
+    icd = load_icd()
+    channel = f"loop{batch_s}-{id(tmp_path)}"
+    rx = can.Bus(interface="virtual", channel=channel)
+    tx = can.Bus(interface="virtual", channel=channel)
+    sink = _Turns(2 * PERIODS)
+    svc = GatewayService(eng, rx, [sink])
+    drains = [0]
+    real_open = intake_mod.open_intake
+
+    def counting_open(bus: Any, kind: Any = "auto") -> Any:
+        inner = real_open(bus, kind)
+
+        class Counting:
+            name = inner.name
+
+            def drain(self, timeout: Any = 0.02, max_frames: int = 2048) -> Any:
+                drains[0] += 1
+                return inner.drain(timeout, max_frames)
+
+            def close(self) -> None:
+                inner.close()
+
+        return Counting()
+
+    monkeypatch.setattr(intake_mod, "open_intake", counting_open)
+    stop = threading.Event()
+    loop = threading.Thread(target=svc.run, args=(stop,), daemon=True)
+    loop.start()
+    try:
+        t0 = time.monotonic()
+        for i in range(PERIODS):
+            for node in (0, 1):
+                for fid, data in icd.encode_sample(node, i % 256, list(range(8))):
+                    tx.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False,
+                                        timestamp=time.time()))
+            time.sleep(PERIOD_S)  # the sender's pace (the stimulus, not a wait)
+        streaming_s = time.monotonic() - t0
+        assert sink.done.wait(10), f"{sink.samples} of {2 * PERIODS} samples published"
+        before = drains[0]
+        time.sleep(0.2)  # silence: what the loop does with nothing to read
+        idle_drains = drains[0] - before
+    finally:
+        stop.set()
+        loop.join(5)
+        rx.shutdown()
+        tx.shutdown()
+    assert sink.frames == 8 * PERIODS
+    assert svc.counters()["dropped"] == 0
+    return sink, streaming_s, idle_drains
+
+
+def test_batched_turns_take_every_frame_and_come_at_most_every_batch_s(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    batch_s = 0.02
+    batched, streaming_s, idle = _run(tmp_path, monkeypatch, batch_s)
+    # a turn every batch_s at most while frames come, plus the last one after them
+    assert batched.turns <= streaming_s / batch_s + 2, (batched.turns, streaming_s)
+    # silence: a blocking wait per 20 ms (two intake calls), not a spin
+    assert idle <= 2 * 0.2 / 0.02 + 6, idle
+    unbatched, _, _ = _run(tmp_path, monkeypatch, 0.0)
+    assert unbatched.turns > 3 * batched.turns, (unbatched.turns, batched.turns)
