@@ -61,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..bench.live import run_live
     from ..bench.offline import best_offline
+    from ..bench.wake import measure_wake
     from ..core.gateway_config import FingerConfig, load_gateway_config
     from ..core.geometry import load_skin
 
@@ -93,6 +94,15 @@ def run(args: argparse.Namespace) -> int:
                  f"{100 * f.vs_ceiling:.0f} % of the ceiling (target ≥ 60 %)")
         if not args.skip_live:
             assert model is not None
+            _say("live: what a wake from idle costs on this machine (in-process)")
+            saved = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, {core})
+            try:
+                wake = measure_wake(dataclasses.replace(cfg, fingers=tuple(
+                    FingerConfig(f"f{n}", n, load_skin()) for n in range(args.fingers))),
+                    rate_hz=args.rate)
+            finally:
+                os.sched_setaffinity(0, saved)
             lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
                           say=_say, pin_core=core, batch_s=args.batch_ms / 1000)
             _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
@@ -122,6 +132,12 @@ def run(args: argparse.Namespace) -> int:
             busy = [f"{name} {100 * share:.0f} %" for name, share in lv.threads if share >= 0.005]
             if busy:
                 _say("  gateway CPU by thread: " + ", ".join(busy))
+            _say(f"  wake cost on this machine: the gateway's turn ({args.fingers} samples, no "
+                 f"sinks) takes {wake.turn_back_to_back_us:.0f} µs of CPU back to back, "
+                 f"{wake.turn_after_idle_us:.0f} µs after {wake.idle_s * 1e3:g} ms idle: "
+                 f"+{wake.per_wake_us:.0f} µs a wake (a fixed numpy workload: "
+                 f"+{wake.fixed_per_wake_us:.0f} µs); at {lv.turns_per_s:,.0f} turns/s that "
+                 f"is ~{100 * wake.per_wake_us * 1e-6 * lv.turns_per_s:.0f} % of the CPU above")
             _say(f"  the test harness itself (remote server, sender, Zenoh router, subscriber) "
                  f"took {lv.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
             _say(f"  gateway resident memory {lv.rss_mb:.0f} MB, peak {lv.peak_rss_mb:.0f} MB "
