@@ -36,6 +36,7 @@ MAV_SEVERITY_ERROR = 3
 
 class GuardedSink(Sink):
     name = "divelog-guard"
+    wants_frames = True  # passes frames on, or counts them lost
 
     def __init__(self, open_sink: Callable[[], Sink], folder: Path, *, retry_s: float = 2.0,
                  min_free_bytes: int = 8 << 20,

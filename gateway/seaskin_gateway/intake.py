@@ -52,6 +52,17 @@ from can.interfaces.socketcan.socketcan import (
     dissect_can_frame,
 )
 
+from .core.framebatch import (
+    RAW_BRS,
+    RAW_ERROR,
+    RAW_ESI,
+    RAW_EXTENDED,
+    RAW_FD,
+    RAW_REMOTE,
+    RawFrame,
+    raw_of,
+)
+
 LOGGER = logging.getLogger(__name__)
 
 DEFAULT_TIMEOUT = 0.02
@@ -70,6 +81,13 @@ class Intake(Protocol):
               max_frames: int = DEFAULT_MAX_FRAMES) -> list[can.Message]:
         """Wait up to ``timeout`` s for a frame, then return every frame already readable
         (at most ``max_frames``), oldest first; ``[]`` on timeout. ``None`` waits forever."""
+        ...
+
+    def drain_raw(self, timeout: float | None = DEFAULT_TIMEOUT,
+                  max_frames: int = DEFAULT_MAX_FRAMES) -> list[RawFrame]:
+        """:meth:`drain` as :data:`~.core.framebatch.RawFrame` tuples, without building a
+        python-can Message per frame where the backend allows (the live loop when no
+        sink keeps raw frames)."""
         ...
 
     def close(self) -> None:
@@ -152,6 +170,10 @@ class RecvIntake:
             out.append(msg)
         return out
 
+    def drain_raw(self, timeout: float | None = DEFAULT_TIMEOUT,
+                  max_frames: int = DEFAULT_MAX_FRAMES) -> list[RawFrame]:
+        return [raw_of(m) for m in self.drain(timeout, max_frames)]
+
     def close(self) -> None:
         """Nothing to release: ``bus.shutdown()`` does it all."""
 
@@ -184,6 +206,18 @@ def decode_socketcan(frame: bytes, ancdata: list[tuple[int, int, bytes]], msg_fl
         dlc=can_dlc,
         data=data,
     )
+
+
+def decode_socketcan_raw(frame: bytes, ancdata: list[tuple[int, int, bytes]]) -> RawFrame:
+    """:func:`decode_socketcan` as a :data:`RawFrame` (no Message, no channel)."""
+    can_id, _, flags, data = dissect_can_frame(frame)
+    extended = can_id & sc.CAN_EFF_FLAG
+    bits = ((RAW_EXTENDED if extended else 0) | (RAW_REMOTE if can_id & sc.CAN_RTR_FLAG else 0)
+            | (RAW_ERROR if can_id & sc.CAN_ERR_FLAG else 0)
+            | (RAW_FD if len(frame) == sc.CANFD_MTU else 0)
+            | (RAW_BRS if flags & sc.CANFD_BRS else 0) | (RAW_ESI if flags & sc.CANFD_ESI else 0))
+    return (_socketcan_timestamp(ancdata), can_id & (0x1FFFFFFF if extended else 0x000007FF),
+            bits, b"" if bits & RAW_REMOTE else bytes(data))  # as a Message: no remote data
 
 
 def _socketcan_timestamp(ancdata: list[tuple[int, int, bytes]]) -> float:
@@ -221,6 +255,21 @@ class SocketcanIntake:
         # Loop only while every frame read so far was filtered out and time is left.
         while not out and self._wait(deadline):
             self._read_available(out, max_frames)
+        return out
+
+    def drain_raw(self, timeout: float | None = DEFAULT_TIMEOUT,
+                  max_frames: int = DEFAULT_MAX_FRAMES) -> list[RawFrame]:
+        bus = self._bus
+        if not bus._is_filtered and _software_matcher(bus) is not None:
+            return [raw_of(m) for m in self.drain(timeout, max_frames)]  # filters need Messages
+        out: list[RawFrame] = []
+        deadline = _deadline(timeout)
+        if self._wait(deadline):
+            while len(out) < max_frames:
+                got = self._recvmsg()
+                if got is None:
+                    break
+                out.append(decode_socketcan_raw(got[0], got[1]))
         return out
 
     def close(self) -> None:
@@ -264,6 +313,7 @@ class SocketcanIntake:
 _CHUNK = 65536
 # RFC 6455 opcodes (the values can_remote.websocket uses)
 _TEXT, _BINARY, _CLOSE, _PING, _PONG = 0x1, 0x2, 0x8, 0x9, 0xA
+_FIN_BINARY = 0x80 | _BINARY  # a whole binary message in one frame
 
 
 def parse_ws_header(buf: bytearray, pos: int) -> tuple[int, int, int, bytes | None] | None:
@@ -328,21 +378,33 @@ class RemoteIntake:
 
     def drain(self, timeout: float | None = DEFAULT_TIMEOUT,
               max_frames: int = DEFAULT_MAX_FRAMES) -> list[can.Message]:
-        self._raise_pending()
-        out: list[can.Message] = []
-        deadline = _deadline(timeout)
         match = _software_matcher(self._bus)
-        self._decode(out, max_frames, match)
+        out: list[can.Message] = []
+        self._drain(out, timeout, max_frames, lambda: self._decode(out, max_frames, match))
+        return out
+
+    def drain_raw(self, timeout: float | None = DEFAULT_TIMEOUT,
+                  max_frames: int = DEFAULT_MAX_FRAMES) -> list[RawFrame]:
+        if _software_matcher(self._bus) is not None:  # filters match Messages
+            return [raw_of(m) for m in self.drain(timeout, max_frames)]
+        out: list[RawFrame] = []
+        self._drain(out, timeout, max_frames, lambda: self._decode_raw(out, max_frames))
+        return out
+
+    def _drain(self, out: list[Any], timeout: float | None, max_frames: int,
+               decode: Callable[[], None]) -> None:
+        self._raise_pending()
+        deadline = _deadline(timeout)
+        decode()
         while len(out) < max_frames and self._pending is None:
             if not out and not _readable(self._sock, deadline):
                 break
             got = self._read()
-            self._decode(out, max_frames, match)
+            decode()
             if out and got < _CHUNK:  # a short read: the socket is empty for now
                 break
         if not out:
             self._raise_pending()
-        return out
 
     def close(self, timeout: float = 2.0) -> None:
         """Close the WebSocket as ``RemoteBus.shutdown`` does (send CLOSE, read until the
@@ -402,6 +464,38 @@ class RemoteIntake:
                 self._on_frame(opcode, _unmask(payload, mask) if mask else payload, out, match)
             except Exception as exc:  # kept for the next drain(): frames before it are out
                 self._pending = exc
+        del buf[:pos]
+
+    def _decode_raw(self, out: list[RawFrame], max_frames: int) -> None:
+        """:meth:`_decode` into :data:`RawFrame` tuples. A frame as the server sends it
+        (FIN + binary, unmasked, 7-bit length, type 1) is taken apart in place; anything
+        else goes through :meth:`_on_frame` and is converted."""
+        buf, pos, n = self._buf, 0, len(self._buf)
+        unpack = self._lib_protocol.BINARY_MSG_STRUCT.unpack_from
+        kind = self._lib_protocol.BINARY_MESSAGE_TYPE
+        while len(out) < max_frames and self._pending is None:
+            if pos + 3 <= n and buf[pos] == _FIN_BINARY and buf[pos + 1] < 126 \
+                    and buf[pos + 2] == kind:
+                end = pos + 2 + buf[pos + 1]
+                if end > n:
+                    break
+                if end >= pos + 17:  # type byte + timestamp, id, dlc, flags
+                    timestamp, arb_id, _, flags = unpack(buf, pos + 3)
+                    out.append((timestamp, arb_id, flags, bytes(buf[pos + 17:end])))
+                    pos = end
+                    continue
+            head = parse_ws_header(buf, pos)
+            if head is None:
+                break
+            opcode, start, end, mask = head
+            payload = buf[start:end]
+            pos = end
+            msgs: list[can.Message] = []
+            try:
+                self._on_frame(opcode, _unmask(payload, mask) if mask else payload, msgs, None)
+            except Exception as exc:  # kept for the next drain(): frames before it are out
+                self._pending = exc
+            out.extend(raw_of(m) for m in msgs)
         del buf[:pos]
 
     def _on_frame(self, opcode: int, payload: bytearray, out: list[can.Message],

@@ -12,7 +12,7 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -20,7 +20,7 @@ import numpy as np
 from .core import schema
 from .core.alarms import AlarmEdges
 from .core.flags import BIT, names
-from .core.framebatch import FrameBatch
+from .core.framebatch import FrameBatch, RawFrame
 from .core.types import Command, Flag, SkinError
 from .engine import Engine
 from .sinks.base import Alarm, Sink
@@ -36,7 +36,7 @@ _PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this
 # most (live turns come 250–1,000 times a second; the checks cost ~35 µs); SKIN_CMDs at once
 
 
-def _wait_for_turn(intake: Any, start: float) -> list[Any]:
+def _wait_for_turn(drain: Callable[..., list[Any]], start: float) -> list[Any]:
     """A batched turn's frames: sleep until ``start`` (monotonic), then take what is
     readable; if nothing came meanwhile, wait for the next frame as an unbatched turn does.
 
@@ -46,8 +46,8 @@ def _wait_for_turn(intake: Any, start: float) -> list[Any]:
     wait = start - time.monotonic()
     if wait > 0:
         time.sleep(wait)
-    msgs: list[Any] = intake.drain(timeout=0.0, max_frames=_MAX_BATCH)
-    return msgs or intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
+    msgs = drain(timeout=0.0, max_frames=_MAX_BATCH)
+    return msgs or drain(timeout=0.02, max_frames=_MAX_BATCH)
 
 
 class GatewayService:
@@ -87,20 +87,24 @@ class GatewayService:
         end = None if not duration_s else time.monotonic() + duration_s
         kind: IntakeKind = "recv" if self.cfg.bus.intake == "recv" else "auto"
         intake = open_intake(self.bus, kind=kind)
-        log.info("bus intake: %s", intake.name)
+        # python-can Messages only when a sink keeps the frames (the dive log)
+        messages = any(s.wants_frames for s in self.sinks)
+        drain = intake.drain if messages else intake.drain_raw
+        process = self.process if messages else self.process_raw
+        log.info("bus intake: %s (%s)", intake.name, "messages" if messages else "raw frames")
         batch_s = self.cfg.bus.batch_s
         next_periodic = 0.0
         next_turn = 0.0
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
                 if batch_s:
-                    msgs = _wait_for_turn(intake, next_turn)
+                    msgs = _wait_for_turn(drain, next_turn)
                     next_turn = time.monotonic() + batch_s
                 else:
-                    msgs = intake.drain(timeout=0.02, max_frames=_MAX_BATCH)
+                    msgs = drain(timeout=0.02, max_frames=_MAX_BATCH)
                 with self.lock:
                     if msgs:
-                        self.process(msgs)
+                        process(msgs)
                     now = time.monotonic()
                     if now >= next_periodic or self._outbox:
                         self.periodic(now)
@@ -109,18 +113,34 @@ class GatewayService:
             intake.close()
 
     def process(self, msgs: Sequence[Any]) -> None:
+        """One turn's python-can Messages (non-empty): given to the sinks that want
+        frames, assembled, and the completed samples processed and published."""
         eng = self.engine
         for s in self.sinks:
-            s.on_frames(msgs)
-        self._period_frames += len(msgs)
-        self._period_turns += 1
-        self._bus_offset = float(msgs[-1].timestamp) - time.time()
+            if s.wants_frames:
+                s.on_frames(msgs)
         if len(msgs) <= _SMALL_TURN:  # frame by frame in plain integers: cheaper for a few
             push = eng.assembler.push_message
             for m in msgs:
                 push(m)
         else:
             eng.assembler.push_batch(FrameBatch.from_messages(msgs), eng.decoder)
+        self._assembled(len(msgs), float(msgs[-1].timestamp))
+
+    def process_raw(self, frames: Sequence[RawFrame]) -> None:
+        """:meth:`process` for :data:`RawFrame` tuples (no sink wants frames)."""
+        eng = self.engine
+        if len(frames) <= _SMALL_TURN:
+            eng.assembler.push_frames(frames)
+        else:
+            eng.assembler.push_batch(FrameBatch.from_raw(frames), eng.decoder)
+        self._assembled(len(frames), frames[-1][0])
+
+    def _assembled(self, n_frames: int, last_t: float) -> None:
+        eng = self.engine
+        self._period_frames += n_frames
+        self._period_turns += 1
+        self._bus_offset = last_t - time.time()
         statuses = eng.assembler.take_status()
         if statuses:
             eng.pipeline.push_status(statuses)

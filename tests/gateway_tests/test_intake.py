@@ -37,11 +37,13 @@ from can.interfaces.socketcan.socketcan import (
 )
 from can_remote.protocol import RemoteError, RemoteProtocolBase
 from can_remote.websocket import CLOSE, PING, PONG, TEXT, WebSocket, WebsocketClosed
+from seaskin_gateway.core.framebatch import raw_of
 from seaskin_gateway.intake import (
     RecvIntake,
     RemoteIntake,
     SocketcanIntake,
     decode_socketcan,
+    decode_socketcan_raw,
     open_intake,
 )
 from support import stop_process
@@ -82,15 +84,17 @@ def mixed_stream(n: int, seed: int = 7) -> list[can.Message]:
     return out
 
 
-def drain_n(intake: Any, n: int, deadline_s: float = 30.0,
-            max_frames: int = 2048) -> tuple[list[can.Message], list[int]]:
-    """Drain until n frames; the batch sizes too. Bounded by a deadline."""
-    out: list[can.Message] = []
+def drain_n(intake: Any, n: int, deadline_s: float = 30.0, max_frames: int = 2048,
+            raw: bool = False) -> tuple[list[Any], list[int]]:
+    """Drain until n frames (Messages, or RawFrame tuples with ``raw``); the batch sizes
+    too. Bounded by a deadline."""
+    out: list[Any] = []
     sizes: list[int] = []
     deadline = time.monotonic() + deadline_s
+    drain = intake.drain_raw if raw else intake.drain
     while len(out) < n:
         assert time.monotonic() < deadline, f"only {len(out)}/{n} frames before the deadline"
-        got = intake.drain(timeout=0.5, max_frames=max_frames)
+        got = drain(timeout=0.5, max_frames=max_frames)
         assert len(got) <= max_frames
         if got:
             sizes.append(len(got))
@@ -131,6 +135,22 @@ def test_remote_stream_equals_plain_client(can_remote: Any) -> None:
     assert {m.is_fd for m in got} == {True, False}
     assert any(m.is_error_frame for m in got) and any(m.is_remote_frame for m in got)
     assert max(sizes) > 1, "frames came one per drain: no batching happened"
+
+
+def test_remote_raw_stream_equals_plain_client(can_remote: Any) -> None:
+    """drain_raw: the same frames as a plain client's Messages, as (t, id, flags, data)."""
+    n = 3000
+    sent = mixed_stream(n, seed=17)
+    with can_remote.bus() as tx, can_remote.bus() as plain, can_remote.bus() as rx:
+        intake = open_intake(rx)
+        for m in sent:
+            tx.send(m)
+        reference = recv_n(plain, n)
+        got, sizes = drain_n(intake, n, max_frames=512, raw=True)
+        assert intake.drain_raw(timeout=0.0) == []
+        intake.close()
+    assert got == [raw_of(m) for m in reference]
+    assert max(sizes) > 1
 
 
 def test_remote_close_then_shutdown(can_remote: Any) -> None:
@@ -303,6 +323,60 @@ def test_remote_frames_cut_at_every_byte() -> None:
         done = sum(1 for p in message_parts if ends[p] <= cut)
         assert len(first) == done, cut
         assert [fields(m) for m in first + second] == [fields(m) for m in reference], cut
+
+
+def test_remote_raw_frames_cut_at_every_byte() -> None:
+    """drain_raw over a stream of server frames (the in-place path) with a JSON event,
+    a 16-bit length and a remote frame among them (the converted path), cut anywhere."""
+    stream = [can.Message(arbitration_id=0x100 + i, is_extended_id=False, timestamp=i / 8,
+                          data=bytes(range(i % 9))) for i in range(6)]
+    json_msg = {"timestamp": 12.5, "arbitration_id": 0x123, "is_extended_id": False,
+                "is_remote_frame": False, "is_error_frame": False, "dlc": 8,
+                "data": list(range(8))}
+    fd = can.Message(arbitration_id=0x1ABCDE, is_extended_id=True, is_fd=True,
+                     bitrate_switch=True, data=bytes(range(64)))
+    parts = encode(*(msg_writer(m) for m in stream[:3]), lambda p: p.send("message", json_msg),
+                   msg_writer(fd), *(msg_writer(m) for m in stream[3:]),
+                   msg_writer(can.Message(arbitration_id=5, is_remote_frame=True, dlc=3,
+                                          is_extended_id=False)))
+    blob = b"".join(parts)
+    reference = [raw_of(m) for m in library_decode(blob)]
+    assert len(reference) == 9
+    for cut in range(1, len(blob)):
+        w = Wire()
+        try:
+            w.server_sock.sendall(blob[:cut])
+            first = w.intake.drain_raw(timeout=0.0)
+            w.server_sock.sendall(blob[cut:])
+            second, _ = drain_n(w.intake, len(reference) - len(first), deadline_s=5, raw=True)
+        finally:
+            w.close()
+        assert first + second == reference, cut
+
+
+def test_remote_raw_with_filters_and_masks(wire: Wire) -> None:
+    """Masked frames and a 64-bit length take the general path; software filters, which
+    match Messages, still apply."""
+    stream = mixed_stream(40, seed=3)
+    big_event = lambda p: p.send("noise", "z" * 70000)  # noqa: E731
+    blob = b"".join(encode(*(msg_writer(m) for m in stream[:20]), big_event,
+                           *(msg_writer(m) for m in stream[20:]), masked=True))
+    reference = library_decode(blob)
+    feeder = threading.Thread(target=wire.server_sock.sendall, args=(blob,))
+    feeder.start()
+    got, _ = drain_n(wire.intake, 40, deadline_s=10, raw=True)
+    feeder.join()
+    assert got == [raw_of(m) for m in reference]
+    flt = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
+    w = Wire(can_filters=flt)
+    try:
+        w.server_sock.sendall(b"".join(encode(*(msg_writer(m) for m in stream))))
+        want = [raw_of(m) for m in reference if w.bus._matches_filters(m)]
+        assert want and len(want) < 40
+        got, _ = drain_n(w.intake, len(want), deadline_s=5, raw=True)
+        assert got == want
+    finally:
+        w.close()
 
 
 def test_remote_64bit_length_and_masked_frames(wire: Wire) -> None:
@@ -481,6 +555,31 @@ def test_socketcan_decode_equals_capture_message(get_channel: bool) -> None:
             theirs = capture_message(r, get_channel)
             assert theirs is not None
             assert fields(ours) == fields(theirs), frame.hex()
+
+
+def test_socketcan_raw_decode_and_drain_equal_messages() -> None:
+    """decode_socketcan_raw is decode_socketcan as a RawFrame; drain_raw takes the same
+    frames as drain, also with software filters (which need Messages)."""
+    frames = frame_cases()
+    w, r = can_pair()
+    with w, r:
+        for frame in frames:
+            w.send(frame)
+            peeked = r.recvmsg(sc.CANFD_MTU, RECEIVED_ANCILLARY_BUFFER_SIZE, socket.MSG_PEEK)
+            assert decode_socketcan_raw(peeked[0], peeked[1]) == \
+                raw_of(decode_socketcan(*peeked, False)), frame.hex()
+            r.recv(sc.CANFD_MTU)
+    flt = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
+    for filters in (None, flt):
+        (w, r), (w2, r2) = can_pair(), can_pair()
+        with w, r, w2, r2:
+            for f in frames:
+                w.send(f)
+                w2.send(f)
+            got = SocketcanIntake(SocketpairCanBus(r, filters=filters)).drain_raw(timeout=1.0)
+            want = SocketcanIntake(SocketpairCanBus(r2, filters=filters)).drain(timeout=1.0)
+        assert [g[1:] for g in got] == [raw_of(m)[1:] for m in want]  # stamps differ
+        assert len(got) == (len(frames) if filters is None else len(want)) and got
 
 
 def test_socketcan_drain_takes_everything_in_one_call() -> None:

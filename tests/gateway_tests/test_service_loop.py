@@ -1,6 +1,7 @@
 """The live loop's turns on a real python-can bus (``virtual``): with ``[bus] batch_s`` it
 takes a turn at most every ``batch_s`` while frames keep coming, loses none of them, and
-does not spin once they stop."""
+does not spin once they stop; with and without a sink that wants the frames (then the
+loop reads python-can Messages, otherwise raw frame tuples)."""
 
 from __future__ import annotations
 
@@ -25,12 +26,14 @@ PERIOD_S = 0.002
 
 
 class _Turns(Sink):
-    """Counts the loop's turns (one ``on_frames`` each) and sets ``done`` once every
+    """Counts the turns that published (one ``on_wrenches`` each), the frames it was
+    given (``wants_frames``: python-can Messages, else none) and sets ``done`` once every
     sample was published."""
 
     name = "turns"
 
-    def __init__(self, expect: int) -> None:
+    def __init__(self, expect: int, wants_frames: bool) -> None:
+        self.wants_frames = wants_frames
         self.turns = 0
         self.frames = 0
         self.samples = 0
@@ -38,17 +41,18 @@ class _Turns(Sink):
         self.done = threading.Event()
 
     def on_frames(self, msgs: Any) -> None:
-        self.turns += 1
+        assert all(isinstance(m, can.Message) for m in msgs)
         self.frames += len(msgs)
 
     def on_wrenches(self, batch: Any) -> None:
+        self.turns += 1
         self.samples += len(batch)
         if self.samples >= self.expect:
             self.done.set()
 
 
 def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
-         ) -> tuple[_Turns, float, int]:
+         wants_frames: bool) -> tuple[_Turns, float, int]:
     """Stream PERIODS × 2 samples, 2 ms apart, into a running service; its turns, how long
     the streaming took, and the intake calls it made in 0.2 s of silence afterwards."""
     model = tmp_path / "model"
@@ -62,7 +66,7 @@ def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
     channel = f"loop{batch_s}-{id(tmp_path)}"
     rx = can.Bus(interface="virtual", channel=channel)
     tx = can.Bus(interface="virtual", channel=channel)
-    sink = _Turns(2 * PERIODS)
+    sink = _Turns(2 * PERIODS, wants_frames)
     svc = GatewayService(eng, rx, [sink])
     drains = [0]
     real_open = intake_mod.open_intake
@@ -76,6 +80,10 @@ def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
             def drain(self, timeout: Any = 0.02, max_frames: int = 2048) -> Any:
                 drains[0] += 1
                 return inner.drain(timeout, max_frames)
+
+            def drain_raw(self, timeout: Any = 0.02, max_frames: int = 2048) -> Any:
+                drains[0] += 1
+                return inner.drain_raw(timeout, max_frames)
 
             def close(self) -> None:
                 inner.close()
@@ -104,18 +112,21 @@ def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
         loop.join(5)
         rx.shutdown()
         tx.shutdown()
-    assert sink.frames == 8 * PERIODS
-    assert svc.counters()["dropped"] == 0
+    assert sink.frames == (8 * PERIODS if wants_frames else 0)
+    counters = svc.counters()
+    assert counters["frames"] == 8 * PERIODS and counters["samples"] == 2 * PERIODS
+    assert counters["dropped"] == 0
     return sink, streaming_s, idle_drains
 
 
+@pytest.mark.parametrize("wants_frames", [False, True], ids=["raw-frames", "messages"])
 def test_batched_turns_take_every_frame_and_come_at_most_every_batch_s(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, wants_frames: bool) -> None:
     batch_s = 0.02
-    batched, streaming_s, idle = _run(tmp_path, monkeypatch, batch_s)
+    batched, streaming_s, idle = _run(tmp_path, monkeypatch, batch_s, wants_frames)
     # a turn every batch_s at most while frames come, plus the last one after them
     assert batched.turns <= streaming_s / batch_s + 2, (batched.turns, streaming_s)
     # silence: a blocking wait per 20 ms (two intake calls), not a spin
     assert idle <= 2 * 0.2 / 0.02 + 6, idle
-    unbatched, _, _ = _run(tmp_path, monkeypatch, 0.0)
+    unbatched, _, _ = _run(tmp_path, monkeypatch, 0.0, wants_frames)
     assert unbatched.turns > 3 * batched.turns, (unbatched.turns, batched.turns)

@@ -25,7 +25,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from seaskin_gateway.core.assemble import Assembler
 from seaskin_gateway.core.errors import FrameError
-from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
+from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch, raw_of
 from seaskin_gateway.core.icd import load_icd
 
 from .hostile import GAP_S, Plan, build_stream
@@ -154,6 +154,14 @@ def test_assembler_hostile_streams(capsys: pytest.CaptureFixture[str]) -> None:
             batch = _batched(msgs, chunk)
             batch_samples = batch.take_samples()
             batch.flush()
+            raw = Assembler(ICD, gap_s=GAP_S)  # the live loop without Messages
+            frames = [raw_of(m) for m in msgs]
+            raw.push_frames(frames)
+            a, b = FrameBatch.from_raw(frames), FrameBatch.from_messages(msgs)
+            for name in ("ids", "raw", "dlc", "t", "valid"):
+                assert (getattr(a, name) == getattr(b, name)).all(), name
+            raw_samples = raw.take_samples()
+            raw.flush()
         except Exception:
             fig.crashes += 1
             raise
@@ -178,6 +186,8 @@ def test_assembler_hostile_streams(capsys: pytest.CaptureFixture[str]) -> None:
         # the replay path agrees with the live path
         assert batch.counters() == c
         assert batch_samples == samples
+        assert raw.counters() == c
+        assert raw_samples == samples
         fig.samples += c.samples
         fig.anomalies += (c.dropped + c.duplicates + c.late + c.unknown_ids + c.bad_frames)
         totals.update(dropped=c.dropped, duplicates=c.duplicates, unknown_ids=c.unknown_ids,

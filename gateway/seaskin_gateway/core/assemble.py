@@ -56,9 +56,19 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import DataError, FrameError
-from .framebatch import BatchDecoder, FrameBatch, TaxelColumns
+from .framebatch import (
+    RAW_ERROR,
+    RAW_EXTENDED,
+    RAW_REMOTE,
+    BatchDecoder,
+    FrameBatch,
+    RawFrame,
+    TaxelColumns,
+)
 from .icd import Icd, load_icd
 from .types import CHANNELS_PER_NODE, DepthReading, Sample, SkinStatus
+
+_RAW_UNUSABLE = RAW_ERROR | RAW_REMOTE
 
 SEQ_MOD = 256
 _PARTS = np.arange(4)
@@ -289,6 +299,17 @@ class Assembler:
             self._c.bad_frames += 1
             return
         self.push(msg.arbitration_id, msg.data, msg.timestamp, is_extended=msg.is_extended_id)
+
+    def push_frames(self, frames: Iterable[RawFrame]) -> None:
+        """:data:`RawFrame` tuples, as :meth:`push_message` would take their Messages."""
+        push = self.push
+        c = self._c
+        for t, fid, flags, data in frames:
+            if flags & _RAW_UNUSABLE:  # error or remote frame
+                c.frames += 1
+                c.bad_frames += 1
+            else:
+                push(fid, data, t, is_extended=flags & RAW_EXTENDED != 0)
 
     def push_batch(self, batch: FrameBatch, decoder: BatchDecoder) -> None:
         """Many frames at once (numpy decode), same result as pushing them one by one."""

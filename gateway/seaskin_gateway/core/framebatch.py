@@ -26,6 +26,21 @@ FloatArray = npt.NDArray[np.float64]
 ID_SPACE = 1 << 11  # CAN 2.0A
 _SMALL = 48  # frames: below this, decode with plain integers
 
+# A frame as the live loop takes it when no sink needs python-can Messages:
+# (timestamp, arbitration id, flags, data). The flag bits are python-can-remote's binary
+# protocol's, so its frames need no conversion.
+RawFrame = tuple[float, int, int, bytes]
+RAW_EXTENDED, RAW_REMOTE, RAW_ERROR, RAW_FD, RAW_BRS, RAW_ESI = 0x1, 0x2, 0x4, 0x8, 0x10, 0x20
+
+
+def raw_of(msg: Any) -> RawFrame:
+    """A python-can ``Message`` as a :data:`RawFrame`."""
+    flags = ((RAW_EXTENDED if msg.is_extended_id else 0) | (RAW_REMOTE if msg.is_remote_frame
+             else 0) | (RAW_ERROR if msg.is_error_frame else 0) | (RAW_FD if msg.is_fd else 0)
+             | (RAW_BRS if msg.bitrate_switch else 0)
+             | (RAW_ESI if msg.error_state_indicator else 0))
+    return (msg.timestamp, msg.arbitration_id, flags, bytes(msg.data))
+
 
 @dataclass(frozen=True)
 class FrameBatch:
@@ -63,6 +78,16 @@ class FrameBatch:
             ts.append(m.timestamp)
             valid.append(ok)
         return FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
+
+    @staticmethod
+    def from_raw(frames: Sequence[RawFrame]) -> FrameBatch:
+        """From :data:`RawFrame` tuples."""
+        bad = RAW_EXTENDED | RAW_REMOTE | RAW_ERROR
+        valid = [not (f[2] & bad) for f in frames]
+        return FrameBatch.from_columns(
+            [f[1] if ok else 0 for f, ok in zip(frames, valid, strict=True)],
+            [f[3][:8].ljust(8, b"\0") for f in frames], [len(f[3]) for f in frames],
+            [f[0] for f in frames], valid)
 
     @staticmethod
     def from_columns(ids: Sequence[int], datas: Sequence[bytes], dlcs: Sequence[int],

@@ -24,9 +24,10 @@ class Sink:
     """Base class: override what the output carries. Called from the gateway's loop."""
 
     name = "sink"
+    wants_frames = False  # True: on_frames is called, so the loop builds python-can Messages
 
     def on_frames(self, msgs: Sequence[Any]) -> None:
-        """Every raw CAN frame received (python-can Messages)."""
+        """Every raw CAN frame received (python-can Messages); only if ``wants_frames``."""
 
     def on_wrenches(self, batch: WrenchBatch) -> None:
         """Every processed sample (full rate)."""

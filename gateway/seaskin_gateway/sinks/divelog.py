@@ -27,6 +27,7 @@ log = logging.getLogger(__name__)
 
 class DiveLog(Sink):
     name = "divelog"
+    wants_frames = True  # the BLF log keeps every frame
 
     def __init__(self, cfg: GatewayConfig, folder: Path | None = None) -> None:
         import can
