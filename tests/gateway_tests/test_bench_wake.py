@@ -1,11 +1,12 @@
-"""The bench's wake-cost figure: the gateway's own turn measured both ways in-process."""
+"""The bench's wake figures: the gateway's own turn measured both ways in-process, and one
+wake hop between two processes."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-from seaskin_gateway.bench.wake import measure_wake
+from seaskin_gateway.bench.wake import measure_hop, measure_wake
 from seaskin_gateway.core.gateway_config import load_gateway_config
 
 from .gwkit import tiny_model
@@ -22,3 +23,9 @@ def test_measure_wake_times_the_gateways_turn(tmp_path: Path) -> None:
     assert all(math.isfinite(x) and x > 0 for x in figures), figures
     assert w.per_wake_us == w.turn_after_idle_us - w.turn_back_to_back_us
     assert w.idle_s == 0.0005
+
+
+def test_measure_hop_times_every_byte_through_a_second_process() -> None:
+    hop = measure_hop(n=60, period_s=0.0005)
+    assert hop.n == 60
+    assert 0 < hop.p50_us <= hop.p99_us <= hop.max_us < 5e6

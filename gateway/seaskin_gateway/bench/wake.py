@@ -1,4 +1,4 @@
-"""What a wake from idle costs on this machine, in CPU time.
+"""What a wake from idle costs on this machine: in CPU time, and in latency.
 
 The live gateway sleeps between turns (in ``select`` or, batched, in ``sleep``). On the
 project's 2-core VM the same work costs more CPU right after an idle stretch than back to
@@ -7,10 +7,17 @@ live CPU share pays this once per turn. Measured here on the gateway's own turn 
 sample period of every finger through :meth:`GatewayService.process`, no sinks, no bus)
 and on a fixed numpy + dict workload that has nothing to do with the gateway, both back
 to back and after a short sleep, in this process's thread CPU time.
+
+Every hop of the live chain (relay → gateway → Zenoh router → subscriber) is a process
+woken from a blocking read. :func:`measure_hop` times one such hop alone: a paced writer
+here, a reader blocked in ``recv`` in a child process, on an otherwise idle machine.
 """
 
 from __future__ import annotations
 
+import socket
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -101,3 +108,64 @@ def measure_wake(cfg: GatewayConfig, *, turns: int = 1000, idle_s: float = 0.001
     fixed_back = _cpu_per_call([work] * turns, 0.0)
     fixed_after = _cpu_per_call([work] * turns, idle_s)
     return WakeCost(idle_s, back, after, fixed_back, fixed_after)
+
+
+@dataclass(frozen=True)
+class HopLatency:
+    p50_us: float
+    p99_us: float
+    max_us: float
+    n: int
+
+
+# The child: blocks in recv on the inherited socket, stamps each byte's arrival, writes
+# the stamps back.
+_READER = """
+import socket, struct, sys, time
+n, fd = int(sys.argv[1]), int(sys.argv[2])
+s = socket.socket(fileno=fd)
+s.sendall(b"r")
+stamps = []
+while len(stamps) < n:
+    got = s.recv(4096)
+    if not got:
+        break
+    now = time.time()
+    stamps.extend([now] * len(got))
+s.sendall(struct.pack(f"<{len(stamps)}d", *stamps))
+"""
+
+
+def measure_hop(n: int = 2000, period_s: float = 0.001) -> HopLatency:
+    """One byte every ``period_s`` to a child process blocked in ``recv``: send → wake
+    latency percentiles (µs)."""
+    mine, theirs = socket.socketpair()
+    child = subprocess.Popen([sys.executable, "-c", _READER, str(n), str(theirs.fileno())],
+                             pass_fds=(theirs.fileno(),))
+    try:
+        theirs.close()
+        if mine.recv(1) != b"r":  # the child is up and about to read
+            raise OSError("the reader process did not start")
+        sent = []
+        for _ in range(n):
+            time.sleep(period_s)
+            sent.append(time.time())
+            mine.send(b"x")
+        raw = b""
+        while len(raw) < 8 * n:
+            chunk = mine.recv(1 << 20)
+            if not chunk:
+                break
+            raw += chunk
+        child.wait(10)
+    finally:
+        mine.close()
+        if child.poll() is None:
+            child.kill()
+            child.wait(5)
+    got = np.frombuffer(raw, "<f8")
+    lat = (got - np.asarray(sent[:got.shape[0]])) * 1e6
+    if lat.size == 0:
+        return HopLatency(float("nan"), float("nan"), float("nan"), 0)
+    return HopLatency(float(np.percentile(lat, 50)), float(np.percentile(lat, 99)),
+                      float(lat.max()), int(lat.size))

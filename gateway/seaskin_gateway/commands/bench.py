@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..bench.live import run_live
     from ..bench.offline import best_offline
-    from ..bench.wake import measure_wake
+    from ..bench.wake import measure_hop, measure_wake
     from ..core.gateway_config import FingerConfig, load_gateway_config
     from ..core.geometry import load_skin
 
@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
                     rate_hz=args.rate)
             finally:
                 os.sched_setaffinity(0, saved)
+            hop = measure_hop()
             lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
                           say=_say, pin_core=core, batch_s=args.batch_ms / 1000)
             _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
@@ -138,6 +139,10 @@ def run(args: argparse.Namespace) -> int:
                  f"+{wake.per_wake_us:.0f} µs a wake (a fixed numpy workload: "
                  f"+{wake.fixed_per_wake_us:.0f} µs); at {lv.turns_per_s:,.0f} turns/s that "
                  f"is ~{100 * wake.per_wake_us * 1e-6 * lv.turns_per_s:.0f} % of the CPU above")
+            _say(f"  one wake hop on this machine, idle (a paced writer, a reader blocked in recv "
+                 f"in another process): p50 {hop.p50_us:.0f} µs, p99 {hop.p99_us / 1000:.2f} ms,"
+                 f" max {hop.max_us / 1000:.1f} ms; beyond the transport the chain has two "
+                 "(router, subscriber) besides the gateway's own turn")
             _say(f"  the test harness itself (remote server, sender, Zenoh router, subscriber) "
                  f"took {lv.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
             _say(f"  gateway resident memory {lv.rss_mb:.0f} MB, peak {lv.peak_rss_mb:.0f} MB "
