@@ -59,6 +59,7 @@ class LiveFigures:
     inner_p99_ms: float = float("nan")
     hop_p50_ms: float = float("nan")  # Zenoh alone: the payload's t_pub → the subscriber
     hop_p99_ms: float = float("nan")
+    also: tuple[GatewayRun, ...] = ()  # more gateway passes, at other batch_s
 
 
 def _wait_port(port: int, proc: subprocess.Popen[Any], timeout: float = 30.0) -> None:
@@ -231,12 +232,113 @@ def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Pat
     return cfg
 
 
+@dataclass(frozen=True)
+class GatewayRun:
+    """One pass of the paced frames through ``seaskin-gateway run`` at one ``batch_s``."""
+
+    batch_s: float
+    p50_ms: float
+    p99_ms: float
+    received: float  # share of samples whose wrench arrived
+    cpu_share: float  # of one core
+    rss_mb: float
+    peak_rss_mb: float
+    harness_cpu_share: float
+    threads: tuple[tuple[str, float], ...]
+    turns_per_s: float
+    inner_p50_ms: float
+    inner_p99_ms: float
+    hop_p50_ms: float
+    hop_p99_ms: float
+
+
+def _pct(x: np.ndarray, q: float) -> float:
+    return float(np.percentile(x, q)) if x.size else float("nan")
+
+
+def _gateway_run(*, gateway: str, tmp: Path, channel: str, router: str, nodes: int,
+                 model: Path, mav_port: int, batch_s: float, rate: float, seconds: float,
+                 pin_core: int | None, others: tuple[int, ...]) -> GatewayRun:
+    """Start the gateway on ``channel`` (a Zenoh client of ``router``), stream, measure,
+    stop it. ``others``: the harness's long-lived processes (for their CPU share)."""
+    cfg = _gateway_config(tmp, channel, router, nodes, model, mav_port, batch_s)
+    # taskset before exec: every thread it starts (Zenoh's, ORT's) inherits the core
+    pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
+    procs: list[subprocess.Popen[Any]] = []
+    try:
+        gw = subprocess.Popen([*pin, gateway, "-q", "run", "--config", str(cfg)],
+                              stdout=subprocess.PIPE, text=True)
+        procs.append(gw)
+        _wait_line(gw, "seaskin-gateway: running", 60)
+        session = client_settings([router]).open()
+        raw: list[tuple[bytes, float]] = []  # parsed after the run: the harness's
+        # CPU competes with the gateway on this machine, so it does the least it can
+
+        def on_sample(sample: Any) -> None:
+            raw.append((sample.payload.to_bytes(), time.time()))  # list.append: atomic
+
+        sub = session.declare_subscriber("seaskin/bench/gripper/*/wrench", on_sample)
+        healths: list[dict[str, Any]] = []
+        hsub = session.declare_subscriber(
+            "seaskin/bench/gateway/health",
+            lambda sample: healths.append(schema.loads(sample.payload.to_bytes())))
+        out = tmp / f"gateway-{batch_s:g}.npz"
+        pacer = _pacer(channel, nodes, rate, seconds, out)
+        procs.append(pacer)
+        _wait_line(pacer, "pacer: streaming", 120)
+        watched = (*others, pacer.pid)
+        cpu0, w0 = _cpu_s(gw.pid), time.monotonic()
+        th0 = _thread_cpu_s(gw.pid)
+        h0 = sum(_cpu_s(pid) for pid in watched) + time.process_time()
+        _wait_line(pacer, "pacer: done", seconds * 3 + 60)
+        cpu1, w1 = _cpu_s(gw.pid), time.monotonic()
+        th1 = _thread_cpu_s(gw.pid)
+        h1 = sum(_cpu_s(pid) for pid in watched) + time.process_time()
+        rss, hwm = _mem_mb(gw.pid)
+        pacer.wait(30)
+        sends = np.load(out)
+        n_sent = int(sends["t_last"].shape[0])
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:  # let in-flight wrenches arrive
+            if len(raw) >= n_sent:
+                break
+            time.sleep(0.05)
+        sub.undeclare()
+        hsub.undeclare()
+        session.close()
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+    parsed = [(schema.loads(b), rx) for b, rx in list(raw)]
+    got = [(p["node"], p["seq"], rx) for p, rx in parsed]
+    hop = np.array([rx - p["t_pub"] for p, rx in parsed]) * 1e3  # publish → here
+    a = np.array(got) if got else np.zeros((0, 3))
+    lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
+    ok = lat[np.isfinite(lat)] * 1e3
+    # health periods at full rate: turns/s, and the gateway's own bus t → publish latency
+    full = [h for h in healths
+            if h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * nodes * rate]
+    inner = [h["latency_ms"] for h in full if h.get("latency_ms")]
+    wall = max(1e-9, w1 - w0)
+    return GatewayRun(
+        batch_s=batch_s, p50_ms=_pct(ok, 50), p99_ms=_pct(ok, 99),
+        received=ok.size / max(1, n_sent), cpu_share=(cpu1 - cpu0) / wall, rss_mb=rss,
+        peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / wall,
+        threads=tuple(sorted(((k, (v - th0.get(k, 0.0)) / wall) for k, v in th1.items()),
+                             key=lambda kv: -kv[1])),
+        turns_per_s=_median([h["rates_hz"].get("turns", np.nan) for h in full]),
+        inner_p50_ms=_median([x["p50"] for x in inner]),
+        inner_p99_ms=_median([x["p99"] for x in inner]),
+        hop_p50_ms=_pct(hop, 50), hop_p99_ms=_pct(hop, 99))
+
+
 def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
              say: Any = print, pin_core: int | None = None, batch_s: float = 0.0,
-             ) -> LiveFigures:
+             also_batch_s: tuple[float, ...] = ()) -> LiveFigures:
     """With ``pin_core``, the gateway (and in the transport run, the receiver thread)
     runs on that core. The harness is left to the scheduler: confined to the other core
-    of a 2-core machine it saturated it (the transport's own p99 went 5 → 16 ms)."""
+    of a 2-core machine it saturated it (the transport's own p99 went 5 → 16 ms).
+    ``also_batch_s``: more gateway passes at those ``batch_s`` (``LiveFigures.also``)."""
     cores = len(os.sched_getaffinity(0))
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
@@ -264,81 +366,26 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
             _wait_port(z_port, rtr)
-            cfg = _gateway_config(tmp, channel, router, nodes, model, mav_port, batch_s)
-            # taskset before exec: every thread it starts (Zenoh's, ORT's) inherits the core
-            pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
-            gw = subprocess.Popen([*pin, gateway, "-q", "run", "--config", str(cfg)],
-                                  stdout=subprocess.PIPE, text=True)
-            procs.append(gw)
-            _wait_line(gw, "seaskin-gateway: running", 60)
-            session = client_settings([router]).open()
-            raw: list[tuple[bytes, float]] = []  # parsed after the run: the harness's
-            # CPU competes with the gateway on this machine, so it does the least it can
-
-            def on_sample(sample: Any) -> None:
-                raw.append((sample.payload.to_bytes(), time.time()))  # list.append: atomic
-
-            sub = session.declare_subscriber("seaskin/bench/gripper/*/wrench", on_sample)
-            healths: list[dict[str, Any]] = []
-            hsub = session.declare_subscriber(
-                "seaskin/bench/gateway/health",
-                lambda sample: healths.append(schema.loads(sample.payload.to_bytes())))
-            say("live: through the gateway")
-            out = tmp / "gateway.npz"
-            pacer = _pacer(channel, nodes, rate, seconds, out)
-            procs.append(pacer)
-            _wait_line(pacer, "pacer: streaming", 120)
-            others = (srv.pid, rtr.pid, pacer.pid)
-            cpu0, w0 = _cpu_s(gw.pid), time.monotonic()
-            th0 = _thread_cpu_s(gw.pid)
-            h0 = sum(_cpu_s(pid) for pid in others) + time.process_time()
-            _wait_line(pacer, "pacer: done", seconds * 3 + 60)
-            cpu1, w1 = _cpu_s(gw.pid), time.monotonic()
-            th1 = _thread_cpu_s(gw.pid)
-            h1 = sum(_cpu_s(pid) for pid in others) + time.process_time()
-            rss, hwm = _mem_mb(gw.pid)
-            deadline = time.monotonic() + 5
-            while time.monotonic() < deadline:  # let in-flight wrenches arrive
-                if len(raw) >= n_sent:
-                    break
-                time.sleep(0.05)
-            sub.undeclare()
-            hsub.undeclare()
-            session.close()
-            pacer.wait(30)
-            sends = np.load(out)
-            parsed = [(schema.loads(b), rx) for b, rx in list(raw)]
-            got = [(p["node"], p["seq"], rx) for p, rx in parsed]
-            hop = np.array([rx - p["t_pub"] for p, rx in parsed]) * 1e3  # publish → here
-            a = np.array(got) if got else np.zeros((0, 3))
-            g_lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
+            runs = []
+            for b in (batch_s, *also_batch_s):
+                say(f"live: through the gateway (batch {b * 1e3:g} ms)")
+                runs.append(_gateway_run(gateway=gateway, tmp=tmp, channel=channel,
+                                         router=router, nodes=nodes, model=model,
+                                         mav_port=mav_port, batch_s=b, rate=rate,
+                                         seconds=seconds, pin_core=pin_core,
+                                         others=(srv.pid, rtr.pid)))
         finally:
             for p in reversed(procs):
                 _stop(p)
-    # health periods at full rate: turns/s, and the gateway's own bus t → publish latency
-    full = [h for h in healths
-            if h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * nodes * rate]
-    inner = [h["latency_ms"] for h in full if h.get("latency_ms")]
     t_ok = t_lat[np.isfinite(t_lat)] * 1e3
-    g_ok = g_lat[np.isfinite(g_lat)] * 1e3
-    n_total = float(sends["t_last"].shape[0])
-
-    def pct(x: np.ndarray, q: float) -> float:
-        return float(np.percentile(x, q)) if x.size else float("nan")
-
+    g = runs[0]
     return LiveFigures(frames_per_s=nodes * rate * 4,
-                       transport_p50_ms=pct(t_ok, 50), transport_p99_ms=pct(t_ok, 99),
+                       transport_p50_ms=_pct(t_ok, 50), transport_p99_ms=_pct(t_ok, 99),
                        transport_received=t_ok.size / max(1, n_sent),
-                       gateway_p50_ms=pct(g_ok, 50), gateway_p99_ms=pct(g_ok, 99),
-                       hop_p50_ms=pct(hop, 50), hop_p99_ms=pct(hop, 99),
-                       gateway_received=g_ok.size / max(1.0, n_total),
-                       cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0),
-                       transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=rss,
-                       peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / max(1e-9, w1 - w0),
-                       cores=cores,
-                       turns_per_s=_median([h["rates_hz"].get("turns", np.nan) for h in full]),
-                       inner_p50_ms=_median([x["p50"] for x in inner]),
-                       inner_p99_ms=_median([x["p99"] for x in inner]),
-                       threads=tuple(sorted(
-                           ((k, (v - th0.get(k, 0.0)) / max(1e-9, w1 - w0))
-                            for k, v in th1.items()), key=lambda kv: -kv[1])))
+                       gateway_p50_ms=g.p50_ms, gateway_p99_ms=g.p99_ms,
+                       hop_p50_ms=g.hop_p50_ms, hop_p99_ms=g.hop_p99_ms,
+                       gateway_received=g.received, cpu_share=g.cpu_share,
+                       transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=g.rss_mb,
+                       peak_rss_mb=g.peak_rss_mb, harness_cpu_share=g.harness_cpu_share,
+                       cores=cores, turns_per_s=g.turns_per_s, inner_p50_ms=g.inner_p50_ms,
+                       inner_p99_ms=g.inner_p99_ms, threads=g.threads, also=tuple(runs[1:]))

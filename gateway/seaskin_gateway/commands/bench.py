@@ -10,7 +10,9 @@ Live: a paced sender (2 fingers × 1 kHz × 4 frames = 8,000 frames/s) over pyth
 ``remote`` interface, first to a plain receiver (the transport alone), then through
 ``seaskin-gateway run`` (pinned to one core) to a Zenoh subscriber: latency p50/p99 from
 a sample's last frame leaving the sender to its wrench arriving, the gateway's CPU share
-of its core and its resident memory.
+of its core and its resident memory; then the same through a gateway batching its turns
+(``--also-batch-ms``, default 4 ms). Before them, in-process: what a wake from idle costs
+this machine in CPU (the gateway's own turn) and in latency (one hop between processes).
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fingers", type=int, default=2, help="live fingers")
     parser.add_argument("--batch-ms", type=float, default=0.0,
                         help="the gateway's [bus] batch_s in ms (collect frames this long)")
+    parser.add_argument("--also-batch-ms", type=float, nargs="*", default=[4.0],
+                        metavar="MS", help="more gateway passes at these batch_s, ms (default "
+                        "4; none: no more passes), to see what batching buys in the same run")
     parser.add_argument("--skip-live", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
 
@@ -105,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
                 os.sched_setaffinity(0, saved)
             hop = measure_hop()
             lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
-                          say=_say, pin_core=core, batch_s=args.batch_ms / 1000)
+                          say=_say, pin_core=core, batch_s=args.batch_ms / 1000,
+                          also_batch_s=tuple(b / 1000 for b in args.also_batch_ms))
             _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
                  f"frames/s over python-can remote for {args.seconds:g} s, gateway batch "
                  f"{args.batch_ms:g} ms")
@@ -130,6 +136,11 @@ def run(args: argparse.Namespace) -> int:
                  f"{100 * lv.transport_cpu_share:.0f} %; the gateway's batch intake plus one "
                  f"inference of {args.fingers} images per sample period, nothing else "
                  f"{100 * lv.floor_cpu_share:.0f} %")
+            for run_b in lv.also:
+                _say(f"  with [bus] batch_s = {run_b.batch_s * 1e3:g} ms, same frames: CPU "
+                     f"{100 * run_b.cpu_share:.0f} % at {run_b.turns_per_s:,.0f} turns/s, end "
+                     f"to end p50 {run_b.p50_ms:.2f} / p99 {run_b.p99_ms:.2f} ms "
+                     f"({100 * run_b.received:.1f} % of wrenches received)")
             busy = [f"{name} {100 * share:.0f} %" for name, share in lv.threads if share >= 0.005]
             if busy:
                 _say("  gateway CPU by thread: " + ", ".join(busy))
