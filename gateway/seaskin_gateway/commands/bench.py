@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=1000.0, help="live sample rate, Hz")
     parser.add_argument("--fingers", type=int, default=2, help="live fingers")
     parser.add_argument("--batch-ms", type=float, default=0.0,
-                        help="the gateway's [bus] batch_s in ms (collect frames this long)")
+                        help="the gateway's [bus] batch_s in ms (a turn at most this often)")
     parser.add_argument("--also-batch-ms", type=float, nargs="*", default=[4.0],
                         metavar="MS", help="more gateway passes at these batch_s, ms (default "
                         "4; none: no more passes), to see what batching buys in the same run")
