@@ -19,8 +19,9 @@ Usage::
 
     intake = open_intake(bus)                    # backend from the bus's type
     msgs = intake.drain(timeout=0.02, max_frames=2048)
-    ...
-    intake.close()                               # then bus.shutdown() as before
+    frames = intake.drain_raw(timeout=0.02)      # or (t, id, flags, data) tuples, no
+    ...                                          # python-can Message built (remote,
+    intake.close()                               # socketcan); then bus.shutdown()
 
 Sending stays with python-can (``bus.send()`` only writes). Once an intake reads a bus,
 nothing else may call ``bus.recv()`` on it: a ``RemoteIntake`` owns the socket's read side

@@ -41,7 +41,7 @@ def _wait_for_turn(drain: Callable[..., list[Any]], start: float) -> list[Any]:
     readable; if nothing came meanwhile, wait for the next frame as an unbatched turn does.
 
     One wake a turn, not two (a select woken by the first frame, then a sleep): on this
-    project's 2-core VM every wake from idle costs the loop ~150–350 µs of CPU in cold
+    project's 2-core VM every wake from idle costs the loop ~100–300 µs of CPU in cold
     caches (``seaskin-gateway bench`` measures it as "wake cost")."""
     wait = start - time.monotonic()
     if wait > 0:
