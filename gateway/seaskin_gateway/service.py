@@ -36,6 +36,15 @@ _PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this
 # most (live turns come 250–1,000 times a second; the checks cost ~35 µs); SKIN_CMDs at once
 
 
+def _percentiles_ms(seconds: list[float]) -> dict[str, float]:
+    """p50, p99, max (ms) and n of the last 20,000 values; {} when there are none."""
+    x = np.asarray(seconds[-20000:]) * 1000.0
+    if x.size == 0:
+        return {}
+    return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
+            "max": float(x.max()), "n": float(x.size)}
+
+
 def _wait_for_turn(drain: Callable[..., list[Any]], start: float) -> list[Any]:
     """A batched turn's frames: sleep until ``start`` (monotonic), then take what is
     readable; if nothing came meanwhile, wait for the next frame as an unbatched turn does.
@@ -61,6 +70,7 @@ class GatewayService:
         self.started = time.monotonic()
         self._outbox: deque[tuple[int, bytes]] = deque()
         self._latency: list[float] = []
+        self._bus_lag: list[float] = []  # per turn: wall clock − the newest frame's bus time
         self._period_samples: dict[int, int] = {}
         self._period_frames = 0
         self._period_turns = 0  # process() calls: the live path's cost follows these
@@ -141,6 +151,7 @@ class GatewayService:
         self._period_frames += n_frames
         self._period_turns += 1
         self._bus_offset = last_t - time.time()
+        self._bus_lag.append(-self._bus_offset)
         statuses = eng.assembler.take_status()
         if statuses:
             eng.pipeline.push_status(statuses)
@@ -221,12 +232,14 @@ class GatewayService:
         self._last_period = now
 
     def _latency_ms(self) -> dict[str, float]:
-        lat = np.asarray(self._latency[-20000:]) * 1000.0
+        out = _percentiles_ms(self._latency)
         self._latency = []
-        if lat.size == 0:
-            return {}
-        return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-                "max": float(lat.max()), "n": float(lat.size)}
+        return out
+
+    def _bus_lag_ms(self) -> dict[str, float]:
+        out = _percentiles_ms(self._bus_lag)
+        self._bus_lag = []
+        return out
 
     def counters(self) -> dict[str, int]:
         c = self.engine.assembler.counters().as_dict()
@@ -242,6 +255,7 @@ class GatewayService:
         return schema.health_payload(
             vehicle=self.cfg.vehicle, uptime_s=time.monotonic() - self.started,
             counters=self.counters(), rates_hz=self._rates, latency_ms=self._latency_ms(),
+            bus_lag_ms=self._bus_lag_ms(),
             model={"name": est.card.name, "sha256": est.sha256, "file": str(est.model_path)},
             alarms=self.alarms.current())
 

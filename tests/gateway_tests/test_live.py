@@ -176,6 +176,11 @@ def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_r
     health = zl.of(health_key)[-1]
     assert len(health["model"]["sha256"]) == 64
     assert health["counters"]["samples"] > 0 and health["rates_hz"]["frames"] > 0
+    # the backlog in front of the gateway: the remote server stamps frames with the wall
+    # clock, so a turn's newest frame is a little in the past when the loop takes it
+    lags = [h["bus_lag_ms"] for h in zl.of(health_key) if h["bus_lag_ms"]]
+    assert lags, "no health period with turns reported bus_lag_ms"
+    assert all(0 <= g["p50"] <= g["p99"] <= g["max"] < 30_000 for g in lags), lags
     # MAVLink: heartbeat from our ids, per-finger DEBUG_VECT/NAMED_VALUE_FLOAT, GRIP_WRENCH
     hb = gcs.of("HEARTBEAT")
     assert hb and hb[0].get_srcSystem() == 7 and hb[0].get_srcComponent() == 158

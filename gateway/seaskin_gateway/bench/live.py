@@ -57,6 +57,8 @@ class LiveFigures:
     turns_per_s: float = float("nan")  # the gateway's loop turns (from its health)
     inner_p50_ms: float = float("nan")  # its own sample bus t → publish, median over periods
     inner_p99_ms: float = float("nan")
+    lag_p50_ms: float = float("nan")  # in front of the gateway (its health's bus_lag_ms)
+    lag_p99_ms: float = float("nan")
     hop_p50_ms: float = float("nan")  # Zenoh alone: the payload's t_pub → the subscriber
     hop_p99_ms: float = float("nan")
     also: tuple[GatewayRun, ...] = ()  # more gateway passes, at other batch_s
@@ -250,6 +252,8 @@ class GatewayRun:
     inner_p99_ms: float
     hop_p50_ms: float
     hop_p99_ms: float
+    lag_p50_ms: float = float("nan")  # the newest frame's age when a turn takes it (health)
+    lag_p99_ms: float = float("nan")
 
 
 def _pct(x: np.ndarray, q: float) -> float:
@@ -319,6 +323,7 @@ def _gateway_run(*, gateway: str, tmp: Path, channel: str, router: str, nodes: i
     full = [h for h in healths
             if h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * nodes * rate]
     inner = [h["latency_ms"] for h in full if h.get("latency_ms")]
+    lag = [h["bus_lag_ms"] for h in full if h.get("bus_lag_ms")]
     wall = max(1e-9, w1 - w0)
     return GatewayRun(
         batch_s=batch_s, p50_ms=_pct(ok, 50), p99_ms=_pct(ok, 99),
@@ -329,7 +334,8 @@ def _gateway_run(*, gateway: str, tmp: Path, channel: str, router: str, nodes: i
         turns_per_s=_median([h["rates_hz"].get("turns", np.nan) for h in full]),
         inner_p50_ms=_median([x["p50"] for x in inner]),
         inner_p99_ms=_median([x["p99"] for x in inner]),
-        hop_p50_ms=_pct(hop, 50), hop_p99_ms=_pct(hop, 99))
+        hop_p50_ms=_pct(hop, 50), hop_p99_ms=_pct(hop, 99),
+        lag_p50_ms=_median([x["p50"] for x in lag]), lag_p99_ms=_median([x["p99"] for x in lag]))
 
 
 def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
@@ -388,4 +394,5 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
                        transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=g.rss_mb,
                        peak_rss_mb=g.peak_rss_mb, harness_cpu_share=g.harness_cpu_share,
                        cores=cores, turns_per_s=g.turns_per_s, inner_p50_ms=g.inner_p50_ms,
-                       inner_p99_ms=g.inner_p99_ms, threads=g.threads, also=tuple(runs[1:]))
+                       inner_p99_ms=g.inner_p99_ms, lag_p50_ms=g.lag_p50_ms,
+                       lag_p99_ms=g.lag_p99_ms, threads=g.threads, also=tuple(runs[1:]))

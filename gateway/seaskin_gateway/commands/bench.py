@@ -124,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
             _say(f"  inside the gateway   p50 {lv.inner_p50_ms:8.2f} ms  p99 "
                  f"{lv.inner_p99_ms:8.2f} ms  (first frame's bus time → publish, its health;"
                  f" {lv.turns_per_s:,.0f} loop turns/s)")
+            _say(f"  in front of it       p50 {lv.lag_p50_ms:8.2f} ms  p99 "
+                 f"{lv.lag_p99_ms:8.2f} ms  (a turn's newest frame's age when the gateway "
+                 "takes it: the relay's backlog; its health's bus_lag_ms)")
             _say(f"  Zenoh hop alone      p50 {lv.hop_p50_ms:8.2f} ms  p99 "
                  f"{lv.hop_p99_ms:8.2f} ms  (publish → subscriber, through the router)")
             _say(f"  p99 beyond the transport's: "

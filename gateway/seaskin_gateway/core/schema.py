@@ -131,11 +131,16 @@ def depth_payload(*, vehicle: str, t: float, pressure_pa: float, depth_m: float,
 
 def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int],
                    rates_hz: Mapping[str, float], latency_ms: Mapping[str, float],
-                   model: Mapping[str, str], alarms: Iterable[str] = ()) -> dict[str, Any]:
-    """``counters``: frames, samples, dropped, duplicates, unknown_ids, bad_frames, …"""
+                   model: Mapping[str, str], alarms: Iterable[str] = (),
+                   bus_lag_ms: Mapping[str, float] | None = None) -> dict[str, Any]:
+    """``counters``: frames, samples, dropped, duplicates, unknown_ids, bad_frames, …;
+    ``latency_ms``: a sample's bus time → its publication; ``bus_lag_ms``: how old the
+    newest frame of a turn was when the loop took it (wall clock − its bus time: the
+    backlog in front of the gateway, where the bus stamps with the wall clock)."""
     return {"v": SCHEMA_VERSION, "vehicle": vehicle, "uptime_s": float(uptime_s),
             "counters": dict(counters), "rates_hz": dict(rates_hz),
-            "latency_ms": dict(latency_ms), "model": dict(model), "alarms": sorted(alarms)}
+            "latency_ms": dict(latency_ms), "bus_lag_ms": dict(bus_lag_ms or {}),
+            "model": dict(model), "alarms": sorted(alarms)}
 
 
 def command_request(command: str, finger: str | None = None, **args: Any) -> dict[str, Any]:
