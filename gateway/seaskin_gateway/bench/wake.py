@@ -4,7 +4,7 @@ The live gateway sleeps between turns (in ``select`` or, batched, in ``sleep``).
 project's 2-core VM the same work costs more CPU right after an idle stretch than back to
 back: caches and TLBs are cold (the host may run other work on the core meanwhile). The
 live CPU share pays this once per turn. Measured here on the gateway's own turn (one
-sample period of every finger through :meth:`GatewayService.process`, no sinks, no bus)
+sample period of every finger through :meth:`GatewayService.process_raw`, no sinks, no bus)
 and on a fixed numpy + dict workload that has nothing to do with the gateway, both back
 to back and after a short sleep, in this process's thread CPU time.
 
@@ -75,9 +75,9 @@ def _fixed_workload() -> Callable[[], Any]:
 def measure_wake(cfg: GatewayConfig, *, turns: int = 1000, idle_s: float = 0.001,
                  rate_hz: float = 1000.0) -> WakeCost:
     """``cfg``'s fingers at ``rate_hz``: ``turns`` turns each way after a warm-up that
-    settles the baselines (the live path's plain-float branch)."""
-    import can
-
+    settles the baselines (the live path's plain-float branch). Frames go in as the live
+    loop takes them without a dive log (:meth:`GatewayService.process_raw`)."""
+    from ..core.framebatch import RawFrame
     from ..engine import build_engine
     from ..service import GatewayService
 
@@ -88,19 +88,18 @@ def measure_wake(cfg: GatewayConfig, *, turns: int = 1000, idle_s: float = 0.001
     base = {n: rng.integers(-100_000, 100_000, 8) for n in nodes}
     t0 = time.time()
     warm = int(rate_hz)  # 1 s of samples: past the 0.5 s auto-tare
-    periods = []
+    periods: list[list[RawFrame]] = []
     for i in range(warm + 2 * turns):
         t = t0 + i / rate_hz
-        periods.append([can.Message(timestamp=t + k * 1e-5, arbitration_id=fid, data=data,
-                                    is_extended_id=False)
+        periods.append([(t + k * 1e-5, fid, 0, data)
                         for n in nodes
                         for k, (fid, data) in enumerate(eng.icd.encode_sample(
                             n, i % 256, [int(x) for x in base[n] + rng.integers(-20, 20, 8)]))])
     for p in periods[:warm]:
-        svc.process(p)
+        svc.process_raw(p)
 
-    def turn(p: list[Any]) -> Callable[[], None]:
-        return lambda: svc.process(p)
+    def turn(p: list[RawFrame]) -> Callable[[], None]:
+        return lambda: svc.process_raw(p)
 
     back = _cpu_per_call([turn(p) for p in periods[warm:warm + turns]], 0.0)
     after = _cpu_per_call([turn(p) for p in periods[warm + turns:]], idle_s)
