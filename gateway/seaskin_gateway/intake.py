@@ -453,19 +453,29 @@ class RemoteIntake:
         return len(chunk)
 
     def _decode(self, out: list[can.Message], max_frames: int, match: Matcher | None) -> None:
-        buf, pos = self._buf, 0
+        pos = 0
         while len(out) < max_frames and self._pending is None:
-            head = parse_ws_header(buf, pos)
-            if head is None:
+            after = self._take_frame(pos, out, match)
+            if after is None:
                 break
-            opcode, start, end, mask = head
-            payload = buf[start:end]
-            pos = end
-            try:
-                self._on_frame(opcode, _unmask(payload, mask) if mask else payload, out, match)
-            except Exception as exc:  # kept for the next drain(): frames before it are out
-                self._pending = exc
-        del buf[:pos]
+            pos = after
+        del self._buf[:pos]
+
+    def _take_frame(self, pos: int, out: list[can.Message], match: Matcher | None,
+                    ) -> int | None:
+        """The WebSocket frame at ``buf[pos]`` through :meth:`_on_frame` (an exception is
+        kept for the next drain(), so the frames before it are out): the position after
+        it, or ``None`` if the buffer does not hold it whole yet."""
+        head = parse_ws_header(self._buf, pos)
+        if head is None:
+            return None
+        opcode, start, end, mask = head
+        payload = self._buf[start:end]
+        try:
+            self._on_frame(opcode, _unmask(payload, mask) if mask else payload, out, match)
+        except Exception as exc:
+            self._pending = exc
+        return end
 
     def _decode_raw(self, out: list[RawFrame], max_frames: int) -> None:
         """:meth:`_decode` into :data:`RawFrame` tuples. A frame as the server sends it
@@ -485,17 +495,11 @@ class RemoteIntake:
                     out.append((timestamp, arb_id, flags, bytes(buf[pos + 17:end])))
                     pos = end
                     continue
-            head = parse_ws_header(buf, pos)
-            if head is None:
-                break
-            opcode, start, end, mask = head
-            payload = buf[start:end]
-            pos = end
             msgs: list[can.Message] = []
-            try:
-                self._on_frame(opcode, _unmask(payload, mask) if mask else payload, msgs, None)
-            except Exception as exc:  # kept for the next drain(): frames before it are out
-                self._pending = exc
+            after = self._take_frame(pos, msgs, None)
+            if after is None:
+                break
+            pos = after
             out.extend(raw_of(m) for m in msgs)
         del buf[:pos]
 
