@@ -289,6 +289,20 @@ def msg_writer(m: can.Message) -> Callable[[RemoteProtocolBase], object]:
     return lambda p: p.send_msg(m)
 
 
+def drain_cut(blob: bytes, cut: int, n: int, raw: bool = False) -> tuple[list[Any], list[Any]]:
+    """``blob[:cut]`` sent, what is whole drained at once; the rest sent, drained until
+    ``n`` frames in all (Messages, or RawFrame tuples with ``raw``)."""
+    w = Wire()
+    try:
+        w.server_sock.sendall(blob[:cut])
+        first = (w.intake.drain_raw if raw else w.intake.drain)(timeout=0.0)
+        w.server_sock.sendall(blob[cut:])
+        second, _ = drain_n(w.intake, n - len(first), deadline_s=5, raw=raw)
+    finally:
+        w.close()
+    return first, second
+
+
 def test_remote_frames_cut_at_every_byte() -> None:
     """7-bit and 16-bit lengths, binary and JSON, a classic and an FD frame: split the
     stream at every byte; the frames completed before the cut come out of the first
@@ -312,14 +326,7 @@ def test_remote_frames_cut_at_every_byte() -> None:
     ends = [sum(map(len, parts[:i + 1])) for i in range(len(parts))]
     message_parts = [0, 1, 2, 4]  # parts that carry a frame
     for cut in range(1, len(blob)):
-        w = Wire()
-        try:
-            w.server_sock.sendall(blob[:cut])
-            first = w.intake.drain(timeout=0.0)
-            w.server_sock.sendall(blob[cut:])
-            second, _ = drain_n(w.intake, len(reference) - len(first), deadline_s=5)
-        finally:
-            w.close()
+        first, second = drain_cut(blob, cut, len(reference))
         done = sum(1 for p in message_parts if ends[p] <= cut)
         assert len(first) == done, cut
         assert [fields(m) for m in first + second] == [fields(m) for m in reference], cut
@@ -343,14 +350,7 @@ def test_remote_raw_frames_cut_at_every_byte() -> None:
     reference = [raw_of(m) for m in library_decode(blob)]
     assert len(reference) == 9
     for cut in range(1, len(blob)):
-        w = Wire()
-        try:
-            w.server_sock.sendall(blob[:cut])
-            first = w.intake.drain_raw(timeout=0.0)
-            w.server_sock.sendall(blob[cut:])
-            second, _ = drain_n(w.intake, len(reference) - len(first), deadline_s=5, raw=True)
-        finally:
-            w.close()
+        first, second = drain_cut(blob, cut, len(reference), raw=True)
         assert first + second == reference, cut
 
 
