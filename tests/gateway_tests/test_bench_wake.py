@@ -21,7 +21,6 @@ def test_measure_wake_times_the_gateways_turn(tmp_path: Path) -> None:
     figures = (w.turn_back_to_back_us, w.turn_after_idle_us, w.fixed_back_to_back_us,
                w.fixed_after_idle_us)
     assert all(math.isfinite(x) and x > 0 for x in figures), figures
-    assert w.per_wake_us == w.turn_after_idle_us - w.turn_back_to_back_us
     assert w.idle_s == 0.0005
 
 

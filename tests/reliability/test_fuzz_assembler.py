@@ -155,11 +155,8 @@ def test_assembler_hostile_streams(capsys: pytest.CaptureFixture[str]) -> None:
             batch_samples = batch.take_samples()
             batch.flush()
             raw = Assembler(ICD, gap_s=GAP_S)  # the live loop without Messages
-            frames = [raw_of(m) for m in msgs]
-            raw.push_frames(frames)
-            a, b = FrameBatch.from_raw(frames), FrameBatch.from_messages(msgs)
-            for name in ("ids", "raw", "dlc", "t", "valid"):
-                assert (getattr(a, name) == getattr(b, name)).all(), name
+            raw.push_frames([raw_of(m) for m in msgs])  # (the batch path goes through
+            # FrameBatch.from_raw too: from_messages converts with raw_of)
             raw_samples = raw.take_samples()
             raw.flush()
         except Exception:

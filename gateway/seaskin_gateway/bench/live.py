@@ -43,25 +43,11 @@ class LiveFigures:
     transport_p50_ms: float
     transport_p99_ms: float
     transport_received: float  # share of samples whose last frame arrived
-    gateway_p50_ms: float
-    gateway_p99_ms: float
-    gateway_received: float  # share of samples whose wrench arrived
-    cpu_share: float  # of one core
     transport_cpu_share: float  # a bare python-can receiver thread, same frames (whole run)
     floor_cpu_share: float  # the same plus one inference of all fingers per sample period
-    rss_mb: float
-    peak_rss_mb: float
-    harness_cpu_share: float = float("nan")  # server + pacer + router + subscriber, in cores
-    cores: int = 1
-    threads: tuple[tuple[str, float], ...] = ()  # the gateway's CPU share by thread name
-    turns_per_s: float = float("nan")  # the gateway's loop turns (from its health)
-    inner_p50_ms: float = float("nan")  # its own sample bus t → publish, median over periods
-    inner_p99_ms: float = float("nan")
-    lag_p50_ms: float = float("nan")  # in front of the gateway (its health's bus_lag_ms)
-    lag_p99_ms: float = float("nan")
-    hop_p50_ms: float = float("nan")  # Zenoh alone: the payload's t_pub → the subscriber
-    hop_p99_ms: float = float("nan")
+    gateway: GatewayRun  # the pass at the asked batch_s
     also: tuple[GatewayRun, ...] = ()  # more gateway passes, at other batch_s
+    cores: int = 1
 
 
 def _wait_port(port: int, proc: subprocess.Popen[Any], timeout: float = 30.0) -> None:
@@ -384,15 +370,8 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             for p in reversed(procs):
                 _stop(p)
     t_ok = t_lat[np.isfinite(t_lat)] * 1e3
-    g = runs[0]
-    return LiveFigures(frames_per_s=nodes * rate * 4,
-                       transport_p50_ms=_pct(t_ok, 50), transport_p99_ms=_pct(t_ok, 99),
+    return LiveFigures(frames_per_s=nodes * rate * 4, transport_p50_ms=_pct(t_ok, 50),
+                       transport_p99_ms=_pct(t_ok, 99),
                        transport_received=t_ok.size / max(1, n_sent),
-                       gateway_p50_ms=g.p50_ms, gateway_p99_ms=g.p99_ms,
-                       hop_p50_ms=g.hop_p50_ms, hop_p99_ms=g.hop_p99_ms,
-                       gateway_received=g.received, cpu_share=g.cpu_share,
-                       transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu, rss_mb=g.rss_mb,
-                       peak_rss_mb=g.peak_rss_mb, harness_cpu_share=g.harness_cpu_share,
-                       cores=cores, turns_per_s=g.turns_per_s, inner_p50_ms=g.inner_p50_ms,
-                       inner_p99_ms=g.inner_p99_ms, lag_p50_ms=g.lag_p50_ms,
-                       lag_p99_ms=g.lag_p99_ms, threads=g.threads, also=tuple(runs[1:]))
+                       transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu,
+                       gateway=runs[0], also=tuple(runs[1:]), cores=cores)

@@ -112,29 +112,30 @@ def run(args: argparse.Namespace) -> int:
             lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
                           say=_say, pin_core=core, batch_s=args.batch_ms / 1000,
                           also_batch_s=tuple(b / 1000 for b in args.also_batch_ms))
+            g = lv.gateway
             _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
                  f"frames/s over python-can remote for {args.seconds:g} s, gateway batch "
                  f"{args.batch_ms:g} ms")
             _say(f"  transport alone      p50 {lv.transport_p50_ms:8.2f} ms  p99 "
                  f"{lv.transport_p99_ms:8.2f} ms  ({100 * lv.transport_received:.1f} % "
                  "of samples received)")
-            _say(f"  through the gateway  p50 {lv.gateway_p50_ms:8.2f} ms  p99 "
-                 f"{lv.gateway_p99_ms:8.2f} ms  ({100 * lv.gateway_received:.1f} % of "
+            _say(f"  through the gateway  p50 {g.p50_ms:8.2f} ms  p99 "
+                 f"{g.p99_ms:8.2f} ms  ({100 * g.received:.1f} % of "
                  "wrenches received)")
-            _say(f"  inside the gateway   p50 {lv.inner_p50_ms:8.2f} ms  p99 "
-                 f"{lv.inner_p99_ms:8.2f} ms  (first frame's bus time → publish, its health;"
-                 f" {lv.turns_per_s:,.0f} loop turns/s)")
-            _say(f"  in front of it       p50 {lv.lag_p50_ms:8.2f} ms  p99 "
-                 f"{lv.lag_p99_ms:8.2f} ms  (a turn's newest frame's age when the gateway "
+            _say(f"  inside the gateway   p50 {g.inner_p50_ms:8.2f} ms  p99 "
+                 f"{g.inner_p99_ms:8.2f} ms  (first frame's bus time → publish, its health;"
+                 f" {g.turns_per_s:,.0f} loop turns/s)")
+            _say(f"  in front of it       p50 {g.lag_p50_ms:8.2f} ms  p99 "
+                 f"{g.lag_p99_ms:8.2f} ms  (a turn's newest frame's age when the gateway "
                  "takes it: the relay's backlog; its health's bus_lag_ms)")
-            _say(f"  Zenoh hop alone      p50 {lv.hop_p50_ms:8.2f} ms  p99 "
-                 f"{lv.hop_p99_ms:8.2f} ms  (publish → subscriber, through the router)")
+            _say(f"  Zenoh hop alone      p50 {g.hop_p50_ms:8.2f} ms  p99 "
+                 f"{g.hop_p99_ms:8.2f} ms  (publish → subscriber, through the router)")
             _say(f"  p99 beyond the transport's: "
-                 f"{lv.gateway_p99_ms - lv.transport_p99_ms:.2f} ms (target < 1 ms)")
+                 f"{g.p99_ms - lv.transport_p99_ms:.2f} ms (target < 1 ms)")
             if lv.transport_p50_ms > 1.0:
                 _say("  note: the transport alone is backlogged (p50 > 1 ms): at this rate "
                      "python-can remote, not the gateway, sets the latency on this machine")
-            _say(f"  gateway CPU {100 * lv.cpu_share:.0f} % of one core (target < 25 %)")
+            _say(f"  gateway CPU {100 * g.cpu_share:.0f} % of one core (target < 25 %)")
             _say(f"  floors, same frames: a bare python-can receiver "
                  f"{100 * lv.transport_cpu_share:.0f} %; the gateway's batch intake plus one "
                  f"inference of {args.fingers} images per sample period, nothing else "
@@ -144,21 +145,21 @@ def run(args: argparse.Namespace) -> int:
                      f"{100 * run_b.cpu_share:.0f} % at {run_b.turns_per_s:,.0f} turns/s, end "
                      f"to end p50 {run_b.p50_ms:.2f} / p99 {run_b.p99_ms:.2f} ms "
                      f"({100 * run_b.received:.1f} % of wrenches received)")
-            busy = [f"{name} {100 * share:.0f} %" for name, share in lv.threads if share >= 0.005]
+            busy = [f"{name} {100 * share:.0f} %" for name, share in g.threads if share >= 0.005]
             if busy:
                 _say("  gateway CPU by thread: " + ", ".join(busy))
             _say(f"  wake cost on this machine: the gateway's turn ({args.fingers} samples, no "
                  f"sinks) takes {wake.turn_back_to_back_us:.0f} µs of CPU back to back, "
                  f"{wake.turn_after_idle_us:.0f} µs after {wake.idle_s * 1e3:g} ms idle: "
                  f"+{wake.per_wake_us:.0f} µs a wake (a fixed numpy workload: "
-                 f"+{wake.fixed_per_wake_us:.0f} µs); at {lv.turns_per_s:,.0f} turns/s that "
-                 f"is ~{100 * wake.per_wake_us * 1e-6 * lv.turns_per_s:.0f} % of the CPU above")
+                 f"+{wake.fixed_per_wake_us:.0f} µs); at {g.turns_per_s:,.0f} turns/s that "
+                 f"is ~{100 * wake.per_wake_us * 1e-6 * g.turns_per_s:.0f} % of the CPU above")
             _say(f"  one wake hop on this machine, idle (a paced writer, a reader blocked in recv "
                  f"in another process): p50 {hop.p50_us:.0f} µs, p99 {hop.p99_us / 1000:.2f} ms,"
                  f" max {hop.max_us / 1000:.1f} ms; beyond the transport the chain has two "
                  "(router, subscriber) besides the gateway's own turn")
             _say(f"  the test harness itself (remote server, sender, Zenoh router, subscriber) "
-                 f"took {lv.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
-            _say(f"  gateway resident memory {lv.rss_mb:.0f} MB, peak {lv.peak_rss_mb:.0f} MB "
+                 f"took {g.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
+            _say(f"  gateway resident memory {g.rss_mb:.0f} MB, peak {g.peak_rss_mb:.0f} MB "
                  "(target < 150 MB)")
     return 0

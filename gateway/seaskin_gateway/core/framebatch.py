@@ -31,6 +31,7 @@ _SMALL = 48  # frames: below this, decode with plain integers
 # protocol's, so its frames need no conversion.
 RawFrame = tuple[float, int, int, bytes]
 RAW_EXTENDED, RAW_REMOTE, RAW_ERROR, RAW_FD, RAW_BRS, RAW_ESI = 0x1, 0x2, 0x4, 0x8, 0x10, 0x20
+_RAW_NOT_ICD = RAW_EXTENDED | RAW_REMOTE | RAW_ERROR  # never a data frame of the ICD
 
 
 def raw_of(msg: Any) -> RawFrame:
@@ -64,26 +65,12 @@ class FrameBatch:
     @staticmethod
     def from_messages(msgs: Iterable[Any]) -> FrameBatch:
         """From python-can ``Message`` objects (anything with their attributes)."""
-        ids: list[int] = []
-        datas: list[bytes] = []
-        dlcs: list[int] = []
-        ts: list[float] = []
-        valid: list[bool] = []
-        for m in msgs:
-            data = bytes(m.data)
-            ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
-            ids.append(m.arbitration_id if ok else 0)
-            dlcs.append(len(data))
-            datas.append(data[:8].ljust(8, b"\0"))
-            ts.append(m.timestamp)
-            valid.append(ok)
-        return FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
+        return FrameBatch.from_raw([raw_of(m) for m in msgs])
 
     @staticmethod
     def from_raw(frames: Sequence[RawFrame]) -> FrameBatch:
         """From :data:`RawFrame` tuples."""
-        bad = RAW_EXTENDED | RAW_REMOTE | RAW_ERROR
-        valid = [not (f[2] & bad) for f in frames]
+        valid = [not (f[2] & _RAW_NOT_ICD) for f in frames]
         return FrameBatch.from_columns(
             [f[1] if ok else 0 for f, ok in zip(frames, valid, strict=True)],
             [f[3][:8].ljust(8, b"\0") for f in frames], [len(f[3]) for f in frames],
