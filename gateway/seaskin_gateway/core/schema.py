@@ -163,3 +163,61 @@ def loads(data: bytes | bytearray | memoryview | str) -> dict[str, Any]:
     if not isinstance(obj, dict) or "v" not in obj:
         raise ValueError("not a seaskin payload (no version field)")
     return obj
+
+
+# -- JSON Schemas of the payloads above (draft 2020-12): one definition, used by the
+# dive log's MCAP channels, the top-side's validation and the tests. Readers ignore
+# fields they don't know, so objects admit more properties than they list.
+def _obj(props: Mapping[str, Any], required: Iterable[str] | None = None,
+         title: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {"type": "object", "properties": dict(props),
+                           "required": sorted(props if required is None else required)}
+    if title:
+        out["title"] = title
+    return out
+
+
+_NAME = {"type": "string", "minLength": 1, "maxLength": 64, "pattern": r"^[^/*$?#\s]+$"}
+_VERSION = {"const": SCHEMA_VERSION}
+_NUM = {"type": "number"}
+_NUM_OR_NULL = {"type": ["number", "null"]}  # null where a value is NaN or ±inf
+_UINT = {"type": "integer", "minimum": 0}
+_FLAGS = {"type": "array", "items": {"type": "string", "minLength": 1, "maxLength": 64},
+          "uniqueItems": True}
+_AXES = _obj({k: _NUM_OR_NULL for k in ("fx", "fy", "fz", "tz")})
+_HEAD = {"v": _VERSION, "vehicle": _NAME, "finger": _NAME, "node": _UINT, "seq": _UINT,
+         "t": _NUM}
+_MS = {"type": "object", "additionalProperties": _NUM}
+
+PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
+    "wrench": _obj({**_HEAD, "t_pub": _NUM, "frame_id": {"type": "string"},
+                    "raw": _AXES, "filtered": _AXES, "flags": _FLAGS,
+                    "contact": {"type": "boolean"}}, title="seaskin.Wrench"),
+    "taxels": _obj({**_HEAD, "names": {"type": "array", "items": {"type": "string"}},
+                    "taxel_v": {"type": "array", "items": _NUM_OR_NULL},
+                    "saturated": {"type": "array", "items": {"type": "boolean"}}},
+                   title="seaskin.Taxels"),
+    "status": _obj({"v": _VERSION, "vehicle": _NAME, "finger": _NAME, "node": _UINT,
+                    "contact": {"type": "boolean"},
+                    "baseline": {"enum": ["none", "settling", "settled"]},
+                    "flags": _FLAGS,
+                    "skin": {"oneOf": [{"type": "null"}, _obj(
+                        {"uptime_ms": _UINT, "sample_rate_hz": _NUM, "fw_version": _NUM,
+                         "errors": {"type": "array", "items": {"type": "string"}}},
+                        required=())]},
+                    "rate_hz": _NUM}, title="seaskin.Status"),
+    "depth": _obj({"v": _VERSION, "vehicle": _NAME, "t": _NUM, "pressure_pa": _NUM,
+                   "depth_m": _NUM, "temperature_c": _NUM,
+                   "sensor_fault": {"type": "boolean"}}, title="seaskin.Depth"),
+    "health": _obj({"v": _VERSION, "vehicle": _NAME, "uptime_s": _NUM,
+                    "counters": {"type": "object", "additionalProperties": {"type": "integer"}},
+                    "rates_hz": _MS, "latency_ms": _MS, "bus_lag_ms": _MS,
+                    "model": {"type": "object"},
+                    "alarms": {"type": "array", "items": {"type": "string"}}},
+                   required=("v", "vehicle", "uptime_s", "counters"), title="seaskin.Health"),
+    "log": _obj({"v": _VERSION, "timestamp": _obj({"sec": _UINT, "nsec": _UINT}),
+                 "level": {"type": "integer", "minimum": 0, "maximum": 5},
+                 "message": {"type": "string"}, "name": {"type": "string"}},
+                title="seaskin.Log"),
+}
+"""Per topic (the last part of a seaskin key, as :func:`parse_key` returns it)."""
