@@ -7,7 +7,6 @@ import json
 
 import jsonschema
 import pytest
-
 from seaskin_gateway.core import schema
 
 

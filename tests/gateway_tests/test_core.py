@@ -12,7 +12,7 @@ from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.core.filter import LowPass, MovingAverage
 from seaskin_gateway.core.flags import BIT, names
 from seaskin_gateway.core.gateway_config import BaselineConfig, load_gateway_config
-from seaskin_gateway.core.pipeline import Pipeline
+from seaskin_gateway.core.pipeline import FingerModel, Pipeline
 from seaskin_gateway.core.types import DepthReading, Flag, SkinError, SkinStatus
 
 RATE = 500.0
@@ -269,3 +269,41 @@ def test_service_close_counts_pending_samples_as_dropped(tmp_path: Path) -> None
     assert svc.counters()["samples"] == 1 and svc.counters()["dropped"] == 0
     svc.close()
     assert svc.counters()["dropped"] == 1
+
+
+def test_a_model_per_finger(tmp_path: Path) -> None:
+    """Each finger is estimated by its own model, fingers sharing a model share a call,
+    and a finger without one gets NaN wrenches flagged no_model (contact still judged)."""
+    cfg_file = tmp_path / "gw.toml"
+    cfg_file.write_text("".join(f'[[finger]]\nname = "{n}"\nnode = {i}\n'
+                                for i, n in enumerate("abc")))
+    calls: list[tuple[str, int]] = []
+
+    def model(name: str, value: float) -> FingerModel:
+        def est(img: np.ndarray) -> np.ndarray:
+            calls.append((name, img.shape[0]))
+            return np.full((img.shape[0], 4), value)
+        return FingerModel(est, name=name)
+
+    one, two = model("one", 1.0), model("two", 2.0)
+    pipe = Pipeline(load_gateway_config(cfg_file), {"a": one, "b": two})
+    n = 1800
+    node = np.arange(n) % 3
+    t = 100.0 + np.arange(n) / (3 * RATE)
+    counts = np.tile(np.arange(8) * 1000, (n, 1))
+    counts[1740:, 0] += 400_000  # every finger loaded at the end
+    out = pipe.process(SampleArrays(node, np.arange(n) // 3 % 256, t, counts,
+                                    np.zeros((n, 8), bool)))
+    assert np.all(out.wrench[node == 0] == 1.0) and np.all(out.wrench[node == 1] == 2.0)
+    assert np.isnan(out.wrench[node == 2]).all()
+    flags = [set(names(int(m))) for m in out.flags]
+    assert all(("no_model" in f) == (k == 2) for f, k in zip(flags, node, strict=True))
+    assert out.contact[-3:].all()
+    assert sorted(calls) == [("one", 600), ("two", 600)]
+    pipe.set_model("c", one)  # the serial arrived: one call for a and c together
+    calls.clear()
+    out = pipe.process(SampleArrays(node[:30], np.arange(30) // 3 % 256, t[-1] + t[:30] - 99,
+                                    counts[:30], np.zeros((30, 8), bool)))
+    assert calls == [("one", 20), ("two", 10)] and not np.isnan(out.wrench).any()
+    with pytest.raises(ValueError, match="unknown fingers"):
+        Pipeline(load_gateway_config(cfg_file), {"z": one})

@@ -13,6 +13,7 @@ sets which flag:
                        beyond the card's ``ood_threshold``
 ``sensor_fault``       the node's last SKIN_STATUS has error bits, or DEPTH's fault bit
 ``contact``            the contact detector says the skin is loaded
+``no_model``           no model is loaded for the finger's skin: the wrench is NaN
 =====================  ================================================================
 """
 

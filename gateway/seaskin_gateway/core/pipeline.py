@@ -2,13 +2,17 @@
 
 No I/O. The live service and the offline replay drive the same object::
 
-    pipe = Pipeline(cfg, estimator.run, ood=OodCheck.from_stats(...))
+    pipe = Pipeline(cfg, estimator.run, ood=OodCheck.from_stats(...))  # one model for all
+    pipe = Pipeline(cfg, {"f0": FingerModel(...), "f1": None})          # a model per finger
+    pipe.set_model("f1", FingerModel(est.run, ood, name="...", sha256="..."))
     pipe.push_depth(readings); pipe.push_status(statuses)   # before the samples they cover
     out = pipe.process(sample_arrays)                       # WrenchBatch, input order kept
     pipe.tare("f0")                                         # {finger: TareResult}
 
-``estimate`` is any callable from images ``[N, 1, H, W]`` float32 to ``[N, 4]``; all
-fingers' images of one :meth:`Pipeline.process` call go through it in one batch.
+``estimate`` is any callable from images ``[N, 1, H, W]`` float32 to ``[N, 4]``; the
+images of all fingers that share one model go through it in one batch per
+:meth:`Pipeline.process` call. A finger without a model (``None``) gets NaN wrenches
+flagged ``no_model``; its taxels, baseline and contact are computed as usual.
 Samples from nodes that no finger is configured for are counted and left out.
 """
 
@@ -16,7 +20,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +65,21 @@ class WrenchBatch:
 
 
 _WRENCH_FIELDS = tuple(WrenchBatch.__dataclass_fields__)
+
+
+@dataclass(frozen=True, eq=False)
+class FingerModel:
+    """What a finger's samples are estimated with: the model and its OOD check.
+
+    Fingers given the same object share one batch per call (compared by identity)."""
+
+    estimate: Estimate
+    ood: OodCheck | None = None
+    name: str = ""
+    sha256: str = ""
+
+
+Models = Estimate | FingerModel | Mapping[str, "FingerModel | None"]
 _SMALL = 64  # rows: below this, grouping by finger is done with plain integers
 _SMALL_CALL = 8  # rows: up to this many, the plain-float path (a live turn)
 
@@ -77,6 +96,7 @@ class FingerState:
         self.last_flags = 0
         self.last_wrench: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
         self.status: SkinStatus | None = None
+        self.model: FingerModel | None = None
         self._status_t: list[float] = []
         self._status_bad: list[bool] = []
         self._n_bad = 0  # error entries in _status_bad
@@ -103,10 +123,12 @@ class FingerState:
 
 
 class Pipeline:
-    def __init__(self, cfg: GatewayConfig, estimate: Estimate, *, ood: OodCheck | None = None,
+    def __init__(self, cfg: GatewayConfig, models: Models, *, ood: OodCheck | None = None,
                  icd: Icd | None = None) -> None:
+        """``models``: one estimate callable (with ``ood``) or one :class:`FingerModel` for
+        every finger, or a mapping finger name → model (``None``, or a finger left out:
+        no model)."""
         self.cfg = cfg
-        self.estimate = estimate
         self.icd = icd if icd is not None else load_icd()
         self.depth = DepthTracker(timeout_s=cfg.flags.depth_timeout_s,
                                   step_pa=cfg.baseline.pressure_step_pa,
@@ -127,7 +149,16 @@ class Pipeline:
                           for m in maps}) == 1
         self._channels = self.fingers[0].channels if maps and same_channels else None
         self._fmap = maps[0] if maps and same_cells else None
-        self._ood = ood if cfg.flags.ood else None
+        if isinstance(models, Mapping):
+            unknown = set(models) - {f.cfg.name for f in self.fingers}
+            if unknown:
+                raise ValueError(f"models for unknown fingers: {', '.join(sorted(unknown))}")
+            for f in self.fingers:
+                self.set_model(f.cfg.name, models.get(f.cfg.name))
+        else:
+            shared = models if isinstance(models, FingerModel) else FingerModel(models, ood)
+            for f in self.fingers:
+                f.model = shared
         self._channel_list: list[int] = (self._channels.tolist() if self._channels is not None
                                          else [])
         self._limit_list: list[float] = self._limits.tolist()
@@ -144,6 +175,13 @@ class Pipeline:
             f = self._by_node.get(s.node)
             if f is not None:
                 f.push_status(s)
+
+    def set_model(self, finger: str, model: FingerModel | None) -> None:
+        """Give one finger its model (``None``: no model, its wrenches flagged ``no_model``)."""
+        f = self.finger(finger)
+        if f is None:
+            raise ValueError(f"no finger {finger!r}")
+        f.model = model
 
     def finger(self, name: str) -> FingerState | None:
         for f in self.fingers:
@@ -199,7 +237,9 @@ class Pipeline:
         else:
             images = np.concatenate([self.fingers[k].fmap.image(b.taxel_v[lo:hi])
                                      for k, lo, hi in segs])
-        w = np.asarray(self.estimate(images), dtype=np.float64)
+        w, ood_rows, no_model = self._estimate(images, b.taxel_v,
+                                               [(self.fingers[k].model, lo, hi)
+                                                for k, lo, hi in segs])
         prev = np.empty(n)
         prev[1:] = t[:-1]
         wf_parts = []
@@ -212,7 +252,8 @@ class Pipeline:
                 bad = bad | np.concatenate([np.zeros(lo, bool), f.sensor_fault_at(t[lo:hi]),
                                             np.zeros(n - hi, bool)])
         wf = wf_parts[0] if len(wf_parts) == 1 else np.concatenate(wf_parts)
-        mask = self._flags(t - prev > self.cfg.flags.stale_s, w, b, sat, d.pressure_pa, bad)
+        mask = self._flags(t - prev > self.cfg.flags.stale_s, w, b, sat, d.pressure_pa, bad,
+                           ood_rows, no_model)
         last_w = w.tolist()
         last_m = mask.tolist()
         for k, lo, hi in segs:
@@ -243,6 +284,9 @@ class Pipeline:
                 lo = i
         if len({k for k, _, _ in segs}) != len(segs):
             return None  # a finger in two runs: the array path sorts
+        models = {id(self.fingers[k].model) for k, _, _ in segs}
+        if len(models) != 1 or self.fingers[segs[0][0]].model is None:
+            return None  # several models, or none: the array path
         return segs
 
     def _process_small(self, samples: SampleArrays, segs: list[tuple[int, int, int]],
@@ -280,11 +324,14 @@ class Pipeline:
                     bad[lo:hi], f.sensor_fault_at(samples.t[lo:hi]).tolist(), strict=True)]
         taxel_v = np.array(dev)
         images = self._fmap.image(taxel_v)
-        w = np.asarray(self.estimate(images), dtype=np.float64)
+        model = self.fingers[segs[0][0]].model
+        assert model is not None  # _small_segments: one shared model
+        w = np.asarray(model.estimate(images), dtype=np.float64)
         wl = w.tolist()
         wf = np.concatenate([self.fingers[k].filter.apply(w[lo:hi]) for k, lo, hi in segs])
-        ood = ([False] * n if self._ood is None else
-               (self._ood.distance(taxel_v) > self._ood.threshold).tolist())
+        check = model.ood if self.cfg.flags.ood else None
+        ood = ([False] * n if check is None else
+               (check.distance(taxel_v) > check.threshold).tolist())
         lim = self._limit_list
         stale_s = self.cfg.flags.stale_s
         masks = []
@@ -317,14 +364,46 @@ class Pipeline:
                            np.array(base), w, wf, d.pressure_pa, np.array(masks, np.int64),
                            np.array(contact, bool), np.array(sat_rows, bool))
 
+    def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
+                  segs: list[tuple[FingerModel | None, int, int]],
+                  ) -> tuple[FloatArray, npt.NDArray[np.bool_] | None, npt.NDArray[np.bool_]]:
+        """Wrenches [N, 4], OOD per row (None: no check ran) and no-model per row, one
+        estimator call per distinct model over all its fingers' rows."""
+        n = images.shape[0]
+        groups: dict[int, tuple[FingerModel, list[tuple[int, int]]]] = {}
+        no_model = np.zeros(n, bool)
+        for m, lo, hi in segs:
+            if m is None:
+                no_model[lo:hi] = True
+            else:
+                groups.setdefault(id(m), (m, []))[1].append((lo, hi))
+        if len(groups) == 1 and not no_model.any():
+            m = next(iter(groups.values()))[0]
+            w = np.asarray(m.estimate(images), dtype=np.float64)
+            check = m.ood if self.cfg.flags.ood else None
+            ood = None if check is None else check.distance(taxel_v) > check.threshold
+            return w, ood, no_model
+        w = np.full((n, 4), math.nan)
+        ood_rows: npt.NDArray[np.bool_] | None = None
+        for m, spans in groups.values():
+            rows = np.concatenate([np.arange(lo, hi) for lo, hi in spans])
+            w[rows] = np.asarray(m.estimate(images[rows]), dtype=np.float64)
+            check = m.ood if self.cfg.flags.ood else None
+            if check is not None:
+                if ood_rows is None:
+                    ood_rows = np.zeros(n, bool)
+                ood_rows[rows] = check.distance(taxel_v[rows]) > check.threshold
+        return w, ood_rows, no_model
+
     def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
                sat: npt.NDArray[np.bool_], depth_pa: FloatArray,
-               bad: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+               bad: npt.NDArray[np.bool_], ood: npt.NDArray[np.bool_] | None,
+               no_model: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
         conds = [sat.any(axis=1), (np.abs(w) > self._limits).any(axis=1), gaps, b.unsettled,
-                 np.isnan(depth_pa), bad, b.contact]
+                 np.isnan(depth_pa), bad, b.contact, no_model]
         bits: tuple[np.int64, ...] = _CONDITION_BITS
-        if self._ood is not None:
-            conds.append(self._ood.distance(b.taxel_v) > self._ood.threshold)
+        if ood is not None:
+            conds.append(ood)
             bits = (*bits, _B_OOD)
         mask = np.zeros(w.shape[0], np.int64)
         for bit, c in zip(bits, conds, strict=True):
@@ -368,7 +447,9 @@ _B_DEPTH = np.int64(BIT[Flag.DEPTH_UNKNOWN])
 _B_FAULT = np.int64(BIT[Flag.SENSOR_FAULT])
 _B_CONTACT = np.int64(BIT[Flag.CONTACT])
 _B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
-_CONDITION_BITS = (_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT, _B_CONTACT)
+_B_NO_MODEL = np.int64(BIT[Flag.NO_MODEL])
+_CONDITION_BITS = (_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT, _B_CONTACT,
+                   _B_NO_MODEL)
 
 
 def _segments(fi: npt.NDArray[np.int64],

@@ -44,6 +44,7 @@ class Flag(enum.StrEnum):
     OUT_OF_DISTRIBUTION = "out_of_distribution"  # taxel pattern far from the training data
     SENSOR_FAULT = "sensor_fault"  # SKIN_STATUS error bits or DEPTH sensor fault
     CONTACT = "contact"  # the contact detector says the skin is loaded
+    NO_MODEL = "no_model"  # no model for this skin: the wrench is NaN (taxels still valid)
 
 
 @dataclass(frozen=True, slots=True)
