@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
-from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.icd import Icd, load_icd
 from seaskin_gateway.core.types import SkinError
 

@@ -16,6 +16,7 @@ from .core.framebatch import BatchDecoder
 from .core.gateway_config import GatewayConfig
 from .core.icd import Icd, load_icd
 from .core.pipeline import Pipeline
+from .onnx_session import open_estimator
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +34,7 @@ class Engine:
 def load_estimator(cfg: GatewayConfig) -> Estimator:
     if cfg.model.path is None:
         raise ModelError(f"{cfg.source or '<config>'}: no [model] path; give one or --model")
-    return Estimator.load(cfg.model.path, [f.skin for f in cfg.fingers],
+    return open_estimator(cfg.model.path, [f.skin for f in cfg.fingers],
                           threads=cfg.model.threads, batch=cfg.model.batch,
                           verify=cfg.model.verify_sha256)
 

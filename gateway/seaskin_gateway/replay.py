@@ -7,10 +7,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from .core.assemble import iter_log_batches
 from .core.estimate import Estimator
 from .core.gateway_config import GatewayConfig
 from .engine import build_engine
+from .logs import iter_log_batches
 from .sinks.jsonl_out import open_output
 
 Progress = Callable[[int, int], None]

@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from seaskin_gateway.core.config import load_toml
+from seaskin_gateway.config_files import load_skin, load_toml
 from seaskin_gateway.core.errors import ConfigError
-from seaskin_gateway.core.geometry import load_skin
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -80,7 +79,7 @@ def test_default_skin_is_the_seed_layout() -> None:
     ("axis = [0.0, 0.0, 0.0]\n", "zero vector"),
 ])
 def test_skin_file_errors(tmp_path: Path, edit: str, message: str) -> None:
-    from seaskin_gateway.core.geometry import default_skin_path
+    from seaskin_gateway.config_files import default_skin_path
 
     text = default_skin_path().read_text()
     key = edit.split(" =")[0]

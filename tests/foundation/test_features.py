@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.features import feature_map, subtract_baseline
 
 
 def test_volts_taxels_and_image() -> None:
-    fm = feature_map()
+    fm = feature_map(load_skin())
     counts = np.array([[2**23 - 1, -(2**23), 0, 1, 2, 3, 4, 99]])
     v = fm.volts(counts)
     assert v[0, 0] == (2**23 - 1) * 1.2 / 2**23 and v[0, 1] == -1.2
@@ -23,7 +24,7 @@ def test_volts_taxels_and_image() -> None:
 
 
 def test_ablation_mask_zeroes_taxels() -> None:
-    fm = feature_map()
+    fm = feature_map(load_skin())
     keep = [name == "D" for name in fm.geometry.taxel_names]
     img = fm.image(np.ones((3, 7)), keep=keep)
     assert img.shape == (3, 1, 7, 5)

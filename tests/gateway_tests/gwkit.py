@@ -14,9 +14,10 @@ from pathlib import Path
 
 import can
 import numpy as np
-from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.icd import load_icd
-from seaskin_gateway.core.modelcard import ModelCard, file_sha256, save_card
+from seaskin_gateway.core.modelcard import ModelCard
+from seaskin_gateway.modelfiles import file_sha256, save_card
 
 Frame = tuple[int, bytes, float]  # id, data, timestamp
 

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from seaskin_gateway.core.assemble import Assembler, read_samples
+from seaskin_gateway.core.assemble import Assembler
 from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
 from seaskin_gateway.core.icd import load_icd
+from seaskin_gateway.logs import read_samples
 
 from gateway_tests.gwkit import T0, Frame, clean_stream, shuffle_within, to_messages, write_log
 

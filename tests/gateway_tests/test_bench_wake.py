@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from seaskin_gateway.bench.wake import measure_hop, measure_wake
-from seaskin_gateway.core.gateway_config import load_gateway_config
+from seaskin_gateway.config_files import load_gateway_config
 
 from .gwkit import tiny_model
 

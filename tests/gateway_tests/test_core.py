@@ -6,12 +6,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core.assemble import SampleArrays
 from seaskin_gateway.core.baseline import Baseline
 from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.core.filter import LowPass, MovingAverage
 from seaskin_gateway.core.flags import BIT, names
-from seaskin_gateway.core.gateway_config import BaselineConfig, load_gateway_config
+from seaskin_gateway.core.gateway_config import BaselineConfig
 from seaskin_gateway.core.pipeline import FingerModel, Pipeline
 from seaskin_gateway.core.types import DepthReading, Flag, SkinError, SkinStatus
 

@@ -199,8 +199,8 @@ def test_dive_log_mcap_holds_the_zenoh_wrench_payloads(tmp_path: Path) -> None:
     """The live dive log's wrench stream is the Zenoh JSON payload (Foxglove-readable)."""
     import numpy as np
     from mcap.reader import make_reader
+    from seaskin_gateway.config_files import load_gateway_config
     from seaskin_gateway.core import schema
-    from seaskin_gateway.core.gateway_config import load_gateway_config
     from seaskin_gateway.core.pipeline import WrenchBatch
     from seaskin_gateway.sinks.divelog import DiveLog
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.sinks.mcap_out import CDR_DTYPE
 from support import script
 
@@ -149,7 +149,7 @@ def test_replay_model_errors_are_one_line(tmp_path: Path, problem: str, needle: 
     elif problem == "unloadable":
         (model / "model.onnx").write_bytes(b"not onnx")
         card = json.loads((model / "card.json").read_text())
-        from seaskin_gateway.core.modelcard import file_sha256
+        from seaskin_gateway.modelfiles import file_sha256
         card["sha256"] = file_sha256(model / "model.onnx")
         (model / "card.json").write_text(json.dumps(card))
     else:

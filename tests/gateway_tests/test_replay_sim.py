@@ -10,7 +10,7 @@ from pathlib import Path
 import can
 import cantools
 import numpy as np
-from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.icd import default_dbc_path
 from support import script
 

@@ -13,7 +13,7 @@ from typing import Any
 import can
 import pytest
 from seaskin_gateway import intake as intake_mod
-from seaskin_gateway.core.gateway_config import load_gateway_config
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core.icd import load_icd
 from seaskin_gateway.engine import build_engine
 from seaskin_gateway.service import GatewayService

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.features import feature_map
 from seaskin_host.ablation.configs import CONFIGURATIONS, by_name
 from seaskin_host.ablation.study import AblationRow, check_pattern
@@ -28,7 +29,7 @@ def test_ten_configurations_with_the_published_values() -> None:
 
 
 def test_unused_taxels_are_zero_in_the_image() -> None:
-    fm = feature_map()
+    fm = feature_map(load_skin())
     v = np.arange(1, 8, dtype=float)[None]
     img = fm.image(v, keep=by_name("On-axis only").keep(NAMES))[0, 0]
     assert sorted(img[img != 0].tolist()) == [3.0, 4.0]  # L and R only

@@ -7,6 +7,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.features import feature_map
 from seaskin_gateway.core.icd import load_icd
@@ -29,7 +30,7 @@ def write_run(folder: Path, series: TaxelSeries, ref: Reference,
               drop: range = range(0)) -> None:
     """The taxel series as a BLF of TAXEL frames (through the ICD) and a reference CSV."""
     icd = load_icd()
-    fm = feature_map()
+    fm = feature_map(load_skin())
     counts = np.zeros((len(series.t), 8), np.int64)
     counts[:, list(fm.geometry.channels)] = np.round(series.taxel_v / icd.volts_per_count)
     folder.mkdir(parents=True, exist_ok=True)

@@ -6,10 +6,10 @@ from __future__ import annotations
 import subprocess
 
 import numpy as np
-from seaskin_gateway.core.estimate import Estimator
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.features import feature_map
-from seaskin_gateway.core.geometry import load_skin
-from seaskin_gateway.core.modelcard import file_sha256, load_card
+from seaskin_gateway.modelfiles import file_sha256, load_card
+from seaskin_gateway.onnx_session import open_estimator
 from seaskin_host.dataset.store import load_dataset
 from seaskin_host.training.metrics import score
 from support import ROOT, script
@@ -26,7 +26,7 @@ def test_card_sha256_matches_the_file() -> None:
 
 
 def test_gateway_loads_it_and_it_works_on_a_new_testbed_run(tmp_path) -> None:
-    est = Estimator.load(MODEL, [load_skin()])
+    est = open_estimator(MODEL, [load_skin()])
     assert est.card.name == "seed7-cnn"
     run = tmp_path / "run"
     sim = subprocess.run([script("seaskin-sim"), "testbed", "--out", str(run), "--loads", "12",
@@ -40,7 +40,7 @@ def test_gateway_loads_it_and_it_works_on_a_new_testbed_run(tmp_path) -> None:
     assert build.returncode == 0, build.stderr
     ds = load_dataset(tmp_path / "ds")
     assert ds.summary["loads_kept"] == 12
-    pred = est.run(feature_map().image(ds.taxel_v))
+    pred = est.run(feature_map(load_skin()).image(ds.taxel_v))
     r2 = score(ds.wrench, pred).r2
     assert min(r2.values()) > 0.95, (f"{r2}: the shipped model no longer fits the simulator's "
                                      "default skin; if the skin model changed, run `make model`")
@@ -48,5 +48,5 @@ def test_gateway_loads_it_and_it_works_on_a_new_testbed_run(tmp_path) -> None:
     stats = est.card.input_stats
     d = np.zeros(7) - np.asarray(stats["mean"])
     assert np.sqrt(d @ np.asarray(stats["ood_cov_inv"]) @ d) < stats["ood_threshold"]
-    zero = est.run(feature_map().image(np.zeros((1, 7))))[0]
+    zero = est.run(feature_map(load_skin()).image(np.zeros((1, 7))))[0]
     assert np.all(np.abs(zero[:3]) < 0.5) and abs(zero[3]) < 3e-3, zero

@@ -7,8 +7,9 @@ import subprocess
 
 import numpy as np
 import onnxruntime as ort
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.features import feature_map
-from seaskin_gateway.core.modelcard import file_sha256, load_card
+from seaskin_gateway.modelfiles import file_sha256, load_card
 from seaskin_host.cli import main
 from seaskin_host.dataset.store import load_dataset, save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
@@ -73,7 +74,7 @@ def test_train_exports_a_model_the_card_describes(tmp_path) -> None:
     # ONNX Runtime on the gateway's own images reproduces the card's test metrics
     test = split_by_trial(ds).test
     sess = ort.InferenceSession(str(model_file))
-    pred = sess.run(None, {"taxel_image": feature_map().image(test.taxel_v)})[0]
+    pred = sess.run(None, {"taxel_image": feature_map(load_skin()).image(test.taxel_v)})[0]
     assert np.allclose(score(test.wrench, pred).r2["fx"], card.metrics["r2"]["fx"], atol=1e-5)
 
 

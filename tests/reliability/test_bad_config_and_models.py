@@ -72,7 +72,7 @@ def _card(d: Path, change: Callable[[dict], None]) -> list[str]:
 
 def _model_file(d: Path, data: bytes, m: Path | None = None) -> list[str]:
     """Replace model.onnx (and keep the card's sha256 in step, so the load itself fails)."""
-    from seaskin_gateway.core.modelcard import file_sha256
+    from seaskin_gateway.modelfiles import file_sha256
 
     m = m or _model(d / "model")
     (m / "model.onnx").write_bytes(data)

@@ -120,7 +120,7 @@ def test_two_dive_logs_in_the_same_second_do_not_collide(tmp_path: Path) -> None
     starts new files and leaves the previous run's byte-identical."""
     import dataclasses
 
-    from seaskin_gateway.core.gateway_config import load_gateway_config
+    from seaskin_gateway.config_files import load_gateway_config
     from seaskin_gateway.sinks.divelog import DiveLog
 
     cfg = load_gateway_config()

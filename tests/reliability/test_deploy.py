@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from seaskin_gateway.core.gateway_config import load_gateway_config
+from seaskin_gateway.config_files import load_gateway_config
 from support import ROOT
 
 DEPLOY = ROOT / "deploy"

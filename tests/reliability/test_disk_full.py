@@ -70,7 +70,7 @@ class Recorder(Sink):
 def test_guarded_dive_log_survives_a_full_disk(tmp_path: Path, tiny_fs: Path,
                                                 can_remote) -> None:
     import can
-    from seaskin_gateway.core.gateway_config import load_gateway_config
+    from seaskin_gateway.config_files import load_gateway_config
     from seaskin_gateway.engine import build_engine
     from seaskin_gateway.service import GatewayService
     from seaskin_gateway.sinks.divelog import DiveLog

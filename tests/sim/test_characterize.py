@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.config_files import load_skin
 from seaskin_sim.characterize import force_sweeps, torque_sweep
 from seaskin_sim.physics import fabricate
 from support import script

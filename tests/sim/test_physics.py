@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from seaskin_gateway.core.geometry import load_skin
+from seaskin_gateway.config_files import load_skin
 from seaskin_sim.physics import SkinModel, fabricate, nominal_params
 from seaskin_sim.physics.dynamics import equilibration_tau_s
 from seaskin_sim.physics.mechanics import strain

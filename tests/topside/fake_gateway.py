@@ -13,8 +13,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core import schema
-from seaskin_gateway.core.geometry import load_skin
 from seaskin_gateway.zenoh_conf import client_settings
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from seaskin_gateway.core.gateway_config import demo_config_path
+from seaskin_gateway.config_files import demo_config_path
 from seaskin_host.topside import toml_out
 from seaskin_host.topside.demo import gateway_config
 from support import ROOT

@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from seaskin_gateway.core.geometry import load_skin
+    from seaskin_gateway.config_files import load_skin
 
     from ..characterize import plot_all
     from ..physics import fabricate

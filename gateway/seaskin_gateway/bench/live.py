@@ -28,11 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from ..config_files import load_skin
 from ..core import schema
 from ..core.errors import SeaskinError
-from ..core.estimate import Estimator
-from ..core.geometry import load_skin
 from ..intake import open_intake
+from ..onnx_session import open_estimator
 from ..ports import free_ports
 from ..zenoh_conf import client_settings
 
@@ -349,7 +349,7 @@ def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: floa
             say(f"live: transport alone, {nodes} × {rate:g} Hz × 4 frames for {seconds:g} s")
             t_lat, n_sent, t_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core)
             say("live: transport + one inference per period (the floor)")
-            est = Estimator.load(model, [load_skin()])
+            est = open_estimator(model, [load_skin()])
             images = np.zeros((nodes, *[int(d or 1) for d in est.card.input_shape[1:]]),
                               np.float32)
             _, _, floor_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core,

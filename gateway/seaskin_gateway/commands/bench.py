@@ -67,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from ..bench.live import run_live
     from ..bench.offline import best_offline
     from ..bench.wake import measure_hop, measure_wake
-    from ..core.gateway_config import FingerConfig, load_gateway_config
-    from ..core.geometry import load_skin
+    from ..config_files import load_gateway_config, load_skin
+    from ..core.gateway_config import FingerConfig
 
     cfg = load_gateway_config().with_model(args.model)
     cfg = dataclasses.replace(cfg, fingers=tuple(

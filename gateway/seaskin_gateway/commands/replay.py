@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.gateway_config import load_gateway_config
+    from ..config_files import load_gateway_config
     from ..replay import replay_log
 
     cfg = load_gateway_config(args.config).with_model(args.model)

@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..bus import open_bus
-    from ..core.gateway_config import load_gateway_config
+    from ..config_files import load_gateway_config
     from ..engine import build_engine
     from ..service import GatewayService
     from ..sinks.base import Alarm, Sink

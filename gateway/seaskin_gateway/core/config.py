@@ -1,9 +1,10 @@
-"""TOML configuration, validated on load.
+"""TOML configuration, validated on load (parsing and checks; the files are read at the
+edge, :mod:`seaskin_gateway.config_files`).
 
 Every module that reads a config section does so through a :class:`Section`, so that
 every error names the file and the dotted key::
 
-    sec = load_toml(path)
+    sec = parse_toml(text, path)          # the edge reads the file (config_files.load_toml)
     bus = sec.section("bus")
     interface = bus.get("interface", str, default="socketcan", choices=("socketcan", ...))
 
@@ -14,7 +15,7 @@ Unknown keys are errors too (a typo must not silently fall back to a default): c
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -28,36 +29,40 @@ _TYPE_NAMES = {str: "a string", int: "an integer", float: "a number", bool: "tru
                list: "an array", dict: "a table"}
 
 
-def load_toml(path: str | Path) -> Section:
-    """Read a TOML file into a :class:`Section`; errors name the file."""
-    p = Path(path)
+Exists = Callable[[Path], bool]
+
+
+def parse_toml(text: bytes | str, path: str | Path | None = None, *,
+               exists: Exists | None = None) -> Section:
+    """TOML text (read from ``path``) as a :class:`Section`; errors name the file.
+
+    ``exists`` checks the paths that :meth:`Section.get_path` must find (the edge passes
+    the file system's; without it they are not checked)."""
+    p = None if path is None else Path(path)
     try:
-        text = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(p, None, "file not found") from None
-    except OSError as exc:
-        raise ConfigError(p, None, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text.decode("utf-8"))
+        data = tomllib.loads(text.decode("utf-8") if isinstance(text, bytes) else text)
     except UnicodeDecodeError:
         raise ConfigError(p, None, "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(p, None, f"invalid TOML: {exc}") from None
-    return Section(data, p, "")
+    return Section(data, p, "", exists)
 
 
-def section_from_dict(data: dict[str, Any], path: str | Path | None = None) -> Section:
+def section_from_dict(data: dict[str, Any], path: str | Path | None = None, *,
+                      exists: Exists | None = None) -> Section:
     """A :class:`Section` over an in-memory table (defaults, tests, flags)."""
-    return Section(data, None if path is None else Path(path), "")
+    return Section(data, None if path is None else Path(path), "", exists)
 
 
 class Section:
     """A TOML table with typed, validated access. Errors name file and key."""
 
-    def __init__(self, data: dict[str, Any], path: Path | None, prefix: str) -> None:
+    def __init__(self, data: dict[str, Any], path: Path | None, prefix: str,
+                 exists: Exists | None = None) -> None:
         self._data = data
         self.path = path
         self.prefix = prefix
+        self._exists = exists
         self._read: set[str] = set()
 
     # -- helpers ---------------------------------------------------------------
@@ -137,7 +142,7 @@ class Section:
         p = Path(value).expanduser()
         if not p.is_absolute() and self.path is not None:
             p = self.path.parent / p
-        if must_exist and not p.exists():
+        if must_exist and self._exists is not None and not self._exists(p):
             raise self.error(name, f"no such file: {p}")
         return p
 
@@ -147,11 +152,11 @@ class Section:
         if name not in self._data:
             if required:
                 raise self.error(name, "required table is missing")
-            return Section({}, self.path, self.key(name))
+            return Section({}, self.path, self.key(name), self._exists)
         value = self._data[name]
         if not isinstance(value, dict):
             raise self.error(name, f"must be a table, not {value!r}")
-        return Section(value, self.path, self.key(name))
+        return Section(value, self.path, self.key(name), self._exists)
 
     def sections(self, name: str) -> list[Section]:
         """An array of tables (``[[name]]``)."""
@@ -159,7 +164,8 @@ class Section:
         value = self._data.get(name, [])
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             raise self.error(name, "must be an array of tables ([[...]])")
-        return [Section(v, self.path, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
+        return [Section(v, self.path, f"{self.key(name)}[{i}]", self._exists)
+                for i, v in enumerate(value)]
 
     def done(self) -> None:
         """Raise for any key that was never read: it is a typo or belongs elsewhere."""

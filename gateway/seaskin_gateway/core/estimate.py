@@ -1,12 +1,12 @@
-"""The force-torque estimator: an onnxruntime session checked against its model card.
+"""The force-torque estimator: an inference session checked against its model card.
 
-``Estimator.load(path, skins)`` refuses to run a model unless (in this order) the card
-is present and readable, the model file's sha256 matches the card, the card's taxel
-order and image cells equal every finger's skin, its input units are volts and its
-output is ``[fx, fy, fz, tz]`` in ``[N, N, N, N*m]``, the ONNX file loads, its input and
-output names and shapes equal the card's, and a trial batch comes out ``[batch, 4]``.
-Every failure is a :class:`ModelError` saying what to do. onnxruntime is imported here
-only (never torch).
+The session comes in from the edge (:mod:`seaskin_gateway.onnx_session` opens an
+onnxruntime one; anything with onnxruntime's ``get_inputs``/``get_outputs``/``run`` will
+do). :func:`check_card` refuses a card whose taxel order and image cells differ from any
+finger's skin, or whose output is not ``[fx, fy, fz, tz]`` in ``[N, N, N, N*m]``;
+:meth:`Estimator.from_session` refuses a session whose input and output names and
+shapes differ from the card's, or whose trial batch does not come out ``[batch, 4]``.
+Every failure is a :class:`ModelError` saying what to do.
 
 ``run(images)`` takes tactile images ``[N, 1, H, W]`` (any N: batches across fingers and
 samples, split into ``batch``-sized calls) and returns wrenches ``[N, 4]``.
@@ -17,34 +17,47 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from .errors import ModelError
-from .modelcard import OUTPUT_AXES, OUTPUT_UNITS, ModelCard, load_card
+from .modelcard import CARD_FILE, OUTPUT_AXES, OUTPUT_UNITS, ModelCard
 from .types import SkinGeometry
+
+
+class Session(Protocol):
+    """What the estimator needs of an inference session (onnxruntime's names)."""
+
+    def get_inputs(self) -> Any: ...
+
+    def get_outputs(self) -> Any: ...
+
+    def run(self, output_names: Any, input_feed: Any) -> Any: ...
+
+
+def check_card(card: ModelCard, model_path: Path, skins: Sequence[SkinGeometry]) -> None:
+    """Raise :class:`ModelError` unless the card fits every skin and the gateway's output."""
+    for skin in skins:
+        card.check_geometry(skin, f"{model_path.parent / CARD_FILE}")
+    if tuple(card.output_axes) != OUTPUT_AXES or tuple(card.output_units) != OUTPUT_UNITS:
+        raise ModelError(f"{model_path}: the card says the output is "
+                         f"{list(card.output_axes)} in {list(card.output_units)}; the "
+                         f"gateway needs {list(OUTPUT_AXES)} in {list(OUTPUT_UNITS)}")
 
 
 @dataclass
 class Estimator:
     card: ModelCard
     model_path: Path
-    session: Any
+    session: Session
     batch: int = 256
 
     @staticmethod
-    def load(path: str | Path, skins: Sequence[SkinGeometry], *, threads: int = 1,
-             batch: int = 256, verify: bool = True) -> Estimator:
-        model_path, card = load_card(path, verify=verify)
-        for skin in skins:
-            card.check_geometry(skin, f"{model_path.parent / 'card.json'}")
-        if tuple(card.output_axes) != OUTPUT_AXES or tuple(card.output_units) != OUTPUT_UNITS:
-            raise ModelError(f"{model_path}: the card says the output is "
-                             f"{list(card.output_axes)} in {list(card.output_units)}; the "
-                             f"gateway needs {list(OUTPUT_AXES)} in {list(OUTPUT_UNITS)}")
-        session = _session(model_path, threads)
+    def from_session(card: ModelCard, model_path: Path, session: Session, *,
+                     batch: int = 256) -> Estimator:
+        """An estimator over ``session``, once its I/O matches the card."""
         est = Estimator(card, model_path, session, batch)
         est._check_io()
         return est
@@ -90,20 +103,3 @@ class Estimator:
             return self._run(x).astype(np.float64)
         return np.concatenate([self._run(x[i:i + self.batch])
                                for i in range(0, n, self.batch)]).astype(np.float64)
-
-
-def _session(model_path: Path, threads: int) -> Any:
-    import onnxruntime as ort
-
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
-    opts.inter_op_num_threads = 1
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    opts.log_severity_level = 3
-    try:
-        return ort.InferenceSession(str(model_path), sess_options=opts,
-                                    providers=["CPUExecutionProvider"])
-    except Exception as exc:
-        raise ModelError(f"{model_path}: not a loadable ONNX model ({exc.__class__.__name__}: "
-                         f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}); "
-                         "re-export it with `seaskin-host train`") from None

@@ -76,11 +76,9 @@ def subtract_baseline(taxel_v: npt.ArrayLike, baseline: npt.ArrayLike) -> FloatA
     return np.asarray(taxel_v, dtype=np.float64) - np.asarray(baseline, dtype=np.float64)
 
 
-def feature_map(geometry: SkinGeometry | None = None, icd: object | None = None) -> FeatureMap:
-    """The feature map for ``geometry`` (default skin) with the ICD's volts per count."""
-    from .geometry import load_skin
+def feature_map(geometry: SkinGeometry, icd: object | None = None) -> FeatureMap:
+    """The feature map for ``geometry`` with the ICD's volts per count."""
     from .icd import Icd, load_icd
 
-    g = geometry if geometry is not None else load_skin()
     i = icd if isinstance(icd, Icd) else load_icd()
-    return FeatureMap(g, i.volts_per_count)
+    return FeatureMap(geometry, i.volts_per_count)

@@ -1,24 +1,24 @@
 """The gateway's TOML configuration: every table, key, default and limit in one place.
 
-``load_gateway_config(path)`` returns a frozen :class:`GatewayConfig`; every error names
-the file and the dotted key (unknown keys are errors). ``docs/gateway.md`` lists the
-schema; ``seaskin_gateway/data/demo.toml`` is a complete example. Relative paths are
-relative to the config file's folder.
+:func:`config_from_section` returns a frozen :class:`GatewayConfig`; every error names
+the file and the dotted key (unknown keys are errors). The files (the config and the
+skins it names) are read at the edge: ``seaskin_gateway.config_files.load_gateway_config``.
+``docs/gateway.md`` lists the schema; ``seaskin_gateway/data/demo.toml`` is a complete
+example. Relative paths are relative to the config file's folder.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .config import Section, load_toml
-from .geometry import load_skin
+from .config import Section
 from .schema import check_name
 from .types import MAX_NODES, SkinGeometry
 
-DEMO_CONFIG = "demo.toml"
+SkinReader = Callable[[Path | None], SkinGeometry]  # a skin file (None: the default skin)
 FILTER_KINDS = ("moving_average", "lowpass", "none")
 CAN_LOG_FORMATS = ("blf", "asc", "log", "csv")
 
@@ -162,15 +162,6 @@ class GatewayConfig:
         return self if path is None else replace(self, model=replace(self.model, path=path))
 
 
-def demo_config_path() -> Path:
-    return Path(str(resources.files("seaskin_gateway") / "data" / DEMO_CONFIG))
-
-
-def load_gateway_config(path: str | Path | None = None) -> GatewayConfig:
-    """Read a gateway config (default: the demo's); errors name file and key."""
-    return config_from_section(load_toml(path if path is not None else demo_config_path()))
-
-
 def _read(sec: Section, default: Any, **limits: Any) -> dict[str, Any]:
     """Every field of the dataclass ``default`` from ``sec`` (same names, same types)."""
     out: dict[str, Any] = {}
@@ -188,7 +179,8 @@ def _read(sec: Section, default: Any, **limits: Any) -> dict[str, Any]:
     return out
 
 
-def config_from_section(sec: Section) -> GatewayConfig:
+def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
+    """The config in ``sec``; ``read_skin`` reads each finger's skin file."""
     gw = sec.section("gateway")
     vehicle = gw.get("vehicle", str, "rov1")
     try:
@@ -226,7 +218,7 @@ def config_from_section(sec: Section) -> GatewayConfig:
         skin_path = t.get_path("skin", None, must_exist=True)
         frame_id = t.get("frame_id", str, "")
         t.done()
-        fingers.append(FingerConfig(name, node, load_skin(skin_path), frame_id))
+        fingers.append(FingerConfig(name, node, read_skin(skin_path), frame_id))
 
     m = sec.section("model")
     model = ModelConfig(path=m.get_path("path", None),

@@ -1,25 +1,13 @@
-"""Skin geometry from TOML: which taxel is where, wired to which channel, in which cell."""
+"""Skin geometry from TOML: which taxel is where, wired to which channel, in which cell.
+
+The files are read at the edge (:func:`seaskin_gateway.config_files.load_skin`)."""
 
 from __future__ import annotations
 
 import math
-from importlib import resources
-from pathlib import Path
 
-from .config import Section, load_toml
+from .config import Section
 from .types import CHANNELS_PER_NODE, SkinGeometry, Taxel, TaxelKind
-
-DEFAULT_SKIN = "skin_seed7.toml"
-
-
-def default_skin_path() -> Path:
-    return Path(str(resources.files("seaskin_gateway") / "data" / DEFAULT_SKIN))
-
-
-def load_skin(path: str | Path | None = None) -> SkinGeometry:
-    """Load a skin geometry file (default: the seed's seven-taxel skin)."""
-    sec = load_toml(path if path is not None else default_skin_path())
-    return skin_from_section(sec)
 
 
 def skin_from_section(sec: Section) -> SkinGeometry:

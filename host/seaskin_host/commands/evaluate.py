@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
     ds = load_dataset(args.data)
     if args.held_out:
-        from seaskin_gateway.core.modelcard import load_card
+        from seaskin_gateway.modelfiles import load_card
 
         from seaskin_host.training.split import held_out_of
 

@@ -29,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from seaskin_gateway.config_files import load_skin
     from seaskin_gateway.core.errors import ConfigError
-    from seaskin_gateway.core.geometry import load_skin
 
     from ..topside.monitor import run_monitor
     from ..topside.server import DisplayOptions

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.features import FeatureMap, feature_map, subtract_baseline
-from seaskin_gateway.core.geometry import load_skin
 
 from .phases import PhaseConfig, equilibrated, find_loads, noise_sigma
 from .store import Dataset
@@ -122,7 +122,7 @@ def gateway_baseline(t: npt.NDArray[np.float64], taxel_v: npt.NDArray[np.float64
 def read_taxels(path: str | Path, fm: FeatureMap, node: int | None = None,
                 with_gateway_baseline: bool = False) -> tuple[TaxelSeries, dict[str, Any]]:
     """One node's samples from a CAN log via the gateway's reader; plus log facts."""
-    from seaskin_gateway.core.assemble import read_samples
+    from seaskin_gateway.logs import read_samples
 
     logs = read_samples(path)
     nodes = sorted(set(logs.samples.node.tolist()))

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.errors import DataError
-from seaskin_gateway.core.estimate import Estimator
 from seaskin_gateway.core.features import feature_map
-from seaskin_gateway.core.geometry import load_skin
 from seaskin_gateway.core.modelcard import ModelCard
+from seaskin_gateway.onnx_session import open_estimator
 
 from ..dataset.store import Dataset
 from ..training.metrics import Scores, score
@@ -30,7 +30,7 @@ def evaluate_model(model: str | Path, ds: Dataset, skin: str | Path | None = Non
                    ) -> Evaluation:
     """Load the model as the gateway does, predict every row, score it."""
     geometry = load_skin(skin)
-    est = Estimator.load(model, [geometry], batch=4096)
+    est = open_estimator(model, [geometry], batch=4096)
     card = est.card
     if card.taxel_names != ds.taxel_names:
         raise DataError(f"the dataset's taxels {list(ds.taxel_names)} are not the model's "

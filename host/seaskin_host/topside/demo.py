@@ -171,7 +171,7 @@ def say(text: str) -> None:
 
 
 def run_demo(opts: DemoOptions) -> int:
-    from seaskin_gateway.core.gateway_config import demo_config_path
+    from seaskin_gateway.config_files import demo_config_path
 
     workdir = opts.workdir or Path(tempfile.mkdtemp(prefix="seaskin-demo-"))
     workdir.mkdir(parents=True, exist_ok=True)

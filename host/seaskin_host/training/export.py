@@ -12,14 +12,9 @@ import numpy as np
 import numpy.typing as npt
 import torch
 from seaskin_gateway.core.errors import ModelError
-from seaskin_gateway.core.modelcard import (
-    MODEL_FILE,
-    OUTPUT_AXES,
-    ModelCard,
-    file_sha256,
-    save_card,
-)
+from seaskin_gateway.core.modelcard import MODEL_FILE, OUTPUT_AXES, ModelCard
 from seaskin_gateway.core.types import SkinGeometry
+from seaskin_gateway.modelfiles import file_sha256, save_card
 from torch import nn
 
 INPUT_NAME = "taxel_image"

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.features import FeatureMap, feature_map
-from seaskin_gateway.core.geometry import load_skin
 
 from ..dataset.store import Dataset
 
