@@ -10,14 +10,28 @@ every error names the file and the dotted key::
 
 Unknown keys are errors too (a typo must not silently fall back to a default): call
 :meth:`Section.done` after reading a table.
+
+A table whose keys are the fields of a frozen dataclass is read by :func:`read_table`:
+key names, types and defaults come from the dataclass, limits from each field's
+:func:`setting` (so every default is written once, in the dataclass)::
+
+    @dataclass(frozen=True)
+    class BusConfig:
+        window: int = setting(4, min=1, max=64)
+        bitrate: int | None = setting(None, min=10_000)
+        interface: str = "remote"
+
+    bus = read_table(sec, "bus", BusConfig)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
-from collections.abc import Callable, Iterable, Sequence
+import types
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
 
 from .errors import ConfigError
 
@@ -173,3 +187,75 @@ class Section:
         if unknown:
             raise self.error(unknown[0], "unknown key" + (
                 f" (also unknown: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""))
+
+
+# -- dataclass tables ---------------------------------------------------------------
+def limits(*, min: float | None = None, max: float | None = None,
+           choices: Sequence[Any] | None = None, must_exist: bool = False,
+           check: Callable[[Any], object] | None = None) -> dict[str, Any]:
+    """A field's metadata for :func:`read_fields`: the bounds of a number, the allowed
+    values, whether a path must exist, and ``check`` (raises ``ValueError`` to refuse)."""
+    return {"min": min, "max": max, "choices": choices, "must_exist": must_exist,
+            "check": check}
+
+
+def setting(default: Any, **kw: Any) -> Any:
+    """A dataclass field with ``default`` and the :func:`limits` ``kw``."""
+    return dataclasses.field(default=default, metadata=limits(**kw))
+
+
+def read_fields(sec: Section, cls: type, *, only: Iterable[str] | None = None,
+                skip: Iterable[str] = ()) -> dict[str, Any]:
+    """The values of ``cls``'s fields from ``sec``: one key per field, same name, its
+    type (``bool``, ``int``, ``float``, ``str``, ``Path``, ``tuple[str, ...]``, each maybe
+    ``| None``), its default (a field without one is a required key) and its limits."""
+    hints = get_type_hints(cls)
+    wanted = None if only is None else set(only)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name in skip or (wanted is not None and f.name not in wanted):
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = _MISSING
+        value = _read_field(sec, f.name, hints[f.name], default, f.metadata)
+        check = f.metadata.get("check")
+        if check is not None and value is not None:
+            try:
+                check(value)
+            except ValueError as exc:
+                raise sec.error(f.name, str(exc)) from None
+        out[f.name] = value
+    return out
+
+
+def read_table(sec: Section, name: str, cls: type[T]) -> T:
+    """Table ``name`` of ``sec`` as a ``cls`` (see :func:`read_fields`); unknown keys are
+    errors."""
+    table = sec.section(name)
+    value = cls(**read_fields(table, cls))
+    table.done()
+    return value
+
+
+def _read_field(sec: Section, name: str, tp: Any, default: Any,
+                meta: Mapping[str, Any]) -> Any:
+    if get_origin(tp) in (Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if len(args) != 1:
+            raise TypeError(f"{name}: cannot read a {tp} from TOML")
+        tp = args[0]
+    lim = {k: meta[k] for k in ("min", "max", "choices") if meta.get(k) is not None}
+    if tp in (bool, int, float, str):
+        return sec.get(name, tp, default, **lim)
+    if tp is Path:
+        d = default if default is _MISSING or default is None else str(default)
+        return sec.get_path(name, d, must_exist=bool(meta.get("must_exist")))
+    if get_origin(tp) is tuple and get_args(tp)[1:] == (Ellipsis,):
+        item = get_args(tp)[0]
+        d = default if default is _MISSING else list(default)
+        return tuple(sec.get_list(name, item, d))
+    raise TypeError(f"{name}: cannot read a {tp} from TOML")

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from .config import Section
+from .config import Section, limits, read_fields, read_table, setting
 from .schema import check_name
 from .types import MAX_NODES, SkinGeometry
 
@@ -23,56 +23,65 @@ FILTER_KINDS = ("moving_average", "lowpass", "none")
 CAN_LOG_FORMATS = ("blf", "asc", "log", "csv")
 
 
+POSITIVE = 1e-9  # the least value of a quantity that must be > 0
+
+
+def _name(kind: str) -> Callable[[str], object]:
+    return lambda value: check_name(kind, value)
+
+
 @dataclass(frozen=True)
 class BusConfig:
     interface: str = "remote"
     channel: str = "ws://127.0.0.1:54701/"
-    bitrate: int | None = None
+    bitrate: int | None = setting(None, min=10_000, max=8_000_000)
     receive_own_messages: bool = False
-    window: int = 4  # reordering window, samples
-    gap_s: float = 0.1  # a silence this long resets a node's pending samples
-    batch_s: float = 0.0  # after a frame, keep collecting this long before processing
-    intake: str = "auto"  # "auto": batch reads where the interface allows; "recv": per frame
+    window: int = setting(4, min=1, max=64)  # reordering window, samples
+    gap_s: float = setting(0.1, min=0.001)  # a silence this long resets a node's pending samples
+    # after a frame, keep collecting this long before processing
+    batch_s: float = setting(0.0, min=0.0, max=0.1)
+    # "auto": batch reads where the interface allows; "recv": per frame
+    intake: str = setting("auto", choices=("auto", "recv"))
 
 
 @dataclass(frozen=True)
 class FingerConfig:
-    name: str
-    node: int
-    skin: SkinGeometry
+    name: str = field(metadata=limits(check=_name("finger")))
+    node: int = field(metadata=limits(min=0, max=MAX_NODES - 1))
+    skin: SkinGeometry  # key "skin": the path of its file (default: the packaged skin)
     frame_id: str = ""
 
 
 @dataclass(frozen=True)
 class ModelConfig:
     path: Path | None = None
-    threads: int = 1
-    batch: int = 256
+    threads: int = setting(1, min=1, max=64)
+    batch: int = setting(256, min=1, max=65536)
     verify_sha256: bool = True
 
 
 @dataclass(frozen=True)
 class BaselineConfig:
-    tare_s: float = 0.5
-    still_v: float = 0.003
-    drift_tau_s: float = 30.0
-    contact_on_v: float = 0.004
-    contact_off_ratio: float = 0.5
-    contact_sigma: float = 8.0
-    release_s: float = 0.5
-    depth_bin_pa: float = 50_000.0
-    pressure_step_pa: float = 5_000.0
-    settle_s: float = 10.0
-    transient_tau_s: float = 1.0
-    chunk: int = 32
+    tare_s: float = setting(0.5, min=POSITIVE)
+    still_v: float = setting(0.003, min=POSITIVE)
+    drift_tau_s: float = setting(30.0, min=POSITIVE)
+    contact_on_v: float = setting(0.004, min=POSITIVE)
+    contact_off_ratio: float = setting(0.5, min=0.0, max=1.0)
+    contact_sigma: float = setting(8.0, min=0.0)
+    release_s: float = setting(0.5, min=0.0)
+    depth_bin_pa: float = setting(50_000.0, min=POSITIVE)
+    pressure_step_pa: float = setting(5_000.0, min=POSITIVE)
+    settle_s: float = setting(10.0, min=0.0)
+    transient_tau_s: float = setting(1.0, min=POSITIVE)
+    chunk: int = setting(32, min=1, max=4096)
 
 
 @dataclass(frozen=True)
 class FilterConfig:
-    kind: str = "moving_average"
-    window_s: float = 0.02
-    cutoff_hz: float = 50.0
-    rate_hz: float = 500.0
+    kind: str = setting("moving_average", choices=FILTER_KINDS)
+    window_s: float = setting(0.02, min=0.0)
+    cutoff_hz: float = setting(50.0, min=1e-3)
+    rate_hz: float = setting(500.0, min=1.0)
 
     @property
     def window_samples(self) -> int:
@@ -81,10 +90,10 @@ class FilterConfig:
 
 @dataclass(frozen=True)
 class LimitsConfig:
-    fx: float = 7.5
-    fy: float = 7.5
-    fz: float = 15.0
-    tz: float = 0.045
+    fx: float = setting(7.5, min=POSITIVE)
+    fy: float = setting(7.5, min=POSITIVE)
+    fz: float = setting(15.0, min=POSITIVE)
+    tz: float = setting(0.045, min=POSITIVE)
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return (self.fx, self.fy, self.fz, self.tz)
@@ -92,48 +101,50 @@ class LimitsConfig:
 
 @dataclass(frozen=True)
 class FlagsConfig:
-    stale_s: float = 0.1
-    depth_timeout_s: float = 1.0
+    stale_s: float = setting(0.1, min=POSITIVE)
+    depth_timeout_s: float = setting(1.0, min=POSITIVE)
     ood: bool = True
 
 
 @dataclass(frozen=True)
 class ZenohConfig:
     enabled: bool = True
-    mode: str = "client"
+    mode: str = setting("client", choices=("client", "peer", "router"))
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     listen: tuple[str, ...] = ()
-    config_file: Path | None = None
+    config_file: Path | None = field(default=None, metadata=limits(must_exist=True))
     publish_taxels: bool = True
-    congestion: str = "drop"  # full-rate streams: "drop" for a slow subscriber, or "block"
-    health_period_s: float = 1.0
-    status_period_s: float = 1.0
+    # full-rate streams: "drop" for a slow subscriber, or "block"
+    congestion: str = setting("drop", choices=("drop", "block"))
+    health_period_s: float = setting(1.0, min=0.01)
+    status_period_s: float = setting(1.0, min=0.01)
 
 
 @dataclass(frozen=True)
 class MavlinkConfig:
     enabled: bool = True
     url: str = "udpout:127.0.0.1:14550"
-    system_id: int = 1
-    component_id: int = 158  # MAV_COMP_ID_PERIPHERAL
-    rate_hz: float = 10.0
-    heartbeat_s: float = 1.0
-    alarm_interval_s: float = 5.0
-    signing_key: Path | None = None  # MAVLink 2 signing: commands must be signed with it
+    system_id: int = setting(1, min=1, max=255)
+    component_id: int = setting(158, min=1, max=255)  # MAV_COMP_ID_PERIPHERAL
+    rate_hz: float = setting(10.0, min=0.1, max=1000.0)
+    heartbeat_s: float = setting(1.0, min=0.1)
+    alarm_interval_s: float = setting(5.0, min=0.0)
+    # MAVLink 2 signing: commands must be signed with it
+    signing_key: Path | None = field(default=None, metadata=limits(must_exist=True))
 
 
 @dataclass(frozen=True)
 class DivelogConfig:
     enabled: bool = False
     folder: Path = Path("divelogs")
-    can_format: str = "blf"
-    max_bytes: int = 100_000_000
-    flush_s: float = 1.0
+    can_format: str = setting("blf", choices=CAN_LOG_FORMATS)
+    max_bytes: int = setting(100_000_000, min=0)
+    flush_s: float = setting(1.0, min=0.01, max=1.0)
 
 
 @dataclass(frozen=True)
 class GatewayConfig:
-    vehicle: str = "rov1"
+    vehicle: str = setting("rov1", check=_name("vehicle"))  # in table [gateway]
     fingers: tuple[FingerConfig, ...] = ()
     bus: BusConfig = field(default_factory=BusConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -162,125 +173,33 @@ class GatewayConfig:
         return self if path is None else replace(self, model=replace(self.model, path=path))
 
 
-def _read(sec: Section, default: Any, **limits: Any) -> dict[str, Any]:
-    """Every field of the dataclass ``default`` from ``sec`` (same names, same types)."""
-    out: dict[str, Any] = {}
-    for name in default.__dataclass_fields__:
-        value = getattr(default, name)
-        lim: dict[str, Any] = limits.get(name, {})
-        if isinstance(value, bool):
-            out[name] = sec.get(name, bool, value)
-        elif isinstance(value, int):
-            out[name] = sec.get(name, int, value, **lim)
-        elif isinstance(value, float):
-            out[name] = sec.get(name, float, value, **lim)
-        elif isinstance(value, str):
-            out[name] = sec.get(name, str, value, **lim)
-    return out
-
-
 def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
     """The config in ``sec``; ``read_skin`` reads each finger's skin file."""
     gw = sec.section("gateway")
-    vehicle = gw.get("vehicle", str, "rov1")
-    try:
-        check_name("vehicle", vehicle)
-    except ValueError as exc:
-        raise gw.error("vehicle", str(exc)) from None
+    vehicle = read_fields(gw, GatewayConfig, only=("vehicle",))["vehicle"]
     gw.done()
-
-    b = sec.section("bus")
-    bus = BusConfig(interface=b.get("interface", str, "remote"),
-                    channel=b.get("channel", str, BusConfig.channel),
-                    bitrate=b.get("bitrate", int, None, min=10_000, max=8_000_000),
-                    receive_own_messages=b.get("receive_own_messages", bool, False),
-                    window=b.get("window", int, 4, min=1, max=64),
-                    gap_s=b.get("gap_s", float, 0.1, min=0.001),
-                    batch_s=b.get("batch_s", float, 0.0, min=0.0, max=0.1),
-                    intake=b.get("intake", str, "auto", choices=("auto", "recv")))
-    b.done()
-
+    bus = read_table(sec, "bus", BusConfig)
     fingers: list[FingerConfig] = []
     tables = sec.sections("finger")
     if not tables:
         raise sec.error("finger", "at least one [[finger]] (name, node) is required")
     for t in tables:
-        name = t.get("name", str)
-        try:
-            check_name("finger", name)
-        except ValueError as exc:
-            raise t.error("name", str(exc)) from None
-        node = t.get("node", int, min=0, max=MAX_NODES - 1)
-        if any(f.node == node for f in fingers):
-            raise t.error("node", f"node {node} is already used by another finger")
-        if any(f.name == name for f in fingers):
-            raise t.error("name", f"finger name {name!r} is used twice")
+        values = read_fields(t, FingerConfig, skip=("skin",))
+        if any(f.node == values["node"] for f in fingers):
+            raise t.error("node", f"node {values['node']} is already used by another finger")
+        if any(f.name == values["name"] for f in fingers):
+            raise t.error("name", f"finger name {values['name']!r} is used twice")
         skin_path = t.get_path("skin", None, must_exist=True)
-        frame_id = t.get("frame_id", str, "")
         t.done()
-        fingers.append(FingerConfig(name, node, read_skin(skin_path), frame_id))
-
-    m = sec.section("model")
-    model = ModelConfig(path=m.get_path("path", None),
-                        threads=m.get("threads", int, 1, min=1, max=64),
-                        batch=m.get("batch", int, 256, min=1, max=65536),
-                        verify_sha256=m.get("verify_sha256", bool, True))
-    m.done()
-
-    bl = sec.section("baseline")
-    pos = {"min": 1e-9}
-    baseline = BaselineConfig(**_read(
-        bl, BaselineConfig(), tare_s=pos, still_v=pos, drift_tau_s=pos, contact_on_v=pos,
-        contact_off_ratio={"min": 0.0, "max": 1.0}, contact_sigma={"min": 0.0},
-        release_s={"min": 0.0}, depth_bin_pa=pos, pressure_step_pa=pos,
-        settle_s={"min": 0.0}, transient_tau_s=pos, chunk={"min": 1, "max": 4096}))
-    bl.done()
-
-    fl = sec.section("filter")
-    filt = FilterConfig(kind=fl.get("kind", str, "moving_average", choices=FILTER_KINDS),
-                        window_s=fl.get("window_s", float, 0.02, min=0.0),
-                        cutoff_hz=fl.get("cutoff_hz", float, 50.0, min=1e-3),
-                        rate_hz=fl.get("rate_hz", float, 500.0, min=1.0))
-    fl.done()
-
-    li = sec.section("limits")
-    limits = LimitsConfig(**_read(li, LimitsConfig(), fx=pos, fy=pos, fz=pos, tz=pos))
-    li.done()
-
-    fg = sec.section("flags")
-    flags = FlagsConfig(**_read(fg, FlagsConfig(), stale_s=pos, depth_timeout_s=pos))
-    fg.done()
-
-    z = sec.section("zenoh")
-    zen = ZenohConfig(enabled=z.get("enabled", bool, True),
-                      mode=z.get("mode", str, "client", choices=("client", "peer", "router")),
-                      connect=tuple(z.get_list("connect", str, ["tcp/127.0.0.1:7447"])),
-                      listen=tuple(z.get_list("listen", str, [])),
-                      config_file=z.get_path("config_file", None, must_exist=True),
-                      publish_taxels=z.get("publish_taxels", bool, True),
-                      congestion=z.get("congestion", str, "drop", choices=("drop", "block")),
-                      health_period_s=z.get("health_period_s", float, 1.0, min=0.01),
-                      status_period_s=z.get("status_period_s", float, 1.0, min=0.01))
-    z.done()
-
-    mv = sec.section("mavlink")
-    mav = MavlinkConfig(enabled=mv.get("enabled", bool, True),
-                        url=mv.get("url", str, MavlinkConfig.url),
-                        system_id=mv.get("system_id", int, 1, min=1, max=255),
-                        component_id=mv.get("component_id", int, 158, min=1, max=255),
-                        rate_hz=mv.get("rate_hz", float, 10.0, min=0.1, max=1000.0),
-                        heartbeat_s=mv.get("heartbeat_s", float, 1.0, min=0.1),
-                        alarm_interval_s=mv.get("alarm_interval_s", float, 5.0, min=0.0),
-                        signing_key=mv.get_path("signing_key", None, must_exist=True))
-    mv.done()
-
-    dl = sec.section("divelog")
-    dive = DivelogConfig(enabled=dl.get("enabled", bool, False),
-                         folder=dl.get_path("folder", "divelogs"),
-                         can_format=dl.get("can_format", str, "blf", choices=CAN_LOG_FORMATS),
-                         max_bytes=dl.get("max_bytes", int, 100_000_000, min=0),
-                         flush_s=dl.get("flush_s", float, 1.0, min=0.01, max=1.0))
-    dl.done()
+        fingers.append(FingerConfig(skin=read_skin(skin_path), **values))
+    tables_: dict[str, Any] = {name: read_table(sec, name, cls) for name, cls in _TABLES.items()}
     sec.done()
-    return GatewayConfig(vehicle, tuple(fingers), bus, model, baseline, filt, limits, flags,
-                         zen, mav, dive, sec.path)
+    return GatewayConfig(vehicle=vehicle, fingers=tuple(fingers), bus=bus, source=sec.path,
+                         **tables_)
+
+
+_TABLES: dict[str, type] = {
+    "model": ModelConfig, "baseline": BaselineConfig, "filter": FilterConfig,
+    "limits": LimitsConfig, "flags": FlagsConfig, "zenoh": ZenohConfig,
+    "mavlink": MavlinkConfig, "divelog": DivelogConfig,
+}
