@@ -7,6 +7,11 @@ matrix: signature, sizes, types, timestamp, id, DLC and data are checked and ext
 in a few numpy operations. Any other object (error frames, CAN FD, markers, v2 headers)
 is handed to python-can's own parser, so the frames are those ``can.BLFReader`` yields
 (timestamps equal to within float rounding: python-can sums via ``Decimal``).
+
+Frames pass a :class:`~seaskin_gateway.logs.FramePick` (one channel, classic CAN). A
+file cut short (shorter than its header says, or ending inside an object, as a dive log
+whose writer was killed does) is read up to the cut and ``pick.counts.truncated`` says
+why.
 """
 
 from __future__ import annotations
@@ -15,12 +20,15 @@ import struct
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .core.errors import DataError
 from .core.framebatch import FrameBatch
+
+if TYPE_CHECKING:
+    from .logs import FramePick
 
 _BASE = struct.Struct("<4sHHLL")  # signature, header size, header version, size, type
 _CONTAINER = struct.Struct("<H6xL4x")  # compression method, uncompressed size
@@ -50,7 +58,9 @@ class _Columns:
         self.valid.append(valid)
         self.n += ids.shape[0]
 
-    def add_message(self, m: Any) -> None:
+    def add_message(self, m: Any, pick: FramePick) -> None:
+        if not pick.message(m):
+            return
         data = bytes(m.data)
         ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
         raw = np.frombuffer(data[:8].ljust(8, b"\0"), "<u8").astype(np.uint64)
@@ -77,7 +87,10 @@ def _run_length(rows: np.ndarray) -> int:
     return int(bad[0]) if bad.size else int(rows.shape[0])
 
 
-def _decode_run(rows: np.ndarray, start: float, out: _Columns) -> None:
+def _decode_run(rows: np.ndarray, start: float, out: _Columns, pick: FramePick) -> None:
+    keep = pick.channels(rows[:, 32:34].view("<u2")[:, 0].astype(np.int64) - 1)
+    if not keep.all():
+        rows = rows[keep]
     flags = rows[:, 16:20].view("<u4")[:, 0]
     ts = rows[:, 24:32].view("<u8")[:, 0].astype(np.float64)
     t = start + ts * np.where(flags == 1, 1e-5, 1e-9)
@@ -92,7 +105,8 @@ def _decode_run(rows: np.ndarray, start: float, out: _Columns) -> None:
     out.add(np.where(valid, can_id & 0x1FFFFFFF, 0), raw, np.minimum(dlc, 8), t, valid)
 
 
-def iter_blf_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[FrameBatch]:
+def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
+                     ) -> Iterator[FrameBatch]:
     import can
 
     p = Path(path)
@@ -106,19 +120,24 @@ def iter_blf_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[Fr
     start = float(reader.start_timestamp)
     out = _Columns()
     tail = b""
+    counts = pick.counts
     try:
         while True:
             head = f.read(_BASE.size)
             if not head:
                 break
             if len(head) < _BASE.size:
-                raise DataError(f"{p}: truncated object header")
+                counts.truncated = f"truncated BLF: it ends inside an object header at {f.tell()}"
+                break
             sig, _, _, size, kind = _BASE.unpack(head)
             if sig != b"LOBJ":
                 raise DataError(f"{p}: corrupt (no object signature at {f.tell() - 16})")
             body = f.read(size - _BASE.size)
+            if len(body) < size - _BASE.size:  # the objects in what is there are read
+                counts.truncated = (f"truncated BLF: it ends inside an object of {size} bytes "
+                                    f"at {f.tell() - len(body) - _BASE.size}")
             f.read(size % 4)
-            if kind != _LOG_CONTAINER:
+            if kind != _LOG_CONTAINER or len(body) < _CONTAINER.size:
                 continue
             method, _ = _CONTAINER.unpack_from(body)
             payload = body[_CONTAINER.size:]
@@ -127,9 +146,20 @@ def iter_blf_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[Fr
             elif method != 0:
                 continue
             data = tail + payload if tail else payload
-            tail = data[_parse(reader, data, start, out):]
+            tail = data[_parse(reader, data, start, out, pick):]
             if out.n >= batch_frames:
                 yield out.take()
+        size = f.tell()
+        if counts.truncated:
+            pass
+        elif reader.file_size > size:
+            counts.truncated = (f"truncated BLF: {size} bytes of the {reader.file_size} its "
+                                "header names")
+        elif len(tail) >= _BASE.size:
+            counts.truncated = f"truncated BLF: its last object ({len(tail)} bytes) is cut"
+        elif reader.object_count == 0 and out.n + counts.frames:
+            counts.truncated = ("BLF not closed by its writer (its header counts no objects): "
+                                "frames not yet written when it stopped are missing")
     except (zlib.error, struct.error, OSError) as exc:
         raise DataError(f"{p}: log is corrupt or truncated: {exc}") from None
     finally:
@@ -138,7 +168,7 @@ def iter_blf_batches(path: str | Path, batch_frames: int = 65536) -> Iterator[Fr
         yield out.take()
 
 
-def _parse(reader: Any, data: bytes, start: float, out: _Columns) -> int:
+def _parse(reader: Any, data: bytes, start: float, out: _Columns, pick: FramePick) -> int:
     """Parse whole objects of ``data`` into ``out``; returns the bytes consumed."""
     arr = np.frombuffer(data, np.uint8)
     pos = 0
@@ -149,7 +179,7 @@ def _parse(reader: Any, data: bytes, start: float, out: _Columns) -> int:
             rows = arr[pos:pos + whole * _OBJ].reshape(whole, _OBJ)
             k = _run_length(rows)
             if k:
-                _decode_run(rows[:k], start, out)
+                _decode_run(rows[:k], start, out, pick)
                 pos += k * _OBJ
                 continue
         # one object of another kind: python-can decides what it is
@@ -160,6 +190,6 @@ def _parse(reader: Any, data: bytes, start: float, out: _Columns) -> int:
         if at + size > n:
             return at  # continues in the next container
         for m in reader._parse_data(data[at:at + size]):
-            out.add_message(m)
+            out.add_message(m, pick)
         pos = at + size
     return pos

@@ -10,7 +10,7 @@ from pathlib import Path
 from .core.estimate import Estimator
 from .core.gateway_config import GatewayConfig
 from .engine import build_engine
-from .logs import iter_log_batches
+from .logs import CanLog
 from .sinks.jsonl_out import open_output
 
 Progress = Callable[[int, int], None]
@@ -18,14 +18,17 @@ Progress = Callable[[int, int], None]
 
 def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *,
                estimator: Estimator | None = None, progress: Progress | None = None,
-               batch_frames: int = 16384, progress_s: float = 2.0) -> dict[str, int]:
-    """Replay ``log_path`` into ``out_path``; returns the counters."""
+               batch_frames: int = 16384, progress_s: float = 2.0,
+               channel: str | None = None) -> dict[str, int]:
+    """Replay ``log_path`` (its ``channel``: see :class:`CanLog`) into ``out_path``;
+    returns the counters."""
+    can_log = CanLog(log_path, channel=channel)
     eng = build_engine(cfg, estimator)
     sink = open_output(out_path, cfg)
     asm, pipe = eng.assembler, eng.pipeline
     next_report = time.monotonic() + progress_s
     try:
-        for batch in iter_log_batches(log_path, batch_frames):
+        for batch in can_log.batches(batch_frames):
             asm.push_batch(batch, eng.decoder)
             pipe.push_status(asm.take_status())
             depth = asm.take_depth()
@@ -42,4 +45,5 @@ def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *
         sink.close()
     counters = asm.counters().as_dict()
     counters["unconfigured_samples"] = pipe.unconfigured
+    counters.update(can_log.counts.as_dict())
     return counters

@@ -2,8 +2,10 @@
 
 OUT by suffix: ``.jsonl`` (one record per completed sample: t, node, finger, seq, raw_v,
 taxel_v, baseline_v, wrench, wrench_filtered, depth_pa, flags, contact) or ``.mcap``.
-At the end one JSON object of counters goes to stdout. Without --config/--model the
-demo's defaults are used.
+At the end one JSON object of counters goes to stdout (``log_fd_frames`` and
+``log_other_channel_frames``: frames left out, the ICD being classic CAN on one channel;
+``log_truncated``: 1 if the log was cut short). Without --config/--model the demo's
+defaults are used.
 """
 
 from __future__ import annotations
@@ -20,7 +22,10 @@ log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", type=Path, help="CAN log (.blf .asc .log .csv …)")
+    parser.add_argument("log", type=Path, help="CAN log (.blf .asc .log .csv .trc .db .mf4, "
+                        "or .gz of one)")
+    parser.add_argument("--channel", help="the log's channel to read, as python-can names it "
+                        "(0, 1 in BLF/ASC; can0 in candump logs); default: the first one")
     parser.add_argument("--config", type=Path, help="gateway config (default: the demo's)")
     parser.add_argument("--model", type=Path, help="model folder or model.onnx (overrides)")
     parser.add_argument("--out", type=Path, required=True, help="OUT.jsonl or OUT.mcap")
@@ -32,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = load_gateway_config(args.config).with_model(args.model)
     t0 = time.monotonic()
-    result = replay_log(args.log, args.out, cfg, progress=_progress)
+    result = replay_log(args.log, args.out, cfg, progress=_progress, channel=args.channel)
     dt = time.monotonic() - t0
     log.info("%d samples in %.2f s (%.0f samples/s) → %s", result["samples"], dt,
              result["samples"] / dt if dt > 0 else 0.0, args.out)
