@@ -1,22 +1,37 @@
-"""TOML configuration, validated on load.
+"""TOML configuration, validated on load (parsing and checks; the files are read at the
+edge, :mod:`seaskin_gateway.config_files`).
 
 Every module that reads a config section does so through a :class:`Section`, so that
 every error names the file and the dotted key::
 
-    sec = load_toml(path)
+    sec = parse_toml(text, path)          # the edge reads the file (config_files.load_toml)
     bus = sec.section("bus")
     interface = bus.get("interface", str, default="socketcan", choices=("socketcan", ...))
 
 Unknown keys are errors too (a typo must not silently fall back to a default): call
 :meth:`Section.done` after reading a table.
+
+A table whose keys are the fields of a frozen dataclass is read by :func:`read_table`:
+key names, types and defaults come from the dataclass, limits from each field's
+:func:`setting` (so every default is written once, in the dataclass)::
+
+    @dataclass(frozen=True)
+    class BusConfig:
+        window: int = setting(4, min=1, max=64)
+        bitrate: int | None = setting(None, min=10_000)
+        interface: str = "remote"
+
+    bus = read_table(sec, "bus", BusConfig)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
-from collections.abc import Iterable, Sequence
+import types
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
 
 from .errors import ConfigError
 
@@ -28,36 +43,40 @@ _TYPE_NAMES = {str: "a string", int: "an integer", float: "a number", bool: "tru
                list: "an array", dict: "a table"}
 
 
-def load_toml(path: str | Path) -> Section:
-    """Read a TOML file into a :class:`Section`; errors name the file."""
-    p = Path(path)
+Exists = Callable[[Path], bool]
+
+
+def parse_toml(text: bytes | str, path: str | Path | None = None, *,
+               exists: Exists | None = None) -> Section:
+    """TOML text (read from ``path``) as a :class:`Section`; errors name the file.
+
+    ``exists`` checks the paths that :meth:`Section.get_path` must find (the edge passes
+    the file system's; without it they are not checked)."""
+    p = None if path is None else Path(path)
     try:
-        text = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(p, None, "file not found") from None
-    except OSError as exc:
-        raise ConfigError(p, None, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text.decode("utf-8"))
+        data = tomllib.loads(text.decode("utf-8") if isinstance(text, bytes) else text)
     except UnicodeDecodeError:
         raise ConfigError(p, None, "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(p, None, f"invalid TOML: {exc}") from None
-    return Section(data, p, "")
+    return Section(data, p, "", exists)
 
 
-def section_from_dict(data: dict[str, Any], path: str | Path | None = None) -> Section:
+def section_from_dict(data: dict[str, Any], path: str | Path | None = None, *,
+                      exists: Exists | None = None) -> Section:
     """A :class:`Section` over an in-memory table (defaults, tests, flags)."""
-    return Section(data, None if path is None else Path(path), "")
+    return Section(data, None if path is None else Path(path), "", exists)
 
 
 class Section:
     """A TOML table with typed, validated access. Errors name file and key."""
 
-    def __init__(self, data: dict[str, Any], path: Path | None, prefix: str) -> None:
+    def __init__(self, data: dict[str, Any], path: Path | None, prefix: str,
+                 exists: Exists | None = None) -> None:
         self._data = data
         self.path = path
         self.prefix = prefix
+        self._exists = exists
         self._read: set[str] = set()
 
     # -- helpers ---------------------------------------------------------------
@@ -137,7 +156,7 @@ class Section:
         p = Path(value).expanduser()
         if not p.is_absolute() and self.path is not None:
             p = self.path.parent / p
-        if must_exist and not p.exists():
+        if must_exist and self._exists is not None and not self._exists(p):
             raise self.error(name, f"no such file: {p}")
         return p
 
@@ -147,11 +166,11 @@ class Section:
         if name not in self._data:
             if required:
                 raise self.error(name, "required table is missing")
-            return Section({}, self.path, self.key(name))
+            return Section({}, self.path, self.key(name), self._exists)
         value = self._data[name]
         if not isinstance(value, dict):
             raise self.error(name, f"must be a table, not {value!r}")
-        return Section(value, self.path, self.key(name))
+        return Section(value, self.path, self.key(name), self._exists)
 
     def sections(self, name: str) -> list[Section]:
         """An array of tables (``[[name]]``)."""
@@ -159,7 +178,8 @@ class Section:
         value = self._data.get(name, [])
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             raise self.error(name, "must be an array of tables ([[...]])")
-        return [Section(v, self.path, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
+        return [Section(v, self.path, f"{self.key(name)}[{i}]", self._exists)
+                for i, v in enumerate(value)]
 
     def done(self) -> None:
         """Raise for any key that was never read: it is a typo or belongs elsewhere."""
@@ -167,3 +187,75 @@ class Section:
         if unknown:
             raise self.error(unknown[0], "unknown key" + (
                 f" (also unknown: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""))
+
+
+# -- dataclass tables ---------------------------------------------------------------
+def limits(*, min: float | None = None, max: float | None = None,
+           choices: Sequence[Any] | None = None, must_exist: bool = False,
+           check: Callable[[Any], object] | None = None) -> dict[str, Any]:
+    """A field's metadata for :func:`read_fields`: the bounds of a number, the allowed
+    values, whether a path must exist, and ``check`` (raises ``ValueError`` to refuse)."""
+    return {"min": min, "max": max, "choices": choices, "must_exist": must_exist,
+            "check": check}
+
+
+def setting(default: Any, **kw: Any) -> Any:
+    """A dataclass field with ``default`` and the :func:`limits` ``kw``."""
+    return dataclasses.field(default=default, metadata=limits(**kw))
+
+
+def read_fields(sec: Section, cls: type, *, only: Iterable[str] | None = None,
+                skip: Iterable[str] = ()) -> dict[str, Any]:
+    """The values of ``cls``'s fields from ``sec``: one key per field, same name, its
+    type (``bool``, ``int``, ``float``, ``str``, ``Path``, ``tuple[str, ...]``, each maybe
+    ``| None``), its default (a field without one is a required key) and its limits."""
+    hints = get_type_hints(cls)
+    wanted = None if only is None else set(only)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name in skip or (wanted is not None and f.name not in wanted):
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = _MISSING
+        value = _read_field(sec, f.name, hints[f.name], default, f.metadata)
+        check = f.metadata.get("check")
+        if check is not None and value is not None:
+            try:
+                check(value)
+            except ValueError as exc:
+                raise sec.error(f.name, str(exc)) from None
+        out[f.name] = value
+    return out
+
+
+def read_table(sec: Section, name: str, cls: type[T]) -> T:
+    """Table ``name`` of ``sec`` as a ``cls`` (see :func:`read_fields`); unknown keys are
+    errors."""
+    table = sec.section(name)
+    value = cls(**read_fields(table, cls))
+    table.done()
+    return value
+
+
+def _read_field(sec: Section, name: str, tp: Any, default: Any,
+                meta: Mapping[str, Any]) -> Any:
+    if get_origin(tp) in (Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if len(args) != 1:
+            raise TypeError(f"{name}: cannot read a {tp} from TOML")
+        tp = args[0]
+    lim = {k: meta[k] for k in ("min", "max", "choices") if meta.get(k) is not None}
+    if tp in (bool, int, float, str):
+        return sec.get(name, tp, default, **lim)
+    if tp is Path:
+        d = default if default is _MISSING or default is None else str(default)
+        return sec.get_path(name, d, must_exist=bool(meta.get("must_exist")))
+    if get_origin(tp) is tuple and get_args(tp)[1:] == (Ellipsis,):
+        item = get_args(tp)[0]
+        d = default if default is _MISSING else list(default)
+        return tuple(sec.get_list(name, item, d))
+    raise TypeError(f"{name}: cannot read a {tp} from TOML")
