@@ -34,6 +34,7 @@ _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
 _PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this often at
 # most (live turns come 250–1,000 times a second; the checks cost ~35 µs); SKIN_CMDs at once
+_IDLE_S = 0.02  # with no frame for this long, the loop does its periodic work anyway
 
 
 def _percentiles_ms(seconds: list[float]) -> dict[str, float]:
@@ -43,20 +44,6 @@ def _percentiles_ms(seconds: list[float]) -> dict[str, float]:
         return {}
     return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
             "max": float(x.max()), "n": float(x.size)}
-
-
-def _wait_for_turn(drain: Callable[..., list[Any]], start: float) -> list[Any]:
-    """A batched turn's frames: sleep until ``start`` (monotonic), then take what is
-    readable; if nothing came meanwhile, wait for the next frame as an unbatched turn does.
-
-    One wake a turn, not two (a select woken by the first frame, then a sleep): on this
-    project's 2-core VM every wake from idle costs the loop ~100–300 µs of CPU in cold
-    caches (``seaskin-gateway bench`` measures it as "wake cost")."""
-    wait = start - time.monotonic()
-    if wait > 0:
-        time.sleep(wait)
-    msgs = drain(timeout=0.0, max_frames=_MAX_BATCH)
-    return msgs or drain(timeout=0.02, max_frames=_MAX_BATCH)
 
 
 class GatewayService:
@@ -71,6 +58,7 @@ class GatewayService:
         self._outbox: deque[tuple[int, bytes]] = deque()
         self._latency: list[float] = []
         self._bus_lag: list[float] = []  # per turn: wall clock − the newest frame's bus time
+        self._turns: list[tuple[int, float, float]] = []  # per turn: frames, delay s, cost s
         self._period_samples: dict[int, int] = {}
         self._period_frames = 0
         self._period_turns = 0  # process() calls: the live path's cost follows these
@@ -86,12 +74,11 @@ class GatewayService:
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
-        """Turns until ``stop``: take every frame readable now (the intake reads them in
-        as few calls as the interface allows), process them, do the periodic work (at
-        most every 5 ms, and whenever a frame to the skins is waiting).
-        With ``[bus] batch_s``, turns start at most every ``batch_s`` while frames keep
-        coming: the loop sleeps to the next turn's start and takes what came meanwhile, so
-        it wakes once a turn (a wake is not free: see :func:`_wait_for_turn`)."""
+        """Turns until ``stop``: frames from the intake (read in as few calls as the
+        interface allows), coalesced as :mod:`.coalesce` decides within ``[bus]
+        max_coalesce_ms``, processed; then the periodic work (at most every 5 ms, and
+        whenever a frame to the skins is waiting)."""
+        from .coalesce import Coalescer, missing_parts
         from .intake import IntakeKind, open_intake
 
         end = None if not duration_s else time.monotonic() + duration_s
@@ -101,20 +88,24 @@ class GatewayService:
         messages = any(s.wants_frames for s in self.sinks)
         drain = intake.drain if messages else intake.drain_raw
         process = self.process if messages else self.process_raw
-        log.info("bus intake: %s (%s)", intake.name, "messages" if messages else "raw frames")
-        batch_s = self.cfg.bus.batch_s
+        frame_id: Callable[[Any], int] = ((lambda m: m.arbitration_id) if messages
+                                          else (lambda f: f[1]))
+        coalescer = Coalescer(drain, self.cfg.bus.max_coalesce_ms / 1000.0,
+                              missing_parts(self.engine.icd.taxel, frame_id))
+        log.info("bus intake: %s (%s), coalescing up to %g ms", intake.name,
+                 "messages" if messages else "raw frames", self.cfg.bus.max_coalesce_ms)
         next_periodic = 0.0
-        next_turn = 0.0
+        clock = time.perf_counter
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
-                if batch_s:
-                    msgs = _wait_for_turn(drain, next_turn)
-                    next_turn = time.monotonic() + batch_s
-                else:
-                    msgs = drain(timeout=0.02, max_frames=_MAX_BATCH)
+                frames = coalescer.take(_IDLE_S)
                 with self.lock:
-                    if msgs:
-                        process(msgs)
+                    if frames:
+                        t0 = clock()
+                        process(frames)
+                        cost = clock() - t0
+                        coalescer.done(cost)
+                        self._turns.append((len(frames), coalescer.delay_s, cost))
                     now = time.monotonic()
                     if now >= next_periodic or self._outbox:
                         self.periodic(now)
@@ -241,6 +232,24 @@ class GatewayService:
         self._bus_lag = []
         return out
 
+    def _turn_figures(self) -> dict[str, float]:
+        """The last period's turns: turns/s, frames per turn, how long coalescing held
+        a turn's oldest frame back, and the turn's wall time (p50, p99; delay also max)."""
+        turns, self._turns = self._turns[-20000:], []
+        if not turns:
+            return {}
+        a = np.asarray(turns)
+        frames, delay_ms, cost_ms = a[:, 0], a[:, 1] * 1e3, a[:, 2] * 1e3
+        p50, p99 = np.percentile(a, 50, axis=0), np.percentile(a, 99, axis=0)
+        return {"per_s": self._rates.get("turns", 0.0),
+                "frames_p50": float(p50[0]), "frames_p99": float(p99[0]),
+                "coalesce_ms_p50": float(np.percentile(delay_ms, 50)),
+                "coalesce_ms_p99": float(np.percentile(delay_ms, 99)),
+                "coalesce_ms_max": float(delay_ms.max()),
+                "cost_ms_p50": float(np.percentile(cost_ms, 50)),
+                "cost_ms_p99": float(np.percentile(cost_ms, 99)),
+                "n": float(frames.size)}
+
     def counters(self) -> dict[str, int]:
         c = self.engine.assembler.counters().as_dict()
         c["unconfigured_samples"] = self.engine.pipeline.unconfigured
@@ -255,7 +264,7 @@ class GatewayService:
         return schema.health_payload(
             vehicle=self.cfg.vehicle, uptime_s=time.monotonic() - self.started,
             counters=self.counters(), rates_hz=self._rates, latency_ms=self._latency_ms(),
-            bus_lag_ms=self._bus_lag_ms(),
+            bus_lag_ms=self._bus_lag_ms(), turns=self._turn_figures(),
             model={"name": est.card.name, "sha256": est.sha256, "file": str(est.model_path)},
             alarms=self.alarms.current())
 

@@ -1,7 +1,7 @@
-"""The live loop's turns on a real python-can bus (``virtual``): with ``[bus] batch_s`` it
-takes a turn at most every ``batch_s`` while frames keep coming, loses none of them, and
-does not spin once they stop; with and without a sink that wants the frames (then the
-loop reads python-can Messages, otherwise raw frame tuples)."""
+"""The live loop's turns on a real python-can bus (``virtual``), coalescing adaptively: it
+takes at most a turn per sample (never one per frame), loses no frame, reports its turns
+in its health, and does not spin once frames stop; with and without a sink that wants
+the frames (then the loop reads python-can Messages, otherwise raw frame tuples)."""
 
 from __future__ import annotations
 
@@ -39,6 +39,11 @@ class _Turns(Sink):
         self.samples = 0
         self.expect = expect
         self.done = threading.Event()
+        self.turn_figures: list[dict[str, float]] = []  # the health's, per period
+
+    def on_health(self, health: Any) -> None:
+        if health["turns"]:
+            self.turn_figures.append(health["turns"])
 
     def on_frames(self, msgs: Any) -> None:
         assert all(isinstance(m, can.Message) for m in msgs)
@@ -51,19 +56,20 @@ class _Turns(Sink):
             self.done.set()
 
 
-def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
-         wants_frames: bool) -> tuple[_Turns, float, int]:
-    """Stream PERIODS × 2 samples, 2 ms apart, into a running service; its turns, how long
-    the streaming took, and the intake calls it made in 0.2 s of silence afterwards."""
+def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, max_coalesce_ms: float,
+         wants_frames: bool) -> tuple[_Turns, GatewayService, int]:
+    """Stream PERIODS × 2 samples, 2 ms apart, into a running service; its turns, the
+    service, and the intake calls it made in 0.2 s of silence afterwards."""
     model = tmp_path / "model"
     if not model.exists():
         tiny_model(model)
     cfg_file = tmp_path / "gw.toml"
     cfg_file.write_text(f'[[finger]]\nname = "a"\nnode = 0\n[[finger]]\nname = "b"\n'
-                        f'node = 1\n[bus]\nbatch_s = {batch_s}\n[model]\npath = "{model}"\n')
+                        f'node = 1\n[bus]\nmax_coalesce_ms = {max_coalesce_ms}\n'
+                        f'[model]\npath = "{model}"\n')
     eng = build_engine(load_gateway_config(cfg_file))
     icd = load_icd()
-    channel = f"loop{batch_s}-{id(tmp_path)}"
+    channel = f"loop{max_coalesce_ms}-{id(tmp_path)}"
     rx = can.Bus(interface="virtual", channel=channel)
     tx = can.Bus(interface="virtual", channel=channel)
     sink = _Turns(2 * PERIODS, wants_frames)
@@ -95,14 +101,12 @@ def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
     loop = threading.Thread(target=svc.run, args=(stop,), daemon=True)
     loop.start()
     try:
-        t0 = time.monotonic()
         for i in range(PERIODS):
             for node in (0, 1):
                 for fid, data in icd.encode_sample(node, i % 256, list(range(8))):
                     tx.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False,
                                         timestamp=time.time()))
             time.sleep(PERIOD_S)  # the sender's pace (the stimulus, not a wait)
-        streaming_s = time.monotonic() - t0
         assert sink.done.wait(10), f"{sink.samples} of {2 * PERIODS} samples published"
         before = drains[0]
         time.sleep(0.2)  # silence: what the loop does with nothing to read
@@ -116,17 +120,21 @@ def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, batch_s: float,
     counters = svc.counters()
     assert counters["frames"] == 8 * PERIODS and counters["samples"] == 2 * PERIODS
     assert counters["dropped"] == 0
-    return sink, streaming_s, idle_drains
+    return sink, svc, idle_drains
 
 
 @pytest.mark.parametrize("wants_frames", [False, True], ids=["raw-frames", "messages"])
-def test_batched_turns_take_every_frame_and_come_at_most_every_batch_s(
+def test_turns_take_every_frame_and_at_most_one_turn_per_sample(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, wants_frames: bool) -> None:
-    batch_s = 0.02
-    batched, streaming_s, idle = _run(tmp_path, monkeypatch, batch_s, wants_frames)
-    # a turn every batch_s at most while frames come, plus the last one after them
-    assert batched.turns <= streaming_s / batch_s + 2, (batched.turns, streaming_s)
+    sink, svc, idle = _run(tmp_path, monkeypatch, 4.0, wants_frames)
+    # every frame of a sample goes into one turn: never a turn per frame
+    assert sink.turns <= 2 * PERIODS, sink.turns
     # silence: a blocking wait per 20 ms (two intake calls), not a spin
     assert idle <= 2 * 0.2 / 0.02 + 6, idle
-    unbatched, _, _ = _run(tmp_path, monkeypatch, 0.0, wants_frames)
-    assert unbatched.turns > 3 * batched.turns, (unbatched.turns, batched.turns)
+    sink.on_health(svc.health())  # the last period's
+    # the health counts every turn (those that published, and those that completed none)
+    assert sum(t["n"] for t in sink.turn_figures) >= sink.turns
+    for t in sink.turn_figures:
+        assert 1 <= t["frames_p50"] <= t["frames_p99"]
+        assert 0 <= t["coalesce_ms_p50"] <= t["coalesce_ms_p99"] <= t["coalesce_ms_max"]
+        assert 0 < t["cost_ms_p50"] <= t["cost_ms_p99"]

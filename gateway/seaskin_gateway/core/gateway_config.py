@@ -38,8 +38,8 @@ class BusConfig:
     receive_own_messages: bool = False
     window: int = setting(4, min=1, max=64)  # reordering window, samples
     gap_s: float = setting(0.1, min=0.001)  # a silence this long resets a node's pending samples
-    # after a frame, keep collecting this long before processing
-    batch_s: float = setting(0.0, min=0.0, max=0.1)
+    # the most a frame waits for others to join its turn (adaptive coalescing)
+    max_coalesce_ms: float = setting(4.0, min=0.0, max=100.0)
     # "auto": batch reads where the interface allows; "recv": per frame
     intake: str = setting("auto", choices=("auto", "recv"))
 
@@ -178,6 +178,10 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
     gw = sec.section("gateway")
     vehicle = read_fields(gw, GatewayConfig, only=("vehicle",))["vehicle"]
     gw.done()
+    if "batch_s" in sec.section("bus"):  # a fixed cadence: adaptive coalescing has no
+        raise sec.section("bus").error(  # equivalent to map it to
+            "batch_s", "replaced by bus.max_coalesce_ms (turns coalesce adaptively, "
+            "holding a frame back at most this many ms; default 4): remove batch_s")
     bus = read_table(sec, "bus", BusConfig)
     fingers: list[FingerConfig] = []
     tables = sec.sections("finger")

@@ -132,14 +132,19 @@ def depth_payload(*, vehicle: str, t: float, pressure_pa: float, depth_m: float,
 def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int],
                    rates_hz: Mapping[str, float], latency_ms: Mapping[str, float],
                    model: Mapping[str, str], alarms: Iterable[str] = (),
-                   bus_lag_ms: Mapping[str, float] | None = None) -> dict[str, Any]:
+                   bus_lag_ms: Mapping[str, float] | None = None,
+                   turns: Mapping[str, float] | None = None) -> dict[str, Any]:
     """``counters``: frames, samples, dropped, duplicates, unknown_ids, bad_frames, …;
     ``latency_ms``: a sample's bus time → its publication; ``bus_lag_ms``: how old the
     newest frame of a turn was when the loop took it (wall clock − its bus time: the
-    backlog in front of the gateway, where the bus stamps with the wall clock)."""
+    backlog in front of the gateway, where the bus stamps with the wall clock); ``turns``:
+    the live loop's turns (``per_s``, ``frames_p50``/``_p99`` per turn, ``coalesce_ms_p50``
+    /``_p99``/``_max``: how long coalescing held a turn's oldest frame back,
+    ``cost_ms_p50``/``_p99``: a turn's wall time)."""
     return {"v": SCHEMA_VERSION, "vehicle": vehicle, "uptime_s": float(uptime_s),
             "counters": dict(counters), "rates_hz": dict(rates_hz),
             "latency_ms": dict(latency_ms), "bus_lag_ms": dict(bus_lag_ms or {}),
+            "turns": dict(turns or {}),
             "model": dict(model), "alarms": sorted(alarms)}
 
 
@@ -211,7 +216,7 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                    "sensor_fault": {"type": "boolean"}}, title="seaskin.Depth"),
     "health": _obj({"v": _VERSION, "vehicle": _NAME, "uptime_s": _NUM,
                     "counters": {"type": "object", "additionalProperties": {"type": "integer"}},
-                    "rates_hz": _MS, "latency_ms": _MS, "bus_lag_ms": _MS,
+                    "rates_hz": _MS, "latency_ms": _MS, "bus_lag_ms": _MS, "turns": _MS,
                     "model": {"type": "object"},
                     "alarms": {"type": "array", "items": {"type": "string"}}},
                    required=("v", "vehicle", "uptime_s", "counters"), title="seaskin.Health"),
