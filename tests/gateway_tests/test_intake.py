@@ -1,4 +1,5 @@
-"""The batch intake (seaskin_gateway.intake) against real parts.
+"""The batch intake (seaskin_gateway.intake, .remote_adapter, .socketcan_bus) against real
+parts.
 
 * Remote: a real python-can-remote server in its own process (the ``can_remote`` fixture);
   what the intake decodes is compared with what a plain python-can client decodes from
@@ -6,16 +7,19 @@
   lengths) feed bytes written by can_remote's own server-side WebSocket/protocol classes
   through an AF_UNIX socketpair, and compare with can_remote's own client-side decoder
   reading the very same bytes.
-* SocketCAN: this kernel has no CAN/vcan, so real ``struct can_frame``/``canfd_frame``
-  bytes (from python-can's ``build_can_frame`` or packed by hand) travel over an AF_UNIX
-  datagram socketpair, and the result is compared with python-can's own
+* SocketCAN (the ``seaskin_socketcan`` python-can interface): this kernel has no CAN/vcan,
+  so the bus is given one end of an AF_UNIX datagram socketpair (``sock=``) and real
+  ``struct can_frame``/``canfd_frame`` bytes (from python-can's ``build_can_frame`` or
+  packed by hand) travel over it; the result is compared with python-can's own
   ``capture_message`` on the same datagram. SO_TIMESTAMPNS works on AF_UNIX sockets, so
-  the kernel timestamp path is exercised as well as the no-ancillary fallback.
+  the kernel timestamp path is exercised as well as the no-ancillary fallback. Nothing
+  here ran on a CAN interface.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import random
 import socket
 import struct
@@ -23,7 +27,9 @@ import subprocess
 import sys
 import threading
 import time
+import tomllib
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 import can
@@ -31,23 +37,25 @@ import pytest
 from can.interfaces.socketcan import constants as sc
 from can.interfaces.socketcan.socketcan import (
     RECEIVED_ANCILLARY_BUFFER_SIZE,
-    SocketcanBus,
     build_can_frame,
     capture_message,
 )
+from can_remote import protocol as remote_protocol
 from can_remote.protocol import RemoteError, RemoteProtocolBase
 from can_remote.websocket import CLOSE, PING, PONG, TEXT, WebSocket, WebsocketClosed
+from seaskin_gateway import remote_adapter
+from seaskin_gateway.core import framebatch
 from seaskin_gateway.core.framebatch import raw_of
-from seaskin_gateway.intake import (
-    RecvIntake,
-    RemoteIntake,
-    SocketcanIntake,
-    decode_socketcan,
-    decode_socketcan_raw,
-    open_intake,
+from seaskin_gateway.intake import BatchIntake, RecvIntake, open_intake
+from seaskin_gateway.remote_adapter import RemoteIntake
+from seaskin_gateway.socketcan_bus import (
+    INTERFACE,
+    SeaskinSocketcanBus,
+    decode_message,
+    decode_raw,
 )
-from support import stop_process
 
+ROOT = Path(__file__).resolve().parents[2]
 FIELDS = ("timestamp", "arbitration_id", "is_extended_id", "is_remote_frame",
           "is_error_frame", "is_fd", "bitrate_switch", "error_state_indicator", "dlc",
           "channel", "is_rx")
@@ -371,7 +379,8 @@ def test_remote_raw_with_filters_and_masks(wire: Wire) -> None:
     w = Wire(can_filters=flt)
     try:
         w.server_sock.sendall(b"".join(encode(*(msg_writer(m) for m in stream))))
-        want = [raw_of(m) for m in reference if w.bus._matches_filters(m)]
+        want = [raw_of(m) for m in reference
+                if not m.is_extended_id and m.arbitration_id & 0x100]
         assert want and len(want) < 40
         got, _ = drain_n(w.intake, len(want), deadline_s=5, raw=True)
         assert got == want
@@ -489,24 +498,9 @@ def test_remote_bad_event_is_reported_back(wire: Wire) -> None:
 # ------------------------------------------------------------------------ socketcan
 
 
-class SocketpairCanBus:
-    """Stand-in for python-can's SocketcanBus, allowed only because SocketCAN cannot run
-    on this machine (no CAN/vcan in the kernel): the attributes SocketcanIntake reads,
-    with python-can's own filter matching."""
-
-    _matches_filters = can.BusABC._matches_filters
-
-    def __init__(self, sock: socket.socket, channel: str = "vcan0",
-                 filters: Any = None, kernel_filtered: bool = False) -> None:
-        self.socket = sock
-        self.channel = channel
-        self._filters = filters or None
-        self._is_filtered = kernel_filtered
-
-
 def can_pair(timestamps: bool = True) -> tuple[socket.socket, socket.socket]:
     """(writer, reader): AF_UNIX datagrams; the reader stamps them as a CAN_RAW socket
-    does (SO_TIMESTAMPNS, the option SocketcanBus sets)."""
+    does (SO_TIMESTAMPNS, the option the bus sets on the sockets it opens)."""
     w, r = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     if timestamps:
         r.setsockopt(socket.SOL_SOCKET, sc.SO_TIMESTAMPNS, 1)
@@ -541,68 +535,91 @@ def frame_cases() -> list[bytes]:
     return built + by_hand
 
 
-@pytest.mark.parametrize("get_channel", [False, True])
-def test_socketcan_decode_equals_capture_message(get_channel: bool) -> None:
+FLT = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
+
+
+def passes(m: can.Message) -> bool:
+    return not m.is_extended_id and bool(m.arbitration_id & 0x100)
+
+
+@pytest.fixture
+def pair() -> Iterator[tuple[socket.socket, socket.socket]]:
+    w, r = can_pair()
+    yield w, r
+    w.close()
+    r.close()
+
+
+@pytest.mark.parametrize("channel", ["vcan0", ""])
+def test_socketcan_decode_equals_capture_message(channel: str) -> None:
     """Same datagram, same kernel timestamp: peeked for our decoder, then consumed by
-    python-can's capture_message; every field equal."""
+    python-can's capture_message; every field equal (an unbound bus, channel "", names
+    the interface the frame came from, as python-can's does)."""
     w, r = can_pair()
     with w, r:
+        bus = SeaskinSocketcanBus(channel, sock=r)
         for frame in frame_cases():
             w.send(frame)
             peeked = r.recvmsg(sc.CANFD_MTU, RECEIVED_ANCILLARY_BUFFER_SIZE, socket.MSG_PEEK)
             assert len(peeked[1]) == 1  # the SO_TIMESTAMPNS datum
-            ours = decode_socketcan(*peeked, get_channel)
-            theirs = capture_message(r, get_channel)
+            ours = decode_message(*peeked[:3], bus._channel_of(peeked[3]))
+            theirs = capture_message(r, get_channel=not channel)
             assert theirs is not None
+            if channel:
+                theirs.channel = channel  # what python-can's bound bus sets
             assert fields(ours) == fields(theirs), frame.hex()
+            assert decode_raw(peeked[0], peeked[1]) == raw_of(ours), frame.hex()
 
 
-def test_socketcan_raw_decode_and_drain_equal_messages() -> None:
-    """decode_socketcan_raw is decode_socketcan as a RawFrame; drain_raw takes the same
-    frames as drain, also with software filters (which need Messages)."""
+def test_socketcan_batch_takes_everything_in_one_call(pair: tuple[socket.socket, ...]) -> None:
+    w, r = pair
     frames = frame_cases()
-    w, r = can_pair()
-    with w, r:
-        for frame in frames:
-            w.send(frame)
-            peeked = r.recvmsg(sc.CANFD_MTU, RECEIVED_ANCILLARY_BUFFER_SIZE, socket.MSG_PEEK)
-            assert decode_socketcan_raw(peeked[0], peeked[1]) == \
-                raw_of(decode_socketcan(*peeked, False)), frame.hex()
-            r.recv(sc.CANFD_MTU)
-    flt = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
-    for filters in (None, flt):
-        (w, r), (w2, r2) = can_pair(), can_pair()
-        with w, r, w2, r2:
-            for f in frames:
-                w.send(f)
-                w2.send(f)
-            got = SocketcanIntake(SocketpairCanBus(r, filters=filters)).drain_raw(timeout=1.0)
-            want = SocketcanIntake(SocketpairCanBus(r2, filters=filters)).drain(timeout=1.0)
-        assert [g[1:] for g in got] == [raw_of(m)[1:] for m in want]  # stamps differ
-        assert len(got) == (len(frames) if filters is None else len(want)) and got
-
-
-def test_socketcan_drain_takes_everything_in_one_call() -> None:
-    frames = frame_cases()
-    (w, r), (w2, r2) = can_pair(), can_pair()
-    with w, r, w2, r2:
+    w2, r2 = can_pair()
+    with w2, r2:
         t0 = time.time()
         for f in frames:
             w.send(f)
             w2.send(f)
         t1 = time.time()
-        intake = SocketcanIntake(SocketpairCanBus(r))
-        got = intake.drain(timeout=1.0)
+        bus = SeaskinSocketcanBus("vcan0", sock=r)
+        got = bus.recv_batch(timeout=1.0)
         reference = [capture_message(r2) for _ in frames]
-        assert intake.drain(timeout=0.0) == []
+        assert bus.recv_batch(timeout=0.0) == []
     for m in reference:
         assert m is not None
-        m.channel = "vcan0"  # what SocketcanBus._recv_internal sets on a bound bus
+        m.channel = "vcan0"
     assert [fields(m, skip=("timestamp",)) for m in got] == \
            [fields(m, skip=("timestamp",)) for m in reference if m is not None]
-    stamps = [m.timestamp for m in got]
+    stamps = [m.timestamp for m in got]  # the kernel's, at send
     assert stamps == sorted(stamps) and t0 - 0.001 <= stamps[0] and stamps[-1] <= t1 + 0.001
     assert {m.is_fd for m in got} == {True, False}
+
+
+@pytest.mark.parametrize("filters", [None, FLT], ids=["all", "filtered"])
+def test_socketcan_raw_batch_recv_and_iteration_agree(filters: Any) -> None:
+    """recv_raw_batch, recv_batch and python-can's own recv take the same frames, with
+    the filters applied (here in software: the socket is not a CAN socket)."""
+    frames = frame_cases()
+    got: dict[str, list[Any]] = {}
+    for how in ("raw", "batch", "recv"):
+        w, r = can_pair()
+        with w, r:
+            bus = SeaskinSocketcanBus("vcan0", can_filters=filters, sock=r)
+            for f in frames:
+                w.send(f)
+            if how == "raw":
+                got[how] = [x[1:] for x in bus.recv_raw_batch(timeout=1.0)]
+            elif how == "batch":
+                got[how] = [raw_of(m)[1:] for m in bus.recv_batch(timeout=1.0)]
+            else:
+                out = []
+                while (m := bus.recv(timeout=0.05)) is not None:
+                    out.append(raw_of(m)[1:])
+                got[how] = out
+    assert got["raw"] == got["batch"] == got["recv"]
+    want = [m for m in (decode_message(f, [], 0, "vcan0") for f in frames)
+            if filters is None or passes(m)]
+    assert got["raw"] == [raw_of(m)[1:] for m in want] and want
 
 
 def test_socketcan_without_ancillary_uses_wall_clock() -> None:
@@ -610,47 +627,74 @@ def test_socketcan_without_ancillary_uses_wall_clock() -> None:
     with w, r:
         t0 = time.time()
         w.send(raw_classic(0x1, 1, b"\x01"))
-        got = SocketcanIntake(SocketpairCanBus(r)).drain(timeout=1.0)
+        got = SeaskinSocketcanBus("vcan0", sock=r).recv_batch(timeout=1.0)
         t1 = time.time()
     assert len(got) == 1 and t0 <= got[0].timestamp <= t1
 
 
-def test_socketcan_filters_as_busabc_recv() -> None:
-    frames = frame_cases()
-    flt = [{"can_id": 0x100, "can_mask": 0x100, "extended": False}]
-    w, r = can_pair()
-    with w, r:
-        for f in frames:
-            w.send(f)
-        got = SocketcanIntake(SocketpairCanBus(r, filters=flt)).drain(timeout=1.0)
-        assert got and all(not m.is_extended_id and m.arbitration_id & 0x100 for m in got)
-        want = [m for m in (decode_socketcan(f, [], 0, None, False) for f in frames)
-                if not m.is_extended_id and m.arbitration_id & 0x100]
-        assert [m.arbitration_id for m in got] == [m.arbitration_id for m in want]
-        # filtered in the kernel: the intake takes every frame as it comes
-        for f in frames:
-            w.send(f)
-        bus = SocketpairCanBus(r, filters=flt, kernel_filtered=True)
-        assert len(SocketcanIntake(bus).drain(timeout=1.0)) == len(frames)
+def test_socketcan_max_frames_and_timeout(pair: tuple[socket.socket, ...]) -> None:
+    w, r = pair
+    bus = SeaskinSocketcanBus("", sock=r)
+    for i in range(10):
+        w.send(raw_classic(i, 1, bytes([i])))
+    sizes = [len(bus.recv_raw_batch(0.0, 4)) for _ in range(3)]
+    assert sizes == [4, 4, 2]
+    t0 = time.monotonic()
+    assert bus.recv_batch(timeout=0.05) == []
+    assert time.monotonic() - t0 >= 0.045
 
 
-def test_socketcan_max_frames_and_timeout() -> None:
-    w, r = can_pair()
-    with w, r:
-        intake = SocketcanIntake(SocketpairCanBus(r, channel=""))
-        for i in range(10):
-            w.send(raw_classic(i, 1, bytes([i])))
-        sizes = [len(intake.drain(0.0, 4)) for _ in range(3)]
-        assert sizes == [4, 4, 2]
-        t0 = time.monotonic()
-        assert intake.drain(timeout=0.05) == []
-        assert time.monotonic() - t0 >= 0.045
+def test_socketcan_send_writes_a_can_frame(pair: tuple[socket.socket, ...]) -> None:
+    w, r = pair
+    bus = SeaskinSocketcanBus("vcan0", sock=w)
+    m = can.Message(arbitration_id=0x1ABCDE, is_extended_id=True, data=b"\x01\x02")
+    bus.send(m, timeout=1.0)
+    assert r.recv(sc.CANFD_MTU) == build_can_frame(m)
+    assert bus.fileno() == w.fileno()
+    bus.shutdown()
+    assert w.fileno() == -1
+
+
+def test_socketcan_interface_is_found_through_the_entry_point(tmp_path: Path) -> None:
+    """python-can finds the interface through the ``can.interface`` entry point that
+    pyproject.toml declares (installed here as a dist-info of its own, in a fresh
+    process): ``can.Bus(interface="seaskin_socketcan", …)`` reads a socket it is given,
+    and on this kernel, which has no CAN, opening ``can0`` fails with python-can's
+    error (nothing here pretends to have opened can0)."""
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        points = tomllib.load(f)["project"]["entry-points"]["can.interface"]
+    assert points == {INTERFACE: "seaskin_gateway.socketcan_bus:SeaskinSocketcanBus"}
+    dist = tmp_path / "seaskin_iface_probe-0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: seaskin-iface-probe\n"
+                                   "Version: 0\n")
+    (dist / "entry_points.txt").write_text(
+        "[can.interface]\n" + "".join(f"{k} = {v}\n" for k, v in points.items()))
+    probe = f"""
+import socket, can
+w, r = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+with can.Bus(interface={INTERFACE!r}, channel="vcan0", sock=r) as bus:
+    w.send({build_can_frame(can.Message(arbitration_id=0x321, data=b"hi",
+                                        is_extended_id=False))!r})
+    m = bus.recv(1.0)
+    print(type(bus).__name__, hex(m.arbitration_id), bytes(m.data))
+try:
+    can.Bus(interface={INTERFACE!r}, channel="can0")
+except can.CanInterfaceNotImplementedError as exc:
+    print("can0:", exc)
+"""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True,
+                         text=True, timeout=60, check=True).stdout.splitlines()
+    assert out[0] == "SeaskinSocketcanBus 0x321 b'hi'"
+    assert out[1].startswith("can0: cannot open a CAN_RAW socket")
 
 
 # ------------------------------------------------------------------------ selection
 
 
-def test_open_intake_picks_by_bus_type(can_remote: Any) -> None:
+def test_open_intake_picks_by_bus(can_remote: Any) -> None:
     with can_remote.bus() as rb:
         assert open_intake(rb).name == "remote-buffered"
         assert isinstance(open_intake(rb, kind="recv"), RecvIntake)
@@ -659,14 +703,10 @@ def test_open_intake_picks_by_bus_type(can_remote: Any) -> None:
             open_intake(rb, kind=unknown)
     with can.Bus(interface="virtual", channel="intake-sel") as vb:
         assert open_intake(vb).name == "recv"
-    # A real SocketcanBus cannot be opened here (no CAN in this kernel): an instance of the
-    # class without its __init__, on a socketpair, is enough to check the dispatch.
     w, r = can_pair()
     with w, r:
-        scb = SocketcanBus.__new__(SocketcanBus)
-        scb.socket, scb.channel, scb._filters, scb._is_filtered = r, "vcan0", None, False
-        intake = open_intake(scb)
-        assert intake.name == "socketcan-batch"
+        intake = open_intake(SeaskinSocketcanBus("vcan0", sock=r))
+        assert isinstance(intake, BatchIntake)
         w.send(raw_classic(0x321, 2, b"hi"))
         assert [m.arbitration_id for m in intake.drain(timeout=1.0)] == [0x321]
 
@@ -685,102 +725,31 @@ def test_open_intake_without_can_remote(monkeypatch: pytest.MonkeyPatch) -> None
         assert intake.drain(timeout=0.0) == []
 
 
-# ------------------------------------------------------------------------ benchmark
-
-# A load generator in its own process (so its CPU and GIL stay out of the measurement):
-# n classic 8-byte frames, in ticks of 8 frames per ms (2 skins × 1 kHz × 4 frames) when
-# paced, or as fast as it can.
-SENDER = """
-import sys, time, can
-channel, n, paced = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
-with can.Bus(interface="remote", channel=channel) as tx:
-    sys.stdout.write("ready\\n"); sys.stdout.flush(); sys.stdin.readline()
-    t = time.perf_counter()
-    for i in range(n):
-        tx.send(can.Message(arbitration_id=0x100 + i % 8, is_extended_id=False,
-                            data=i.to_bytes(8, "little")))
-        if paced and i % 8 == 7:
-            t += 0.001
-            time.sleep(max(0.0, t - time.perf_counter()))
-"""
-
-READERS = ("bus.recv", "drain", "drain every 5 ms")
-
-
-@pytest.mark.slow
-def test_benchmark_remote_intake_vs_recv(can_remote: Any) -> None:
-    """Prints CPU µs/frame: plain bus.recv vs RemoteIntake.drain, one server, one run.
-
-    "8 kfps": the sender paces the gateway's rate while the receiver reads; "drain every
-    5 ms" sleeps between drains as a loop with a batch window would. "backlog": every
-    frame is queued before reading starts (the best case for batching).
-    """
-    n = 6000
-    rows = []
-    for scenario in ("8 kfps", "backlog"):
-        for reader in READERS:
-            if scenario == "backlog" and reader == "drain every 5 ms":
-                continue
-            rows.append((scenario, reader, *_bench_one(can_remote, scenario, reader, n)))
-    print()
-    print(f"{'scenario':<8} {'reader':<17} {'CPU µs/frame':>12} {'wall µs/frame':>13} "
-          f"{'frames/call':>11} {'core % at 8 kfps':>16}")
-    for scenario, reader, cpu, wall, per_call in rows:
-        print(f"{scenario:<8} {reader:<17} {cpu:>12.2f} {wall:>13.2f} {per_call:>11.1f} "
-              f"{cpu * 8000 / 1e4:>16.1f}")
-
-
-def _bench_one(can_remote: Any, scenario: str, reader: str,
-               n: int) -> tuple[float, float, float]:
-    with subprocess.Popen(
-            [sys.executable, "-c", SENDER, can_remote.channel, str(n),
-             "1" if scenario == "8 kfps" else "0"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE) as sender:
-        try:
-            return _run_reader(can_remote, sender, scenario, reader, n)
-        finally:
-            stop_process(sender)
-
-
-def _run_reader(can_remote: Any, sender: subprocess.Popen[bytes], scenario: str,
-                reader: str, n: int) -> tuple[float, float, float]:
-    assert sender.stdout is not None and sender.stdin is not None
-    assert sender.stdout.readline() == b"ready\n"
-    with can_remote.bus() as probe, can_remote.bus() as rx:
-        intake = RemoteIntake(rx)
-        sender.stdin.write(b"go\n")
-        sender.stdin.flush()
-        if scenario == "backlog":
-            # the server has forwarded (nearly) all once a sibling client has them all
-            recv_n(probe, n, deadline_s=60)
-        result = _cpu_per_frame(_reader(reader, rx, intake), n)
-        intake.close()
-    assert sender.wait(30) == 0
-    return result
-
-
-def _reader(reader: str, rx: can.BusABC, intake: RemoteIntake) -> Callable[[], int]:
-    if reader == "bus.recv":
-        return lambda: int(rx.recv(1.0) is not None)
-    if reader == "drain":
-        return lambda: len(intake.drain(1.0))
-
-    def paced() -> int:
-        time.sleep(0.005)  # the loop's batch window (pacing, not waiting for an event)
-        return len(intake.drain(1.0))
-
-    return paced
-
-
-def _cpu_per_frame(read: Callable[[], int], n: int) -> tuple[float, float, float]:
-    """(CPU µs/frame of this thread, wall µs/frame, frames per call) reading n frames."""
-    cpu, wall = time.thread_time(), time.perf_counter()
-    got = calls = 0
-    deadline = time.monotonic() + 60
-    while got < n:
-        assert time.monotonic() < deadline, f"only {got}/{n} frames before the deadline"
-        k = read()
-        got += k
-        calls += bool(k)
-    return ((time.thread_time() - cpu) / n * 1e6, (time.perf_counter() - wall) / n * 1e6,
-            n / max(calls, 1))
+def test_remote_adapter_pins_what_it_relies_on(can_remote: Any,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fails when python-can-remote changes what remote_adapter reads beyond its public
+    API (its docstring lists it): the version, the WebSocket behind the protocol, the
+    binary layout and flag bits, and a shutdown that returns once BusABC's has run."""
+    version = remote_adapter._version()
+    assert version is not None and remote_adapter.SUPPORTED[0] <= version \
+        < remote_adapter.SUPPORTED[1], version
+    assert remote_protocol.BINARY_MSG_STRUCT.format == ">dIBB"
+    assert remote_protocol.BINARY_MESSAGE_TYPE == 1
+    assert (remote_protocol.IS_EXTENDED_ID, remote_protocol.IS_REMOTE_FRAME,
+            remote_protocol.IS_ERROR_FRAME, remote_protocol.IS_FD, remote_protocol.IS_BRS,
+            remote_protocol.IS_ESI) == (framebatch.RAW_EXTENDED, framebatch.RAW_REMOTE,
+                                        framebatch.RAW_ERROR, framebatch.RAW_FD,
+                                        framebatch.RAW_BRS, framebatch.RAW_ESI)
+    rb = can_remote.bus()
+    ws = rb.remote_protocol._ws
+    assert ws.socket is rb.socket and callable(ws.send_frame) and callable(ws.close)
+    intake = open_intake(rb)
+    assert isinstance(intake, RemoteIntake)
+    t0 = time.monotonic()
+    intake.close()  # the closing handshake, then BusABC.shutdown
+    rb.shutdown()  # returns at once: it would otherwise read the closed socket
+    assert time.monotonic() - t0 < 2.0
+    # any other version: python-can's public recv
+    monkeypatch.setattr(remote_adapter, "_version", lambda: (0, 4))
+    with can_remote.bus() as rb2:
+        assert isinstance(open_intake(rb2), RecvIntake)

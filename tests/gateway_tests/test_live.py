@@ -181,6 +181,11 @@ def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_r
     lags = [h["bus_lag_ms"] for h in zl.of(health_key) if h["bus_lag_ms"]]
     assert lags, "no health period with turns reported bus_lag_ms"
     assert all(0 <= g["p50"] <= g["p99"] <= g["max"] < 30_000 for g in lags), lags
+    # the loop's turns: frames per turn, and how long coalescing held frames back
+    turns = [h["turns"] for h in zl.of(health_key) if h["turns"]]
+    assert turns and all(1 <= t["frames_p50"] <= t["frames_p99"] and t["per_s"] > 0
+                         and 0 <= t["coalesce_ms_p50"] <= t["coalesce_ms_max"]
+                         for t in turns), turns
     # MAVLink: heartbeat from our ids, per-finger DEBUG_VECT/NAMED_VALUE_FLOAT, GRIP_WRENCH
     hb = gcs.of("HEARTBEAT")
     assert hb and hb[0].get_srcSystem() == 7 and hb[0].get_srcComponent() == 158
