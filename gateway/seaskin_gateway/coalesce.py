@@ -9,15 +9,17 @@ the loop decides per turn, in :func:`coalesce_wait`:
   frames are readable, but not in the middle of a sample: a skin sends a sample's four
   TAXEL frames back to back (~130 µs each at 1 Mbit/s), so while the held frames end
   short of a sample's last part, wait for the parts still missing;
-* **busy** (frames were already waiting when the last turn ended): let frames gather for
-  ``GAIN`` × the last turn's cost, so turns spend at most ~1/(1+GAIN) of the loop's time
-  in their fixed cost while load lasts;
+* **busy** (frames were already waiting when the last turn ended): let frames gather
+  until the oldest held one is ``GAIN`` × the last turn's cost old, so turns spend at most
+  ~1/(1+GAIN) of the loop's time in their fixed cost while load lasts;
 * **never beyond the budget** (``[bus] max_coalesce_ms``): no frame is held back longer
   than the budget, counted from the moment the oldest held frame could first have been
   read; ``0`` turns coalescing off (a turn per read).
 
-:class:`Coalescer` applies the decision to an intake's ``drain``: one blocking wait while
-idle, then sleeps (one wake each) and non-blocking reads until the decision is "now".
+:class:`Coalescer` applies the decision to an intake's ``drain``: a blocking wait while
+idle; while keeping up, a blocking wait for the missing parts (it returns as they come,
+as an interrupt would); when busy, a sleep and one non-blocking read (as NAPI polls);
+until the decision is "now".
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from typing import Any
 
 GAIN = 4.0  # busy: gather this many times the last turn's cost
 FRAME_S = 130e-6  # one classic 8-byte frame on a 1 Mbit/s bus (111–135 bit times)
+MIN_WAIT_S = 20e-6  # a shorter wait is not worth a wake
 MAX_FRAMES = 2048  # frames in one turn at most
 
 
@@ -39,36 +42,38 @@ def coalesce_wait(*, held_age_s: float, missing_frames: int, backlog: bool,
     ``missing_frames``: parts the last held sample still lacks (0 when it is whole);
     ``backlog``: frames were waiting when the last turn ended; ``last_cost_s``: that
     turn's wall time; ``budget_s``: the most a frame is held back. The result never
-    exceeds ``budget_s − held_age_s``."""
-    left = budget_s - held_age_s
-    if left <= 0.0:
-        return 0.0
+    exceeds ``budget_s − held_age_s``; below ``MIN_WAIT_S`` it is ``0``."""
     want = missing_frames * FRAME_S
     if backlog:
-        want = max(want, GAIN * last_cost_s)
-    return min(want, left)
+        want = max(want, GAIN * last_cost_s - held_age_s)
+    wait = min(want, budget_s - held_age_s)
+    return wait if wait >= MIN_WAIT_S else 0.0
 
 
 class Coalescer:
     """Turns' frames from ``drain(timeout, max_frames)`` (an intake's ``drain`` or
     ``drain_raw``), coalesced by :func:`coalesce_wait`.
 
-    ``missing(frames)``: parts the last frame's sample still lacks. ``cost_hint``: a
-    fixed turn cost to decide with instead of the measured one (the bench's floor, so it
-    coalesces as the gateway did). After each turn, call :meth:`done` with its cost."""
+    ``missing(frames)``: parts the last frame's sample still lacks. ``cost_hint`` and
+    ``busy_hint``: a turn cost and a backlog to decide with instead of this loop's own
+    (the bench's floor, so that it coalesces as the gateway did). After each turn, call
+    :meth:`done` with its cost. ``delay_s``: how long the last turn waited for frames to
+    gather once it held some; ``busy``: whether it found a backlog."""
 
     def __init__(self, drain: Callable[..., list[Any]], budget_s: float,
                  missing: Callable[[Sequence[Any]], int], *, cost_hint: float | None = None,
-                 sleep: Callable[[float], None] = time.sleep,
+                 busy_hint: bool | None = None, sleep: Callable[[float], None] = time.sleep,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self._drain = drain
         self.budget_s = budget_s
         self._missing = missing
         self._cost_hint = cost_hint
+        self._busy_hint = busy_hint
         self._sleep = sleep
         self._clock = clock
         self.last_cost_s = 0.0
-        self.delay_s = 0.0  # how long the last turn's oldest frame was held back
+        self.delay_s = 0.0
+        self.busy = False
         self._last_read = clock()
         self._turned = False  # a turn ended since the last read (not an idle timeout)
 
@@ -77,6 +82,7 @@ class Coalescer:
         a frame."""
         clock = self._clock
         since = self._last_read  # anything readable now came after the last read
+        start = clock()
         held = self._drain(timeout=0.0, max_frames=MAX_FRAMES)
         backlog = bool(held) and self._turned
         if not held:
@@ -85,17 +91,23 @@ class Coalescer:
                 self._last_read = clock()
                 self._turned = False
                 return []
-            since = clock()  # woken by the first frame
+            since = start = clock()  # woken by the first frame
+        if self._busy_hint is not None:
+            backlog = self._busy_hint
         cost = self.last_cost_s if self._cost_hint is None else self._cost_hint
         while len(held) < MAX_FRAMES:
             wait = coalesce_wait(held_age_s=clock() - since, missing_frames=self._missing(held),
                                  backlog=backlog, last_cost_s=cost, budget_s=self.budget_s)
             if wait <= 0.0:
                 break
-            self._sleep(wait)
-            held += self._drain(timeout=0.0, max_frames=MAX_FRAMES - len(held))
+            if backlog:  # poll: let them gather, one wake
+                self._sleep(wait)
+                held += self._drain(timeout=0.0, max_frames=MAX_FRAMES - len(held))
+            else:  # interrupt: back as soon as the next parts come
+                held += self._drain(timeout=wait, max_frames=MAX_FRAMES - len(held))
         self._last_read = now = clock()
-        self.delay_s = now - since
+        self.delay_s = now - start
+        self.busy = backlog
         return held
 
     def done(self, cost_s: float) -> None:

@@ -58,7 +58,7 @@ class GatewayService:
         self._outbox: deque[tuple[int, bytes]] = deque()
         self._latency: list[float] = []
         self._bus_lag: list[float] = []  # per turn: wall clock − the newest frame's bus time
-        self._turns: list[tuple[int, float, float]] = []  # per turn: frames, delay s, cost s
+        self._turns: list[tuple[int, float, float, bool]] = []  # frames, delay, cost, busy
         self._period_samples: dict[int, int] = {}
         self._period_frames = 0
         self._period_turns = 0  # process() calls: the live path's cost follows these
@@ -105,7 +105,8 @@ class GatewayService:
                         process(frames)
                         cost = clock() - t0
                         coalescer.done(cost)
-                        self._turns.append((len(frames), coalescer.delay_s, cost))
+                        self._turns.append((len(frames), coalescer.delay_s, cost,
+                                            coalescer.busy))
                     now = time.monotonic()
                     if now >= next_periodic or self._outbox:
                         self.periodic(now)
@@ -233,8 +234,9 @@ class GatewayService:
         return out
 
     def _turn_figures(self) -> dict[str, float]:
-        """The last period's turns: turns/s, frames per turn, how long coalescing held
-        a turn's oldest frame back, and the turn's wall time (p50, p99; delay also max)."""
+        """The last period's turns: turns/s, frames per turn, how long a turn waited for
+        frames to gather (p50, p99, max), its wall time (p50, p99), the share of turns that
+        found a backlog (``busy``)."""
         turns, self._turns = self._turns[-20000:], []
         if not turns:
             return {}
@@ -248,7 +250,7 @@ class GatewayService:
                 "coalesce_ms_max": float(delay_ms.max()),
                 "cost_ms_p50": float(np.percentile(cost_ms, 50)),
                 "cost_ms_p99": float(np.percentile(cost_ms, 99)),
-                "n": float(frames.size)}
+                "busy": float(a[:, 3].mean()), "n": float(frames.size)}
 
     def counters(self) -> dict[str, int]:
         c = self.engine.assembler.counters().as_dict()

@@ -11,7 +11,14 @@ import can
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from seaskin_gateway.coalesce import FRAME_S, GAIN, Coalescer, coalesce_wait, missing_parts
+from seaskin_gateway.coalesce import (
+    FRAME_S,
+    GAIN,
+    MIN_WAIT_S,
+    Coalescer,
+    coalesce_wait,
+    missing_parts,
+)
 from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.core.gateway_config import load_gateway_config
 from seaskin_gateway.core.icd import load_icd
@@ -35,8 +42,12 @@ def test_a_sample_short_of_parts_waits_for_them() -> None:
 
 
 def test_busy_gathers_gain_times_the_last_turns_cost() -> None:
+    # until the oldest held frame is GAIN × the cost old
     assert coalesce_wait(held_age_s=0.0001, missing_frames=0, backlog=True,
-                         last_cost_s=0.0005, budget_s=BUDGET) == pytest.approx(GAIN * 0.0005)
+                         last_cost_s=0.0005, budget_s=BUDGET) == pytest.approx(
+                             GAIN * 0.0005 - 0.0001)
+    assert coalesce_wait(held_age_s=GAIN * 0.0005, missing_frames=0, backlog=True,
+                         last_cost_s=0.0005, budget_s=BUDGET) == 0.0
     # a cheap turn under backlog, a sample short of parts: the longer of the two
     assert coalesce_wait(held_age_s=0.0, missing_frames=2, backlog=True,
                          last_cost_s=1e-5, budget_s=BUDGET) == pytest.approx(2 * FRAME_S)
@@ -59,8 +70,9 @@ def test_a_wait_never_takes_a_frame_past_the_budget(age: float, missing: int, ba
     wait = coalesce_wait(held_age_s=age, missing_frames=missing, backlog=backlog,
                          last_cost_s=cost, budget_s=budget)
     assert 0.0 <= wait <= max(0.0, budget - age)
-    if wait == 0.0 and age < budget:  # "now" only when nothing is worth waiting for
-        assert missing == 0 and (not backlog or cost == 0.0)
+    assert wait == 0.0 or wait >= MIN_WAIT_S  # no wake for less
+    if missing and budget - age >= FRAME_S:  # parts still to come, time to wait for them
+        assert wait >= FRAME_S
 
 
 def test_missing_parts_follows_the_icd() -> None:
@@ -152,7 +164,16 @@ def test_light_load_takes_one_turn_per_sample_not_per_frame(world: World) -> Non
         c.done(0.0005)
         world.advance(0.0005)  # the turn's cost
     assert [ids(t) for t in turns] == [[fid for fid, _ in sample(0, s)] for s in range(5)]
-    assert world.sleeps == pytest.approx([3 * FRAME_S] * 5)  # one wake a turn
+    assert world.sleeps == []  # waited in the read: back as soon as the parts came
+    assert c.delay_s == pytest.approx(2.5 * FRAME_S) and not c.busy
+
+
+def test_parts_trickling_in_one_by_one_still_make_one_turn(world: World) -> None:
+    c = world.coalescer()
+    frames = sample(2, 0)
+    world.arrivals = [(world.now + 0.001 + k * FRAME_S, frames[k:k + 1]) for k in range(4)]
+    assert ids(c.take(0.02)) == [fid for fid, _ in frames]
+    assert c.delay_s == pytest.approx(3 * FRAME_S)
 
 
 def test_busy_gathers_then_stops_at_the_budget(world: World) -> None:
@@ -167,8 +188,8 @@ def test_busy_gathers_then_stops_at_the_budget(world: World) -> None:
     world.arrivals = [(world.now + (k + 0.5) * 0.0005, sample(0, 2 + k)) for k in range(20)]
     turn = c.take(0.0)
     # held since the last read (2 ms ago): only 2 ms of the 4 ms budget are left
-    assert sum(world.sleeps) == pytest.approx(BUDGET - 0.002)
-    assert c.delay_s == pytest.approx(BUDGET)
+    assert world.sleeps == pytest.approx([BUDGET - 0.002])  # one wake
+    assert c.busy and c.delay_s == pytest.approx(BUDGET - 0.002)
     assert len(turn) == 4 * (1 + 4)  # sample 1, and the 4 that came in the 2 ms
 
 
@@ -177,7 +198,19 @@ def test_an_unfinished_sample_is_held_no_longer_than_the_budget(world: World) ->
     world.arrivals = [(world.now + 0.001, sample(1, 0)[:2])]  # its last two never come
     turn = c.take(0.02)
     assert len(turn) == 2
-    assert c.delay_s == pytest.approx(BUDGET) and sum(world.sleeps) == pytest.approx(BUDGET)
+    assert c.delay_s == pytest.approx(BUDGET) and world.sleeps == []
+
+
+def test_the_floor_coalesces_with_the_gateways_cost_and_backlog(world: World) -> None:
+    """Hints: a turn that found nothing waiting still gathers as the busy gateway did."""
+    raw = open_intake(world.rx).drain_raw
+    c = Coalescer(lambda timeout, max_frames: world.drain(raw, timeout, max_frames), BUDGET,
+                  missing_parts(ICD.taxel, lambda f: f[1]), cost_hint=0.0005, busy_hint=True,
+                  sleep=world.sleep, clock=world.clock)
+    world.arrivals = [(world.now + 0.001 + k * 0.0005, sample(0, k)) for k in range(10)]
+    turn = c.take(0.02)
+    assert world.sleeps == pytest.approx([GAIN * 0.0005]) and c.busy
+    assert len(turn) == 4 * 5  # the first sample, and 4 more in the 2 ms gathered
 
 
 def test_no_budget_no_coalescing(world: World) -> None:

@@ -1,17 +1,25 @@
-"""Live benchmark: a saturated ``remote`` bus → the gateway process → a Zenoh subscriber.
+"""Live benchmark: paced skin frames on a bus → the gateway process → a Zenoh subscriber,
+at each load beside its floor.
 
-Two runs of the same paced sender (:mod:`.pacer`, its own process; default 2 fingers ×
-1 kHz = 8,000 frames/s):
+Per load (fingers × sample rate), the same paced sender (:mod:`.pacer`, its own process):
 
-1. **transport alone**: a plain python-can receiver takes the frames off the bus;
-   latency = time the sample's last frame arrives − time it left the sender;
-2. **gateway**: ``seaskin-gateway run`` (Zenoh client of a router in its own process,
-   MAVLink on, no dive log) and a Zenoh subscriber here; latency = time the wrench
-   arrives − time the sample's last frame left the sender.
+1. **the gateway**: ``seaskin-gateway run`` (pinned to one core; Zenoh client of a router
+   in its own process, MAVLink on, no dive log) and a Zenoh subscriber here. Its CPU
+   share (utime+stime from ``/proc`` over the streaming interval), resident memory,
+   wrenches delivered, latency inside it (a wrench's ``t_pub`` − ``t``, the bus time of
+   its sample's first frame: both wall clock on ``remote`` and SocketCAN), end to end
+   (arrival here − the sample's last frame leaving the sender) and its health's turns;
+2. **the floor**: a thread here, on the gateway's core, reading the same frames through
+   the same intake and coalescing (:class:`~..coalesce.Coalescer` at the same budget,
+   deciding with the gateway's median turn cost, and as if under backlog where most of
+   the gateway's turns found one), and running one inference of every
+   finger's image per turn, nothing else: the least a Python gateway on this bus and
+   model must do at the same coalescing.
 
-Wall clocks (``time.time()``) of processes on one machine are the same clock. The
-gateway's CPU share is its utime+stime over the streaming interval (``/proc``), its
-memory the resident set at the end (VmRSS) and its peak (VmHWM).
+The bus is ``remote`` (a python-can-remote server on a virtual bus, spawned here; the
+dev extra) or SocketCAN (``seaskin_socketcan`` reads, python-can's ``socketcan`` sends;
+on the vehicle, nothing else to install). :func:`intake_cost` compares python-can's
+public ``recv`` with the gateway's intake on the same paced frames.
 """
 
 from __future__ import annotations
@@ -22,12 +30,14 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..coalesce import Coalescer, missing_parts
 from ..config_files import load_skin
 from ..core import schema
 from ..core.errors import SeaskinError
@@ -36,18 +46,67 @@ from ..onnx_session import open_estimator
 from ..ports import free_ports
 from ..zenoh_conf import client_settings
 
+SETTLE_S = 1.5  # a wait for in-flight wrenches (no completion event crosses processes)
+
 
 @dataclass(frozen=True)
-class LiveFigures:
-    frames_per_s: float
-    transport_p50_ms: float
-    transport_p99_ms: float
-    transport_received: float  # share of samples whose last frame arrived
-    transport_cpu_share: float  # a bare python-can receiver thread, same frames (whole run)
-    floor_cpu_share: float  # the same plus one inference of all fingers per sample period
-    gateway: GatewayRun  # the pass at the asked batch_s
-    also: tuple[GatewayRun, ...] = ()  # more gateway passes, at other batch_s
-    cores: int = 1
+class Load:
+    fingers: int
+    rate_hz: float
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.fingers * self.rate_hz * 4
+
+    def __str__(self) -> str:
+        return f"{self.fingers} finger{'s' if self.fingers > 1 else ''} × {self.rate_hz:g} Hz"
+
+
+@dataclass(frozen=True)
+class Transport:
+    """How the bench reaches the bus: ``interface`` the gateway and the floor read with,
+    ``public`` python-can's own reader of it, ``sender`` the pacer's."""
+
+    interface: str
+    channel: str
+    public: str
+    sender: str
+
+
+@dataclass(frozen=True)
+class GatewayRun:
+    cpu_share: float  # of one core
+    rss_mb: float
+    peak_rss_mb: float
+    received: float  # share of samples whose wrench arrived
+    inner_p50_ms: float  # t_pub − t
+    inner_p99_ms: float
+    e2e_p50_ms: float  # the sample's last frame sent → the wrench here
+    e2e_p99_ms: float
+    turns_per_s: float  # the health's, median over full-rate periods
+    frames_p50: float
+    frames_p99: float
+    coalesce_p99_ms: float
+    cost_p50_ms: float
+    busy: float  # share of turns that found a backlog
+
+
+@dataclass(frozen=True)
+class FloorRun:
+    cpu_share: float
+    turns_per_s: float
+    frames_p50: float
+
+
+@dataclass(frozen=True)
+class LoadFigures:
+    load: Load
+    gateway: GatewayRun
+    floor: FloorRun
+
+    @property
+    def ratio(self) -> float:
+        return self.gateway.cpu_share / self.floor.cpu_share
 
 
 def _wait_port(port: int, proc: subprocess.Popen[Any], timeout: float = 30.0) -> None:
@@ -97,20 +156,6 @@ def _cpu_s(pid: int) -> float:
     return _stat_cpu_s(Path(f"/proc/{pid}/stat"))
 
 
-def _thread_cpu_s(pid: int) -> dict[str, float]:
-    """CPU seconds per thread name (threads of one name summed; digits dropped)."""
-    out: dict[str, float] = {}
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            comm = (task / "comm").read_text().strip()
-            cpu = _stat_cpu_s(task / "stat")
-        except OSError:  # the thread ended meanwhile
-            continue
-        name = "".join(c for c in comm if not c.isdigit()).strip("-_ ") or comm
-        out[name] = out.get(name, 0.0) + cpu
-    return out
-
-
 def _median(values: list[float]) -> float:
     return float(np.median(values)) if values else float("nan")
 
@@ -125,11 +170,11 @@ def _mem_mb(pid: int) -> tuple[float, float]:
     return rss, hwm
 
 
-def _pacer(channel: str, nodes: int, rate: float, seconds: float, out: Path,
-           ) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "seaskin_gateway.bench.pacer", "--channel",
-                             channel, "--nodes", str(nodes), "--rate", str(rate), "--seconds",
-                             str(seconds), "--out", str(out)],
+def _pacer(bus: Transport, load: Load, seconds: float, out: Path) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "seaskin_gateway.bench.pacer",
+                             "--interface", bus.sender, "--channel", bus.channel,
+                             "--nodes", str(load.fingers), "--rate", str(load.rate_hz),
+                             "--seconds", str(seconds), "--out", str(out)],
                             stdout=subprocess.PIPE, text=True)
 
 
@@ -149,109 +194,27 @@ def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
     return out
 
 
-def _transport_run(channel: str, nodes: int, rate: float, seconds: float, tmp: Path,
-                   pin_core: int | None, infer: Any = None) -> tuple[np.ndarray, int, float]:
-    """A bare python-can receiver. With ``infer`` (a call running one inference of
-    ``nodes`` images) it reads through the gateway's batch intake instead and calls
-    ``infer`` whenever the last node's sample completes: the least a Python gateway on
-    this bus and model must do."""
-    import can
-
-    from ..core.icd import load_icd
-
-    icd = load_icd()
-    bus = can.Bus(interface="remote", channel=channel)
-    got: list[tuple[int, int, float]] = []
-    stop = threading.Event()
-    cpu: list[float] = []
-
-    def rx() -> None:
-        if pin_core is not None:  # where the gateway will be (0: this thread only)
-            os.sched_setaffinity(0, {pin_core})
-        c0, w0 = time.thread_time(), time.monotonic()
-        if infer is None:  # python-can's own receive, frame by frame
-            while not stop.is_set():
-                m = bus.recv(0.1)
-                if m is None:
-                    continue
-                np_ = icd.taxel.get(m.arbitration_id)
-                if np_ is not None and np_[1] == 3:
-                    got.append((np_[0], m.data[0], time.time()))
-        else:  # the gateway's batch intake, as the gateway reads
-            intake = open_intake(bus)
-            while not stop.is_set():
-                for m in intake.drain(timeout=0.1, max_frames=2048):
-                    np_ = icd.taxel.get(m.arbitration_id)
-                    if np_ is not None and np_[1] == 3:
-                        got.append((np_[0], m.data[0], time.time()))
-                        if np_[0] == nodes - 1:
-                            infer()
-            intake.close()
-        cpu.append((time.thread_time() - c0) / (time.monotonic() - w0))
-
-    th = threading.Thread(target=rx, daemon=True)
-    th.start()
-    out = tmp / "transport.npz"
-    p = _pacer(channel, nodes, rate, seconds, out)
-    try:
-        _wait_line(p, "pacer: done", seconds * 3 + 60)
-        p.wait(30)
-        time.sleep(0.3)  # frames still in flight on loopback (no completion event exists)
-    finally:
-        stop.set()
-        th.join(5)
-        bus.shutdown()
-        _stop(p)
-    sends = np.load(out)
-    a = np.array(got) if got else np.zeros((0, 3))
-    lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
-    return lat, int(sends["t_last"].shape[0]), cpu[0] if cpu else float("nan")
-
-
-def _gateway_config(tmp: Path, channel: str, router: str, nodes: int, model: Path,
-                    mav_port: int, batch_s: float) -> Path:
-    fingers = "".join(f'[[finger]]\nname = "f{n}"\nnode = {n}\n' for n in range(nodes))
+def _gateway_config(tmp: Path, bus: Transport, router: str, load: Load, model: Path,
+                    mav_port: int, budget_ms: float) -> Path:
+    fingers = "".join(f'[[finger]]\nname = "f{n}"\nnode = {n}\n' for n in range(load.fingers))
     cfg = tmp / "bench.toml"
-    cfg.write_text(f'[gateway]\nvehicle = "bench"\n[bus]\ninterface = "remote"\n'
-                   f'channel = "{channel}"\nbatch_s = {batch_s}\n'
+    cfg.write_text(f'[gateway]\nvehicle = "bench"\n[bus]\ninterface = "{bus.interface}"\n'
+                   f'channel = "{bus.channel}"\nmax_coalesce_ms = {budget_ms}\n'
                    f'{fingers}[model]\npath = "{model}"\n'
-                   f'[filter]\nrate_hz = 1000.0\n[zenoh]\nmode = "client"\n'
+                   f'[filter]\nrate_hz = {load.rate_hz}\n[zenoh]\nmode = "client"\n'
                    f'connect = ["{router}"]\n[mavlink]\nurl = "udpout:127.0.0.1:{mav_port}"\n')
     return cfg
-
-
-@dataclass(frozen=True)
-class GatewayRun:
-    """One pass of the paced frames through ``seaskin-gateway run`` at one ``batch_s``."""
-
-    batch_s: float
-    p50_ms: float
-    p99_ms: float
-    received: float  # share of samples whose wrench arrived
-    cpu_share: float  # of one core
-    rss_mb: float
-    peak_rss_mb: float
-    harness_cpu_share: float
-    threads: tuple[tuple[str, float], ...]
-    turns_per_s: float
-    inner_p50_ms: float
-    inner_p99_ms: float
-    hop_p50_ms: float
-    hop_p99_ms: float
-    lag_p50_ms: float = float("nan")  # the newest frame's age when a turn takes it (health)
-    lag_p99_ms: float = float("nan")
 
 
 def _pct(x: np.ndarray, q: float) -> float:
     return float(np.percentile(x, q)) if x.size else float("nan")
 
 
-def _gateway_run(*, gateway: str, tmp: Path, channel: str, router: str, nodes: int,
-                 model: Path, mav_port: int, batch_s: float, rate: float, seconds: float,
-                 pin_core: int | None, others: tuple[int, ...]) -> GatewayRun:
-    """Start the gateway on ``channel`` (a Zenoh client of ``router``), stream, measure,
-    stop it. ``others``: the harness's long-lived processes (for their CPU share)."""
-    cfg = _gateway_config(tmp, channel, router, nodes, model, mav_port, batch_s)
+def gateway_run(*, gateway: str, tmp: Path, bus: Transport, router: str, load: Load,
+                model: Path, mav_port: int, budget_ms: float, seconds: float,
+                pin_core: int | None) -> GatewayRun:
+    """Start the gateway (a Zenoh client of ``router``), stream, measure, stop it."""
+    cfg = _gateway_config(tmp, bus, router, load, model, mav_port, budget_ms)
     # taskset before exec: every thread it starts (Zenoh's, ORT's) inherits the core
     pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
     procs: list[subprocess.Popen[Any]] = []
@@ -272,27 +235,23 @@ def _gateway_run(*, gateway: str, tmp: Path, channel: str, router: str, nodes: i
         hsub = session.declare_subscriber(
             "seaskin/bench/gateway/health",
             lambda sample: healths.append(schema.loads(sample.payload.to_bytes())))
-        out = tmp / f"gateway-{batch_s:g}.npz"
-        pacer = _pacer(channel, nodes, rate, seconds, out)
+        deadline = time.monotonic() + 10
+        while not healths and time.monotonic() < deadline:
+            time.sleep(0.05)  # the first health: the route to this subscriber is up
+        out = tmp / "gateway.npz"
+        pacer = _pacer(bus, load, seconds, out)
         procs.append(pacer)
         _wait_line(pacer, "pacer: streaming", 120)
-        watched = (*others, pacer.pid)
         cpu0, w0 = _cpu_s(gw.pid), time.monotonic()
-        th0 = _thread_cpu_s(gw.pid)
-        h0 = sum(_cpu_s(pid) for pid in watched) + time.process_time()
         _wait_line(pacer, "pacer: done", seconds * 3 + 60)
         cpu1, w1 = _cpu_s(gw.pid), time.monotonic()
-        th1 = _thread_cpu_s(gw.pid)
-        h1 = sum(_cpu_s(pid) for pid in watched) + time.process_time()
         rss, hwm = _mem_mb(gw.pid)
         pacer.wait(30)
         sends = np.load(out)
         n_sent = int(sends["t_last"].shape[0])
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline:  # let in-flight wrenches arrive
-            if len(raw) >= n_sent:
-                break
-            time.sleep(0.05)
+        deadline = time.monotonic() + SETTLE_S
+        while len(raw) < n_sent and time.monotonic() < deadline:
+            time.sleep(0.05)  # in-flight wrenches
         sub.undeclare()
         hsub.undeclare()
         session.close()
@@ -300,78 +259,195 @@ def _gateway_run(*, gateway: str, tmp: Path, channel: str, router: str, nodes: i
         for p in reversed(procs):
             _stop(p)
     parsed = [(schema.loads(b), rx) for b, rx in list(raw)]
-    got = [(p["node"], p["seq"], rx) for p, rx in parsed]
-    hop = np.array([rx - p["t_pub"] for p, rx in parsed]) * 1e3  # publish → here
-    a = np.array(got) if got else np.zeros((0, 3))
+    inner = np.array([p["t_pub"] - p["t"] for p, _ in parsed]) * 1e3
+    a = np.array([(p["node"], p["seq"], rx) for p, rx in parsed]) if parsed \
+        else np.zeros((0, 3))
     lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
-    ok = lat[np.isfinite(lat)] * 1e3
-    # health periods at full rate: turns/s, and the gateway's own bus t → publish latency
-    full = [h for h in healths
-            if h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * nodes * rate]
-    inner = [h["latency_ms"] for h in full if h.get("latency_ms")]
-    lag = [h["bus_lag_ms"] for h in full if h.get("bus_lag_ms")]
-    wall = max(1e-9, w1 - w0)
+    e2e = lat[np.isfinite(lat)] * 1e3
+    full = [h["turns"] for h in healths if h.get("turns")
+            and h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * load.fingers * load.rate_hz]
     return GatewayRun(
-        batch_s=batch_s, p50_ms=_pct(ok, 50), p99_ms=_pct(ok, 99),
-        received=ok.size / max(1, n_sent), cpu_share=(cpu1 - cpu0) / wall, rss_mb=rss,
-        peak_rss_mb=hwm, harness_cpu_share=(h1 - h0) / wall,
-        threads=tuple(sorted(((k, (v - th0.get(k, 0.0)) / wall) for k, v in th1.items()),
-                             key=lambda kv: -kv[1])),
-        turns_per_s=_median([h["rates_hz"].get("turns", np.nan) for h in full]),
-        inner_p50_ms=_median([x["p50"] for x in inner]),
-        inner_p99_ms=_median([x["p99"] for x in inner]),
-        hop_p50_ms=_pct(hop, 50), hop_p99_ms=_pct(hop, 99),
-        lag_p50_ms=_median([x["p50"] for x in lag]), lag_p99_ms=_median([x["p99"] for x in lag]))
+        cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0), rss_mb=rss, peak_rss_mb=hwm,
+        received=e2e.size / max(1, n_sent), inner_p50_ms=_pct(inner, 50),
+        inner_p99_ms=_pct(inner, 99), e2e_p50_ms=_pct(e2e, 50), e2e_p99_ms=_pct(e2e, 99),
+        turns_per_s=_median([t["per_s"] for t in full]),
+        frames_p50=_median([t["frames_p50"] for t in full]),
+        frames_p99=_median([t["frames_p99"] for t in full]),
+        coalesce_p99_ms=_median([t["coalesce_ms_p99"] for t in full]),
+        cost_p50_ms=_median([t["cost_ms_p50"] for t in full]),
+        busy=_median([t["busy"] for t in full]))
 
 
-def run_live(model: Path, *, nodes: int = 2, rate: float = 1000.0, seconds: float = 8.0,
-             say: Any = print, pin_core: int | None = None, batch_s: float = 0.0,
-             also_batch_s: tuple[float, ...] = ()) -> LiveFigures:
-    """With ``pin_core``, the gateway (and in the transport run, the receiver thread)
-    runs on that core. The harness is left to the scheduler: confined to the other core
-    of a 2-core machine it saturated it (the transport's own p99 went 5 → 16 ms).
-    ``also_batch_s``: more gateway passes at those ``batch_s`` (``LiveFigures.also``)."""
-    cores = len(os.sched_getaffinity(0))
+def _paced_reader(bus: Transport, load: Load, seconds: float, tmp: Path,
+                  pin_core: int | None, interface: str,
+                  read: Callable[[Any], Callable[[], int]],
+                  ) -> tuple[float, float, int, float]:
+    """A thread here (on ``pin_core``) reading the paced frames off ``interface`` with
+    ``read(bus)`` (a call → frames taken) while the pacer streams: its CPU share over the
+    streaming interval, turns per second (calls that took frames), frames taken, and the
+    interval (s)."""
+    import can
+
+    rx = can.Bus(interface=interface, channel=bus.channel)
+    streaming, done, stop = threading.Event(), threading.Event(), threading.Event()
+    figures: list[float] = []
+
+    def run() -> None:
+        if pin_core is not None:  # where the gateway runs (0: this thread only)
+            os.sched_setaffinity(0, {pin_core})
+        take = read(rx)
+        frames = turns = 0
+        c0 = w0 = None
+        while not stop.is_set():
+            if c0 is None and streaming.is_set():
+                c0, w0, frames, turns = time.thread_time(), time.monotonic(), 0, 0
+            if c0 is not None and w0 is not None and done.is_set():
+                wall = time.monotonic() - w0
+                figures.extend([(time.thread_time() - c0) / wall, turns / wall, frames, wall])
+                c0 = None
+            n = take()
+            frames += n
+            turns += n > 0
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    p = _pacer(bus, load, seconds, tmp / "reader.npz")
+    try:
+        _wait_line(p, "pacer: streaming", 120)
+        streaming.set()
+        _wait_line(p, "pacer: done", seconds * 3 + 60)
+        done.set()
+        p.wait(30)
+        deadline = time.monotonic() + 5
+        while not figures and time.monotonic() < deadline:
+            time.sleep(0.01)  # the reader's next turn records them
+    finally:
+        stop.set()
+        th.join(5)
+        rx.shutdown()
+        _stop(p)
+    if not figures:
+        raise SeaskinError("the reader thread took no figures")
+    return figures[0], figures[1], int(figures[2]), figures[3]
+
+
+def floor_run(*, bus: Transport, load: Load, model: Path, seconds: float, tmp: Path,
+              pin_core: int | None, budget_ms: float, cost_hint_s: float,
+              busy_hint: bool) -> FloorRun:
+    """The same intake and coalescing as the gateway (deciding with its turn cost and
+    backlog), one inference a turn, nothing else."""
+    from ..core.icd import load_icd
+
+    est = open_estimator(model, [load_skin()])
+    images = np.zeros((load.fingers, *[int(d or 1) for d in est.card.input_shape[1:]]),
+                      np.float32)
+    missing = missing_parts(load_icd().taxel, lambda f: f[1])
+    sizes: list[int] = []
+
+    def read(rx: Any) -> Callable[[], int]:
+        coalescer = Coalescer(open_intake(rx).drain_raw, budget_ms / 1000, missing,
+                              cost_hint=cost_hint_s, busy_hint=busy_hint)
+
+        def turn() -> int:
+            frames = coalescer.take(0.1)
+            if frames:
+                est.run(images)
+                sizes.append(len(frames))
+            return len(frames)
+
+        return turn
+
+    cpu, turns, _, _ = _paced_reader(bus, load, seconds, tmp, pin_core, bus.interface, read)
+    return FloorRun(cpu, turns, float(np.median(sizes)) if sizes else float("nan"))
+
+
+@dataclass(frozen=True)
+class IntakeCost:
+    turn_s: float  # the reads come this far apart
+    public_us: float  # CPU µs a frame through python-can's recv
+    gateway_us: float  # through the gateway's intake
+
+
+def intake_cost(*, bus: Transport, load: Load, seconds: float, tmp: Path,
+                pin_core: int | None, turn_s: float = 0.002) -> IntakeCost:
+    """CPU µs a frame, taking every readable frame once every ``turn_s`` (as the busy
+    loop does): python-can's public ``recv`` (until it returns nothing) against the
+    gateway's intake, the same paced frames."""
+
+    def reader(kind: Any) -> Callable[[Any], Callable[[], int]]:
+        def read(rx: Any) -> Callable[[], int]:
+            drain = open_intake(rx, kind=kind).drain_raw
+
+            def turn() -> int:
+                time.sleep(turn_s)  # a busy turn's gathering (pacing, not an event)
+                return len(drain(timeout=0.1))
+
+            return turn
+
+        return read
+
+    out = []
+    for interface, kind in ((bus.public, "recv"), (bus.interface, "auto")):
+        cpu, _, frames, wall = _paced_reader(bus, load, seconds, tmp, pin_core, interface,
+                                             reader(kind))
+        out.append(cpu * wall / max(1, frames) * 1e6)
+    return IntakeCost(turn_s, out[0], out[1])
+
+
+def remote_transport(port: int) -> Transport:
+    channel = f"ws://127.0.0.1:{port}/"
+    return Transport("remote", channel, "remote", "remote")
+
+
+def socketcan_transport(channel: str) -> Transport:
+    return Transport("seaskin_socketcan", channel, "socketcan", "socketcan")
+
+
+def run_live(model: Path, *, loads: tuple[Load, ...], seconds: float, budget_ms: float,
+             channel: str | None = None, say: Any = print, pin_core: int | None = None,
+             intake_load: Load | None = None,
+             ) -> tuple[Transport, IntakeCost | None, list[LoadFigures]]:
+    """Every load through the gateway and its floor. ``channel``: a SocketCAN interface
+    (``can0``, ``vcan0``); without it, a python-can-remote server on a virtual bus is
+    spawned (the dev extra). ``intake_load``: measure :func:`intake_cost` at that load."""
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
         tmp = Path(d)
         can_port, z_port, mav_port = free_ports(3)
-        channel = f"ws://127.0.0.1:{can_port}/"
         router = f"tcp/127.0.0.1:{z_port}"
         procs: list[subprocess.Popen[Any]] = []
         try:
-            srv = subprocess.Popen([sys.executable, "-m", "can_remote", "-i", "virtual", "-c",
-                                    f"bench{can_port}", "-H", "127.0.0.1", "-p",
-                                    str(can_port)], stdout=subprocess.DEVNULL,
-                                   stderr=subprocess.DEVNULL)
-            procs.append(srv)
-            _wait_port(can_port, srv)
-            say(f"live: transport alone, {nodes} × {rate:g} Hz × 4 frames for {seconds:g} s")
-            t_lat, n_sent, t_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core)
-            say("live: transport + one inference per period (the floor)")
-            est = open_estimator(model, [load_skin()])
-            images = np.zeros((nodes, *[int(d or 1) for d in est.card.input_shape[1:]]),
-                              np.float32)
-            _, _, floor_cpu = _transport_run(channel, nodes, rate, seconds, tmp, pin_core,
-                                             lambda: est.run(images))
+            if channel is None:
+                bus = remote_transport(can_port)
+                srv = subprocess.Popen([sys.executable, "-m", "can_remote", "-i", "virtual",
+                                        "-c", f"bench{can_port}", "-H", "127.0.0.1", "-p",
+                                        str(can_port)], stdout=subprocess.DEVNULL,
+                                       stderr=subprocess.DEVNULL)
+                procs.append(srv)
+                _wait_port(can_port, srv)
+            else:
+                bus = socketcan_transport(channel)
+            cost = None
+            if intake_load is not None:
+                say(f"live: intake cost, {intake_load}, {bus.public} recv and the gateway's")
+                cost = intake_cost(bus=bus, load=intake_load, seconds=seconds, tmp=tmp,
+                                   pin_core=pin_core)
             rtr = subprocess.Popen([gateway, "router", "--listen", router],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             procs.append(rtr)
             _wait_port(z_port, rtr)
-            runs = []
-            for b in (batch_s, *also_batch_s):
-                say(f"live: through the gateway (batch {b * 1e3:g} ms)")
-                runs.append(_gateway_run(gateway=gateway, tmp=tmp, channel=channel,
-                                         router=router, nodes=nodes, model=model,
-                                         mav_port=mav_port, batch_s=b, rate=rate,
-                                         seconds=seconds, pin_core=pin_core,
-                                         others=(srv.pid, rtr.pid)))
+            figures = []
+            for load in loads:
+                say(f"live: {load} through the gateway, then its floor")
+                g = gateway_run(gateway=gateway, tmp=tmp, bus=bus, router=router, load=load,
+                                model=model, mav_port=mav_port, budget_ms=budget_ms,
+                                seconds=seconds, pin_core=pin_core)
+                hint = g.cost_p50_ms / 1000 if np.isfinite(g.cost_p50_ms) else 0.0
+                f = floor_run(bus=bus, load=load, model=model, seconds=seconds, tmp=tmp,
+                              pin_core=pin_core, budget_ms=budget_ms, cost_hint_s=hint,
+                              busy_hint=bool(g.busy >= 0.5))
+                figures.append(LoadFigures(load, g, f))
         finally:
             for p in reversed(procs):
                 _stop(p)
-    t_ok = t_lat[np.isfinite(t_lat)] * 1e3
-    return LiveFigures(frames_per_s=nodes * rate * 4, transport_p50_ms=_pct(t_ok, 50),
-                       transport_p99_ms=_pct(t_ok, 99),
-                       transport_received=t_ok.size / max(1, n_sent),
-                       transport_cpu_share=t_cpu, floor_cpu_share=floor_cpu,
-                       gateway=runs[0], also=tuple(runs[1:]), cores=cores)
+    return bus, cost, figures

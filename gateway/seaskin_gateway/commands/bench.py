@@ -6,13 +6,14 @@ BLF read rate ÷ 4 frames a sample, combined with onnxruntime's batch-64 inferen
 and a straightforward loop (cantools per frame, one inference and one json.dumps per
 sample), all measured in this run; each figure is the best of --rounds.
 
-Live: a paced sender (2 fingers × 1 kHz × 4 frames = 8,000 frames/s) over python-can's
-``remote`` interface, first to a plain receiver (the transport alone), then through
-``seaskin-gateway run`` (pinned to one core) to a Zenoh subscriber: latency p50/p99 from
-a sample's last frame leaving the sender to its wrench arriving, the gateway's CPU share
-of its core and its resident memory; then the same through a gateway batching its turns
-(``--also-batch-ms``, default 4 ms). Before them, in-process: what a wake from idle costs
-this machine in CPU (the gateway's own turn) and in latency (one hop between processes).
+Live (:mod:`..bench.live`): at 2 fingers × 1 kHz, 4 fingers × 500 Hz (8,000 frames/s,
+the limit of a 1 Mbit/s bus) and 1 finger × 100 Hz, paced frames through ``seaskin-gateway
+run`` and through its floor (the same intake and coalescing, one inference a turn),
+both on one core: CPU and its ratio to the floor, latency inside the gateway, frames a
+turn, wrenches delivered, memory; and what a frame costs to read through python-can's
+public ``recv`` and through the gateway's intake. The bus: python-can-remote (spawned
+here, the dev extra) or, with ``--channel`` (or without python-can-remote installed, as on
+the vehicle), SocketCAN.
 """
 
 from __future__ import annotations
@@ -22,24 +23,25 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 NAME = "bench"
-HELP = "measure replay throughput, live latency, CPU and memory"
+HELP = "measure replay throughput, live CPU against its floor, latency and memory"
+FULL_TARGET, LIGHT_TARGET = 1.2, 2.0  # gateway CPU ÷ floor
+LIGHT_P99_MS = 1.5  # latency inside the gateway at light load; full: budget + 2 ms
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, help="model folder (default: the demo's)")
     parser.add_argument("--log", type=Path, help="BLF dive log (default: simulate one)")
     parser.add_argument("--rounds", type=int, default=3, help="offline rounds (best of)")
-    parser.add_argument("--seconds", type=float, default=8.0, help="live streaming time")
-    parser.add_argument("--rate", type=float, default=1000.0, help="live sample rate, Hz")
-    parser.add_argument("--fingers", type=int, default=2, help="live fingers")
-    parser.add_argument("--batch-ms", type=float, default=0.0,
-                        help="the gateway's [bus] batch_s in ms (a turn at most this often)")
-    parser.add_argument("--also-batch-ms", type=float, nargs="*", default=[4.0],
-                        metavar="MS", help="more gateway passes at these batch_s, ms (default "
-                        "4; none: no more passes), to see what batching buys in the same run")
+    parser.add_argument("--seconds", type=float, default=6.0, help="live streaming time a pass")
+    parser.add_argument("--max-coalesce-ms", type=float, default=4.0,
+                        help="the gateway's [bus] max_coalesce_ms (default 4, its default)")
+    parser.add_argument("--channel", help="a SocketCAN interface to measure on (can0, vcan0): "
+                        "read with seaskin_socketcan, sent with python-can's socketcan; "
+                        "default: python-can-remote on a virtual bus, or can0 without it")
     parser.add_argument("--skip-live", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
 
@@ -61,21 +63,30 @@ def _simulated_log(tmp: Path) -> Path:
     return tmp / "dive" / "taxels.blf"
 
 
+def _channel(args: argparse.Namespace) -> str | None:
+    if args.channel:
+        return str(args.channel)
+    try:
+        import can_remote  # noqa: F401
+    except ImportError:  # the vehicle: no dev extra
+        return "can0"
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from ..bench.live import run_live
     from ..bench.offline import best_offline
-    from ..bench.wake import measure_hop, measure_wake
     from ..config_files import load_gateway_config, load_skin
     from ..core.gateway_config import FingerConfig
 
+    t_start = time.monotonic()
     cfg = load_gateway_config().with_model(args.model)
     cfg = dataclasses.replace(cfg, fingers=tuple(
         FingerConfig(f"f{n}", n, load_skin()) for n in range(2)))
     core = sorted(os.sched_getaffinity(0))[-1]
     model = cfg.model.path
-    _say(f"seaskin-gateway bench: model {model}; offline pinned to cpu {core}")
+    _say(f"seaskin-gateway bench: model {model}; pinned to cpu {core}")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
         tmp = Path(d)
         if not args.skip_offline:
@@ -95,71 +106,49 @@ def run(args: argparse.Namespace) -> int:
             _say(f"  straightforward loop             "
                  f"{f.straightforward_samples_per_s:>10,.0f} samples/s")
             _say(f"  seaskin-gateway replay → MCAP    {f.replay_samples_per_s:>10,.0f} samples/s"
-                 f"  = {f.vs_straightforward:.1f}× the straightforward loop (target ≥ 2×), "
-                 f"{100 * f.vs_ceiling:.0f} % of the ceiling (target ≥ 60 %)")
-        if not args.skip_live:
-            assert model is not None
-            _say("live: what a wake from idle costs on this machine (in-process)")
-            saved = os.sched_getaffinity(0)
-            os.sched_setaffinity(0, {core})
-            try:
-                wake = measure_wake(dataclasses.replace(cfg, fingers=tuple(
-                    FingerConfig(f"f{n}", n, load_skin()) for n in range(args.fingers))),
-                    rate_hz=args.rate)
-            finally:
-                os.sched_setaffinity(0, saved)
-            hop = measure_hop()
-            lv = run_live(model, nodes=args.fingers, rate=args.rate, seconds=args.seconds,
-                          say=_say, pin_core=core, batch_s=args.batch_ms / 1000,
-                          also_batch_s=tuple(b / 1000 for b in args.also_batch_ms))
-            g = lv.gateway
-            _say(f"live: {args.fingers} fingers × {args.rate:g} Hz = {lv.frames_per_s:,.0f} "
-                 f"frames/s over python-can remote for {args.seconds:g} s, gateway batch "
-                 f"{args.batch_ms:g} ms")
-            _say(f"  transport alone      p50 {lv.transport_p50_ms:8.2f} ms  p99 "
-                 f"{lv.transport_p99_ms:8.2f} ms  ({100 * lv.transport_received:.1f} % "
-                 "of samples received)")
-            _say(f"  through the gateway  p50 {g.p50_ms:8.2f} ms  p99 "
-                 f"{g.p99_ms:8.2f} ms  ({100 * g.received:.1f} % of "
-                 "wrenches received)")
-            _say(f"  inside the gateway   p50 {g.inner_p50_ms:8.2f} ms  p99 "
-                 f"{g.inner_p99_ms:8.2f} ms  (first frame's bus time → publish, its health;"
-                 f" {g.turns_per_s:,.0f} loop turns/s)")
-            _say(f"  in front of it       p50 {g.lag_p50_ms:8.2f} ms  p99 "
-                 f"{g.lag_p99_ms:8.2f} ms  (a turn's newest frame's age when the gateway "
-                 "takes it: the relay's backlog; its health's bus_lag_ms)")
-            _say(f"  Zenoh hop alone      p50 {g.hop_p50_ms:8.2f} ms  p99 "
-                 f"{g.hop_p99_ms:8.2f} ms  (publish → subscriber, through the router)")
-            _say(f"  p99 beyond the transport's: "
-                 f"{g.p99_ms - lv.transport_p99_ms:.2f} ms (target < 1 ms)")
-            if lv.transport_p50_ms > 1.0:
-                _say("  note: the transport alone is backlogged (p50 > 1 ms): at this rate "
-                     "python-can remote, not the gateway, sets the latency on this machine")
-            _say(f"  gateway CPU {100 * g.cpu_share:.0f} % of one core (target < 25 %)")
-            _say(f"  floors, same frames: a bare python-can receiver "
-                 f"{100 * lv.transport_cpu_share:.0f} %; the gateway's batch intake plus one "
-                 f"inference of {args.fingers} images per sample period, nothing else "
-                 f"{100 * lv.floor_cpu_share:.0f} %")
-            for run_b in lv.also:
-                _say(f"  with [bus] batch_s = {run_b.batch_s * 1e3:g} ms, same frames: CPU "
-                     f"{100 * run_b.cpu_share:.0f} % at {run_b.turns_per_s:,.0f} turns/s, end "
-                     f"to end p50 {run_b.p50_ms:.2f} / p99 {run_b.p99_ms:.2f} ms "
-                     f"({100 * run_b.received:.1f} % of wrenches received)")
-            busy = [f"{name} {100 * share:.0f} %" for name, share in g.threads if share >= 0.005]
-            if busy:
-                _say("  gateway CPU by thread: " + ", ".join(busy))
-            _say(f"  wake cost on this machine: the gateway's turn ({args.fingers} samples, no "
-                 f"sinks) takes {wake.turn_back_to_back_us:.0f} µs of CPU back to back, "
-                 f"{wake.turn_after_idle_us:.0f} µs after {wake.idle_s * 1e3:g} ms idle: "
-                 f"+{wake.per_wake_us:.0f} µs a wake (a fixed numpy workload: "
-                 f"+{wake.fixed_per_wake_us:.0f} µs); at {g.turns_per_s:,.0f} turns/s that "
-                 f"is ~{100 * wake.per_wake_us * 1e-6 * g.turns_per_s:.0f} % of the CPU above")
-            _say(f"  one wake hop on this machine, idle (a paced writer, a reader blocked in recv "
-                 f"in another process): p50 {hop.p50_us:.0f} µs, p99 {hop.p99_us / 1000:.2f} ms,"
-                 f" max {hop.max_us / 1000:.1f} ms; beyond the transport the chain has two "
-                 "(router, subscriber) besides the gateway's own turn")
-            _say(f"  the test harness itself (remote server, sender, Zenoh router, subscriber) "
-                 f"took {g.harness_cpu_share:.2f} of this machine's {lv.cores} cores meanwhile")
-            _say(f"  gateway resident memory {g.rss_mb:.0f} MB, peak {g.peak_rss_mb:.0f} MB "
-                 "(target < 150 MB)")
+                 f"  = {f.vs_straightforward:.1f}× the straightforward loop (target ≥ 5×), "
+                 f"{100 * f.vs_ceiling:.0f} % of the ceiling (target ≥ 100 %)")
+    if not args.skip_live:
+        assert model is not None
+        _live(model, args, core)
+    elapsed = time.monotonic() - t_start
+    _say(f"bench run time {elapsed // 60:.0f} min {elapsed % 60:02.0f} s")
     return 0
+
+
+def _live(model: Path, args: argparse.Namespace, core: int) -> None:
+    from ..bench.live import Load, run_live
+
+    full = (Load(2, 1000.0), Load(4, 500.0))
+    light = Load(1, 100.0)
+    budget = float(args.max_coalesce_ms)
+    bus, cost, figures = run_live(model, loads=(*full, light), seconds=args.seconds,
+                                  budget_ms=budget, channel=_channel(args), say=_say,
+                                  pin_core=core, intake_load=full[0])
+    where = ("python-can-remote on a virtual bus" if bus.interface == "remote"
+             else f"SocketCAN {bus.channel}")
+    _say(f"live over {where}, [bus] max_coalesce_ms {budget:g}, {args.seconds:g} s a pass; "
+         f"the gateway and its floor on cpu {core}")
+    if cost is not None:
+        _say(f"  reading {full[0]} every {cost.turn_s * 1e3:g} ms: {cost.public_us:.1f} µs of "
+             f"CPU a frame through python-can's {bus.public} recv, {cost.gateway_us:.1f} µs "
+             f"through the gateway's intake ({bus.interface})")
+    rss = peak = 0.0
+    for lf in figures:
+        g, fl = lf.gateway, lf.floor
+        is_light = lf.load.frames_per_s < 1000
+        cpu_target = LIGHT_TARGET if is_light else FULL_TARGET
+        p99_target = LIGHT_P99_MS if is_light else budget + 2.0
+        _say(f"  {lf.load} ({lf.load.frames_per_s:,.0f} frames/s): gateway CPU "
+             f"{100 * g.cpu_share:.1f} % of a core, its floor {100 * fl.cpu_share:.1f} %: "
+             f"{lf.ratio:.2f}× (target ≤ {cpu_target:g}×)")
+        _say(f"      inside the gateway p50 {g.inner_p50_ms:.2f} / p99 {g.inner_p99_ms:.2f} ms "
+             f"(target p99 ≤ {p99_target:g} ms); {g.turns_per_s:,.0f} turns/s, "
+             f"{g.frames_p50:.0f} frames a turn (p99 {g.frames_p99:.0f}; the floor's "
+             f"{fl.frames_p50:.0f} at {fl.turns_per_s:,.0f} turns/s), gathering p99 "
+             f"{g.coalesce_p99_ms:.2f} ms, a turn p50 {g.cost_p50_ms:.2f} ms, "
+             f"{100 * g.busy:.0f} % of turns busy")
+        _say(f"      {100 * g.received:.1f} % of wrenches delivered (target 100 %); end to "
+             f"end p50 {g.e2e_p50_ms:.2f} / p99 {g.e2e_p99_ms:.2f} ms")
+        rss, peak = max(rss, g.rss_mb), max(peak, g.peak_rss_mb)
+    _say(f"  gateway resident memory {rss:.0f} MB, peak {peak:.0f} MB (target < 150 MB)")

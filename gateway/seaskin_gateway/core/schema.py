@@ -139,8 +139,8 @@ def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int]
     newest frame of a turn was when the loop took it (wall clock − its bus time: the
     backlog in front of the gateway, where the bus stamps with the wall clock); ``turns``:
     the live loop's turns (``per_s``, ``frames_p50``/``_p99`` per turn, ``coalesce_ms_p50``
-    /``_p99``/``_max``: how long coalescing held a turn's oldest frame back,
-    ``cost_ms_p50``/``_p99``: a turn's wall time)."""
+    /``_p99``/``_max``: how long a turn waited for frames to gather, ``cost_ms_p50``/``_p99``:
+    a turn's wall time, ``busy``: the share of turns that found a backlog)."""
     return {"v": SCHEMA_VERSION, "vehicle": vehicle, "uptime_s": float(uptime_s),
             "counters": dict(counters), "rates_hz": dict(rates_hz),
             "latency_ms": dict(latency_ms), "bus_lag_ms": dict(bus_lag_ms or {}),
