@@ -64,7 +64,7 @@ def test_rov_config_loads(tmp_path: Path) -> None:
     cfg_path = tmp_path / "rov.toml"
     cfg_path.write_text(text.replace("/etc/seaskin/", f"{tmp_path}/etc/"))
     cfg = load_gateway_config(cfg_path)
-    assert (cfg.bus.interface, cfg.bus.channel) == ("socketcan", "can0")
+    assert (cfg.bus.interface, cfg.bus.channel) == ("seaskin_socketcan", "can0")
     assert cfg.divelog.enabled and cfg.divelog.flush_s < 1.0
     assert all(e.startswith("tls/") for e in cfg.zenoh.connect)
     assert cfg.zenoh.config_file == secrets / "zenoh-gateway.json5"
