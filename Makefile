@@ -50,7 +50,7 @@ demo: $(VENV)/.installed
 	$(BIN)/seaskin-host demo --duration $(DURATION)
 
 bench: $(VENV)/.installed
-	$(BIN)/seaskin-gateway bench
+	$(BIN)/seaskin-gateway bench $(BENCH_ARGS)
 
 # The shipped model, reproduced: 1000 simulated testbed loads (seed 7, default skin),
 # the dataset (40 equilibrated hold samples a load), training split by trial.

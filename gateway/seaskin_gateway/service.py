@@ -26,7 +26,6 @@ from .engine import Engine
 from .sinks.base import Alarm, Sink
 
 log = logging.getLogger(__name__)
-_MAX_BATCH = 2048  # frames taken off the bus per loop turn
 _SMALL_TURN = 256  # frames: up to this many, assembled one by one rather than in numpy
 # (measured: 72 frames cost 280 µs one by one and 830 µs in numpy, 288 frames 1,100 / 880)
 _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
