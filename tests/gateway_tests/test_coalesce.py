@@ -19,8 +19,8 @@ from seaskin_gateway.coalesce import (
     coalesce_wait,
     missing_parts,
 )
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core.errors import ConfigError
-from seaskin_gateway.core.gateway_config import load_gateway_config
 from seaskin_gateway.core.icd import load_icd
 from seaskin_gateway.intake import open_intake
 

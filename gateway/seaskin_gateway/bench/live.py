@@ -9,8 +9,8 @@ Per load (fingers × sample rate), the same paced sender (:mod:`.pacer`, its own
    wrenches delivered, latency inside it (a wrench's ``t_pub`` − ``t``, the bus time of
    its sample's first frame: both wall clock on ``remote`` and SocketCAN), end to end
    (arrival here − the sample's last frame leaving the sender) and its health's turns;
-2. **the floor**: a thread here, on the gateway's core, reading the same frames through
-   the same intake and coalescing (:class:`~..coalesce.Coalescer` at the same budget,
+2. **the floor** (:mod:`.floor`): a process pinned as the gateway is, reading the same
+   frames through the same intake and coalescing (:class:`~..coalesce.Coalescer` at the same budget,
    deciding with the gateway's median turn cost, and as if under backlog where most of
    the gateway's turns found one), and running one inference of every
    finger's image per turn, nothing else: the least a Python gateway on this bus and
@@ -37,12 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from ..coalesce import Coalescer, missing_parts
-from ..config_files import load_skin
 from ..core import schema
 from ..core.errors import SeaskinError
 from ..intake import open_intake
-from ..onnx_session import open_estimator
 from ..ports import free_ports
 from ..zenoh_conf import client_settings
 
@@ -89,6 +86,8 @@ class GatewayRun:
     coalesce_p99_ms: float
     cost_p50_ms: float
     busy: float  # share of turns that found a backlog
+    published: int  # the gateway's counters at the end (its last health)
+    dropped: int
 
 
 @dataclass(frozen=True)
@@ -252,6 +251,10 @@ def gateway_run(*, gateway: str, tmp: Path, bus: Transport, router: str, load: L
         deadline = time.monotonic() + SETTLE_S
         while len(raw) < n_sent and time.monotonic() < deadline:
             time.sleep(0.05)  # in-flight wrenches
+        seen = len(healths)
+        deadline = time.monotonic() + 2.0  # one more health: its counters cover the run
+        while len(healths) <= seen and time.monotonic() < deadline:
+            time.sleep(0.05)
         sub.undeclare()
         hsub.undeclare()
         session.close()
@@ -264,8 +267,12 @@ def gateway_run(*, gateway: str, tmp: Path, bus: Transport, router: str, load: L
         else np.zeros((0, 3))
     lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
     e2e = lat[np.isfinite(lat)] * 1e3
-    full = [h["turns"] for h in healths if h.get("turns")
-            and h.get("rates_hz", {}).get("samples", 0.0) >= 0.9 * load.fingers * load.rate_hz]
+    # health periods while streaming (at least half the rate; all with turns if none is)
+    streaming = [h for h in healths if h.get("turns")]
+    full = [h["turns"] for h in streaming
+            if h.get("rates_hz", {}).get("samples", 0.0) >= 0.5 * load.fingers * load.rate_hz]
+    full = full or [h["turns"] for h in streaming]
+    last = healths[-1]["counters"] if healths else {}
     return GatewayRun(
         cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0), rss_mb=rss, peak_rss_mb=hwm,
         received=e2e.size / max(1, n_sent), inner_p50_ms=_pct(inner, 50),
@@ -275,7 +282,8 @@ def gateway_run(*, gateway: str, tmp: Path, bus: Transport, router: str, load: L
         frames_p99=_median([t["frames_p99"] for t in full]),
         coalesce_p99_ms=_median([t["coalesce_ms_p99"] for t in full]),
         cost_p50_ms=_median([t["cost_ms_p50"] for t in full]),
-        busy=_median([t["busy"] for t in full]))
+        busy=_median([t["busy"] for t in full]),
+        published=int(last.get("published", -1)), dropped=int(last.get("dropped", -1)))
 
 
 def _paced_reader(bus: Transport, load: Load, seconds: float, tmp: Path,
@@ -334,31 +342,35 @@ def _paced_reader(bus: Transport, load: Load, seconds: float, tmp: Path,
 def floor_run(*, bus: Transport, load: Load, model: Path, seconds: float, tmp: Path,
               pin_core: int | None, budget_ms: float, cost_hint_s: float,
               busy_hint: bool) -> FloorRun:
-    """The same intake and coalescing as the gateway (deciding with its turn cost and
-    backlog), one inference a turn, nothing else."""
-    from ..core.icd import load_icd
-
-    est = open_estimator(model, [load_skin()])
-    images = np.zeros((load.fingers, *[int(d or 1) for d in est.card.input_shape[1:]]),
-                      np.float32)
-    missing = missing_parts(load_icd().taxel, lambda f: f[1])
-    sizes: list[int] = []
-
-    def read(rx: Any) -> Callable[[], int]:
-        coalescer = Coalescer(open_intake(rx).drain_raw, budget_ms / 1000, missing,
-                              cost_hint=cost_hint_s, busy_hint=busy_hint)
-
-        def turn() -> int:
-            frames = coalescer.take(0.1)
-            if frames:
-                est.run(images)
-                sizes.append(len(frames))
-            return len(frames)
-
-        return turn
-
-    cpu, turns, _, _ = _paced_reader(bus, load, seconds, tmp, pin_core, bus.interface, read)
-    return FloorRun(cpu, turns, float(np.median(sizes)) if sizes else float("nan"))
+    """The floor (:mod:`.floor`) in a process of its own, pinned as the gateway is: the
+    same intake and coalescing (deciding with the gateway's turn cost and backlog), one
+    inference a turn, nothing else; its CPU measured as the gateway's."""
+    pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
+    out = tmp / "floor.npz"
+    procs: list[subprocess.Popen[Any]] = []
+    try:
+        fl = subprocess.Popen([*pin, sys.executable, "-m", "seaskin_gateway.bench.floor",
+                               "--interface", bus.interface, "--channel", bus.channel,
+                               "--fingers", str(load.fingers), "--model", str(model),
+                               "--budget-ms", str(budget_ms), "--cost-hint-s", str(cost_hint_s),
+                               "--busy-hint", str(int(busy_hint)), "--out", str(out)],
+                              stdout=subprocess.PIPE, text=True)
+        procs.append(fl)
+        _wait_line(fl, "floor: ready", 60)
+        pacer = _pacer(bus, load, seconds, tmp / "floor-sends.npz")
+        procs.append(pacer)
+        _wait_line(pacer, "pacer: streaming", 120)
+        cpu0, w0 = _cpu_s(fl.pid), time.monotonic()
+        _wait_line(pacer, "pacer: done", seconds * 3 + 60)
+        cpu1, w1 = _cpu_s(fl.pid), time.monotonic()
+        pacer.wait(30)
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+    turns = np.load(out)
+    inside = (turns["end"] >= w0) & (turns["end"] <= w1)
+    return FloorRun((cpu1 - cpu0) / max(1e-9, w1 - w0), float(inside.sum()) / (w1 - w0),
+                    _pct(turns["frames"][inside].astype(float), 50))
 
 
 @dataclass(frozen=True)

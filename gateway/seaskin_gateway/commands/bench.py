@@ -148,7 +148,8 @@ def _live(model: Path, args: argparse.Namespace, core: int) -> None:
              f"{fl.frames_p50:.0f} at {fl.turns_per_s:,.0f} turns/s), gathering p99 "
              f"{g.coalesce_p99_ms:.2f} ms, a turn p50 {g.cost_p50_ms:.2f} ms, "
              f"{100 * g.busy:.0f} % of turns busy")
-        _say(f"      {100 * g.received:.1f} % of wrenches delivered (target 100 %); end to "
-             f"end p50 {g.e2e_p50_ms:.2f} / p99 {g.e2e_p99_ms:.2f} ms")
+        _say(f"      {100 * g.received:.1f} % of wrenches delivered (target 100 %; the "
+             f"gateway published {g.published:,}, its assembler dropped {g.dropped:,}); end "
+             f"to end p50 {g.e2e_p50_ms:.2f} / p99 {g.e2e_p99_ms:.2f} ms")
         rss, peak = max(rss, g.rss_mb), max(peak, g.peak_rss_mb)
     _say(f"  gateway resident memory {rss:.0f} MB, peak {peak:.0f} MB (target < 150 MB)")
