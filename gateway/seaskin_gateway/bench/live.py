@@ -265,6 +265,8 @@ def gateway_run(*, gateway: str, tmp: Path, bus: Transport, router: str, load: L
     inner = np.array([p["t_pub"] - p["t"] for p, _ in parsed]) * 1e3
     a = np.array([(p["node"], p["seq"], rx) for p, rx in parsed]) if parsed \
         else np.zeros((0, 3))
+    # a wrench can arrive before the sender, preempted after its send, took its time:
+    # such a wrench counts as delivered but has no end-to-end latency
     lat = match_latency(sends, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2])
     e2e = lat[np.isfinite(lat)] * 1e3
     # health periods while streaming (at least half the rate; all with turns if none is)
@@ -275,7 +277,7 @@ def gateway_run(*, gateway: str, tmp: Path, bus: Transport, router: str, load: L
     last = healths[-1]["counters"] if healths else {}
     return GatewayRun(
         cpu_share=(cpu1 - cpu0) / max(1e-9, w1 - w0), rss_mb=rss, peak_rss_mb=hwm,
-        received=e2e.size / max(1, n_sent), inner_p50_ms=_pct(inner, 50),
+        received=len(parsed) / max(1, n_sent), inner_p50_ms=_pct(inner, 50),
         inner_p99_ms=_pct(inner, 99), e2e_p50_ms=_pct(e2e, 50), e2e_p99_ms=_pct(e2e, 99),
         turns_per_s=_median([t["per_s"] for t in full]),
         frames_p50=_median([t["frames_p50"] for t in full]),
