@@ -2,10 +2,10 @@
 
 Why: python-can-remote's public ``RemoteBus.recv`` pays, per frame, a ``select`` and
 three unbuffered ``recv_into`` calls (WebSocket header, length, payload) and builds a
-``can.Message``: 18 µs of CPU a frame on the project's 2-core VM, against 3.4–5.6 µs here,
+``can.Message``: 12–13 µs of CPU a frame on the project's 2-core VM, against 5–6 µs here,
 where one ``recv(65536)`` brings in every WebSocket frame waiting and they are parsed from
-a buffer (``seaskin-gateway bench`` prints both, "intake" line). At 8,000 frames/s that
-is ~10 % of a core. The ``remote`` bus is the development and demo transport (the ROV
+a buffer (``seaskin-gateway bench`` prints both, its "reading" line). At 8,000 frames/s
+that is ~6 % of a core. The ``remote`` bus is the development and demo transport (the ROV
 reads ``seaskin_socketcan``), and the demo machine is the one near saturation.
 
 What it relies on beyond python-can-remote's public API, all checked by

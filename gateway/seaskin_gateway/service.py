@@ -239,17 +239,14 @@ class GatewayService:
         turns, self._turns = self._turns[-20000:], []
         if not turns:
             return {}
-        a = np.asarray(turns)
-        frames, delay_ms, cost_ms = a[:, 0], a[:, 1] * 1e3, a[:, 2] * 1e3
-        p50, p99 = np.percentile(a, 50, axis=0), np.percentile(a, 99, axis=0)
-        return {"per_s": self._rates.get("turns", 0.0),
-                "frames_p50": float(p50[0]), "frames_p99": float(p99[0]),
-                "coalesce_ms_p50": float(np.percentile(delay_ms, 50)),
-                "coalesce_ms_p99": float(np.percentile(delay_ms, 99)),
-                "coalesce_ms_max": float(delay_ms.max()),
-                "cost_ms_p50": float(np.percentile(cost_ms, 50)),
-                "cost_ms_p99": float(np.percentile(cost_ms, 99)),
-                "busy": float(a[:, 3].mean()), "n": float(frames.size)}
+        a = np.asarray(turns, dtype=float)
+        a[:, 1:3] *= 1e3  # delay, cost: ms
+        (f50, d50, c50), (f99, d99, c99) = np.percentile(a[:, :3], [50, 99], axis=0)
+        return {"per_s": self._rates.get("turns", 0.0), "frames_p50": float(f50),
+                "frames_p99": float(f99), "coalesce_ms_p50": float(d50),
+                "coalesce_ms_p99": float(d99), "coalesce_ms_max": float(a[:, 1].max()),
+                "cost_ms_p50": float(c50), "cost_ms_p99": float(c99),
+                "busy": float(a[:, 3].mean()), "n": float(len(turns))}
 
     def counters(self) -> dict[str, int]:
         c = self.engine.assembler.counters().as_dict()
