@@ -175,14 +175,14 @@ def post_command(url: str, body: bytes, headers: dict[str, str]) -> tuple[int, d
 def test_commands_only_from_the_page_itself(monitor: str, gateways: Any) -> None:
     g1, _, _ = gateways
     body = json.dumps({"vehicle": "rov1", "finger": "index", "command": "tare"}).encode()
+    own = {"Content-Type": "application/json", "Origin": monitor.rstrip("/")}
     sent = len(g1.commands)
     # a cross-site form post (text/plain, another origin) never reaches the gateway
-    assert post_command(monitor, body, {"Content-Type": "text/plain"})[0] == 415
-    assert post_command(monitor, body, {"Content-Type": "application/json",
-                                        "Origin": "http://evil.example"})[0] == 403
+    assert post_command(monitor, body, {**own, "Content-Type": "text/plain"})[0] == 415
+    assert post_command(monitor, body, {**own, "Origin": "http://evil.example"})[0] == 403
     assert len(g1.commands) == sent
-    status, answer = post_command(monitor, body, {"Content-Type": "application/json"})
+    status, answer = post_command(monitor, body, own)
     assert status == 200 and answer["result"] in ("applied", "refused")
     assert len(g1.commands) == sent + 1
-    status, answer = post_command(monitor, b"{", {"Content-Type": "application/json"})
+    status, answer = post_command(monitor, b"{", own)
     assert status == 400 and answer["result"] == "error"

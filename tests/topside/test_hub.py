@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 
 from seaskin_gateway.core import schema
-from seaskin_host.topside.hub import Hub
+from seaskin_host.topside.hub import Hub, Limits
 from seaskin_host.topside.view import build_view
 
 
@@ -54,7 +54,7 @@ def test_a_single_flagged_sample_between_drains_is_kept() -> None:
 
 
 def test_events_beyond_the_cap_are_counted_not_silently_lost() -> None:
-    hub = Hub(max_events=10, series_hz=1.0)
+    hub = Hub(limits=Limits(max_events=10), series_hz=1.0)
     for seq in range(40):
         hub.ingest(KEY, wrench(seq, 0.0, {"slip"} if seq % 2 else set()))
     out = hub.drain()
@@ -63,13 +63,15 @@ def test_events_beyond_the_cap_are_counted_not_silently_lost() -> None:
     assert out[-1].payload["seq"] == 39  # the newest are kept
 
 
-def test_foreign_and_bad_payloads_are_counted() -> None:
+def test_foreign_bad_and_refused_payloads_are_counted() -> None:
     hub = Hub()
     assert hub.ingest("other/thing", b"{}") is None
     assert hub.ingest(KEY, b"not json") is None
-    assert hub.ingest(KEY, b'{"no_version": 1}') is None
+    assert hub.ingest(KEY, b'{"no_version": 1}') is None  # JSON, but not the schema
+    assert hub.ingest(KEY, wrench(1, 1.0).replace(b'"fz":1.0', b'"fz":NaN')) is None
     c = hub.counters()
-    assert (c.foreign_keys, c.bad_payloads, c.received) == (1, 2, 0)
+    assert (c.foreign_keys, c.bad_payloads, c.refused, c.received) == (1, 2, 1, 0)
+    assert c.refused_by_topic == (("wrench", 1),)
 
 
 def test_view_marks_silence_stale_and_uses_status_flags_until_a_wrench() -> None:
@@ -94,19 +96,15 @@ def test_view_marks_silence_stale_and_uses_status_flags_until_a_wrench() -> None
     assert v.stale and "stale" in v.alarms
 
 
-def test_taxels_are_parsed_only_when_drained_and_only_the_latest() -> None:
+def test_only_the_latest_taxels_are_shown_and_each_is_validated() -> None:
     hub = Hub()
     key = schema.key_taxels("rov", "f0")
     for seq in range(300):
         hub.ingest(key, schema.dumps(schema.taxels_payload(
             vehicle="rov", finger="f0", node=0, seq=seq, t=seq / 500, names=["N1"],
             taxel_v=[seq * 1e-4], saturated=[False])))
-    hub.ingest(key, b"garbage")  # the newest is bad: counted when it is parsed
-    assert hub.counters().bad_payloads == 0
-    assert hub.drain() == [] and hub.counters().bad_payloads == 1
-    hub.ingest(key, schema.dumps(schema.taxels_payload(
-        vehicle="rov", finger="f0", node=0, seq=301, t=0.602, names=["N1"],
-        taxel_v=[0.5], saturated=[False])))
+    assert hub.ingest(key, b"garbage") is None  # counted at once, the last good one kept
+    assert hub.counters().bad_payloads == 1
     [m] = hub.drain()
-    assert (m.topic, m.payload["seq"], m.payload["taxel_v"]) == ("taxels", 301, [0.5])
-    assert hub.snapshot() == [m] and hub.counters().received == 302
+    assert (m.topic, m.payload["seq"]) == ("taxels", 299)
+    assert hub.snapshot() == [m] and hub.counters().received == 300

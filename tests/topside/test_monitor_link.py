@@ -40,7 +40,8 @@ def test_monitor_before_its_router() -> None:
         assert s["zenoh"].startswith("connecting") and s["vehicles"] == []
         with urllib.request.urlopen(urllib.request.Request(
                 url + "api/command", data=b'{"vehicle": "rov1", "finger": "f0"}',
-                headers={"Content-Type": "application/json"}), timeout=10) as r:
+                headers={"Content-Type": "application/json", "Origin": url.rstrip("/")}),
+                timeout=10) as r:
             answer = json.load(r)
         assert answer["result"] == "error" and "not connected to Zenoh" in answer["reason"]
         router = subprocess.Popen([script("seaskin-gateway"), "router", "--listen", endpoint],

@@ -66,8 +66,11 @@ DEFAULT_ROUTER_PORT = 7447
 
 
 def free_port(preferred: int = 0) -> int:
-    """``preferred`` if nothing listens on it (0: any free port)."""
+    """``preferred`` if nothing listens on it (0: any free port). Tested as a server
+    binds (SO_REUSEADDR, as the Zenoh router and aiohttp do): connections of a run that
+    just ended, in TIME-WAIT for a minute, do not make the port look taken."""
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", preferred))
         except OSError:
@@ -170,6 +173,15 @@ def say(text: str) -> None:
     print(f"demo: {text}", flush=True)
 
 
+def plain_router_notice(router: str) -> list[str]:
+    """What the demo's plain router allows, and where the secured setup is."""
+    return [f"the router on {router} is plain TCP without access control: anything that "
+            "reaches it can publish a wrench, an overload or a whole fake vehicle, and the "
+            "dashboard shows it (it refuses only what breaks the payload schemas)",
+            "for a vehicle, use the secured setup: mutual TLS and the router's ACL "
+            "(`seaskin-gateway keys generate`, docs/reliability.md, 'Security setup')"]
+
+
 def run_demo(opts: DemoOptions) -> int:
     from seaskin_gateway.config_files import demo_config_path
 
@@ -197,6 +209,8 @@ def run_demo(opts: DemoOptions) -> int:
         sup.start(ChildSpec("router", (tool("seaskin-gateway"), "router", "--listen", router),
                             r"zenoh router listening"))
         say(f"zenoh router on {router}")
+        for line in plain_router_notice(router):
+            say(line)
         sup.start(ChildSpec("can", (sys.executable, "-m", "can_remote", "-i", "virtual",
                                     "-c", f"seaskin-demo-{can_port}", "-H", "127.0.0.1",
                                     "-p", str(can_port)), r"Server listening"))

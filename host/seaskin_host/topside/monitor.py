@@ -9,36 +9,49 @@ import signal
 from seaskin_gateway.core.types import SkinGeometry
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
-from .hub import Hub
+from .access import AccessPolicy, is_loopback
+from .hub import Hub, Limits
 from .link import ZenohLink
-from .server import Dashboard, DisplayOptions, serve
+from .server import Dashboard, DisplayOptions, ServerLimits, serve
 
 log = logging.getLogger(__name__)
 
 
 def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: int,
-                options: DisplayOptions, duration: float = 0.0) -> int:
-    hub = Hub(series_hz=options.rate_hz)
+                options: DisplayOptions, duration: float = 0.0, *,
+                policy: AccessPolicy, token_made: bool = False, limits: Limits | None = None,
+                server_limits: ServerLimits | None = None) -> int:
+    hub = Hub(limits=limits or Limits(), series_hz=options.rate_hz)
     link = ZenohLink(settings, hub).start()
     try:
-        dashboard = Dashboard(hub, link.command, skin, options, link_state=lambda: link.state)
-        asyncio.run(_serve(dashboard, host, port, duration, settings.describe()))
+        dashboard = Dashboard(hub, link.command, skin, options, link_state=lambda: link.state,
+                              policy=policy, limits=server_limits or ServerLimits())
+        asyncio.run(_serve(dashboard, host, port, duration, settings.describe(), token_made))
     finally:
         link.close()
     return 0
 
 
 async def _serve(dashboard: Dashboard, host: str, port: int, duration: float,
-                 zenoh: str) -> None:
+                 zenoh: str, token_made: bool) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     if duration > 0:
         loop.call_later(duration, stop.set)
+    policy = dashboard.policy
 
     def ready(url: str) -> None:
         log.info("zenoh: %s", zenoh)
+        if not is_loopback(host):
+            print(f"dashboard: listening beyond loopback ({host}) over plain HTTP: whoever "
+                  "reaches it can watch; commands need the operator token", flush=True)
+        if token_made:  # shown once, here; never in a URL or a log line
+            print(f"dashboard: operator token (enter it on the page to send commands): "
+                  f"{policy.token}", flush=True)
+        print(f"dashboard: commands enabled: {', '.join(sorted(policy.commands))}",
+              flush=True)
         print(f"dashboard: {url}", flush=True)
 
     await serve(dashboard, host, port, stop, ready)

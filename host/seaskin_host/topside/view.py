@@ -7,6 +7,7 @@ last good value passing for a live one).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -59,9 +60,14 @@ class VehicleView:
 
 
 def _num(d: Any, key: str) -> float | None:
-    if isinstance(d, dict) and isinstance(d.get(key), int | float):
-        return float(d[key])
+    x = d.get(key) if isinstance(d, dict) else None
+    if isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x):
+        return float(x)
     return None
+
+
+def _strings(x: Any) -> list[str]:
+    return [s for s in x if isinstance(s, str)] if isinstance(x, list) else []
 
 
 def first_number(d: Any, *preferred: str) -> float | None:
@@ -72,9 +78,10 @@ def first_number(d: Any, *preferred: str) -> float | None:
         v = _num(d, k)
         if v is not None:
             return v
-    for v in d.values():
-        if isinstance(v, int | float):
-            return float(v)
+    for k in d:
+        v = _num(d, k)
+        if v is not None:
+            return v
     return None
 
 
@@ -101,34 +108,38 @@ def finger_view(vehicle: str, finger: str, wrench: Message | None, status: Messa
     age = None if wrench is None else now - wrench.received
     if age is None or age > stale_after:
         alarms.add(STALE)
-    contact = bool(wrench.payload.get("contact")) if wrench is not None else False
-    baseline = str(status.payload.get("baseline", "")) if status is not None else ""
+    contact = wrench is not None and wrench.payload.get("contact") is True
+    baseline = status.payload.get("baseline", "") if status is not None else ""
+    if not isinstance(baseline, str):
+        baseline = ""
     return FingerView(vehicle, finger, _num(w, "fx"), _num(w, "fy"), _num(w, "fz"),
                       _num(w, "tz"), contact, tuple(sorted(alarms)), baseline, age)
 
 
 def build_view(messages: Iterable[Message], now: float, *, stale_after: float = 1.0,
                vehicle_stale_after: float = 3.0) -> list[VehicleView]:
-    """One :class:`VehicleView` per vehicle seen, sorted by name, fingers sorted."""
-    latest: dict[tuple[str, str | None, str], Message] = {}
+    """One :class:`VehicleView` per vehicle seen, sorted by name, fingers sorted; one
+    pass over the messages (the latest per key wins), then one per vehicle."""
+    by_vehicle: dict[str, dict[tuple[str | None, str], Message]] = {}
+    newest: dict[str, float] = {}
     for m in messages:
-        latest[(m.vehicle, m.finger, m.topic)] = m
-    vehicles = sorted({k[0] for k in latest})
+        by_vehicle.setdefault(m.vehicle, {})[(m.finger, m.topic)] = m
+        if m.received > newest.get(m.vehicle, float("-inf")):
+            newest[m.vehicle] = m.received
     out = []
-    for v in vehicles:
-        fingers = sorted({k[1] for k in latest if k[0] == v and k[1] is not None})
-        fviews = tuple(finger_view(v, f, latest.get((v, f, "wrench")),
-                                   latest.get((v, f, "status")), now, stale_after)
-                       for f in fingers)
-        depth = latest.get((v, None, "depth"))
-        health = latest.get((v, None, "health"))
+    for v in sorted(by_vehicle):
+        latest = by_vehicle[v]
+        fingers = sorted({f for f, _ in latest if f is not None})
+        fviews = tuple(finger_view(v, f, latest.get((f, "wrench")), latest.get((f, "status")),
+                                   now, stale_after) for f in fingers)
+        depth = latest.get((None, "depth"))
+        health = latest.get((None, "health"))
         dp = depth.payload if depth is not None else {}
         hp = health.payload if health is not None else {}
-        alarms = {str(a) for a in hp.get("alarms") or ()}
-        if dp.get("sensor_fault"):
+        alarms = set(_strings(hp.get("alarms")))
+        if dp.get("sensor_fault") is True:
             alarms.add("depth_sensor_fault")
-        newest = max((m.received for k, m in latest.items() if k[0] == v), default=None)
-        stale = newest is None or now - newest > vehicle_stale_after
+        stale = now - newest[v] > vehicle_stale_after
         if stale:
             alarms.add(STALE)
         pa = _num(dp, "pressure_pa")
@@ -138,7 +149,7 @@ def build_view(messages: Iterable[Message], now: float, *, stale_after: float = 
             v, _num(dp, "depth_m"), None if pa is None else pa / 1000.0,
             _num(dp, "temperature_c"), tuple(sorted(alarms)),
             first_number(hp.get("rates_hz"), "samples", "wrench", "frames"),
-            int(dropped) if isinstance(dropped, int) else None,
+            dropped if isinstance(dropped, int) and not isinstance(dropped, bool) else None,
             first_number(hp.get("latency_ms"), "p99", "p50", "mean"),
             model_label(hp.get("model")), _num(hp, "uptime_s"), stale, fviews))
     return out

@@ -18,6 +18,8 @@ function setText(root, name, text) {
   const el = field(root, name);
   if (el && el.textContent !== text) el.textContent = text;
 }
+function flagsOf(d) { return d && Array.isArray(d.flags) ? d.flags.filter((f) => typeof f === "string") : []; }
+function obj(x) { return x && typeof x === "object" && !Array.isArray(x) ? x : {}; }
 function fmt(x, digits) { return typeof x === "number" && isFinite(x) ? x.toFixed(digits) : "–"; }
 function nowS() { return performance.now() / 1000; }
 
@@ -62,8 +64,8 @@ function finger(v, name) {
 function onItem(item) {
   const v = vehicle(item.vehicle);
   v.lastRx = nowS();
-  const d = item.data;
-  if (item.finger === null || item.finger === undefined) {
+  const d = obj(item.data);
+  if (typeof item.finger !== "string") {
     if (item.topic === "depth") { v.depth = d; renderVehicle(v); }
     else if (item.topic === "health") { v.health = d; renderVehicle(v); }
     else if (item.topic === "log") onLog(v, d);
@@ -82,13 +84,13 @@ window.seaskinAlarmOnsets = [];
 const MAX_ONSETS = 200;
 
 function onWrench(f, d) {
-  const before = f.wrench ? new Set(f.wrench.flags || []) : null;
+  const before = f.wrench ? new Set(flagsOf(f.wrench)) : null;
   f.wrench = d;
   f.lastRx = nowS();
   // Plot against the sample's own time (evenly spaced even when published in bursts).
   const t = typeof d.t === "number" ? d.t : typeof d.t_pub === "number" ? d.t_pub : Date.now() / 1000;
   if (f.history.length && t < f.history[f.history.length - 1].t) f.history = [];  // clock reset
-  f.history.push({ t, raw: d.raw || {}, filt: d.filtered || {} });
+  f.history.push({ t, raw: obj(d.raw), filt: obj(d.filtered) });
   const cutoff = t - display.window_s;
   let drop = 0;
   while (drop < f.history.length && f.history[drop].t < cutoff) drop++;
@@ -97,7 +99,7 @@ function onWrench(f, d) {
   renderFinger(f);
   if (before) {
     const shownAt = Date.now() / 1000;
-    for (const flag of d.flags || []) {
+    for (const flag of flagsOf(d)) {
       if (flag === "contact" || before.has(flag)) continue;
       window.seaskinAlarmOnsets.push({ vehicle: f.vehicle, finger: f.name, alarm: flag,
                                        sample_t: d.t, t_pub: d.t_pub, served_at: servedAt,
@@ -113,7 +115,7 @@ function alarmsOf(f) {
   // The wrench's flags are the current ones; the 1 Hz status stands in before it.
   const set = new Set();
   const src = f.wrench || f.status;
-  for (const flag of (src && src.flags) || []) if (flag !== "contact") set.add(flag);
+  for (const flag of flagsOf(src)) if (flag !== "contact") set.add(flag);
   if (f.lastRx === null || nowS() - f.lastRx > display.stale_after_s) set.add("stale");
   return [...set].sort();
 }
@@ -170,16 +172,17 @@ function renderVehicle(v) {
   }
   if (h) {
     setText(el, "rates", kv(h.rates_hz, " Hz", 0));
-    const c = h.counters || {};
+    const c = obj(h.counters);
     setText(el, "dropped", `${c.dropped ?? "–"} dropped · ${c.bad_frames ?? 0} bad · ${c.duplicates ?? 0} dup`);
-    const lat = h.latency_ms || {};
+    const lat = obj(h.latency_ms);
     const quantiles = Object.fromEntries(["p50", "p99", "max"].filter((k) => k in lat).map((k) => [k, lat[k]]));
     setText(el, "latency", kv(Object.keys(quantiles).length ? quantiles : lat, " ms", 2));
-    const m = h.model || {};
-    setText(el, "model", [m.name, (m.sha256 || m.hash || "").slice(0, 12)].filter(Boolean).join(" ") || "–");
+    const m = obj(h.model);
+    const str = (x) => (typeof x === "string" ? x : "");
+    setText(el, "model", [str(m.name), (str(m.sha256) || str(m.hash)).slice(0, 12)].filter(Boolean).join(" ") || "–");
     setText(el, "uptime", uptime(h.uptime_s));
   }
-  const alarms = new Set((h && h.alarms) || []);
+  const alarms = new Set(h && Array.isArray(h.alarms) ? h.alarms.filter((a) => typeof a === "string") : []);
   if (d && d.sensor_fault) alarms.add("depth_sensor_fault");
   const stale = nowS() - v.lastRx > VEHICLE_STALE_S;
   if (stale) alarms.add("stale");
@@ -242,12 +245,14 @@ function colour(x) {
 }
 
 function onTaxels(f, d) {
-  const names = d.names || [], vals = d.taxel_v || [], sat = d.saturated || [];
-  const peak = Math.max(0, ...vals.map((x) => Math.abs(x)));
+  const arr = (x) => (Array.isArray(x) ? x : []);
+  const names = arr(d.names), vals = arr(d.taxel_v), sat = arr(d.saturated);
+  let peak = 0;
+  for (const x of vals) if (typeof x === "number" && isFinite(x)) peak = Math.max(peak, Math.abs(x));
   f.taxelScale = Math.max(0.001, peak, f.taxelScale * 0.98);
   names.forEach((name, i) => {
     const cell = f.heat.get(name);
-    if (!cell || typeof vals[i] !== "number") return;
+    if (!cell || typeof vals[i] !== "number" || !isFinite(vals[i])) return;
     cell.shape.style.fill = colour(vals[i] / f.taxelScale);
     cell.shape.classList.toggle("saturated", !!sat[i]);
     cell.g.dataset.value = vals[i].toFixed(5);
@@ -320,13 +325,33 @@ function drawDirty() {
   for (const v of vehicles.values()) for (const f of v.fingers.values()) {
     if (!f.dirty) continue;
     f.dirty = false;
-    drawPlot(f.el.querySelector('[data-plot="force"]'), f.history, ["fx", "fy", "fz"], 0.5, "N");
-    drawPlot(f.el.querySelector('[data-plot="torque"]'), f.history, ["tz"], 0.005, "N·m");
+    try {
+      drawPlot(f.el.querySelector('[data-plot="force"]'), f.history, ["fx", "fy", "fz"], 0.5, "N");
+      drawPlot(f.el.querySelector('[data-plot="torque"]'), f.history, ["tz"], 0.005, "N·m");
+    } catch (e) {
+      pageError(e);
+    }
   }
   requestAnimationFrame(drawDirty);
 }
 
 // ---- tare -----------------------------------------------------------------------------
+
+async function postJSON(url, body) {
+  const r = await fetch(url, {
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
+  });
+  return { status: r.status, answer: await r.json() };
+}
+
+// Beyond loopback a command needs the operator token: asked for once, sent in a POST
+// body (never in a URL), answered with a session cookie.
+async function login() {
+  const token = window.prompt("Operator token (printed by seaskin-host monitor at start):");
+  if (!token) return false;
+  const { status } = await postJSON("/api/login", { token });
+  return status === 200;
+}
 
 async function tare(f) {
   const out = field(f.el, "tare");
@@ -334,16 +359,15 @@ async function tare(f) {
   out.textContent = "sending…";
   let answer;
   try {
-    const r = await fetch("/api/command", {
-      method: "POST", headers: { "Content-Type": "application/json" },
-      body: JSON.stringify({ vehicle: f.vehicle, finger: f.name, command: "tare" }),
-    });
-    answer = await r.json();
+    const body = { vehicle: f.vehicle, finger: f.name, command: "tare" };
+    let r = await postJSON("/api/command", body);
+    if (r.status === 401 && await login()) r = await postJSON("/api/command", body);
+    answer = obj(r.answer);
   } catch (e) {
     answer = { result: "error", reason: String(e) };
   }
   out.className = `tare ${answer.result}`;
-  out.textContent = answer.reason ? `${answer.result}: ${answer.reason}` : answer.result;
+  out.textContent = answer.reason ? `${answer.result}: ${answer.reason}` : String(answer.result);
 }
 
 // ---- connection -----------------------------------------------------------------------
@@ -354,28 +378,77 @@ function showZenoh(state) {
   el.className = state === "connected" ? "zenoh" : "zenoh down";
 }
 
+// One bad message must never stop the page: each item is handled on its own, and what
+// throws is counted (shown in the header, and in window.seaskinPageErrors for tests).
+window.seaskinPageErrors = { count: 0, last: "" };
+function pageError(e) {
+  window.seaskinPageErrors.count += 1;
+  window.seaskinPageErrors.last = String(e).slice(0, 200);
+}
+
+function forget(expired) {
+  for (const { vehicle: vn, finger: fn } of Array.isArray(expired) ? expired : []) {
+    const v = vehicles.get(vn);
+    if (!v) continue;
+    if (fn === null || fn === undefined) {
+      v.el.remove();
+      vehicles.delete(vn);
+    } else {
+      const f = v.fingers.get(fn);
+      if (f) { f.el.remove(); v.fingers.delete(fn); }
+    }
+  }
+  document.getElementById("vehicles").dataset.count = String(vehicles.size);
+}
+
+function showCounters(c, m) {
+  c = obj(c); m = obj(m);
+  const parts = [`received ${c.received ?? 0}`, `bad ${c.bad_payloads ?? 0}`,
+                 `refused ${c.refused ?? 0}`, `events dropped ${c.events_dropped ?? 0}`];
+  if (c.vehicles_refused) parts.push(`vehicles refused ${c.vehicles_refused}`);
+  if (typeof m.clients === "number") parts.push(`pages ${m.clients}`);
+  if (typeof m.rss_mb === "number") parts.push(`${m.rss_mb.toFixed(0)} MB`);
+  if (window.seaskinPageErrors.count) parts.push(`page errors ${window.seaskinPageErrors.count}`);
+  document.getElementById("counters").textContent = parts.join(" · ");
+}
+
+function handleMessage(text) {
+  const conn = document.getElementById("conn");
+  let msg;
+  try {
+    msg = JSON.parse(text);
+  } catch (e) {
+    pageError(e);
+    return;
+  }
+  if (!msg || typeof msg !== "object") return;
+  if (typeof msg.zenoh === "string") showZenoh(msg.zenoh);
+  if (msg.type === "hello") {
+    if (msg.display && typeof msg.display === "object") display = msg.display;
+    if (!skin.taxels.length && msg.skin && Array.isArray(msg.skin.taxels)) skin = msg.skin;
+  } else if (msg.type === "batch") {
+    servedAt = msg.server_time;
+    for (const item of Array.isArray(msg.items) ? msg.items : []) {
+      try {
+        if (item && typeof item.vehicle === "string") onItem(item);
+      } catch (e) {
+        pageError(e);
+      }
+    }
+    try { forget(msg.expired); } catch (e) { pageError(e); }
+    showCounters(msg.counters, msg.monitor);
+  } else if (msg.type === "lagged") {
+    conn.textContent = `live (this page lagged: ${msg.batches} updates skipped)`;
+  }
+}
+
 let backoff = 500;
 let servedAt = null;  // the server's clock when it sent the batch being handled
 function connect() {
   const conn = document.getElementById("conn");
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
   ws.onopen = () => { backoff = 500; conn.textContent = "live"; conn.className = "conn up"; };
-  ws.onmessage = (ev) => {
-    const msg = JSON.parse(ev.data);
-    if (msg.zenoh !== undefined) showZenoh(msg.zenoh);
-    if (msg.type === "hello") {
-      display = msg.display;
-      if (!skin.taxels.length) skin = msg.skin;
-    } else if (msg.type === "batch") {
-      servedAt = msg.server_time;
-      for (const item of msg.items) onItem(item);
-      const c = msg.counters || {};
-      document.getElementById("counters").textContent =
-        `received ${c.received ?? 0} · bad ${c.bad_payloads ?? 0} · events dropped ${c.events_dropped ?? 0}`;
-    } else if (msg.type === "lagged") {
-      conn.textContent = `live (this page lagged: ${msg.batches} updates skipped)`;
-    }
-  };
+  ws.onmessage = (ev) => handleMessage(ev.data);
   ws.onclose = () => {
     conn.textContent = "disconnected, reconnecting"; conn.className = "conn down";
     setTimeout(connect, backoff);
@@ -388,9 +461,9 @@ function connect() {
 setInterval(() => {
   const severe = [];
   for (const v of vehicles.values()) {
-    renderVehicle(v);
+    try { renderVehicle(v); } catch (e) { pageError(e); }
     for (const f of v.fingers.values()) {
-      renderFinger(f);
+      try { renderFinger(f); } catch (e) { pageError(e); }
       const a = alarmsOf(f).filter((x) => SEVERE.has(x));
       if (a.length) severe.push(`${v.name}/${f.name} ${a.join(",")}`);
     }
