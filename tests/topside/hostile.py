@@ -139,7 +139,7 @@ def messages(draw: st.DrawFn) -> tuple[str, bytes]:
     elif tail == "array":
         data = b"[" + data + b"]"
     elif tail == "deep":  # nested past any recursion limit, inside the size limit
-        n = draw(st.integers(1, 6000))
+        n = draw(st.one_of(st.integers(240, 260), st.integers(1, 6000)))
         data = data[:-1] + b',"deep":' + b"[" * n + b"]" * n + b"}" if data.endswith(b"}") \
             else b"[" * n + b"]" * n
     elif tail == "huge":
@@ -176,6 +176,8 @@ def verdict(key: str, data: bytes, max_payload_bytes: int = Limits.max_payload_b
     if not NAME.is_valid(vehicle) or (finger is not None and not NAME.is_valid(finger)):
         return "refused"
     if len(data) > max_payload_bytes:
+        return "bad"
+    if data.count(b"[") + data.count(b"{") > 256:  # the hub's nesting bound
         return "bad"
     try:
         obj = json.loads(data.decode("utf-8"), parse_constant=_no_constants)

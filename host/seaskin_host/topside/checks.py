@@ -10,7 +10,8 @@ with the independent ``jsonschema`` validator (``tests/topside/test_checks.py``)
 
 :func:`strict_loads` is what JSON is: no ``NaN``/``Infinity`` (Python's parser takes
 them, a browser's does not), no number that overflows to infinity, no integer a double
-cannot hold exactly. What it returns can be written back with ``allow_nan=False``.
+cannot hold exactly, no more than :data:`MAX_BRACKETS` brackets (the payloads have a
+dozen). What it returns can be written back with ``allow_nan=False``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from seaskin_gateway.core.schema import PAYLOAD_SCHEMAS
 Check = Callable[[Any], str | None]  # None when valid, else what is wrong (path: reason)
 
 MAX_SAFE_INT = 2**53  # beyond it a double (the browser's number) is not exact
+MAX_BRACKETS = 256  # '[' and '{' in a message: bounds nesting below any recursion limit
 
 
 class StrictJSONError(ValueError):
@@ -56,9 +58,12 @@ _DECODER = json.JSONDecoder(parse_constant=_constant, parse_float=_float, parse_
 
 
 def strict_loads(data: bytes | bytearray | memoryview | str) -> Any:
-    """Parse strict JSON; raises ValueError (StrictJSONError, JSONDecodeError,
-    UnicodeDecodeError) or RecursionError (nested too deep)."""
+    """Parse strict JSON with at most :data:`MAX_BRACKETS` opening brackets (so the
+    verdict never depends on the caller's stack depth); raises ValueError
+    (StrictJSONError, JSONDecodeError, UnicodeDecodeError)."""
     text = data if isinstance(data, str) else bytes(data).decode("utf-8")
+    if text.count("[") + text.count("{") > MAX_BRACKETS:
+        raise StrictJSONError(f"more than {MAX_BRACKETS} brackets")
     return _DECODER.decode(text)
 
 

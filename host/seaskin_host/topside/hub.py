@@ -172,7 +172,7 @@ class Hub:
             return None
         try:
             payload = strict_loads(data)
-        except (ValueError, RecursionError) as exc:
+        except ValueError as exc:
             self._refuse("bad", topic, f"not strict JSON: {str(exc)[:80]}")
             return None
         if not isinstance(payload, dict):

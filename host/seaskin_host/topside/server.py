@@ -64,7 +64,7 @@ log = logging.getLogger(__name__)
 
 STATIC_DIR = Path(str(resources.files("seaskin_host.topside") / "static"))
 MIN_FLUSH_S = 0.005
-STATE_CACHE_S = 0.1  # /api/state is rebuilt at most this often, however many ask
+STATE_CACHE_S = 0.1  # /api/state's views are rebuilt at most this often
 MAX_BODY_BYTES = 4096  # a command or a login
 MAX_COMMANDS_IN_FLIGHT = 4  # each may wait 3 s for its gateway
 
@@ -281,7 +281,7 @@ class Dashboard:
             body = strict_loads(await req.read())
         except web.HTTPRequestEntityTooLarge:
             return _error(413, f"at most {MAX_BODY_BYTES} bytes")
-        except (ValueError, RecursionError) as exc:
+        except ValueError as exc:
             return _error(400, f"bad request: {str(exc)[:100]}")
         if not isinstance(body, dict):
             return _error(400, "bad request: not a JSON object")
@@ -296,21 +296,22 @@ class Dashboard:
                               "commands": sorted(self.policy.commands),
                               "login": self.policy.token is not None})
 
-    def _state_text(self) -> str:
+    def _vehicles_text(self) -> str:
         views = build_view(self.hub.snapshot(), self.hub.now(),
                            stale_after=self.options.stale_after_s)
-        return strict_dumps({"vehicles": [v.to_json() for v in views],
-                             "zenoh": self.link_state(),
-                             "counters": self.hub.counters().to_json(),
-                             "monitor": self.monitor_json()})
+        return strict_dumps([v.to_json() for v in views])
 
     async def _state(self, _req: web.Request) -> web.Response:
         async with self._state_lock:  # one build at a time, shared by whoever asks
-            at, text = self._state_cache
+            at, vehicles = self._state_cache
             if time.monotonic() - at > STATE_CACHE_S:
-                text = await self._off_loop(self._state_text)
-                self._state_cache = (time.monotonic(), text)
-        return web.Response(text=text, content_type="application/json")
+                vehicles = await self._off_loop(self._vehicles_text)
+                self._state_cache = (time.monotonic(), vehicles)
+        rest = strict_dumps({"zenoh": self.link_state(),
+                             "counters": self.hub.counters().to_json(),
+                             "monitor": self.monitor_json()})
+        return web.Response(text='{"vehicles":' + vehicles + "," + rest[1:],
+                            content_type="application/json")
 
     async def _login(self, req: web.Request) -> web.Response:
         if not self._same_origin(req):
