@@ -51,7 +51,7 @@ def request(url: str, method: str, path: str, headers: dict[str, str] | None = N
     finally:
         conn.close()
     try:  # strictly, as a browser: a NaN makes the answer unreadable
-        answer = strict_loads(data) if data else None
+        answer = strict_loads(data, max_brackets=None) if data else None
     except ValueError:
         answer = data
     return resp.status, answer, resp
@@ -66,11 +66,18 @@ def command(url: str, body: dict[str, Any] | bytes, **headers: str) -> tuple[int
     return status, answer
 
 
-def ws_handshake(url: str, headers: dict[str, str]) -> tuple[int, socket.socket]:
-    """A raw WebSocket upgrade with exactly these headers; (status, the open socket)."""
+def ws_handshake(url: str, headers: dict[str, str],
+                 rcvbuf: int | None = None) -> tuple[int, socket.socket]:
+    """A raw WebSocket upgrade with exactly these headers; (status, the open socket).
+    ``rcvbuf``: a small receive buffer, for a client that will never read."""
     host, port = host_port(url)
-    sock = socket.create_connection((host, port), timeout=10)
+    sock = socket.socket()
+    if rcvbuf is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+    sock.settimeout(10)
+    sock.connect((host, port))
     key = base64.b64encode(os.urandom(16)).decode()
+    headers = {"Host": f"{host}:{port}", **headers}
     lines = ["GET /ws HTTP/1.1", "Upgrade: websocket", "Connection: Upgrade",
              f"Sec-WebSocket-Key: {key}", "Sec-WebSocket-Version: 13",
              *(f"{k}: {v}" for k, v in headers.items())]
@@ -130,7 +137,7 @@ class StrictReader:
         with self._lock:
             self.messages += 1
             try:
-                msg = strict_loads(text)
+                msg = strict_loads(text, max_brackets=None)
             except ValueError as exc:
                 self.not_strict.append(f"{exc}: {text[:200]}")
                 return

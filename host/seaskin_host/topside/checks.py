@@ -57,13 +57,14 @@ def _int(text: str) -> int:
 _DECODER = json.JSONDecoder(parse_constant=_constant, parse_float=_float, parse_int=_int)
 
 
-def strict_loads(data: bytes | bytearray | memoryview | str) -> Any:
-    """Parse strict JSON with at most :data:`MAX_BRACKETS` opening brackets (so the
-    verdict never depends on the caller's stack depth); raises ValueError
+def strict_loads(data: bytes | bytearray | memoryview | str, *,
+                 max_brackets: int | None = MAX_BRACKETS) -> Any:
+    """Parse strict JSON with at most ``max_brackets`` opening brackets (so the verdict
+    never depends on the caller's stack depth; None: any); raises ValueError
     (StrictJSONError, JSONDecodeError, UnicodeDecodeError)."""
     text = data if isinstance(data, str) else bytes(data).decode("utf-8")
-    if text.count("[") + text.count("{") > MAX_BRACKETS:
-        raise StrictJSONError(f"more than {MAX_BRACKETS} brackets")
+    if max_brackets is not None and text.count("[") + text.count("{") > max_brackets:
+        raise StrictJSONError(f"more than {max_brackets} brackets")
     return _DECODER.decode(text)
 
 

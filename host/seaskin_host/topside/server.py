@@ -67,6 +67,7 @@ MIN_FLUSH_S = 0.005
 STATE_CACHE_S = 0.1  # /api/state's views are rebuilt at most this often
 MAX_BODY_BYTES = 4096  # a command or a login
 MAX_COMMANDS_IN_FLIGHT = 4  # each may wait 3 s for its gateway
+MAX_CLIENT_BUFFER = 65536  # bytes written to a page's socket and not yet taken
 
 Commander = Callable[[str, str | None, str], CommandResult]
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
@@ -106,6 +107,28 @@ def rss_mb() -> float | None:
     return round(pages * os.sysconf("SC_PAGE_SIZE") / 1e6, 1)
 
 
+def _malloc_trim() -> Callable[[], object] | None:
+    try:
+        import ctypes
+
+        trim = ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):
+        return None
+    return lambda: trim(0)
+
+
+_TRIM = _malloc_trim()
+TRIM_EVERY_S = 5.0
+
+
+def release_memory() -> None:
+    """Give freed heap back to the system (glibc ``malloc_trim``; elsewhere nothing).
+    Without it, memory freed after a flood stays counted in the RSS: the allocator
+    keeps it for reuse, fragmented between what is still live."""
+    if _TRIM is not None:
+        _TRIM()
+
+
 def batch_json(messages: list[Message], hub: Hub, zenoh: str,
                monitor: dict[str, Any] | None = None,
                expired: list[tuple[str, str | None]] | None = None) -> str:
@@ -128,19 +151,42 @@ def _error(status: int, reason: str) -> web.Response:
 
 
 class _Client:
-    def __init__(self, ws: web.WebSocketResponse, req: web.Request, size: int) -> None:
+    """One page: its queue of batches, and its socket's backlog watched against
+    ``timeout_s`` (a page whose socket stays full that long is cut: ``on_cut``)."""
+
+    def __init__(self, ws: web.WebSocketResponse, req: web.Request, size: int,
+                 timeout_s: float, on_cut: Callable[[], None]) -> None:
         self.ws = ws
         self.transport = req.transport
         self.queue: asyncio.Queue[str] = asyncio.Queue(size)
         self.lagged = 0
+        self.timeout_s = timeout_s
+        self.on_cut = on_cut
+        self._full_since: float | None = None
 
     def offer(self, text: str) -> None:
+        if self.transport is not None and \
+                self.transport.get_write_buffer_size() > MAX_CLIENT_BUFFER:
+            self.lagged += 1  # its socket is full: queueing more only holds memory
+            now = time.monotonic()
+            if self._full_since is None:
+                self._full_since = now
+            elif now - self._full_since > self.timeout_s:
+                self.cut()
+            return
+        self._full_since = None
         try:
             self.queue.put_nowait(text)
         except asyncio.QueueFull:
             self.lagged += 1
             self.queue.get_nowait()
             self.queue.put_nowait(text)
+
+    def cut(self) -> None:
+        if self.transport is not None and not self.transport.is_closing():
+            self.on_cut()
+            log.info("a page took nothing for %g s: cut", self.timeout_s)
+        self.abort()
 
     def abort(self) -> None:
         if self.transport is not None:
@@ -176,6 +222,8 @@ class Dashboard:
         self._state_cache: tuple[float, str] = (float("-inf"), "")
         self._state_lock = asyncio.Lock()
         self._broadcaster: asyncio.Task[None] | None = None
+        self._freed = False  # something large went (keys expired, a page left): trim
+        self._next_trim = 0.0
         @web.middleware
         async def check_host(request: web.Request, handler: Handler) -> web.StreamResponse:
             return await self._check_host(request, handler)
@@ -241,6 +289,10 @@ class Dashboard:
                 if batch is not None:
                     for c in self.clients:
                         c.offer(batch)
+                if self._freed and time.monotonic() >= self._next_trim:
+                    self._freed = False
+                    self._next_trim = time.monotonic() + TRIM_EVERY_S
+                    await self._off_loop(release_memory)
                 await asyncio.sleep(MIN_FLUSH_S)  # bounds the flush rate if flags flicker
         finally:
             self.hub.on_alarm = None
@@ -248,6 +300,8 @@ class Dashboard:
     def _next_batch(self) -> str | None:
         messages = self.hub.drain()
         expired = self.hub.take_expired()
+        if expired:
+            self._freed = True
         if not (messages or expired) or not self.clients:
             return None
         return batch_json(messages, self.hub, self.link_state(), self.monitor_json(), expired)
@@ -394,7 +448,8 @@ class Dashboard:
             return _error(503, f"at most {self.limits.max_clients} pages at once")
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
         await ws.prepare(req)
-        client = _Client(ws, req, self.limits.client_queue)
+        client = _Client(ws, req, self.limits.client_queue, self.limits.client_timeout_s,
+                         self._count_cut)
         self.clients.add(client)  # first, so that nothing drained from now on is missed
         sender: asyncio.Task[None] | None = None
         timeout = self.limits.client_timeout_s
@@ -412,15 +467,18 @@ class Dashboard:
         except ConnectionError:
             log.debug("a page went away")
         except TimeoutError:
-            self.counts["clients_dropped"] += 1
-            client.abort()
+            client.cut()
         finally:
             self.clients.discard(client)
+            self._freed = True
             if sender is not None:
                 sender.cancel()
                 with contextlib.suppress(asyncio.CancelledError, ConnectionError):
                     await sender
         return ws
+
+    def _count_cut(self) -> None:
+        self.counts["clients_dropped"] += 1
 
     def _snapshot_batch(self) -> str | None:
         snapshot = self.hub.snapshot()
@@ -439,9 +497,7 @@ class Dashboard:
                         strict_dumps({"type": "lagged", "batches": sent_lag})), timeout)
                 await asyncio.wait_for(client.ws.send_str(text), timeout)
         except TimeoutError:
-            self.counts["clients_dropped"] += 1
-            log.info("a page took nothing for %g s: dropped", timeout)
-            client.abort()
+            client.cut()
 
 
 async def serve(dashboard: Dashboard, host: str, port: int, stop: asyncio.Event,
