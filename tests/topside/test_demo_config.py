@@ -87,3 +87,59 @@ def test_a_taken_default_port_falls_back_to_a_free_one(capsys) -> None:
         assert port != taken and port > 0
         assert f"port {taken} is taken: dashboard on {port}" in capsys.readouterr().out
         assert choose_port(4321, taken, "dashboard") == 4321  # asked for: as asked
+
+
+def _time_wait_on(port: int) -> bool:
+    """Is a TCP socket of 127.0.0.1:port in TIME-WAIT (state 06 in /proc/net/tcp)?"""
+    with open("/proc/net/tcp", encoding="ascii") as f:
+        rows = [line.split() for line in f.readlines()[1:]]
+    return any(r[1] == f"0100007F:{port:04X}" and r[3] == "06" for r in rows)
+
+
+def test_a_port_left_in_time_wait_is_still_free_for_the_router() -> None:
+    """Back-to-back demos: the last run's connections to 7447 are in TIME-WAIT for a
+    minute; the next demo's router must still get the port."""
+    import socket
+    import subprocess
+
+    from seaskin_host.topside.demo import free_port
+    from support import script, stop_process, wait_port
+
+    with socket.socket() as server:
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        port = server.getsockname()[1]
+        client = socket.create_connection(("127.0.0.1", port))
+        conn, _ = server.accept()
+        conn.close()  # the server side closes first: its end waits in TIME-WAIT
+        client.recv(1)
+        client.close()
+    assert _time_wait_on(port)
+    assert free_port(port) == port
+    proc = subprocess.Popen([script("seaskin-gateway"), "router", "--listen",
+                             f"tcp/127.0.0.1:{port}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_port(port, proc)  # the router binds it, TIME-WAIT or not
+    finally:
+        stop_process(proc)
+
+
+def test_the_demo_says_what_its_plain_router_allows(tmp_path: Path) -> None:
+    import signal
+
+    from support import script
+
+    from .procs import Proc
+
+    with Proc([script("seaskin-host"), "demo", "--port", "0", "--router-port", "0",
+               "--workdir", str(tmp_path)]) as demo:
+        router = demo.wait_for(r"demo: zenoh router on (\S+)", 60).group(1)
+        line = demo.wait_for(r"demo: the router on .* without access control", 10).string
+        assert router in line
+        assert all(w in line for w in ("wrench", "overload", "fake vehicle"))
+        secured = demo.wait_for(r"demo: .*secured setup", 10).string
+        assert "mutual TLS" in secured and "docs/reliability.md" in secured
+        demo.popen.send_signal(signal.SIGINT)
+        assert demo.popen.wait(30) == 0

@@ -108,3 +108,52 @@ def test_only_the_latest_taxels_are_shown_and_each_is_validated() -> None:
     [m] = hub.drain()
     assert (m.topic, m.payload["seq"]) == ("taxels", 299)
     assert hub.snapshot() == [m] and hub.counters().received == 300
+
+
+def test_vehicles_and_fingers_beyond_the_caps_are_refused_and_counted() -> None:
+    hub = Hub(limits=Limits(max_vehicles=3, max_fingers=2))
+    for v in range(5):
+        for f in range(4):
+            hub.ingest(schema.key_wrench(f"v{v}", f"f{f}"), schema.dumps(schema.wrench_payload(
+                vehicle=f"v{v}", finger=f"f{f}", node=f, seq=1, t=0.0, t_pub=0.0,
+                raw=(0, 0, 0, 0), filtered=(0, 0, 0, 0), flags=(), contact=False)))
+    c = hub.counters()
+    assert (c.vehicles, c.keys, c.vehicles_refused, c.fingers_refused) == (3, 6, 8, 6)
+    assert sorted({(m.vehicle, m.finger) for m in hub.snapshot()}) == [
+        (f"v{v}", f"f{f}") for v in range(3) for f in range(2)]
+
+
+def test_silent_keys_and_vehicles_expire_and_free_their_place() -> None:
+    clock = Clock()
+    hub = Hub(limits=Limits(max_vehicles=1, expire_after_s=10.0), clock=clock)
+    hub.ingest(KEY, wrench(1, 1.0))
+    hub.ingest(schema.key_depth("rov"), schema.dumps(schema.depth_payload(
+        vehicle="rov", t=0.0, pressure_pa=1e5, depth_m=0.0, temperature_c=9.0,
+        sensor_fault=False)))
+    other = schema.key_wrench("rov2", "f0")
+    payload = wrench(1, 1.0).replace(b'"vehicle":"rov"', b'"vehicle":"rov2"')
+    assert hub.ingest(other, payload) is None  # the cap: one vehicle
+    clock.t += 6.0
+    hub.ingest(schema.key_depth("rov"), schema.dumps(schema.depth_payload(
+        vehicle="rov", t=6.0, pressure_pa=1e5, depth_m=0.0, temperature_c=9.0,
+        sensor_fault=False)))
+    clock.t += 6.0  # the wrench is 12 s old, the depth 6 s: the finger goes, not the vehicle
+    hub.drain()
+    assert hub.take_expired() == [("rov", "f0")]
+    assert [m.topic for m in hub.snapshot()] == ["depth"]
+    clock.t += 6.0
+    hub.drain()
+    assert hub.take_expired() == [("rov", None)] and hub.snapshot() == []
+    assert hub.ingest(other, payload) is not None  # its place is free
+    assert hub.counters().expired_keys == 2
+
+
+def test_a_log_flood_is_bounded_by_bytes_between_drains() -> None:
+    hub = Hub(limits=Limits(max_event_bytes=100_000))
+    line = schema.dumps({"v": 1, "timestamp": {"sec": 1, "nsec": 0}, "level": 4,
+                         "message": "x" * 8000, "name": "flood"})
+    for _ in range(100):
+        hub.ingest(schema.key_log("rov"), line)
+    out = hub.drain()
+    assert len(out) == 100_000 // len(line)
+    assert hub.counters().events_dropped == 100 - len(out)
