@@ -186,3 +186,93 @@ def test_commands_only_from_the_page_itself(monitor: str, gateways: Any) -> None
     assert len(g1.commands) == sent + 1
     status, answer = post_command(monitor, b"{", own)
     assert status == 400 and answer["result"] == "error"
+
+
+def test_the_page_survives_hostile_payloads(page: Any, gateways: Any, router: str,
+                                            monitor: str,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """What the issue found (a flags object froze a panel, a status with flags 5 made
+    /api/state answer 500, NaN broke every batch), published by an attacker's own Zenoh
+    session; then items the hub never lets through, and schema-valid payloads drawn by
+    hypothesis, handed to the page itself: one bad item never stops it."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+    from seaskin_gateway.core import schema
+    from seaskin_gateway.zenoh_conf import client_settings
+
+    from .hostile import value
+
+    g1, _, _ = gateways
+    attacker = client_settings([router]).open()
+    try:
+        for key, data in [
+            (schema.key_wrench("rov1", "index"), b'{"v":1,"flags":{}}'),
+            (schema.key_status("rov1", "index"), b'{"v":1,"flags":5}'),
+            (schema.key_health("rov1"), b'{"v":1,"vehicle":"rov1","uptime_s":NaN,'
+                                        b'"counters":{}}'),
+        ]:
+            attacker.put(key, data)
+    finally:
+        attacker.close()
+    g1.set("index", fz=4.25, contact=False, flags=set())
+    wait_field(page, "rov1", "index", "fz", "t === '4.25'")
+    with urllib.request.urlopen(monitor + "api/state", timeout=5) as r:
+        assert r.status == 200 and json.load(r)["counters"]["refused"] >= 2
+
+    bad_items = [
+        {"topic": "wrench", "vehicle": "rov1", "finger": "index", "data": {"v": 1, "flags": {}}},
+        {"topic": "wrench", "vehicle": "rov1", "finger": "index", "data": None},
+        {"topic": "wrench", "vehicle": "rov1", "finger": "index",
+         "data": {"filtered": "x", "raw": [1], "t": "late", "flags": [1, None]}},
+        {"topic": "taxels", "vehicle": "rov1", "finger": "index",
+         "data": {"names": 5, "taxel_v": {"a": 1}, "saturated": None}},
+        {"topic": "status", "vehicle": "rov1", "finger": "index", "data": {"flags": 5}},
+        {"topic": "health", "vehicle": "rov1", "finger": None,
+         "data": {"model": {"sha256": 5, "name": []}, "counters": [], "alarms": "x"}},
+        {"topic": "depth", "vehicle": "rov1", "finger": None, "data": {"depth_m": "deep"}},
+        {"topic": "log", "vehicle": "rov1", "finger": None, "data": {"level": "x"}},
+        {"topic": "wrench", "vehicle": 5, "finger": {}, "data": {}},
+        None, 7, "item",
+    ]
+    page.evaluate("b => handleMessage(JSON.stringify(b))",
+                  {"type": "batch", "items": bad_items, "counters": None})
+    page.evaluate("() => { handleMessage('not json'); handleMessage('null'); "
+                  "handleMessage(JSON.stringify({type: 'batch', items: 5})); }")
+    tried = len(bad_items) + 3
+
+    topics = st.sampled_from(sorted(schema.PAYLOAD_SCHEMAS))
+
+    @settings(deadline=None, database=None, max_examples=60,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                     HealthCheck.function_scoped_fixture])
+    @given(topics.flatmap(lambda t: st.tuples(st.just(t), value(schema.PAYLOAD_SCHEMAS[t]))))
+    def valid_but_odd(drawn: tuple[str, dict[str, Any]]) -> None:
+        nonlocal tried
+        topic, data = drawn
+        finger = "thumb" if topic in ("wrench", "taxels", "status") else None
+        page.evaluate("b => handleMessage(JSON.stringify(b))", {"type": "batch", "items": [
+            {"topic": topic, "vehicle": "rov1", "finger": finger, "data": data}]})
+        tried += 1
+
+    valid_but_odd()
+    # every panel still follows its gateway, and the tab title still names an alarm
+    g1.set("index", fz=5.5)
+    g1.set("thumb", fz=1.5, contact=False, flags=set())
+    g1.set("middle", fz=30.0, flags={"overload"})
+    wait_field(page, "rov1", "index", "fz", "t === '5.50'")
+    wait_field(page, "rov1", "thumb", "fz", "t === '1.50'")
+    page.wait_for_function("document.title.includes('rov1/middle overload')", timeout=3000)
+    g1.set("middle", fz=3.0, flags=set())
+    wait_field(page, "rov1", "middle", "alarms", "t === 'none'")
+    # a vehicle the server forgot goes from the page too
+    page.evaluate("b => handleMessage(JSON.stringify(b))", {"type": "batch", "items": [
+        {"topic": "depth", "vehicle": "ghost", "finger": None, "data": {"depth_m": 1.0}}]})
+    assert page.locator('section[data-vehicle="ghost"]').count() == 1
+    page.evaluate("b => handleMessage(JSON.stringify(b))", {"type": "batch", "items": [],
+                  "expired": [{"vehicle": "ghost", "finger": None}]})
+    assert page.locator('section[data-vehicle="ghost"]').count() == 0
+    errors = page.evaluate("window.seaskinPageErrors")
+    with capsys.disabled():
+        print(f"\n[fuzz] dashboard page: 3 hostile payloads through the router, {tried} bad "
+              f"or odd items handed to the page; handled errors {errors['count']} "
+              f"({errors['last'] or 'none'}); every panel kept updating")
