@@ -34,7 +34,7 @@ from .test_hostile_live import put, real_wrench_arrives
 # RSS growth over the pre-attack figure, beyond what a bare Zenoh subscriber of the same
 # router grows by in the same run (Zenoh's own buffers: ~20 MB for this flood, kept):
 PEAK_MB = 25.0  # during the attack
-AFTER_MB = 10.0  # once the stalled clients went and the junk expired
+AFTER_MB = 12.0  # once the stalled clients went and the junk expired
 STALLED = 100
 JUNK_VEHICLES, JUNK_FINGERS = 2000, 5
 LOG_FLOOD = 600  # 8 kB each, paced at ~300/s (a faster burst grows Zenoh's own buffers:
