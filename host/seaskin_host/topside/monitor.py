@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import signal
+import sys
 
 from seaskin_gateway.core.types import SkinGeometry
 from seaskin_gateway.zenoh_conf import ZenohSettings
@@ -32,6 +33,13 @@ def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: in
     return 0
 
 
+def say(text: str) -> None:
+    """One line on stdout in one write: never split by a log line from another thread
+    (stderr often goes to the same pipe)."""
+    sys.stdout.write(f"dashboard: {text}\n")
+    sys.stdout.flush()
+
+
 async def _serve(dashboard: Dashboard, host: str, port: int, duration: float,
                  zenoh: str, token_made: bool) -> None:
     stop = asyncio.Event()
@@ -45,13 +53,11 @@ async def _serve(dashboard: Dashboard, host: str, port: int, duration: float,
     def ready(url: str) -> None:
         log.info("zenoh: %s", zenoh)
         if not is_loopback(host):
-            print(f"dashboard: listening beyond loopback ({host}) over plain HTTP: whoever "
-                  "reaches it can watch; commands need the operator token", flush=True)
+            say(f"listening beyond loopback ({host}) over plain HTTP: whoever reaches it "
+                "can watch; commands need the operator token")
         if token_made:  # shown once, here; never in a URL or a log line
-            print(f"dashboard: operator token (enter it on the page to send commands): "
-                  f"{policy.token}", flush=True)
-        print(f"dashboard: commands enabled: {', '.join(sorted(policy.commands))}",
-              flush=True)
-        print(f"dashboard: {url}", flush=True)
+            say(f"operator token (enter it on the page to send commands): {policy.token}")
+        say(f"commands enabled: {', '.join(sorted(policy.commands))}")
+        say(url)
 
     await serve(dashboard, host, port, stop, ready)
