@@ -33,8 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after this many seconds (0: run until signalled)")
     access = parser.add_argument_group("who may watch and command")
     access.add_argument("--allow-host", action="append", default=[], metavar="NAME",
-                        help="another name (or address) the page may be reached by; "
-                             "loopback names and the --host address always are")
+                        help="another name (or address) the page may be reached by, "
+                             "or NAME:PORT for a tunnel's or proxy's own port; loopback "
+                             "names and the --host address always are")
     access.add_argument("--allow-command", action="append", default=[], metavar="NAME",
                         choices=[c for c in COMMANDS if c != "tare"],
                         help="let the page send this command too (only tare otherwise)")

@@ -3,7 +3,8 @@
 * **Hosts.** Every request must name, in its ``Host`` header, one of the dashboard's
   own names (the address it listens on, ``localhost`` and the loopback addresses, the
   machine's names when it listens on every interface, and ``--allow-host`` names) with
-  the port it serves on. A page from ``evil.example`` whose name was made to resolve to
+  the port it serves on, or an ``--allow-host NAME:PORT`` (an SSH tunnel's or a reverse
+  proxy's own port). A page from ``evil.example`` whose name was made to resolve to
   127.0.0.1 (DNS rebinding) sends ``Host: evil.example:8080``: refused.
 * **Origins.** The WebSocket and every ``POST`` must come from a page of one of those
   hosts (``Origin: http://<allowed host>:<port>``); no Origin, ``null`` or any other is
@@ -114,12 +115,18 @@ class AccessPolicy:
         return AccessPolicy(local_names(bind_host, extra_names),
                             DEFAULT_COMMANDS | frozenset(commands), token), made
 
+    def _allowed(self, name: str, asked: int, port: int) -> bool:
+        """``name`` at the port we serve on, or an ``--allow-host NAME:PORT`` entry (an
+        SSH tunnel's or a proxy's own port)."""
+        return (name in self.names and asked == port) or f"{name}:{asked}" in self.names \
+            or f"[{name}]:{asked}" in self.names
+
     def host_allowed(self, host: str | None, port: int) -> bool:
         parts = split_host(host or "")
         if parts is None:
             return False
         name, asked = parts
-        return name in self.names and (asked or 80) == port
+        return self._allowed(name, asked or 80, port)
 
     def origin_allowed(self, origin: str | None, port: int) -> bool:
         if not origin or origin == "null":
@@ -132,7 +139,7 @@ class AccessPolicy:
         if url.scheme not in ("http", "https") or url.hostname is None or url.path:
             return False
         default = 443 if url.scheme == "https" else 80
-        return url.hostname.lower() in self.names and (asked or default) == port
+        return self._allowed(url.hostname.lower(), asked or default, port)
 
     def token_ok(self, offered: str | None) -> bool:
         return self.token is None or (
