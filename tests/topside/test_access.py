@@ -204,3 +204,31 @@ def test_a_made_token_is_printed_once_at_start(router: str, gateway: FakeGateway
         assert status == 200, answer
         lines: list[Any] = proc.drain()
     assert sum(token in line for line in lines) == 1
+
+
+@pytest.mark.browser
+def test_the_page_asks_for_the_token_once_and_tares(router: str, gateway: FakeGateway,
+                                                     tmp_path: Path) -> None:
+    from .browser import dashboard, panel, wait_field
+
+    token = "page-login-token-0123456789"
+    (tmp_path / "token").write_text(token)
+    with start_monitor(router, "--require-token", "--token-file",
+                       str(tmp_path / "token")) as proc:
+        url = proc.wait_for(r"dashboard: (http://\S+)", 30).group(1)
+        with dashboard(url, len(FINGERS)) as page:
+            asked: list[str] = []
+
+            def on_dialog(dialog: Any) -> None:
+                asked.append(dialog.message)
+                dialog.accept(token)
+
+            page.on("dialog", on_dialog)
+            sent = len(gateway.commands)
+            page.click(f'{panel("rov1", "f3")} [data-action="tare"]')
+            wait_field(page, "rov1", "f3", "tare", "t === 'applied'")
+            page.click(f'{panel("rov1", "f2")} [data-action="tare"]')
+            wait_field(page, "rov1", "f2", "tare", "t === 'applied'")
+            assert len(asked) == 1 and "token" in asked[0]  # then the session cookie
+            assert token not in page.url
+        assert len(gateway.commands) == sent + 2
