@@ -78,9 +78,12 @@ def test_compiled_checks_against_jsonschema_speed(capsys: pytest.CaptureFixture[
     payload = json.loads(schema.dumps(schema.wrench_payload(
         vehicle="rov1", finger="f0", node=0, seq=3, t=1.5, t_pub=1.6, raw=(1, 2, 3, 0.01),
         filtered=(1, 2, 3, 0), flags=["contact"], contact=True)))
+    hub = Hub()
+    key, data = schema.key_wrench("rov1", "f0"), schema.dumps(payload)
     rates = {}
     for name, fn in (("compiled", lambda: CHECKS["wrench"](payload) is None),
-                     ("jsonschema", lambda: VALIDATORS["wrench"].is_valid(payload))):
+                     ("jsonschema", lambda: VALIDATORS["wrench"].is_valid(payload)),
+                     ("ingest", lambda: hub.ingest(key, data) is not None)):
         n = 3000
         t0 = time.perf_counter()
         for _ in range(n):
@@ -88,4 +91,5 @@ def test_compiled_checks_against_jsonschema_speed(capsys: pytest.CaptureFixture[
         rates[name] = n / (time.perf_counter() - t0)
     with capsys.disabled():
         print(f"\n[bench] wrench checks/s: compiled {rates['compiled']:.0f}, jsonschema "
-              f"{rates['jsonschema']:.0f} (x{rates['compiled'] / rates['jsonschema']:.1f})")
+              f"{rates['jsonschema']:.0f} (x{rates['compiled'] / rates['jsonschema']:.1f}); "
+              f"Hub.ingest (parse, check, keep) {rates['ingest']:.0f}/s")

@@ -224,6 +224,7 @@ class Dashboard:
         self._broadcaster: asyncio.Task[None] | None = None
         self._freed = False  # something large went (keys expired, a page left): trim
         self._next_trim = 0.0
+
         @web.middleware
         async def check_host(request: web.Request, handler: Handler) -> web.StreamResponse:
             return await self._check_host(request, handler)
