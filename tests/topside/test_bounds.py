@@ -138,7 +138,14 @@ def test_memory_stays_bounded_under_junk_and_stalled_clients_then_falls_back(
                 sock.close()
             stalled.clear()
             after_state = wait_state(url, lambda s: s["counters"]["vehicles"] == 1)
-            after, bare_after = rss_mb(pid), rss_mb(bare.popen.pid)
+            bare_after = rss_mb(bare.popen.pid)
+            deadline = time.monotonic() + 10  # freed heap goes back within a second or so
+            while True:
+                after = rss_mb(pid)
+                if after - before - (bare_after - bare_before) < AFTER_MB or \
+                        time.monotonic() > deadline:
+                    break
+                time.sleep(0.2)  # sampling memory: no event to await
             assert real_wrench_arrives(reader, gateway, 2.0)
             assert reader.not_strict == [] and reader.invalid == []
         accepted = statuses.count(101)

@@ -118,7 +118,7 @@ def _malloc_trim() -> Callable[[], object] | None:
 
 
 _TRIM = _malloc_trim()
-TRIM_EVERY_S = 5.0
+TRIM_EVERY_S = 1.0
 
 
 def release_memory() -> None:
