@@ -15,18 +15,22 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.config_files import load_skin
+from seaskin_gateway.core.errors import FrameError, SeaskinError
 from seaskin_gateway.core.icd import Icd, load_icd
 from seaskin_gateway.core.types import SkinError
 
 from .faults import FaultSet
 from .mcu.frames import FrameBlock
-from .mcu.framing import depth_frames, status_frames, taxel_frames
+from .mcu.framing import FRAME_TIME_S, depth_frames, ident_frames, status_frames, taxel_frames
 from .physics import SkinModel, fabricate
 from .scenarios import Conditions, Scenario
 
 FloatArray = npt.NDArray[np.float64]
 
 STATUS_PERIOD_S = 1.0
+#: SKIN_ID: each node's serial at boot (scenario time 0, before its first sample
+#: completes) and then at this period; node n's burst starts n·(chunks) frame times later.
+IDENT_PERIOD_S = 1.0
 DEPTH_PERIOD_S = 0.05
 #: Reference F/T sensor noise (1 σ), about one count of an ATI Nano17 (§4.5.2):
 #: 1/320 N in force, 1/64 N·mm in torque.
@@ -70,6 +74,11 @@ class Simulation:
             self.faults.icd = self.icd
         self.aux = aux
         self.serials = [node_serial(serial, n) for n in range(scenario.nodes)]
+        for n, s in enumerate(self.serials):
+            try:
+                self.icd.encode_serial(n, s)  # the MCU sends it in SKIN_ID: it must fit
+            except FrameError as exc:
+                raise SeaskinError(f"--serial {serial!r}: {exc}") from None
         self.params = [fabricate(self.geometry, s, variability) for s in self.serials]
         self.skins = [SkinModel(p, self.rate_hz, seed * 1000 + n,
                                 self.icd.volts_per_count, self.icd.full_scale_counts)
@@ -82,6 +91,8 @@ class Simulation:
         self._t_base = 0.0  # sample k since the last rate change is at t_base + k/rate
         self._k = 0
         self._status_k = [0] * scenario.nodes  # status k of node n at 0.5 + 0.01 n + k s
+        self._ident_k = [0] * scenario.nodes  # SKIN_ID burst k of node n at k s + n slots
+        self._ident_slot_s = self.icd.serial_chunks * FRAME_TIME_S
         self._depth_k = 0  # DEPTH k at k·50 ms
         self._depth_seq = 0
         self.streaming = [True] * scenario.nodes
@@ -146,10 +157,13 @@ class Simulation:
         return Chunk(frames, t, reference, cond)
 
     def status_now(self, node: int, t_rel: float) -> FrameBlock:
-        """A SKIN_STATUS frame for ``node`` at scenario time t_rel (REQUEST_STATUS)."""
-        return status_frames(self.icd, node, [self.t0 + t_rel], [int(t_rel * 1000)],
-                             [round(self.rate_hz)],
-                             [self.faults.status_bits(t_rel, node)])
+        """The answer to REQUEST_STATUS for ``node`` at scenario time t_rel: a SKIN_STATUS
+        frame, then the node's SKIN_ID frames."""
+        return FrameBlock.concat([
+            status_frames(self.icd, node, [self.t0 + t_rel], [int(t_rel * 1000)],
+                          [round(self.rate_hz)], [self.faults.status_bits(t_rel, node)]),
+            ident_frames(self.icd, node, [self.t0 + t_rel + FRAME_TIME_S],
+                         self.serials[node])])
 
     def _aux_frames(self, t_a: float, t_b: float, cond: Conditions) -> FrameBlock:
         blocks = []
@@ -163,6 +177,14 @@ class Simulation:
                 blocks.append(status_frames(self.icd, node, [self.t0 + x for x in times],
                                             [int(x * 1000) for x in times],
                                             [round(self.rate_hz)] * len(times), errs))
+            times = []
+            while (due := self._ident_k[node] * IDENT_PERIOD_S
+                   + node * self._ident_slot_s) < t_b:
+                times.append(due)
+                self._ident_k[node] += 1
+            if times:
+                blocks.append(ident_frames(self.icd, node, [self.t0 + x for x in times],
+                                           self.serials[node]))
         times = []
         while (due := self._depth_k * DEPTH_PERIOD_S) < t_b - 1e-9:
             times.append(due)

@@ -243,6 +243,7 @@ class FaultSet:
         if f.node is not None and icd is not None:
             node_ids = [fid for fid, (n, _) in icd.taxel.items() if n == f.node]
             node_ids += [fid for fid, n in icd.status.items() if n == f.node]
+            node_ids += [fid for fid, n in icd.ident.items() if n == f.node]
             mask &= np.isin(block.ids, np.asarray(node_ids, np.int64))
         return mask
 

@@ -10,6 +10,7 @@
     log.samples.t           # float64 [N] bus time of each sample's earliest frame
     log.depth.t, .pressure_pa, .temperature_c, .sensor_fault   # every DEPTH frame
     log.status              # list[SkinStatus], every SKIN_STATUS frame
+    log.serials             # {node: serial}: each node's last skin serial (SKIN_ID frames)
     log.counters            # AssemblyCounters: frames, samples, dropped, …
     log.samples.for_node(0) # the SampleArrays of one node
 
@@ -131,6 +132,7 @@ class LogSamples:
     counters: AssemblyCounters
     source: str = ""
     log: LogCounts = field(default_factory=LogCounts)
+    serials: dict[int, str] = field(default_factory=dict)  # node -> its skin's last serial
 
 
 class CanLog:
@@ -281,4 +283,5 @@ def read_samples(path: str | Path, icd: Icd | None = None, *, window: int = 4,
     asm.flush()
     parts.append(asm.take_arrays())
     return LogSamples(concat_samples(parts), DepthArrays.from_readings(asm.take_depth()),
-                      asm.take_status(), asm.counters(), str(path), can_log.counts)
+                      asm.take_status(), asm.counters(), str(path), can_log.counts,
+                      asm.serials)

@@ -8,8 +8,9 @@ import sys
 import cantools
 import pytest
 from seaskin_gateway.core.errors import FrameError, IcdError
-from seaskin_gateway.core.icd import default_dbc_path, load_icd
-from seaskin_gateway.core.types import Command, SkinError
+from seaskin_gateway.core.icd import crc8, default_dbc_path, load_icd
+from seaskin_gateway.core.skinid import SerialCollector
+from seaskin_gateway.core.types import Command, SkinError, SkinIdChunk
 
 ICD = load_icd()
 DB = cantools.database.load_file(str(default_dbc_path()))
@@ -21,6 +22,8 @@ def test_frame_ids_follow_the_interface_document() -> None:
         for k in range(4):
             assert ICD.taxel_id[(n, k)] == 0x100 + 16 * n + k
         assert ICD.status_id[n] == 0x180 + n
+        assert ICD.ident_id[n] == 0x190 + n
+        assert ICD.messages[ICD.ident_id[n]].length == 8
         assert ICD.cmd_id[n] == 0x080 + n
         assert ICD.messages[ICD.cmd_id[n]].length == 3
     assert ICD.depth_id == 0x300
@@ -114,6 +117,7 @@ def test_bad_frames_are_refused() -> None:
         ICD.decode_cmd(0x080, bytes([9, 0, 0]))
     assert ICD.kind(0x7FF) is None
     assert ICD.kind(0x123) == "taxel" and ICD.kind(0x300) == "depth"
+    assert ICD.kind(0x193) == "ident"
 
 
 def test_a_broken_dbc_is_a_clear_error(tmp_path) -> None:
@@ -128,5 +132,87 @@ def test_a_broken_dbc_is_a_clear_error(tmp_path) -> None:
 def test_cantools_dump_prints_all_four_frame_kinds() -> None:
     out = subprocess.run([sys.executable, "-m", "cantools", "dump", str(default_dbc_path())],
                          capture_output=True, text=True, check=True).stdout
-    for name in ("TAXEL_0_0", "TAXEL_7_3", "SKIN_STATUS_0", "DEPTH", "SKIN_CMD_7"):
+    for name in ("TAXEL_0_0", "TAXEL_7_3", "SKIN_STATUS_0", "SKIN_ID_7", "DEPTH", "SKIN_CMD_7"):
         assert f"Name:           {name}" in out
+
+
+# -- SKIN_ID: the skin's serial in multiplexed chunks ------------------------------------
+SERIALS = ["SK-0001", "SK-0001.1", "SK-0001.2", "", "X", "ABCDEF", "ABCDEFG",
+           "~" * 24, "SK 0001/rev B (2026)"]
+
+
+def test_ident_layout_is_decided_from_the_dbc() -> None:
+    msg = DB.get_message_by_name("SKIN_ID_0")
+    assert msg.is_multiplexed() and msg.cycle_time == 1000
+    texts = [s for s in msg.signals if s.name.startswith("text_")]
+    assert ICD.serial_chunks == len(texts) == 4
+    assert ICD.serial_chunk_chars == texts[0].length // 8 == 6
+    assert ICD.serial_max_len == 24
+
+
+def test_crc8_is_crc8_smbus() -> None:
+    assert crc8(b"123456789") == 0xF4  # the catalogue's check value
+    assert crc8(b"") == 0
+
+
+@pytest.mark.parametrize("serial", SERIALS)
+@pytest.mark.parametrize("node", [0, 7])
+def test_serial_round_trip_through_cantools(serial: str, node: int) -> None:
+    frames = ICD.encode_serial(node, serial)
+    assert len(frames) == max(1, -(-len(serial) // 6))
+    collector = SerialCollector(ICD.serial_chunk_chars)
+    text = b""
+    for k, (fid, data) in enumerate(frames):
+        assert fid == 0x190 + node and len(data) == 8
+        c = ICD.decode_ident(fid, data)
+        assert (c.node, c.chunk, c.length, c.crc) == (node, k, len(serial),
+                                                      crc8(serial.encode()))
+        raw = DB.decode_message(fid, data, scaling=False)  # cantools reads the same
+        assert (raw["chunk"], raw["length"], raw["crc8"]) == (k, len(serial), c.crc)
+        assert raw[f"text_{k}"].to_bytes(6, "little") == c.text
+        assert set(raw) == {"chunk", "length", "crc8", f"text_{k}"}  # multiplexed
+        text += c.text
+        got = collector.push(c)
+        assert (got is None) == (k < len(frames) - 1)
+    assert text.rstrip(b"\0").decode() == serial
+    assert got is not None and (got.node, got.serial) == (node, serial)
+
+
+def test_cantools_encoded_chunks_decode_with_our_codec() -> None:
+    msg = DB.get_message_by_name("SKIN_ID_3")
+    serial = b"SK-0001.2"
+    collector = SerialCollector(ICD.serial_chunk_chars)
+    out = None
+    for k in (1, 0):  # chunks in any order
+        data = msg.encode({"chunk": k, "length": len(serial), "crc8": crc8(serial),
+                           f"text_{k}": int.from_bytes(serial[6 * k:6 * k + 6], "little")},
+                          scaling=False)
+        out = collector.push(ICD.decode_ident(msg.frame_id, data)) or out
+    assert out is not None and (out.node, out.serial) == (3, "SK-0001.2")
+
+
+def test_serials_too_long_or_not_ascii_are_refused() -> None:
+    with pytest.raises(FrameError, match="up to 24 printable ASCII"):
+        ICD.encode_serial(0, "S" * 25)
+    with pytest.raises(FrameError, match="printable ASCII"):
+        ICD.encode_serial(0, "SK-ÄÖ")
+    with pytest.raises(FrameError, match="printable ASCII"):
+        ICD.encode_serial(0, "SK\n1")
+
+
+def test_chunks_of_two_serials_never_mix() -> None:
+    collector = SerialCollector(ICD.serial_chunk_chars)
+    a = [ICD.decode_ident(f, d) for f, d in ICD.encode_serial(1, "SK-0001.1")]
+    b = [ICD.decode_ident(f, d) for f, d in ICD.encode_serial(1, "SK-0009.1")]
+    # same length, different CRC: a's first chunk then b's second gives nothing
+    assert collector.push(a[0]) is None and collector.push(b[1]) is None
+    assert collector.push(b[0]) is not None and collector.serials[1] == "SK-0009.1"
+    # the same serial again is not news; a changed one is
+    assert collector.push(b[0]) is None and collector.push(b[1]) is None
+    assert collector.push(a[0]) is None
+    got = collector.push(a[1])
+    assert got is not None and got.serial == "SK-0001.1"
+    # a chunk set whose text does not match its CRC is discarded and counted
+    bad = SkinIdChunk(1, 0, 3, crc8(b"abc"), b"abd\0\0\0")
+    assert collector.push(bad) is None and collector.errors == 1
+    assert collector.serials[1] == "SK-0001.1"

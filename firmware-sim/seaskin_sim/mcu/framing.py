@@ -1,4 +1,4 @@
-"""Samples → TAXEL frames, and the MCU's SKIN_STATUS and DEPTH frames, per the DBC.
+"""Samples → TAXEL frames, and the MCU's SKIN_STATUS, SKIN_ID and DEPTH frames, per the DBC.
 
 Layouts come from :func:`seaskin_gateway.core.icd.load_icd` (the DBC is the single
 source of truth): the vectorised encoder reads each signal's start bit, length and
@@ -80,6 +80,14 @@ def status_frames(icd: Icd, node: int, t: Sequence[float], uptime_ms: Sequence[i
         fid, payload = icd.encode_status(node, int(up), int(rate), FIRMWARE_VERSION, err)
         rows.append((float(ti), fid, payload))
     return FrameBlock.of(rows)
+
+
+def ident_frames(icd: Icd, node: int, t: Sequence[float], serial: str) -> FrameBlock:
+    """The SKIN_ID_node frames of ``serial`` at each time of ``t``: one burst of every
+    chunk, back to back one frame time apart."""
+    chunks = icd.encode_serial(node, serial)
+    return FrameBlock.of([(float(ti) + k * FRAME_TIME_S, fid, payload)
+                          for ti in t for k, (fid, payload) in enumerate(chunks)])
 
 
 def depth_frames(icd: Icd, t: Sequence[float], seq: Sequence[int],

@@ -28,6 +28,9 @@ Rules:
   ignored).
 * seq is 8 bits and wraps 255 → 0: distances are taken modulo 256 (a frame up to 127
   samples ahead is newer, otherwise older).
+* SKIN_ID frames are reassembled per node into the skin's serial
+  (:class:`~.skinid.SerialCollector`); :meth:`Assembler.take_serials` hands out each node's
+  serial when it is first complete and whenever it changes.
 * Frames with an id the ICD does not know count as ``unknown_ids``; frames whose DLC is
   wrong for their id (and error/remote/29-bit frames) as ``bad_frames``.
 * A node's SKIN_STATUS gives its boot time (bus time − ``uptime_ms``, plus 5 ms): its
@@ -55,7 +58,15 @@ from .framebatch import (
     TaxelColumns,
 )
 from .icd import Icd, load_icd
-from .types import CHANNELS_PER_NODE, DepthReading, Sample, SkinStatus
+from .skinid import SerialCollector
+from .types import (
+    CHANNELS_PER_NODE,
+    DepthReading,
+    Sample,
+    SkinIdChunk,
+    SkinSerial,
+    SkinStatus,
+)
 
 _RAW_UNUSABLE = RAW_ERROR | RAW_REMOTE
 
@@ -79,6 +90,8 @@ class AssemblyCounters:
     depth: int = 0  # DEPTH frames
     status: int = 0  # SKIN_STATUS frames
     commands: int = 0  # SKIN_CMD frames seen on the bus
+    ident: int = 0  # SKIN_ID frames
+    serial_errors: int = 0  # SKIN_ID chunk sets that failed their CRC (discarded)
 
     def as_dict(self) -> dict[str, int]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -171,13 +184,14 @@ class _Count:
     depth: int = 0
     status: int = 0
     commands: int = 0
+    ident: int = 0
 
 
 class Assembler:
     """Streaming assembly of TAXEL frames into samples (rules in the module docstring).
 
-    Besides TAXEL frames, :meth:`push` decodes DEPTH and SKIN_STATUS frames, which
-    :meth:`take_depth` / :meth:`take_status` hand out.
+    Besides TAXEL frames, :meth:`push` decodes DEPTH, SKIN_STATUS and SKIN_ID frames,
+    which :meth:`take_depth` / :meth:`take_status` / :meth:`take_serials` hand out.
     """
 
     def __init__(self, icd: Icd | None = None, *, window: int = 4, gap_s: float = 0.1) -> None:
@@ -195,12 +209,15 @@ class Assembler:
         self._key = 0
         self._depth: list[DepthReading] = []
         self._status: list[SkinStatus] = []
+        self._ids = SerialCollector(self.icd.serial_chunk_chars)
+        self._serials: list[SkinSerial] = []
 
     # -- counters ---------------------------------------------------------------------
     def counters(self) -> AssemblyCounters:
         c = self._c
         return AssemblyCounters(c.frames, c.samples, c.dropped, c.duplicates, c.late,
-                                c.unknown_ids, c.bad_frames, c.depth, c.status, c.commands)
+                                c.unknown_ids, c.bad_frames, c.depth, c.status, c.commands,
+                                c.ident, self._ids.errors)
 
     def pending(self) -> int:
         """Samples started but not yet complete."""
@@ -240,6 +257,8 @@ class Assembler:
                 self._c.depth += 1
             elif kind == "status":
                 self._on_status(icd.decode_status(frame_id, data, timestamp))
+            elif kind == "ident":
+                self._on_ident(icd.decode_ident(frame_id, data, timestamp))
             else:
                 icd.messages[frame_id].unpack(data)  # DLC check
                 self._c.commands += 1
@@ -250,6 +269,12 @@ class Assembler:
         self._status.append(st)
         self._c.status += 1
         self._since_boot(st.node, st.timestamp - st.uptime_ms / 1000.0 + _BOOT_SLACK_S)
+
+    def _on_ident(self, chunk: SkinIdChunk) -> None:
+        self._c.ident += 1
+        serial = self._ids.push(chunk)
+        if serial is not None:
+            self._serials.append(serial)
 
     def _since_boot(self, node: int, boot_t: float) -> None:
         """A SKIN_STATUS says when its node booted (bus time − uptime). Samples the node
@@ -300,7 +325,7 @@ class Assembler:
         c.bad_frames += int(kinds.bad.sum())
         c.commands += int(kinds.cmd.sum())
         icd = self.icd
-        other = np.flatnonzero(kinds.status | kinds.depth)
+        other = np.flatnonzero(kinds.status | kinds.depth | kinds.ident)
         cols = decoder.taxels(batch, kinds.taxel)
         if other.size == 0:
             self.push_taxels(cols)
@@ -318,6 +343,11 @@ class Assembler:
             if fid == icd.depth_id:
                 self._depth.append(icd.decode_depth(fid, data, ts))
                 c.depth += 1
+            elif fid in icd.ident:
+                try:
+                    self._on_ident(icd.decode_ident(fid, data, ts))
+                except FrameError:
+                    c.bad_frames += 1
             else:
                 self._on_status(icd.decode_status(fid, data, ts))
         self._taxel_range(cols, start, len(cols))
@@ -517,6 +547,16 @@ class Assembler:
     def take_status(self) -> list[SkinStatus]:
         out, self._status = self._status, []
         return out
+
+    def take_serials(self) -> list[SkinSerial]:
+        """Skin serials completed since the last call: a node's first, or a changed one."""
+        out, self._serials = self._serials, []
+        return out
+
+    @property
+    def serials(self) -> dict[int, str]:
+        """Each node's last complete skin serial."""
+        return dict(self._ids.serials)
 
 
 def _rows_to_arrays(rows: list[tuple[int, int, int, float, list[int], list[bool]]],

@@ -112,6 +112,7 @@ class FrameKinds:
 
     taxel: BoolArray
     status: BoolArray
+    ident: BoolArray
     depth: BoolArray
     cmd: BoolArray
     unknown: BoolArray  # valid frame, id not in the ICD
@@ -130,7 +131,7 @@ class BatchDecoder:
 
     def __init__(self, icd: Icd) -> None:
         self.icd = icd
-        # 0 unknown, 1 taxel, 2 status, 3 depth, 4 cmd
+        # 0 unknown, 1 taxel, 2 status, 3 depth, 4 cmd, 5 ident (SKIN_ID)
         self.kind = np.zeros(ID_SPACE, dtype=np.int8)
         self.dlc = np.full(ID_SPACE, -1, dtype=np.int64)
         for fid, layout in icd.messages.items():
@@ -143,6 +144,8 @@ class BatchDecoder:
             self.kind[icd.depth_id] = 3
         for fid in icd.cmd:
             self.kind[fid] = 4
+        for fid in icd.ident:
+            self.kind[fid] = 5
         # Per taxel id: (node, part, seq, a, b, sat_a, sat_b) fields from the DBC.
         self._fields: dict[int, tuple[int, int, Field, Field, Field, Field, Field]] = {}
         for fid, (node, part) in icd.taxel.items():
@@ -159,8 +162,9 @@ class BatchDecoder:
         bad_dlc = known & (self.dlc[ids] != batch.dlc)
         bad = ~batch.valid | bad_dlc
         ok = ~bad
-        return FrameKinds(taxel=ok & (k == 1), status=ok & (k == 2), depth=ok & (k == 3),
-                          cmd=ok & (k == 4), unknown=batch.valid & ~known, bad=bad)
+        return FrameKinds(taxel=ok & (k == 1), status=ok & (k == 2), ident=ok & (k == 5),
+                          depth=ok & (k == 3), cmd=ok & (k == 4), unknown=batch.valid & ~known,
+                          bad=bad)
 
     def taxels(self, batch: FrameBatch, mask: BoolArray | None = None) -> TaxelColumns:
         """Decode the TAXEL frames (``mask``: which frames; default all well-formed ones)."""

@@ -7,8 +7,13 @@ Python arithmetic with no cantools call in the hot path. The simulator encodes w
 the same object, and the tests check it against ``cantools`` itself.
 
 Frame kinds are recognised by message name in the DBC (``TAXEL_<n>_<k>``,
-``SKIN_STATUS_<n>``, ``DEPTH``, ``SKIN_CMD_<n>``): move an ID in the DBC and every
-component follows.
+``SKIN_STATUS_<n>``, ``SKIN_ID_<n>``, ``DEPTH``, ``SKIN_CMD_<n>``): move an ID in the DBC
+and every component follows.
+
+``SKIN_ID_<n>`` carries the skin's serial in chunks: a multiplexer ``chunk``, the whole
+serial's ``length`` and ``crc8`` (:func:`crc8`), and one ``text_<k>`` signal per chunk
+value (byte-aligned ASCII, first character in the lowest byte). How many chunks, how many
+characters each and so the longest serial are read from the DBC at load time.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from .types import (
     DepthReading,
     SkinCommand,
     SkinError,
+    SkinIdChunk,
     SkinStatus,
     TaxelFrame,
 )
@@ -36,6 +42,18 @@ DEFAULT_DBC = "seaskin.dbc"
 _TAXEL_RE = re.compile(r"^TAXEL_(\d+)_(\d+)$")
 _STATUS_RE = re.compile(r"^SKIN_STATUS_(\d+)$")
 _CMD_RE = re.compile(r"^SKIN_CMD_(\d+)$")
+_ID_RE = re.compile(r"^SKIN_ID_(\d+)$")
+_TEXT_RE = re.compile(r"^text_(\d+)$")
+
+
+def crc8(data: bytes) -> int:
+    """CRC-8/SMBUS (polynomial 0x07, initial 0, no reflection, no final xor)."""
+    crc = 0
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x07) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +115,8 @@ class Icd:
         self.status_id: dict[int, int] = {}
         self.cmd: dict[int, int] = {}
         self.cmd_id: dict[int, int] = {}
+        self.ident: dict[int, int] = {}  # SKIN_ID frame id -> node
+        self.ident_id: dict[int, int] = {}
         self.depth_id: int | None = None
         self.bitrate = 1_000_000
         for msg in db.messages:  # type: ignore[attr-defined]
@@ -120,12 +140,18 @@ class Icd:
             elif m := _CMD_RE.match(msg.name):
                 self.cmd[msg.frame_id] = int(m[1])
                 self.cmd_id[int(m[1])] = msg.frame_id
+            elif m := _ID_RE.match(msg.name):
+                self.ident[msg.frame_id] = int(m[1])
+                self.ident_id[int(m[1])] = msg.frame_id
             elif msg.name == "DEPTH":
                 self.depth_id = msg.frame_id
         attrs = getattr(db, "dbc", None)
         if attrs is not None and "Baudrate" in attrs.attributes:
             self.bitrate = int(attrs.attributes["Baudrate"].value)
         self._check()
+        #: SKIN_ID layout, from the DBC: characters per chunk, chunks, longest serial.
+        self.serial_chunk_chars, self.serial_chunks = self._ident_layout()
+        self.serial_max_len = self.serial_chunk_chars * self.serial_chunks
         first = self.messages[self.taxel_id[(0, 0)]]
         ch = first.fields["ch0"]
         self.volts_per_count = ch.scale
@@ -173,17 +199,51 @@ class Icd:
         if self.depth_id is None:
             raise IcdError(f"{self.source}: no DEPTH message")
 
+    def _ident_layout(self) -> tuple[int, int]:
+        """(characters per chunk, chunks) of the SKIN_ID frames; (0, 0) if there are none."""
+        layouts = set()
+        for fid in self.ident:
+            msg = self.messages[fid]
+            f = msg.fields
+            for need in ("chunk", "length", "crc8"):
+                if need not in f:
+                    raise IcdError(f"{self.source}: {msg.name} lacks {need!r}")
+            texts = sorted((int(m[1]), fld) for name, fld in f.items()
+                           if (m := _TEXT_RE.match(name)))
+            if not texts or [k for k, _ in texts] != list(range(len(texts))):
+                raise IcdError(f"{self.source}: {msg.name} needs text_0..text_<k-1>, one per "
+                               "chunk value")
+            widths = {(fld.start, fld.length) for _, fld in texts}
+            start, bits = next(iter(widths))
+            if len(widths) != 1 or start % 8 or bits % 8 or any(fld.signed for _, fld in texts):
+                raise IcdError(f"{self.source}: {msg.name}: every text_k must be the same "
+                               "unsigned, byte-aligned field")
+            if len(texts) > f["chunk"].mask + 1:
+                raise IcdError(f"{self.source}: {msg.name}: {len(texts)} chunks do not fit "
+                               f"its {f['chunk'].length}-bit chunk index")
+            chars = bits // 8
+            if f["length"].mask < chars * len(texts):
+                raise IcdError(f"{self.source}: {msg.name}: length cannot count "
+                               f"{chars * len(texts)} characters")
+            layouts.add((chars, len(texts)))
+        if len(layouts) > 1:
+            raise IcdError(f"{self.source}: SKIN_ID messages differ in layout")
+        return next(iter(layouts)) if layouts else (0, 0)
+
     # -- classification ------------------------------------------------------------
     @property
     def nodes(self) -> tuple[int, ...]:
         return tuple(sorted({n for n, _ in self.taxel_id}))
 
     def kind(self, frame_id: int) -> str | None:
-        """'taxel', 'status', 'depth', 'cmd', or None for an id the ICD doesn't know."""
+        """'taxel', 'status', 'ident', 'depth', 'cmd', or None for an id the ICD doesn't
+        know."""
         if frame_id in self.taxel:
             return "taxel"
         if frame_id in self.status:
             return "status"
+        if frame_id in self.ident:
+            return "ident"
         if frame_id == self.depth_id:
             return "depth"
         if frame_id in self.cmd:
@@ -219,6 +279,21 @@ class Icd:
                 errors |= bit
         return SkinStatus(node, f["uptime_ms"].extract(raw), f["sample_rate_hz"].extract(raw),
                           f["fw_version"].extract(raw), errors, timestamp)
+
+    def decode_ident(self, frame_id: int, data: bytes | bytearray,
+                     timestamp: float = 0.0) -> SkinIdChunk:
+        node = self.ident.get(frame_id)
+        if node is None:
+            raise FrameError(f"0x{frame_id:03X} is not a SKIN_ID frame")
+        layout = self.messages[frame_id]
+        raw = layout.unpack(data)
+        f = layout.fields
+        chunk = f["chunk"].extract(raw)
+        text = f.get(f"text_{chunk}")
+        if text is None:
+            raise FrameError(f"SKIN_ID_{node}: no chunk {chunk} in the ICD")
+        return SkinIdChunk(node, chunk, f["length"].extract(raw), f["crc8"].extract(raw),
+                           text.extract(raw).to_bytes(text.length // 8, "little"), timestamp)
 
     def decode_depth(self, frame_id: int, data: bytes | bytearray,
                      timestamp: float = 0.0) -> DepthReading:
@@ -280,6 +355,23 @@ class Icd:
                | f["err_over_temperature"].insert(int(bool(errors & SkinError.OVER_TEMPERATURE)))
                | f["err_watchdog_reset"].insert(int(bool(errors & SkinError.WATCHDOG_RESET))))
         return fid, layout.pack(raw)
+
+    def encode_serial(self, node: int, serial: str) -> list[tuple[int, bytes]]:
+        """The SKIN_ID frames of one serial, in chunk order (one chunk if it is empty)."""
+        fid = self.ident_id.get(node)
+        if fid is None:
+            raise FrameError(f"no SKIN_ID_{node} in the ICD")
+        if not (serial.isascii() and serial.isprintable()) or len(serial) > self.serial_max_len:
+            raise FrameError(f"serial {serial!r}: SKIN_ID carries up to {self.serial_max_len} "
+                             "printable ASCII characters")
+        layout = self.messages[fid]
+        f = layout.fields
+        per = self.serial_chunk_chars
+        text = serial.encode("ascii")
+        head = f["length"].insert(len(text)) | f["crc8"].insert(crc8(text))
+        return [(fid, layout.pack(head | f["chunk"].insert(k) | f[f"text_{k}"].insert(
+                     int.from_bytes(text[k * per:(k + 1) * per], "little"))))
+                for k in range(max(1, -(-len(text) // per)))]
 
     def encode_depth(self, seq: int, pressure_pa: int, temperature_c: float,
                      sensor_fault: bool = False) -> tuple[int, bytes]:

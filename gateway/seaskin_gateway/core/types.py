@@ -72,6 +72,31 @@ class SkinStatus:
 
 
 @dataclass(frozen=True, slots=True)
+class SkinIdChunk:
+    """One decoded SKIN_ID_n frame: chunk ``chunk`` of the skin's serial.
+
+    ``length`` and ``crc`` describe the whole serial (the same in every chunk);
+    ``text`` is this chunk's characters, NUL padding after the serial's end included.
+    """
+
+    node: int
+    chunk: int
+    length: int
+    crc: int
+    text: bytes
+    timestamp: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class SkinSerial:
+    """A node's skin serial, reassembled from its SKIN_ID chunks ('' if none is programmed)."""
+
+    node: int
+    serial: str
+    timestamp: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class DepthReading:
     """One decoded DEPTH frame."""
 
