@@ -31,6 +31,7 @@ _SMALL_TURN = 256  # frames: up to this many, assembled one by one rather than i
 _SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
+_NO_MODEL_BIT = BIT[Flag.NO_MODEL]
 _PERIODIC_S = 0.005  # health/status/heartbeat checks and MAVLink commands: this often at
 # most (live turns come 250–1,000 times a second; the checks cost ~35 µs); SKIN_CMDs at once
 _IDLE_S = 0.02  # with no frame for this long, the loop does its periodic work anyway
@@ -151,6 +152,7 @@ class GatewayService:
             eng.pipeline.push_depth(depth)
             for s in self.sinks:
                 s.on_depth(depth)
+        eng.take_serials()  # a skin's serial first: its samples get its model
         samples = eng.assembler.take_arrays(by_node=True)
         if len(samples) == 0:
             return
@@ -162,7 +164,10 @@ class GatewayService:
         self._latency.extend((now - batch.t).tolist())
         for node in batch.node.tolist():
             self._period_samples[node] = self._period_samples.get(node, 0) + 1
-        for kind, finger, text in self.alarms.update(batch):
+        alarms = self.alarms.update(batch)
+        if (batch.flags & _NO_MODEL_BIT).any():
+            alarms += eng.models.alarms(batch)
+        for kind, finger, text in alarms:
             log.warning("alarm: %s", text)
             alarm = Alarm(kind, finger, text, _SEVERITY.get(kind, 4))
             for s in self.sinks:
@@ -258,13 +263,12 @@ class GatewayService:
         return c
 
     def health(self) -> dict[str, Any]:
-        est = self.engine.estimator
         return schema.health_payload(
             vehicle=self.cfg.vehicle, uptime_s=time.monotonic() - self.started,
             counters=self.counters(), rates_hz=self._rates, latency_ms=self._latency_ms(),
             bus_lag_ms=self._bus_lag_ms(), turns=self._turn_figures(),
-            model={"name": est.card.name, "sha256": est.sha256, "file": str(est.model_path)},
-            alarms=self.alarms.current())
+            model=self.engine.models.health(),
+            alarms=[*self.alarms.current(), *self.engine.models.current_alarms()])
 
     def statuses(self) -> list[dict[str, Any]]:
         pipe = self.engine.pipeline

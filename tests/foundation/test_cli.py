@@ -18,7 +18,7 @@ def test_help(name: str) -> None:
 def test_icd_command_summarises_the_dbc() -> None:
     out = subprocess.run([script("seaskin-gateway"), "icd"], capture_output=True, text=True,
                          timeout=60, check=True).stdout
-    assert "49 frames" in out and "0x300  DEPTH" in out
+    assert "57 frames" in out and "0x300  DEPTH" in out and "0x197  SKIN_ID_7" in out
 
 
 def test_user_error_is_one_line(tmp_path) -> None:

@@ -14,6 +14,8 @@ import signal
 import threading
 from pathlib import Path
 
+from ._model_args import add_model_arguments
+
 NAME = "run"
 HELP = "run the live gateway from a config file"
 log = logging.getLogger(__name__)
@@ -21,7 +23,7 @@ log = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="gateway config (default: the demo's)")
-    parser.add_argument("--model", type=Path, help="model folder (overrides [model] path)")
+    add_model_arguments(parser)
     parser.add_argument("--interface", help="override [bus] interface")
     parser.add_argument("--channel", help="override [bus] channel")
     parser.add_argument("--divelog", type=Path, metavar="DIR",
@@ -34,10 +36,11 @@ def run(args: argparse.Namespace) -> int:
     from ..bus import open_bus
     from ..config_files import load_gateway_config
     from ..engine import build_engine
+    from ..model_library import models_summary
     from ..service import GatewayService
     from ..sinks.base import Alarm, Sink
 
-    cfg = load_gateway_config(args.config).with_model(args.model)
+    cfg = load_gateway_config(args.config).with_models(args.models).with_model(args.model)
     if args.interface or args.channel:
         cfg = dataclasses.replace(cfg, bus=dataclasses.replace(
             cfg.bus, interface=args.interface or cfg.bus.interface,
@@ -81,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
                 f"mavlink {cfg.mavlink.url}" if cfg.mavlink.enabled else "",
                 f"divelog {cfg.divelog.folder}" if cfg.divelog.enabled else ""]
         print(f"seaskin-gateway: running: vehicle {cfg.vehicle}, bus {cfg.bus.interface} "
-              f"{cfg.bus.channel}, {len(cfg.fingers)} fingers, model "
-              f"{engine.estimator.card.name} ({engine.estimator.sha256[:12]}); "
+              f"{cfg.bus.channel}, {len(cfg.fingers)} fingers, "
+              f"{models_summary(engine.models)}; "
               + "; ".join(o for o in outs if o), flush=True)
         service.run(stop, args.duration or None)
     finally:

@@ -54,7 +54,11 @@ class FingerConfig:
 
 @dataclass(frozen=True)
 class ModelConfig:
-    path: Path | None = None
+    path: Path | None = None  # one model for every finger
+    # a library of models, each finger's chosen by its skin's serial (not with path)
+    folder: Path | None = field(default=None, metadata=limits(must_exist=True))
+    # with folder: the model for skins the folder has none for (only when given)
+    generic: Path | None = field(default=None, metadata=limits(must_exist=True))
     threads: int = setting(1, min=1, max=64)
     batch: int = setting(256, min=1, max=65536)
     verify_sha256: bool = True
@@ -170,7 +174,14 @@ class GatewayConfig:
         return None
 
     def with_model(self, path: Path | None) -> GatewayConfig:
-        return self if path is None else replace(self, model=replace(self.model, path=path))
+        """``path`` (if given) as the one model for every finger."""
+        return self if path is None else replace(self, model=replace(
+            self.model, path=path, folder=None, generic=None))
+
+    def with_models(self, folder: Path | None) -> GatewayConfig:
+        """``folder`` (if given) as the model library, a model per skin serial."""
+        return self if folder is None else replace(self, model=replace(
+            self.model, path=None, folder=folder))
 
 
 def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
@@ -197,9 +208,21 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
         t.done()
         fingers.append(FingerConfig(skin=read_skin(skin_path), **values))
     tables_: dict[str, Any] = {name: read_table(sec, name, cls) for name, cls in _TABLES.items()}
+    _check_models(sec, tables_["model"])
     sec.done()
     return GatewayConfig(vehicle=vehicle, fingers=tuple(fingers), bus=bus, source=sec.path,
                          **tables_)
+
+
+def _check_models(sec: Section, model: ModelConfig) -> None:
+    if model.path is not None and model.folder is not None:
+        raise sec.section("model").error(
+            "folder", "give path (one model for every finger) or folder (a model per skin, "
+            "chosen by its serial), not both")
+    if model.generic is not None and model.folder is None:
+        raise sec.section("model").error(
+            "generic", "a generic model is what a model folder falls back on: set [model] "
+            "folder too (path alone already serves every finger)")
 
 
 _TABLES: dict[str, type] = {

@@ -19,12 +19,19 @@ trained for another skin, layout or unit never produces a wrench.
                  "axes": ["fx", "fy", "fz", "tz"], "units": ["N", "N", "N", "N*m"]},
       "input_stats": {"mean": […], "std": […], "min": […], "max": […],
                       "ood_cov_inv": [[…]], "ood_threshold": 5.0},
-      "training": {…}, "metrics": {…}, "code_revision": "…"
+      "training": {…}, "metrics": {…}, "code_revision": "…",
+      "serials": ["SK-0001"], "generic": false
     }
 
 ``input_stats`` are per taxel, in the card's taxel order, in volts; ``ood_cov_inv`` and
 ``ood_threshold`` define the Mahalanobis distance beyond which the gateway flags a
 sample out-of-distribution.
+
+``serials`` names the skins (by the serial each sends in its SKIN_ID frames) the model
+was calibrated for; a gateway with a model folder gives a finger the model whose card
+names its skin. ``generic: true`` marks a model meant for any skin of this layout (a
+gateway uses it only when its config names it). A card without these fields calibrated
+no named skin (``serials`` empty, ``generic`` false).
 
 Reading and writing card files, and the model file's sha256, happen at the edge
 (:mod:`seaskin_gateway.modelfiles`); here the card is a value.
@@ -62,6 +69,8 @@ class ModelCard:
     training: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
     code_revision: str = ""
+    serials: tuple[str, ...] = ()  # the skins it was calibrated for
+    generic: bool = False  # meant for any skin of this layout
 
     @property
     def taxel_names(self) -> tuple[str, ...]:
@@ -91,6 +100,8 @@ class ModelCard:
             "training": self.training,
             "metrics": self.metrics,
             "code_revision": self.code_revision,
+            "serials": list(self.serials),
+            "generic": self.generic,
         }
 
     def check_geometry(self, geometry: SkinGeometry, where: str = "model card") -> None:
@@ -134,6 +145,12 @@ def card_from_json(data: Any, where: str) -> ModelCard:
     units = inp.get("units", INPUT_UNITS)
     if units != INPUT_UNITS:
         raise ModelError(f"{where}: input units {units!r}; the gateway feeds volts ('V')")
+    serials = data.get("serials", [])
+    if not (isinstance(serials, list) and all(isinstance(x, str) and x for x in serials)):
+        raise ModelError(f"{where}: 'serials' must be a list of skin serials (strings)")
+    generic = data.get("generic", False)
+    if not isinstance(generic, bool):
+        raise ModelError(f"{where}: 'generic' must be true or false")
     return ModelCard(
         name=_need(data, "name", str, where),
         sha256=_need(data, "sha256", str, where),
@@ -148,4 +165,6 @@ def card_from_json(data: Any, where: str) -> ModelCard:
         training=dict(data.get("training") or {}),
         metrics=dict(data.get("metrics") or {}),
         code_revision=str(data.get("code_revision", "")),
+        serials=tuple(serials),
+        generic=generic,
     )

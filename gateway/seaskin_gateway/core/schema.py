@@ -131,7 +131,7 @@ def depth_payload(*, vehicle: str, t: float, pressure_pa: float, depth_m: float,
 
 def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int],
                    rates_hz: Mapping[str, float], latency_ms: Mapping[str, float],
-                   model: Mapping[str, str], alarms: Iterable[str] = (),
+                   model: Mapping[str, Any], alarms: Iterable[str] = (),
                    bus_lag_ms: Mapping[str, float] | None = None,
                    turns: Mapping[str, float] | None = None) -> dict[str, Any]:
     """``counters``: frames, samples, dropped, duplicates, unknown_ids, bad_frames, …;

@@ -139,6 +139,8 @@ def read_taxels(path: str | Path, fm: FeatureMap, node: int | None = None,
     counts, t, sat = s.counts[order], s.t[order], s.saturated[order]
     taxel_v = fm.taxel_volts(fm.volts(counts))
     facts: dict[str, Any] = {"node": node, "assembly": logs.counters.as_dict()}
+    if logs.serials.get(node):
+        facts["serial"] = logs.serials[node]  # the skin's SKIN_ID serial
     if len(logs.depth):
         facts["depth"] = {"pressure_kpa": round(float(np.median(logs.depth.pressure_pa)) / 1e3, 2),
                           "temperature_c": round(float(np.median(logs.depth.temperature_c)), 2)}
@@ -264,6 +266,14 @@ def _sidecar(folder: Path) -> dict[str, Any]:
     return data if isinstance(data, dict) else {}
 
 
+def _meta_serial(meta: dict[str, Any], node: int) -> str | None:
+    """The skin serial a simulator's meta.json gives for ``node`` (for logs without SKIN_ID)."""
+    serials = meta.get("serials")
+    if isinstance(serials, list) and 0 <= node < len(serials) and isinstance(serials[node], str):
+        return serials[node]
+    return None
+
+
 @dataclass(frozen=True)
 class Built:
     dataset: Dataset
@@ -287,8 +297,10 @@ def build_dataset(taxel_log: str | Path, reference: str | Path, cfg: BuildConfig
         log.warning("%s: meta.json says %d loads, the reference shows %d (loads too small to "
                     "see in the reference are not counted)", taxel_log, meta["loads"],
                     summary["loads_found"])
-    summary = {**summary, "source": {"taxels": str(taxel_log), "reference": str(reference),
-                                     "node": facts["node"], "skin": fm.geometry.name},
+    serial = facts.get("serial") or _meta_serial(meta, facts["node"])
+    source = {"taxels": str(taxel_log), "reference": str(reference), "node": facts["node"],
+              "skin": fm.geometry.name, **({"serial": serial} if serial else {})}
+    summary = {**summary, "source": source,
                "conditions": conditions, "assembly": facts["assembly"]}
     return Built(Dataset(ds.taxel_v, ds.wrench, ds.trial, ds.t, ds.taxel_names, summary),
                  taxels, ref)

@@ -91,6 +91,12 @@ def code_revision() -> str:
     return rev.strip() or "unknown"
 
 
+def _serials(training: dict[str, Any]) -> tuple[str, ...]:
+    """The skin the dataset was recorded on (its SKIN_ID serial), if the dataset says."""
+    serial = (training.get("dataset") or {}).get("serial")
+    return (serial,) if isinstance(serial, str) and serial else ()
+
+
 def write_model(folder: str | Path, name: str, blob: bytes, geometry: SkinGeometry,
                 taxel_v_train: npt.NDArray[np.floating], training: dict[str, Any],
                 metrics: dict[str, Any]) -> ModelCard:
@@ -106,6 +112,6 @@ def write_model(folder: str | Path, name: str, blob: bytes, geometry: SkinGeomet
         taxels=tuple((t.name, t.cell) for t in geometry.taxels),
         output_name=OUTPUT_NAME, output_axes=OUTPUT_AXES,
         input_stats=input_stats(taxel_v_train), training=training, metrics=metrics,
-        code_revision=code_revision())
+        code_revision=code_revision(), serials=_serials(training))
     save_card(card, folder)
     return card
