@@ -24,13 +24,16 @@ from typing import Any
 
 import numpy as np
 
+from .core.assemble import Assembler
 from .core.errors import ModelError
 from .core.estimate import Estimator
 from .core.flags import BIT, OodCheck
+from .core.framebatch import BatchDecoder
 from .core.gateway_config import GatewayConfig
 from .core.modelcard import CARD_FILE, ModelCard
 from .core.pipeline import FingerModel, Pipeline, WrenchBatch
 from .core.types import Flag, SkinSerial
+from .logs import CanLog
 from .modelfiles import load_card
 from .onnx_session import open_estimator
 
@@ -244,6 +247,18 @@ class ModelChooser:
         return {"name": " ".join(f"{n}:{f['name'] or '-'}" for n, f in fingers.items()),
                 "sha256": used[0][1] if len(used) == 1 else "",
                 "file": str(self.library.folder), "fingers": fingers}
+
+
+def log_serials(path: str | Path) -> list[SkinSerial]:
+    """The skin serials sent on a CAN log, in order: each node's first and every change."""
+    asm = Assembler()
+    decoder = BatchDecoder(asm.icd)
+    out: list[SkinSerial] = []
+    for batch in CanLog(path).batches():
+        asm.push_batch(batch, decoder)
+        out += asm.take_serials()
+        asm.take_arrays(), asm.take_depth(), asm.take_status()
+    return out
 
 
 def models_summary(chooser: ModelChooser) -> str:

@@ -28,9 +28,18 @@ def test_demo_config_points_at_this_runs_endpoints(tmp_path: Path) -> None:
     assert back["zenoh"]["connect"] == ["tcp/127.0.0.1:5678"]
     assert back["zenoh"]["mode"] == "client"
     assert back["mavlink"]["url"] == "udpout:127.0.0.1:9"
-    assert Path(back["model"]["path"]) == (ROOT / "models" / "seed7-cnn").resolve()
+    assert Path(back["model"]["folder"]) == (ROOT / "models").resolve()  # a model per skin
+    assert "path" not in back["model"]
     assert vehicle == back["gateway"]["vehicle"]
     assert [f["node"] for f in back["finger"]] == [0, 1, 2]
+
+
+def test_demo_model_option_is_one_model_for_every_finger(tmp_path: Path) -> None:
+    model = ROOT / "models" / "seed7-cnn"
+    data, _ = gateway_config(demo_config_path(), can_channel="ws://127.0.0.1:1234/",
+                             router="tcp/127.0.0.1:5678", mavlink="udpout:127.0.0.1:9",
+                             model=model, workdir=tmp_path)
+    assert data["model"]["path"] == str(model.resolve()) and "folder" not in data["model"]
 
 
 def test_router_config_is_a_loopback_router_without_scouting() -> None:

@@ -20,7 +20,7 @@ trained for another skin, layout or unit never produces a wrench.
       "input_stats": {"mean": […], "std": […], "min": […], "max": […],
                       "ood_cov_inv": [[…]], "ood_threshold": 5.0},
       "training": {…}, "metrics": {…}, "code_revision": "…",
-      "serials": ["SK-0001"], "generic": false
+      "serials": ["SK-0001"], "generic": false, "created": "2026-12-18T03:30:00+00:00"
     }
 
 ``input_stats`` are per taxel, in the card's taxel order, in volts; ``ood_cov_inv`` and
@@ -31,7 +31,8 @@ sample out-of-distribution.
 was calibrated for; a gateway with a model folder gives a finger the model whose card
 names its skin. ``generic: true`` marks a model meant for any skin of this layout (a
 gateway uses it only when its config names it). A card without these fields calibrated
-no named skin (``serials`` empty, ``generic`` false).
+no named skin (``serials`` empty, ``generic`` false). ``created``: when it was exported
+(ISO 8601, UTC; empty if the card does not say).
 
 Reading and writing card files, and the model file's sha256, happen at the edge
 (:mod:`seaskin_gateway.modelfiles`); here the card is a value.
@@ -71,6 +72,7 @@ class ModelCard:
     code_revision: str = ""
     serials: tuple[str, ...] = ()  # the skins it was calibrated for
     generic: bool = False  # meant for any skin of this layout
+    created: str = ""  # ISO 8601 UTC time of export
 
     @property
     def taxel_names(self) -> tuple[str, ...]:
@@ -102,6 +104,7 @@ class ModelCard:
             "code_revision": self.code_revision,
             "serials": list(self.serials),
             "generic": self.generic,
+            "created": self.created,
         }
 
     def check_geometry(self, geometry: SkinGeometry, where: str = "model card") -> None:
@@ -167,4 +170,5 @@ def card_from_json(data: Any, where: str) -> ModelCard:
         code_revision=str(data.get("code_revision", "")),
         serials=tuple(serials),
         generic=generic,
+        created=str(data.get("created", "")),
     )

@@ -12,7 +12,8 @@ from ..core.types import DepthReading
 
 @dataclass(frozen=True)
 class Alarm:
-    """Something an operator must see: ``kind`` is 'overload', 'slip' or 'sensor_fault'."""
+    """Something an operator must see: ``kind`` is 'overload', 'slip', 'sensor_fault' or
+    'no_model' (a finger whose skin has no model)."""
 
     kind: str
     finger: str

@@ -118,10 +118,13 @@ def gateway_config(source: Path, *, can_channel: str, router: str, mavlink: str,
         zen["config_file"] = _resolve(base, zen["config_file"])
     data.setdefault("mavlink", {})["url"] = mavlink
     m = data.setdefault("model", {})
-    if model is not None:
+    if model is not None:  # one model for every finger, instead of the config's
         m["path"] = str(model.resolve())
-    elif "path" in m:
-        m["path"] = _resolve(base, m["path"])
+        m.pop("folder", None)
+        m.pop("generic", None)
+    for key in ("path", "folder", "generic"):
+        if key in m:
+            m[key] = _resolve(base, m[key])
     for finger in data.get("finger", []):
         if "skin" in finger:
             finger["skin"] = _resolve(base, finger["skin"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import subprocess
 import warnings
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +113,7 @@ def write_model(folder: str | Path, name: str, blob: bytes, geometry: SkinGeomet
         taxels=tuple((t.name, t.cell) for t in geometry.taxels),
         output_name=OUTPUT_NAME, output_axes=OUTPUT_AXES,
         input_stats=input_stats(taxel_v_train), training=training, metrics=metrics,
-        code_revision=code_revision(), serials=_serials(training))
+        code_revision=code_revision(), serials=_serials(training),
+        created=datetime.now(UTC).isoformat(timespec="seconds"))
     save_card(card, folder)
     return card
