@@ -17,7 +17,7 @@ help:
 	@echo "make test-slow          the slow suites (soak, full-size training)"
 	@echo "make lint               ruff + mypy"
 	@echo "make bench              gateway benchmarks (figures printed)"
-	@echo "make model              re-train the shipped models/seed7-cnn from a simulated testbed"
+	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -52,16 +52,25 @@ demo: $(VENV)/.installed
 bench: $(VENV)/.installed
 	$(BIN)/seaskin-gateway bench $(BENCH_ARGS)
 
-# The shipped model, reproduced: 1000 simulated testbed loads (seed 7, default skin),
-# the dataset (40 equilibrated hold samples a load), training split by trial.
-MODEL_WORK ?= build/model-seed7
+# The shipped models, reproduced: one per simulated skin the demo streams (finger n of
+# `seaskin-sim --serial SK-0001` is skin SK-0001, SK-0001.1, SK-0001.2), each from 1000
+# testbed loads of that skin (seed 7), the dataset (40 equilibrated hold samples a load)
+# and training split by trial, one after the other; the card names the skin's serial
+# (read from the log's SKIN_ID frames). Then `seaskin-host models check` over models/.
+MODEL_SKINS ?= SK-0001:seed7-cnn SK-0001.1:sk-0001.1-cnn SK-0001.2:sk-0001.2-cnn
 model: $(VENV)/.installed
-	$(BIN)/seaskin-sim testbed --out $(MODEL_WORK)/testbed --loads 1000 --seed 7 --no-progress
-	$(BIN)/seaskin-host dataset build --taxels $(MODEL_WORK)/testbed/taxels.blf \
-	    --reference $(MODEL_WORK)/testbed/reference.csv --out $(MODEL_WORK)/dataset --plot
-	$(BIN)/seaskin-host train --data $(MODEL_WORK)/dataset --out models/seed7-cnn --name seed7-cnn
-	$(BIN)/seaskin-host evaluate --model models/seed7-cnn --data $(MODEL_WORK)/dataset \
-	    --plots $(MODEL_WORK)/eval
+	@set -e; for pair in $(MODEL_SKINS); do \
+	    serial=$${pair%%:*}; name=$${pair#*:}; work=build/model-$$serial; \
+	    echo "== $$name: skin $$serial -> $$work"; \
+	    $(BIN)/seaskin-sim testbed --out $$work/testbed --loads 1000 --seed 7 \
+	        --serial $$serial --no-progress; \
+	    $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
+	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot; \
+	    $(BIN)/seaskin-host train --data $$work/dataset --out models/$$name --name $$name; \
+	    $(BIN)/seaskin-host evaluate --model models/$$name --data $$work/dataset \
+	        --plots $$work/eval; \
+	done
+	$(BIN)/seaskin-host models check --folder models
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -129,3 +129,43 @@ def test_stream_answers_skin_cmd(can_remote: Any) -> None:
     # node 1 stopped after ~0.5 s; node 0 kept streaming, at 250 Hz after the command
     assert per_node == summary["samples_per_node"]
     assert per_node[1] < per_node[0] < 2.5 * 500
+
+
+def test_stream_sends_each_skins_serial_at_boot_each_second_and_on_request(
+        can_remote: Any) -> None:
+    from seaskin_gateway.core.assemble import Assembler
+
+    icd = load_icd()
+    bus = can_remote.bus()
+    sent: dict[str, int] = {}
+
+    def request(m: can.Message, msgs: list[can.Message]) -> None:
+        if "at" not in sent and m.timestamp - msgs[0].timestamp > 1.3:
+            sent["at"] = len(msgs)
+            fid, data = icd.encode_cmd(1, Command.REQUEST_STATUS, 0)
+            bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+
+    try:
+        proc = _start(can_remote.channel, "--scenario", "idle", "--fingers", "2",
+                      "--duration", "2.5", "--serial", "SK-0042")
+        msgs, summary = _collect(bus, proc, on_frame=request)
+    finally:
+        bus.shutdown()
+    ids = [m for m in msgs if icd.kind(m.arbitration_id) == "ident"]
+    chunks = [icd.decode_ident(m.arbitration_id, m.data) for m in ids]
+    # two chunks a serial ("SK-0042", "SK-0042.1"); bursts at 0, 1, 2 s, and node 1's answer
+    assert [c.node for c in chunks].count(0) == 3 * 2
+    assert [c.node for c in chunks].count(1) == 4 * 2
+    asm = Assembler(icd)
+    first_sample: dict[int, int] = {}
+    serial_at: dict[int, int] = {}
+    for i, m in enumerate(msgs):
+        asm.push(m.arbitration_id, m.data, m.timestamp)
+        for sr in asm.take_serials():
+            serial_at.setdefault(sr.node, i)
+        for sm in asm.take_samples():
+            first_sample.setdefault(sm.node, i)
+    assert asm.serials == {0: "SK-0042", 1: "SK-0042.1"}
+    # each node's serial is complete before its first sample is
+    assert all(serial_at[n] < first_sample[n] for n in (0, 1)), (serial_at, first_sample)
+    assert summary["commands"] == {"REQUEST_STATUS": 1}
