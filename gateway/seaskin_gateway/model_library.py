@@ -249,6 +249,17 @@ class ModelChooser:
                 "file": str(self.library.folder), "fingers": fingers}
 
 
+def first_skin_model(cfg: GatewayConfig, serial: str) -> Path | None:
+    """``cfg``'s one model, or with a model folder the model it holds for ``serial``."""
+    if cfg.model.folder is None:
+        return cfg.model.path
+    entry = ModelLibrary.scan(cfg.model.folder, verify=False).for_serial(serial)
+    if entry is None:
+        raise ModelError(f"{cfg.model.folder}: no model for skin {serial}; give one with "
+                         "--model")
+    return entry.folder
+
+
 def log_serials(path: str | Path) -> list[SkinSerial]:
     """The skin serials sent on a CAN log, in order: each node's first and every change."""
     asm = Assembler()

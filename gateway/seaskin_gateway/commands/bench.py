@@ -33,7 +33,8 @@ LIGHT_P99_MS = 1.5  # latency inside the gateway at light load; full: budget + 2
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", type=Path, help="model folder (default: the demo's)")
+    parser.add_argument("--model", type=Path,
+                        help="model folder (default: the demo's, for skin SK-0001)")
     parser.add_argument("--log", type=Path, help="BLF dive log (default: simulate one)")
     parser.add_argument("--rounds", type=int, default=3, help="offline rounds (best of)")
     parser.add_argument("--seconds", type=float, default=6.0, help="live streaming time a pass")
@@ -79,9 +80,12 @@ def run(args: argparse.Namespace) -> int:
     from ..bench.offline import best_offline
     from ..config_files import load_gateway_config, load_skin
     from ..core.gateway_config import FingerConfig
+    from ..model_library import first_skin_model
 
     t_start = time.monotonic()
-    cfg = load_gateway_config().with_model(args.model)
+    cfg = load_gateway_config()
+    # one model for both fingers: the given one, or the demo's model of skin SK-0001
+    cfg = cfg.with_model(args.model or first_skin_model(cfg, "SK-0001"))
     cfg = dataclasses.replace(cfg, fingers=tuple(
         FingerConfig(f"f{n}", n, load_skin()) for n in range(2)))
     core = sorted(os.sched_getaffinity(0))[-1]
