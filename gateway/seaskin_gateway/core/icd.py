@@ -262,14 +262,18 @@ class Icd:
                           (f_a.extract(raw), f_b.extract(raw)),
                           (bool(f_sa.extract(raw)), bool(f_sb.extract(raw))), timestamp)
 
+    def _node_frame(self, nodes: dict[int, int], frame_id: int, data: bytes | bytearray,
+                    what: str) -> tuple[int, int, dict[str, Field]]:
+        """(node, raw bits, fields) of a per-node frame of kind ``what``."""
+        node = nodes.get(frame_id)
+        if node is None:
+            raise FrameError(f"0x{frame_id:03X} is not a {what} frame")
+        layout = self.messages[frame_id]
+        return node, layout.unpack(data), layout.fields
+
     def decode_status(self, frame_id: int, data: bytes | bytearray,
                       timestamp: float = 0.0) -> SkinStatus:
-        node = self.status.get(frame_id)
-        if node is None:
-            raise FrameError(f"0x{frame_id:03X} is not a SKIN_STATUS frame")
-        layout = self.messages[frame_id]
-        raw = layout.unpack(data)
-        f = layout.fields
+        node, raw, f = self._node_frame(self.status, frame_id, data, "SKIN_STATUS")
         errors = SkinError.NONE
         for bit, name in ((SkinError.ADC_FAULT, "err_adc_fault"),
                           (SkinError.BROWN_OUT, "err_brown_out"),
@@ -282,12 +286,7 @@ class Icd:
 
     def decode_ident(self, frame_id: int, data: bytes | bytearray,
                      timestamp: float = 0.0) -> SkinIdChunk:
-        node = self.ident.get(frame_id)
-        if node is None:
-            raise FrameError(f"0x{frame_id:03X} is not a SKIN_ID frame")
-        layout = self.messages[frame_id]
-        raw = layout.unpack(data)
-        f = layout.fields
+        node, raw, f = self._node_frame(self.ident, frame_id, data, "SKIN_ID")
         chunk = f["chunk"].extract(raw)
         text = f.get(f"text_{chunk}")
         if text is None:
@@ -308,17 +307,13 @@ class Icd:
                             bool(f["sensor_fault"].extract(raw)), timestamp)
 
     def decode_cmd(self, frame_id: int, data: bytes | bytearray) -> SkinCommand:
-        node = self.cmd.get(frame_id)
-        if node is None:
-            raise FrameError(f"0x{frame_id:03X} is not a SKIN_CMD frame")
-        layout = self.messages[frame_id]
-        raw = layout.unpack(data)
-        code = layout.fields["cmd"].extract(raw)
+        node, raw, f = self._node_frame(self.cmd, frame_id, data, "SKIN_CMD")
+        code = f["cmd"].extract(raw)
         try:
             cmd = Command(code)
         except ValueError:
             raise FrameError(f"SKIN_CMD_{node}: unknown cmd {code}") from None
-        return SkinCommand(node, cmd, layout.fields["arg"].extract(raw))
+        return SkinCommand(node, cmd, f["arg"].extract(raw))
 
     # -- encode --------------------------------------------------------------------
     def encode_taxel(self, node: int, part: int, seq: int, counts: tuple[int, int],
