@@ -58,7 +58,7 @@ def test_decoder_never_fails_unexpectedly(capsys: pytest.CaptureFixture[str]) ->
     fig = Figures(started=time.monotonic())
     rejected = Counter[str]()
     decoders = {"taxel": ICD.decode_taxel, "status": ICD.decode_status,
-                "depth": ICD.decode_depth}
+                "ident": ICD.decode_ident, "depth": ICD.decode_depth}
 
     @settings(FUZZ, max_examples=1000)
     @given(st.one_of(st.sampled_from(sorted(ICD.messages)), st.integers(0, 0x1FFFFFFF)),
