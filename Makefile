@@ -57,20 +57,23 @@ bench: $(VENV)/.installed
 # testbed loads of that skin (seed 7), the dataset (40 equilibrated hold samples a load)
 # and training split by trial, one after the other; the card names the skin's serial
 # (read from the log's SKIN_ID frames). Then `seaskin-host models check` over models/.
+# e.g. make model MODEL_SKINS=SK-0042:sk-0042-cnn MODEL_LOADS=400 MODEL_DIR=build/models
 MODEL_SKINS ?= SK-0001:seed7-cnn SK-0001.1:sk-0001.1-cnn SK-0001.2:sk-0001.2-cnn
+MODEL_LOADS ?= 1000
+MODEL_DIR ?= models
 model: $(VENV)/.installed
 	@set -e; for pair in $(MODEL_SKINS); do \
 	    serial=$${pair%%:*}; name=$${pair#*:}; work=build/model-$$serial; \
 	    echo "== $$name: skin $$serial -> $$work"; \
-	    $(BIN)/seaskin-sim testbed --out $$work/testbed --loads 1000 --seed 7 \
+	    $(BIN)/seaskin-sim testbed --out $$work/testbed --loads $(MODEL_LOADS) --seed 7 \
 	        --serial $$serial --no-progress; \
 	    $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
 	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot; \
-	    $(BIN)/seaskin-host train --data $$work/dataset --out models/$$name --name $$name; \
-	    $(BIN)/seaskin-host evaluate --model models/$$name --data $$work/dataset \
+	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --name $$name; \
+	    $(BIN)/seaskin-host evaluate --model $(MODEL_DIR)/$$name --data $$work/dataset \
 	        --plots $$work/eval; \
 	done
-	$(BIN)/seaskin-host models check --folder models
+	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
