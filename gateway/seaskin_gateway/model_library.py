@@ -4,10 +4,11 @@
 start). ``[model] folder``: a library of model folders (each ``model.onnx`` +
 ``card.json``); a finger gets the model whose card's ``serials`` name the serial its skin
 sends in SKIN_ID (:meth:`ModelChooser.on_serials`, called with the assembler's
-``take_serials``). Until a finger's serial has come, and for a skin no card names, the
-finger has no model (its wrenches NaN, flagged ``no_model``, taxels and contact as usual)
-and an alarm says so, unless ``[model] generic`` names a model to use meanwhile: only
-then does a skin run a model not calibrated for it.
+``take_serials``; the live service asks for them at start: :meth:`awaited_nodes`). Until
+a finger's serial has come, and for a skin no card names, the finger has no model (its
+wrenches NaN, flagged ``no_model``, taxels and contact as usual) and an alarm says so,
+unless ``[model] generic`` names a model to use meanwhile: only then does a skin run a
+model not calibrated for it.
 
 Every card in the folder is read and checked (sha256, duplicate serials) at start, so a
 broken library stops the gateway with one line before it runs; a model's ONNX session is
@@ -161,6 +162,13 @@ class ModelChooser:
                             "is never set", est.model_path)
             self._models[key] = FingerModel(est.run, ood, est.card.name, est.sha256)
         return self._models[key]
+
+    def awaited_nodes(self) -> list[int]:
+        """Nodes whose skin serial would choose a model and has not come yet (a skin sends
+        it at boot and 1 Hz; a REQUEST_STATUS makes it answer at once)."""
+        if self.library is None:
+            return []
+        return [f.node for f in self.cfg.fingers if f.name not in self.serials]
 
     def initial(self) -> dict[str, FingerModel | None]:
         """Each finger's model at start, for :class:`~.core.pipeline.Pipeline`."""

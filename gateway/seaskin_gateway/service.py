@@ -96,6 +96,8 @@ class GatewayService:
                  "messages" if messages else "raw frames", self.cfg.bus.max_coalesce_ms)
         next_periodic = 0.0
         clock = time.perf_counter
+        for node in self.engine.models.awaited_nodes():  # who are you? (SKIN_ID answers)
+            self._outbox.append(self.engine.icd.encode_cmd(node, Command.REQUEST_STATUS))
         try:
             while not stop.is_set() and (end is None or time.monotonic() < end):
                 frames = coalescer.take(_IDLE_S)

@@ -235,3 +235,47 @@ def test_an_old_card_without_serials_loads_as_naming_none(tmp_path: Path) -> Non
     card_file.write_text(json.dumps(card))
     with pytest.raises(ModelError, match="'serials' must be a list"):
         load_card(lib / "seed7-cnn")
+
+
+@pytest.mark.parametrize("model", ["folder", "path"])
+def test_the_live_gateway_asks_the_skins_who_they_are(tmp_path: Path, model: str) -> None:
+    """With a model folder, ``run`` starts by sending REQUEST_STATUS to every finger's node
+    (the skins answer with SKIN_STATUS and SKIN_ID at once, not at their next second)."""
+    import threading
+
+    import can
+    from seaskin_gateway.core.icd import load_icd
+    from seaskin_gateway.core.types import Command
+    from seaskin_gateway.engine import build_engine
+    from seaskin_gateway.service import GatewayService
+    from seaskin_gateway.sinks.base import Sink
+
+    class FirstHealth(Sink):  # the loop's first periodic work: frames to the skins go first
+        def __init__(self) -> None:
+            self.seen = threading.Event()
+
+        def on_health(self, health: Any) -> None:
+            self.seen.set()
+
+    value = MODELS if model == "folder" else MODELS / "seed7-cnn"
+    channel = f"skins-{model}-{id(tmp_path)}"
+    gw_bus = can.Bus(interface="virtual", channel=channel)
+    skins = can.Bus(interface="virtual", channel=channel)
+    first = FirstHealth()
+    stop = threading.Event()
+    try:
+        svc = GatewayService(build_engine(_config(tmp_path, f'{model} = "{value}"')), gw_bus,
+                             [first])
+        loop = threading.Thread(target=svc.run, args=(stop,))
+        loop.start()
+        assert first.seen.wait(60)
+        stop.set()
+        loop.join(30)
+        got = []
+        while (m := skins.recv(timeout=0.2)) is not None:
+            c = load_icd().decode_cmd(m.arbitration_id, m.data)
+            got.append((c.node, c.cmd))
+    finally:
+        gw_bus.shutdown()
+        skins.shutdown()
+    assert got == ([(n, Command.REQUEST_STATUS) for n in range(3)] if model == "folder" else [])
