@@ -13,7 +13,7 @@ from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.core.filter import LowPass, MovingAverage
 from seaskin_gateway.core.flags import BIT, names
 from seaskin_gateway.core.gateway_config import BaselineConfig
-from seaskin_gateway.core.pipeline import FingerModel, Pipeline
+from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
 from seaskin_gateway.core.types import DepthReading, Flag, SkinError, SkinStatus
 
 RATE = 500.0
@@ -94,19 +94,8 @@ def test_pressure_transient_is_followed_not_read_as_contact() -> None:
     assert out_slow.contact.any()  # the same creep, tracked slowly, would read as force
 
 
-def test_depth_bins_restore_a_baseline_seen_before() -> None:
-    b = Baseline(N_TAX, BaselineConfig(depth_bin_pa=50_000.0, contact_on_v=0.05,
-                                       drift_tau_s=0.2))
-    feed(b, noise(500), pressure_pa=np.full(500, 101_325.0))
-    surface = b.v0.copy()
-    feed(b, noise(500, 7) + 0.01, t0=1.0, pressure_pa=np.full(500, 600_000.0))
-    assert not np.allclose(b.v0, surface, atol=1e-3)
-    feed(b, noise(10, 8) + 0.01, t0=2.0, pressure_pa=np.full(10, 101_325.0))
-    assert np.allclose(b.v0, surface, atol=1e-3)  # back at the surface bin
-
-
 @pytest.mark.parametrize("chunks", [[1000], [1, 999], [37] * 27 + [1],
-                                    [1, 2, 3, 4, 5, 4, 3, 2, 1] * 100,  # row path, resums
+                                    [1, 2, 3, 4, 5, 4, 3, 2, 1] * 100,
                                     [1] * 1500 + [40, 3, 200]])
 @pytest.mark.parametrize("window", [1, 10])
 def test_filters_are_chunking_invariant(chunks: list[int], window: int) -> None:
@@ -121,6 +110,7 @@ def test_filters_are_chunking_invariant(chunks: list[int], window: int) -> None:
     y = np.concatenate(ys)
     want = np.array([x[max(0, k - window + 1):k + 1].mean(axis=0) for k in range(n)])
     assert np.allclose(y, want, rtol=1e-12, atol=1e-9)
+    assert np.array_equal(y, MovingAverage(window).apply(x))  # any cutting: the same bits
     z_ref = LowPass(50.0, 500.0).apply(x)
     assert np.allclose(np.concatenate(zs), z_ref)
 
@@ -207,46 +197,24 @@ def _pipeline(tmp_path: Path) -> Pipeline:
     return pipe
 
 
-@pytest.mark.parametrize("turn", [1, 2, 3, 7])
+@pytest.mark.parametrize("turn", [1, 2, 3, 7, 64])
 def test_live_turns_equal_one_batch(tmp_path: Path, turn: int) -> None:
-    """The live loop hands the pipeline a sample or two at a time (the small-call code
-    paths); replay hands it thousands. Both must give the same flags, contact and
-    wrenches. Taxel volts agree within 20 µV (0.5 % of the 4 mV contact threshold) once
-    the baseline is settled: the drift update runs once per call, so the samples rising
-    into a press before contact is declared pull V₀ a little differently. While settling,
-    the provisional baseline is the mean collected so far, which depends on the calls
-    (those samples carry baseline_unsettled)."""
+    """The live loop hands the pipeline a sample or two at a time; replay hands it
+    thousands. Every output is the same to the bit (the estimate here is row-wise)."""
     s = _stream()
     whole = _pipeline(tmp_path).process(s)
     pipe = _pipeline(tmp_path)
-    small = pipe._process_small
-    calls: list[int] = []
-
-    def counted(samples: SampleArrays, segs: list[tuple[int, int, int]]):
-        calls.append(len(samples))
-        return small(samples, segs)
-
-    pipe._process_small = counted
     parts = [pipe.process(s.select(np.arange(i, min(len(s), i + turn))))
              for i in range(0, len(s), turn)]
-    if turn <= 2:  # each finger's rows contiguous: the plain-float path took the turns
-        assert sum(calls) > 0.8 * len(s)
     assert sum(len(p) for p in parts) == len(s)
-    got = {k: np.concatenate([getattr(p, k) for p in parts]) for k in
-           ("node", "seq", "t", "flags", "contact", "saturated", "taxel_v", "wrench",
-            "wrench_filtered", "raw_v")}
-    for k in ("node", "seq", "t", "flags", "contact", "saturated", "raw_v"):
-        assert np.array_equal(got[k], getattr(whole, k)), k
-    settled = (whole.flags & BIT[Flag.BASELINE_UNSETTLED]) == 0
-    assert 0.8 < settled.mean() < 1.0
-    assert np.allclose(got["taxel_v"][settled], whole.taxel_v[settled], atol=2e-5)
-    assert np.allclose(got["wrench"][settled], whole.wrench[settled], atol=1e-3)
-    late = np.flatnonzero(settled)[20:]  # the filter's window is past the settling
-    assert np.allclose(got["wrench_filtered"][late], whole.wrench_filtered[late], atol=1e-3)
+    for k in WrenchBatch.__dataclass_fields__:
+        got = np.concatenate([getattr(p, k) for p in parts])
+        assert np.array_equal(got, getattr(whole, k), equal_nan=True), k
     f = [set(names(int(m))) for m in whole.flags]
     assert any("contact" in x for x in f) and any("stale" in x for x in f)
     assert any("saturated" in x for x in f) and any("overload" in x for x in f)
     assert any("sensor_fault" in x for x in f) and "sensor_fault" not in f[-1]
+    assert any("baseline_unsettled" in x for x in f) and "baseline_unsettled" not in f[-1]
 
 
 def test_service_close_counts_pending_samples_as_dropped(tmp_path: Path) -> None:

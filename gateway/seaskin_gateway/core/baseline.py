@@ -1,67 +1,61 @@
-"""Per-finger baseline V₀ (eq. 4.11: Ṽ = V − V₀) that holds up at depth.
+"""Per-finger baseline V₀ (eq. 4.11: Ṽ = V − V₀) that stays true through a dive.
 
-* **Auto-tare.** The first samples with t < t_first + ``tare_s`` (default 0.5 s) form the
-  tare window. If every taxel's standard deviation over it is ≤ ``still_v`` the skin is
-  taken as unloaded: V₀ is the window's mean and σ (per taxel) its standard deviation,
+What moves an unloaded taxel's voltage during a dive (§3.4): the skin's temperature
+following the water (minutes), its equilibration after pressure changes (10 s to 40 min,
+§3.4.2), and, after every grasp, the elastomer's creep recovery (a few % of the load,
+seconds). The baseline models all three, so that neither a grasp nor the time it takes
+can leave a residual that reads as load:
+
+* **Auto-tare.** The first samples with t < t_first + ``tare_s`` form the tare window. If
+  every taxel's standard deviation over it is ≤ ``still_v`` the skin is taken as
+  unloaded: the level is the window's mean and σ (per taxel) its standard deviation,
   which sets the contact thresholds. Otherwise the older half of the window is dropped
   and collection goes on. Until then samples carry ``baseline_unsettled`` and V₀ is the
-  provisional mean of what has been collected.
-* **Contact** is decided by :mod:`seaskin_gateway.core.contact` against V₀.
-* **Drift tracking.** Samples that are not frozen (not in contact, not within
-  ``release_s`` after it) pull V₀ towards them with time constant ``drift_tau_s``
-  (an exponential moving average whose weight is the elapsed sample time). Frozen
-  samples never move V₀.
-* **Depth.** Within ``settle_s`` of a pressure step (see :mod:`.depth`) the skin is in
-  its pressure transient: V₀ tracks unloaded samples with the short ``transient_tau_s``
-  instead, so the transient is followed rather than read as force, and samples carry
-  ``baseline_unsettled``. Settled baselines are stored per pressure bin
-  (``depth_bin_pa``); on entering a bin seen before (ascent, a second descent) V₀ starts
-  from that bin's value.
-* **Tare on command** (:meth:`Baseline.tare`) takes V₀ as the mean of the last ``tare_s``
-  of unloaded samples; it is refused while in contact, with the reason.
+  window's first sample.
+* **Drift: a level and a slope.** V₀(t) = level + slope · (t − t_level) per taxel, a
+  local linear trend updated (Brown's double exponential smoothing, time constant
+  ``drift_tau_s``; ``transient_tau_s`` within ``settle_s`` of a pressure step, see
+  :mod:`.depth`) from every block of ``chunk`` samples that is wholly free (not in
+  contact, not within ``release_s`` after it). A ramp is tracked without lag, and while
+  a finger is held V₀ goes on along the slope instead of standing still: the thermal
+  and pressure drift that continues during a grasp is not read as load.
+* **Creep recovery.** Two first-order lags (fractions ``creep_fast``/``creep_slow``,
+  time constants ``creep_fast_tau_s``/``creep_slow_tau_s``: a Prony series of the
+  elastomer) follow the load, updated per block; out of contact their decaying sum is
+  added to V₀ (clipped per taxel to between 0 and V − V₀: it can explain a load away,
+  never add one, so a skin that creeps less than modelled reads no negative load), so
+  the seconds of recovery after a release are neither force nor contact, and drift
+  tracking resumes ``release_s`` after the release.
+* **Contact** is decided by :class:`seaskin_gateway.core.contact.ContactDetector` on the
+  load signal (V − V₀ out of contact, creep recovery removed).
+* **Tare on command** (:meth:`Baseline.tare`) sets the level to the mean of the last
+  ``tare_s`` of free samples; it is refused while in contact, with the reason.
 
-Work is done in chunks of ``chunk`` samples (default 32, 64 ms at 500 Hz): within a
-chunk V₀ is constant, then updated once from the chunk's free samples.
+Every quantity is a function of the sample sequence only: blocks are counted per finger
+from the auto-tare on (the grid carries across calls), V₀, the creep sum and the contact
+state are evaluated per sample, and a block's update uses its own rows. How the stream
+is cut into calls does not change any output bit.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from .contact import (
-    frozen_mask,
-    frozen_rows,
-    hysteresis,
-    hysteresis_rows,
-    load_ratio,
-    thresholds,
-)
+from .contact import ContactDetector, load_ratio, thresholds
 from .gateway_config import BaselineConfig
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-_MAX_DT = 0.1  # a longer sample interval (a gap) adds no drift weight beyond this
-_SMALL = 16  # samples: below this, per-sample bookkeeping is done with plain floats
-
-
-def _free_dt(t: list[float], frozen: list[bool], prev_t: float) -> float:
-    """Drift weight time: the sample intervals (each at most _MAX_DT) of free samples."""
-    total = 0.0
-    for i, fz in enumerate(frozen):
-        if not fz:
-            total += min(_MAX_DT, max(0.0, t[i] - (t[i - 1] if i else prev_t)))
-    return total
-
 
 @dataclass(frozen=True)
 class BaselineOut:
-    taxel_v: FloatArray  # [N, n] Ṽ = V − V₀
+    taxel_v: FloatArray  # [N, n] Ṽ = V − V₀ (in contact: V − drift baseline)
     baseline_v: FloatArray  # [N, n] the V₀ used
     contact: BoolArray  # [N]
     unsettled: BoolArray  # [N] no settled baseline yet, or in a pressure transient
@@ -75,203 +69,194 @@ class TareResult:
     baseline_v: tuple[float, ...] = ()
 
 
+def _empty(n: int, n_tax: int) -> BaselineOut:
+    e = np.zeros((n, n_tax))
+    return BaselineOut(e, e, np.zeros(n, bool), np.ones(n, bool), np.zeros(n))
+
+
 class Baseline:
     def __init__(self, n_taxels: int, cfg: BaselineConfig | None = None) -> None:
-        self.cfg = cfg if cfg is not None else BaselineConfig()
+        self.cfg = c = cfg if cfg is not None else BaselineConfig()
         self.n = n_taxels
-        self.v0: FloatArray | None = None
+        self.level: FloatArray | None = None
+        self.slope = np.zeros(n_taxels)
+        self.t_level = 0.0
         self.sigma = np.zeros(n_taxels)
-        self.theta = thresholds(self.sigma, self.cfg.contact_on_v, self.cfg.contact_sigma)
-        self._theta_list: list[float] = self.theta.tolist()
-        self.contact = False
+        self.theta = thresholds(self.sigma, c.contact_on_v, c.contact_sigma)
+        self.detector = ContactDetector(c.contact_off_ratio, c.contact_release_ratio,
+                                        c.creep_slow_tau_s, c.release_s)
+        self._fracs = np.array([c.creep_fast, c.creep_slow])
+        self._taus = np.array([c.creep_fast_tau_s, c.creep_slow_tau_s])
+        self._lag = np.zeros((2, n_taxels))  # creep lag states (V) at _t_lag
+        self._t_lag = 0.0
         self.ratio = 0.0
-        self.last_contact_t = -math.inf
         self.last_t: float | None = None
         self.tares = 0
-        self._buf: list[FloatArray] = []
+        self._buf: list[FloatArray] = []  # auto-tare window
         self._buf_t: list[FloatArray] = []
-        self._recent: list[tuple[Any, Any]] = []  # free samples (t, V): arrays or lists
-        self._bins: dict[int, FloatArray] = {}
-        self._bin: int | None = None
+        self._pend: list[tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]] = []
+        self._pend_n = 0  # rows of the current block so far
+        self._recent: deque[tuple[FloatArray, FloatArray]] = deque()  # free (t, V − creep)
 
     # -- state ------------------------------------------------------------------------
     @property
     def state(self) -> str:
-        if self.v0 is not None:
+        if self.level is not None:
             return "settled"
         return "settling" if self._buf else "none"
+
+    @property
+    def v0(self) -> FloatArray | None:
+        """The drift baseline at the last sample's time (None before the auto-tare)."""
+        if self.level is None:
+            return None
+        t = self.last_t if self.last_t is not None else self.t_level
+        return self.level + self.slope * (t - self.t_level)
+
+    @property
+    def contact(self) -> bool:
+        return self.detector.on
 
     # -- work -------------------------------------------------------------------------
     def update(self, t: FloatArray, v: FloatArray, pressure_pa: FloatArray | None = None,
                transient: BoolArray | None = None) -> BaselineOut:
-        """One finger's taxel volts ``v`` [N, n] at times ``t`` [N], in time order."""
+        """One finger's taxel volts ``v`` [N, n] at times ``t`` [N], in time order.
+        ``transient``: within a pressure transient (``pressure_pa`` is not needed)."""
         n = t.shape[0]
-        p = pressure_pa if pressure_pa is not None else np.full(n, np.nan)
         tr = transient if transient is not None else np.zeros(n, bool)
-        outs = []
-        step = self.cfg.chunk
-        for lo in range(0, n, step):
-            hi = min(n, lo + step)
-            outs.extend(self._chunk(t[lo:hi], v[lo:hi], p[lo:hi], tr[lo:hi]))
+        v = np.ascontiguousarray(v, dtype=np.float64)  # row order: sums run the same way
+        outs: list[BaselineOut] = []
+        i = 0
+        while i < n:
+            if self.level is None:
+                k = self._settling(t[i:], v[i:], outs)
+            else:
+                k = min(n - i, self.cfg.chunk - self._pend_n)
+                outs.append(self._settled(t[i:i + k], v[i:i + k], tr[i:i + k]))
+            i += k
         if not outs:
-            e = np.zeros((0, self.n))
-            return BaselineOut(e, e, np.zeros(0, bool), np.zeros(0, bool), np.zeros(0))
+            return _empty(0, self.n)
         if len(outs) == 1:
             return outs[0]
         return BaselineOut(*(np.concatenate([getattr(o, f) for o in outs])
                              for f in BaselineOut.__dataclass_fields__))
 
-    def _chunk(self, t: FloatArray, v: FloatArray, p: FloatArray, tr: BoolArray,
-               ) -> list[BaselineOut]:
-        if t.shape[0] == 0:
-            return []
-        if self.v0 is None:
-            return self._settling(t, v, p, tr)
-        return [self._settled(t, v, p, tr)]
-
-    def _settling(self, t: FloatArray, v: FloatArray, p: FloatArray, tr: BoolArray,
-                  ) -> list[BaselineOut]:
+    def _settling(self, t: FloatArray, v: FloatArray, outs: list[BaselineOut]) -> int:
+        """Collect the auto-tare window; returns the rows taken (settling at the first
+        row past the window, which is left to the settled path)."""
         t_first = float(self._buf_t[0][0]) if self._buf_t else float(t[0])
         k = int(np.searchsorted(t, t_first + self.cfg.tare_s, side="left"))
-        head_v = v[:k]
-        prov = (np.concatenate(self._buf).mean(axis=0) if self._buf
-                else v[0].astype(np.float64))
-        out = [BaselineOut(head_v - prov, np.broadcast_to(prov, head_v.shape).copy(),
-                           np.zeros(k, bool), np.ones(k, bool), np.zeros(k))]
         if k:
-            self._buf.append(head_v)
+            self._buf.append(v[:k])
             self._buf_t.append(t[:k])
-        self.last_t = float(t[k - 1]) if k else self.last_t
+            prov = self._buf[0][0]
+            outs.append(BaselineOut(v[:k] - prov, np.broadcast_to(prov, (k, self.n)).copy(),
+                                    np.zeros(k, bool), np.ones(k, bool), np.zeros(k)))
+            self.last_t = float(t[k - 1])
         if k == t.shape[0]:
-            return out
+            return k
         window = np.concatenate(self._buf)
+        wt = np.concatenate(self._buf_t)
         sd = window.std(axis=0)
         if float(sd.max()) <= self.cfg.still_v:
-            self._settle(window.mean(axis=0), sd)
-            if np.isfinite(p[k]):
-                self._bin = self._bin_of(float(p[k]))
+            self.level = window.mean(axis=0)
+            self.t_level = float(wt.mean())
+            self._t_lag = float(wt[-1])
+            self.sigma = sd
+            self.theta = thresholds(sd, self.cfg.contact_on_v, self.cfg.contact_sigma)
+            self._buf, self._buf_t = [], []
         else:  # not still: keep the newer half and go on collecting
-            wt = np.concatenate(self._buf_t)
             half = wt.shape[0] // 2
             self._buf, self._buf_t = [window[half:]], [wt[half:]]
-        return out + self._chunk(t[k:], v[k:], p[k:], tr[k:])
+        return k
 
-    def _settle(self, v0: FloatArray, sigma: FloatArray) -> None:
-        self.v0 = np.asarray(v0, dtype=np.float64)
-        self.sigma = np.asarray(sigma, dtype=np.float64)
-        self.theta = thresholds(self.sigma, self.cfg.contact_on_v, self.cfg.contact_sigma)
-        self._theta_list = self.theta.tolist()
-        self._buf, self._buf_t = [], []
+    def _creep(self, t: FloatArray) -> FloatArray:
+        """The creep lags' decaying sum at times ``t`` ([N] → [N, n])."""
+        # math.exp per sample and term by term: numpy's SIMD exp and a matmul would make
+        # a row's bits depend on where it falls in the array
+        t0 = self._t_lag
+        (a1, a2), (tau1, tau2) = self._fracs.tolist(), self._taus.tolist()
+        ts = t.tolist()
+        g1 = np.array([a1 * math.exp((t0 - x) / tau1) for x in ts])
+        g2 = np.array([a2 * math.exp((t0 - x) / tau2) for x in ts])
+        return np.asarray(g1[:, None] * self._lag[0] + g2[:, None] * self._lag[1])
 
-    def _bin_of(self, pressure_pa: float) -> int:
-        return int(pressure_pa // self.cfg.depth_bin_pa)
-
-    def _settled(self, t: FloatArray, v: FloatArray, p: FloatArray, tr: BoolArray,
-                 ) -> BaselineOut:
-        cfg = self.cfg
-        assert self.v0 is not None
-        self._enter_bin(float(p[0]))
-        v0 = self.v0
-        dev = v - v0
-        ratio = load_ratio(dev, self.theta)
-        contact = hysteresis(ratio, cfg.contact_off_ratio, self.contact)
-        frozen, self.last_contact_t = frozen_mask(t, contact, self.last_contact_t,
-                                                  cfg.release_s)
-        prev_t = self.last_t if self.last_t is not None else float(t[0])
-        n = t.shape[0]
-        if n <= _SMALL:  # plain floats: a live turn holds a sample or two
-            fz = frozen.tolist()
-            dt_free = _free_dt(t.tolist(), fz, prev_t)
-            n_free = n - sum(fz)
-            all_free = n_free == n
-        else:
-            free = ~frozen
-            dts = np.clip(np.diff(t, prepend=prev_t), 0.0, _MAX_DT)
-            dt_free = float(dts[free].sum())
-            n_free = int(free.sum())
-            all_free = n_free == n
-        if n_free:
-            vf, tf, trf = (v, t, tr) if all_free else (v[~frozen], t[~frozen], tr[~frozen])
-            in_transient = bool(trf.any())
-            tau = cfg.transient_tau_s if in_transient else cfg.drift_tau_s
-            w = 1.0 - math.exp(-dt_free / tau)
-            self.v0 = v0 + w * (np.add.reduce(vf, axis=0) / n_free - v0)
-            self._remember(tf, vf)
-            if not in_transient and self._bin is not None:
-                self._bins[self._bin] = self.v0  # v0 is replaced, never changed in place
-        self.contact = bool(contact[-1])
+    def _settled(self, t: FloatArray, v: FloatArray, tr: BoolArray) -> BaselineOut:
+        """Rows within one block: V₀ and the creep lags as of the last block."""
+        assert self.level is not None
+        drift = self.level + (t - self.t_level)[:, None] * self.slope
+        d = v - drift
+        # the recovery explains load away, never adds any: clipped into [0, d] per taxel
+        e = d - np.clip(self._creep(t), np.minimum(d, 0.0), np.maximum(d, 0.0))
+        ratio = load_ratio(e, self.theta)
+        contact, held = self.detector.run(t.tolist(), ratio.tolist())
+        taxel_v = np.where(contact[:, None], d, e)
+        free = ~held
+        w = drift + e  # V − creep recovery: the unloaded skin, were it unloaded
+        if free.any():
+            self._remember(t[free], w[free])
+        self._pend.append((t, d, w, free, tr))
+        self._pend_n += t.shape[0]
         self.ratio = float(ratio[-1])
         self.last_t = float(t[-1])
-        return BaselineOut(dev, np.repeat(v0[None, :], n, axis=0), contact, tr.copy(), ratio)
+        if self._pend_n == self.cfg.chunk:
+            self._block()
+        return BaselineOut(taxel_v, v - taxel_v, contact, tr.copy(), ratio)
 
-    def settled_rows(self, t: list[float], v: list[list[float]], p: list[float],
-                     tr: list[bool]) -> tuple[list[list[float]], list[float], list[bool]]:
-        """:meth:`update` for a few samples once settled, in plain floats (the live loop's
-        turns): the same arithmetic as the array path, one V₀ for the call. Returns
-        (Ṽ rows, the V₀ used, contact per sample); samples in a transient are the ones
-        flagged ``baseline_unsettled``, as on the array path."""
-        cfg = self.cfg
-        assert self.v0 is not None
-        self._enter_bin(p[0])
-        v0 = self.v0.tolist()
-        theta = self._theta_list
-        dev = [[x - b for x, b in zip(row, v0, strict=True)] for row in v]
-        ratio = [max([abs(x) / th for x, th in zip(r, theta, strict=True)]) for r in dev]
-        contact = hysteresis_rows(ratio, cfg.contact_off_ratio, self.contact)
-        frozen, self.last_contact_t = frozen_rows(t, contact, self.last_contact_t,
-                                                  cfg.release_s)
-        prev_t = self.last_t if self.last_t is not None else t[0]
-        free = [i for i, fz in enumerate(frozen) if not fz]
-        if free:
-            vf = [v[i] for i in free]
-            in_transient = any(tr[i] for i in free)
-            tau = cfg.transient_tau_s if in_transient else cfg.drift_tau_s
-            w = 1.0 - math.exp(-_free_dt(t, frozen, prev_t) / tau)
-            k = len(free)
-            self.v0 = np.array([b + w * (sum(col) / k - b)
-                                for b, col in zip(v0, zip(*vf, strict=True), strict=True)])
-            self._remember([t[i] for i in free], vf)
-            if not in_transient and self._bin is not None:
-                self._bins[self._bin] = self.v0
-        self.contact = contact[-1]
-        self.ratio = ratio[-1]
-        self.last_t = t[-1]
-        return dev, v0, contact
+    def _block(self) -> None:
+        """A block is complete: the creep lags follow its load, and V₀ its free rows."""
+        assert self.level is not None
+        cols = [np.concatenate([p[j] for p in self._pend]) for j in range(5)]
+        t, d, w, free, tr = cols
+        self._pend, self._pend_n = [], 0
+        # creep: d = c·u + Σ aⱼ·lagⱼ(u), solved for this block's u at its last time
+        t_end = float(t[-1])
+        g = np.exp((self._t_lag - t_end) / self._taus)
+        c = 1.0 - float(self._fracs.sum())
+        u = (d.mean(axis=0) - (self._fracs * g) @ self._lag) / (
+            c + float((self._fracs * (1.0 - g)).sum()))
+        self._lag = self._lag * g[:, None] + (1.0 - g)[:, None] * u[None, :]
+        self._t_lag = t_end
+        if not free.all():
+            return  # held: V₀ goes on along its slope
+        tm = float(t.mean())
+        dt = tm - self.t_level
+        if dt <= 0.0:
+            return
+        tau = self.cfg.transient_tau_s if bool(tr.any()) else self.cfg.drift_tau_s
+        th = math.exp(-dt / tau)
+        pred = self.level + self.slope * dt
+        innov = w.mean(axis=0) - pred
+        self.level = pred + (1.0 - th * th) * innov
+        self.slope = self.slope + ((1.0 - th) ** 2 / dt) * innov
+        self.t_level = tm
 
-    def _enter_bin(self, p0: float) -> None:
-        """Entering a pressure bin seen before (unloaded) restores its baseline."""
-        if math.isfinite(p0):
-            b = self._bin_of(p0)
-            if b != self._bin:
-                stored = self._bins.get(b)
-                if stored is not None and not self.contact:
-                    self.v0 = stored.copy()
-                self._bin = b
-
-    def _remember(self, t: FloatArray | list[float], v: FloatArray | list[list[float]],
-                  ) -> None:
-        self._recent.append((t, v))
+    def _remember(self, t: FloatArray, w: FloatArray) -> None:
+        self._recent.append((t, w))
         newest = float(t[-1])
         while self._recent and float(self._recent[0][0][-1]) < newest - self.cfg.tare_s:
-            self._recent.pop(0)
+            self._recent.popleft()
 
     # -- commands ---------------------------------------------------------------------
     def tare(self) -> TareResult:
-        """Re-zero now from the last ``tare_s`` of unloaded samples; refused in contact."""
+        """Re-zero now from the last ``tare_s`` of free samples; refused in contact."""
         if self.contact:
             return TareResult(False, f"in contact (load ratio {self.ratio:.1f} ≥ 1 on the "
                                      "contact detector): unload the finger and tare again")
-        if self.v0 is None:
+        if self.level is None:
             return TareResult(False, "no baseline yet: the auto-tare is still collecting "
                                      f"{self.cfg.tare_s:g} s of unloaded samples")
-        if not self._recent:
+        newest = self.last_t if self.last_t is not None else -math.inf
+        recent = [(t, w) for t, w in self._recent if float(t[-1]) >= newest - self.cfg.tare_s]
+        if not recent:
             return TareResult(False, "no unloaded samples in the last "
                                      f"{self.cfg.tare_s:g} s (the finger was released "
                                      f"less than {self.cfg.release_s:g} s ago)")
-        rows = np.concatenate([r[1] for r in self._recent])
-        self.v0 = rows.mean(axis=0)
+        rows = np.concatenate([w for _, w in recent])
+        self.level = rows.mean(axis=0)
+        self.t_level = float(np.concatenate([t for t, _ in recent]).mean())
         self.tares += 1
-        if self._bin is not None:
-            self._bins[self._bin] = self.v0.copy()
+        v0 = self.v0
+        assert v0 is not None
         return TareResult(True, f"tared from {rows.shape[0]} unloaded samples",
-                          tuple(float(x) for x in self.v0))
+                          tuple(float(x) for x in v0))

@@ -1,11 +1,21 @@
 """The contact detector: is the skin loaded?
 
-Per sample, each baseline-subtracted taxel voltage Ṽᵢ is divided by that taxel's
-threshold θᵢ = max(``contact_on_v``, ``contact_sigma`` · σᵢ), σᵢ being the taxel's noise
-(standard deviation over the tare window). The sample's *load ratio* is
-r = maxᵢ |Ṽᵢ| / θᵢ. Contact starts when r > 1 and ends when r < ``contact_off_ratio``
-(hysteresis, so noise at the threshold does not chatter). While in contact, and for
-``release_s`` after it ends (the elastomer's creep recovery), the baseline is frozen.
+Per sample, each taxel's load signal (baseline- and creep-recovery-subtracted volts, see
+:mod:`.baseline`) is divided by that taxel's threshold θᵢ = max(``contact_on_v``,
+``contact_sigma`` · σᵢ), σᵢ being the taxel's noise over the tare window. The sample's
+*load ratio* is r = maxᵢ |Ṽᵢ| / θᵢ.
+
+* **On** when r rises above the re-arm level: 1, or, right after a release, the level
+  the release happened at, decaying with ``creep_slow_tau_s`` (what the recovery model
+  leaves unexplained cannot start a contact).
+* **Off** when r falls below ``contact_off_ratio`` (hysteresis, so noise at the
+  threshold does not chatter) **or** below ``contact_release_ratio`` × the contact's
+  peak r. The second rule releases a large load as it is taken off, while its creep
+  recovery (a few % of the load, seconds long) still reads far above the threshold.
+
+The state is four floats (on, peak, release level, release time) carried across calls;
+the decision is a loop over plain floats per sample, so any cutting of the stream gives
+the same contact.
 
 A load that moves no taxel beyond its threshold is, to this detector, no load: with the
 defaults (4 mV, about 0.1–0.3 N on the seed skin) it is below what the CNN resolves.
@@ -13,12 +23,13 @@ defaults (4 mV, about 0.1–0.3 N on the seed skin) it is below what the CNN res
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
-_SMALL = 16  # samples
 
 
 def thresholds(sigma: FloatArray, on_v: float, k_sigma: float) -> FloatArray:
@@ -33,55 +44,37 @@ def load_ratio(taxel_v: FloatArray, theta: FloatArray) -> FloatArray:
     return np.asarray(np.maximum.reduce(np.abs(taxel_v) / theta, axis=-1), dtype=np.float64)
 
 
-def hysteresis(ratio: FloatArray, off_ratio: float, start: bool) -> BoolArray:
-    """Contact per sample: on above 1, off below ``off_ratio``, else the previous state."""
-    n = ratio.shape[0]
-    if n <= _SMALL:  # a live turn: a loop over plain floats is cheaper than numpy's calls
-        return np.array(hysteresis_rows(ratio.tolist(), off_ratio, start), dtype=bool)
-    state = np.full(n, -1, dtype=np.int8)
-    state[ratio < off_ratio] = 0
-    state[ratio > 1.0] = 1
-    idx = np.where(state >= 0, np.arange(n), -1)
-    last = np.maximum.accumulate(idx) if n else idx
-    prev = np.int8(1 if start else 0)
-    out = np.where(last >= 0, state[np.maximum(last, 0)], prev)
-    return np.asarray(out == 1)
+class ContactDetector:
+    """Contact per sample from load ratios (see the module docstring)."""
 
+    def __init__(self, off_ratio: float, release_ratio: float, rearm_tau_s: float,
+                 hold_s: float) -> None:
+        self.off_ratio = off_ratio
+        self.release_ratio = release_ratio
+        self.rearm_tau_s = rearm_tau_s
+        self.hold_s = hold_s
+        self.on = False
+        self.peak = 0.0
+        self.rearm = 0.0  # the load ratio the last contact was released at
+        self.t_release = -math.inf
 
-def frozen_mask(t: FloatArray, contact: BoolArray, last_contact_t: float,
-                release_s: float) -> tuple[BoolArray, float]:
-    """Samples whose baseline must not move (contact, or within ``release_s`` after it).
-
-    Returns the mask and the updated time of the last contact sample.
-    """
-    n = t.shape[0]
-    if n <= _SMALL:
-        held, last_c = frozen_rows(t.tolist(), contact.tolist(), last_contact_t, release_s)
-        return np.array(held, dtype=bool), last_c
-    ct = np.where(contact, t, -np.inf)
-    last = np.maximum.accumulate(np.concatenate([[last_contact_t], ct]))[1:] if n else ct
-    frozen = contact | (t - last < release_s)
-    new_last = float(last[-1]) if n else last_contact_t
-    return np.asarray(frozen), new_last
-
-
-def hysteresis_rows(ratio: list[float], off_ratio: float, start: bool) -> list[bool]:
-    """:func:`hysteresis` over plain floats (a few samples)."""
-    states: list[bool] = []
-    on = start
-    for r in ratio:
-        on = True if r > 1.0 else False if r < off_ratio else on
-        states.append(on)
-    return states
-
-
-def frozen_rows(t: list[float], contact: list[bool], last_contact_t: float,
-                release_s: float) -> tuple[list[bool], float]:
-    """:func:`frozen_mask` over plain values (a few samples)."""
-    last = last_contact_t
-    held: list[bool] = []
-    for ti, ci in zip(t, contact, strict=True):
-        if ci:
-            last = max(last, ti)
-        held.append(ci or ti - last < release_s)
-    return held, last
+    def run(self, t: list[float], ratio: list[float]) -> tuple[BoolArray, BoolArray]:
+        """(contact, held) per sample; held: in contact or within ``hold_s`` after it."""
+        on, peak, rearm, t_rel = self.on, self.peak, self.rearm, self.t_release
+        off_ratio, rel, tau, hold = self.off_ratio, self.release_ratio, self.rearm_tau_s, \
+            self.hold_s
+        contact = []
+        held = []
+        for ti, r in zip(t, ratio, strict=True):
+            if on:
+                peak = max(peak, r)
+                if r < off_ratio or r < rel * peak:
+                    on, rearm, t_rel = False, r, ti
+            else:
+                level = rearm * math.exp((t_rel - ti) / tau) if rearm > 1.0 else 1.0
+                if r > max(1.0, level):
+                    on, peak = True, r
+            contact.append(on)
+            held.append(on or ti - t_rel < hold)
+        self.on, self.peak, self.rearm, self.t_release = on, peak, rearm, t_rel
+        return np.array(contact, dtype=bool), np.array(held, dtype=bool)

@@ -13,7 +13,6 @@ Filters are vectorised over a chunk and carry their state between chunks; one pe
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Protocol
 
 import numpy as np
@@ -22,8 +21,6 @@ import numpy.typing as npt
 from .gateway_config import FilterConfig
 
 FloatArray = npt.NDArray[np.float64]
-_SMALL = 4  # rows
-_RESUM = 1024  # rows: the running sums are recomputed exactly this often
 
 
 class WrenchFilter(Protocol):
@@ -45,63 +42,32 @@ class NoFilter:
 class MovingAverage:
     """Mean of the last ``n`` inputs (fewer right after a reset).
 
-    State: the last ``n − 1`` inputs as plain rows and their column sums. A call of a
-    few rows (a live turn) updates the sums row by row (recomputed exactly every
-    :data:`_RESUM` rows, so rounding cannot accumulate); a longer call uses cumulative
-    sums over [state, input]. Both give the window mean to rounding.
+    State: the last ``n − 1`` inputs. Each output is the sum of its own window added in
+    one fixed order (oldest first), so any cutting of the input gives the same bits.
     """
 
     def __init__(self, n: int) -> None:
         self.n = max(1, n)
-        self._rows: deque[list[float]] = deque(maxlen=self.n - 1 if self.n > 1 else 0)
-        self._sum = [0.0, 0.0, 0.0, 0.0]
-        self._since_resum = 0
+        self._rows = np.zeros((0, 4))
 
     def apply(self, x: FloatArray) -> FloatArray:
         x = np.asarray(x, dtype=np.float64)
         m = x.shape[0]
         if m == 0:
             return x.copy()
-        if m <= _SMALL:
-            return np.array(self._apply_rows(x.tolist()))
-        rows = self._rows
-        h = len(rows)
-        full = np.concatenate([np.array(rows).reshape(h, x.shape[1]), x]) if h else x
-        c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(full, axis=0)])
-        end = np.arange(h + 1, h + 1 + m)
-        start = np.maximum(0, end - self.n)
-        out = (c[end] - c[start]) / (end - start)[:, None]
-        self._set_rows(full[full.shape[0] - min(full.shape[0], self.n - 1):].tolist())
-        return np.asarray(out)
-
-    def _apply_rows(self, xs: list[list[float]]) -> list[list[float]]:
-        rows, s, keep = self._rows, self._sum, self.n - 1
-        out = []
-        for x in xs:
-            k = len(rows) + 1
-            out.append([(a + b) / k for a, b in zip(s, x, strict=True)])
-            if keep:
-                if len(rows) == keep:
-                    old = rows[0]
-                    s = [a - o + b for a, o, b in zip(s, old, x, strict=True)]
-                else:
-                    s = [a + b for a, b in zip(s, x, strict=True)]
-                rows.append(x)
-        self._sum = s
-        self._since_resum += len(xs)
-        if self._since_resum >= _RESUM:
-            self._set_rows(list(rows))
-        return out
-
-    def _set_rows(self, rows: list[list[float]]) -> None:
-        self._rows.clear()
-        self._rows.extend(rows)
-        self._sum = [math.fsum(col) for col in zip(*rows, strict=True)] if rows \
-            else [0.0, 0.0, 0.0, 0.0]
-        self._since_resum = 0
+        h = self._rows.shape[0]
+        pad = self.n - 1 - h
+        full = np.concatenate([np.zeros((pad, x.shape[1])), self._rows, x])
+        total = full[0:m].copy()
+        for j in range(1, self.n):
+            total += full[j:j + m]
+        count = np.minimum(np.arange(h + 1, h + 1 + m), self.n)
+        self._rows = full[full.shape[0] - min(h + m, self.n - 1):] if self.n > 1 \
+            else self._rows
+        return np.asarray(total / count[:, None])
 
     def reset(self) -> None:
-        self._set_rows([])
+        self._rows = np.zeros((0, 4))
 
 
 class LowPass:

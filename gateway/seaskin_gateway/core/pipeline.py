@@ -80,8 +80,6 @@ class FingerModel:
 
 
 Models = Estimate | FingerModel | Mapping[str, "FingerModel | None"]
-_SMALL = 64  # rows: below this, grouping by finger is done with plain integers
-_SMALL_CALL = 8  # rows: up to this many, the plain-float path (a live turn)
 
 
 class FingerState:
@@ -159,10 +157,6 @@ class Pipeline:
             shared = models if isinstance(models, FingerModel) else FingerModel(models, ood)
             for f in self.fingers:
                 f.model = shared
-        self._channel_list: list[int] = (self._channels.tolist() if self._channels is not None
-                                         else [])
-        self._limit_list: list[float] = self._limits.tolist()
-        self._finger_list: list[int] = self._finger_of[:MAX_NODES].tolist()
         self.unconfigured = 0
 
     # -- inputs besides samples --------------------------------------------------------
@@ -193,18 +187,12 @@ class Pipeline:
     def process(self, samples: SampleArrays) -> WrenchBatch:
         """Every configured sample of ``samples``, in input order.
 
-        The work is arranged so that its cost per call stays small when a call holds a
-        sample or two (the live loop) and per sample when it holds many (replay). A live
-        turn (≤ 8 samples, fingers settled, each finger's rows contiguous) takes
-        :meth:`_process_small`. Otherwise rows are grouped by finger (one stable sort at
-        most), the stateless stages (volts, taxel order, image, estimate, flags) run once
-        over the whole call, and the stateful ones (baseline, filter, stale) per finger,
-        on contiguous slices.
+        Rows are grouped by finger (one stable sort when they are not already), the
+        stateless stages (volts, taxel order, image, estimate, flags) run once over the
+        whole call, and the stateful ones (baseline, contact, filter, stale) per finger,
+        on contiguous slices. Every stage's output for a sample depends on the samples
+        before it only, never on how they were cut into calls.
         """
-        if 0 < len(samples) <= _SMALL_CALL:  # a live turn: decided in plain integers
-            segs_small = self._small_segments(samples.node.tolist())
-            if segs_small is not None:
-                return self._process_small(samples, segs_small)
         fi = self._finger_of[np.clip(samples.node, 0, MAX_NODES)]
         if (fi < 0).any():
             keep = fi >= 0
@@ -265,104 +253,6 @@ class Pipeline:
         out = WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
                           d.pressure_pa, mask, b.contact, sat)
         return out if order is None else out.select(np.argsort(order, kind="stable"))
-
-    def _small_segments(self, nodes: list[int]) -> list[tuple[int, int, int]] | None:
-        """Finger segments when the plain-float path applies: every node configured, each
-        finger's rows contiguous, every finger settled, shared wiring and image."""
-        if self._channels is None or self._fmap is None:
-            return None
-        tab = self._finger_list
-        segs: list[tuple[int, int, int]] = []
-        lo = 0
-        for i in range(1, len(nodes) + 1):
-            if i == len(nodes) or nodes[i] != nodes[lo]:
-                nd = nodes[lo]
-                k = tab[nd] if 0 <= nd < len(tab) else -1
-                if k < 0 or self.fingers[k].baseline.v0 is None:
-                    return None
-                segs.append((k, lo, i))
-                lo = i
-        if len({k for k, _, _ in segs}) != len(segs):
-            return None  # a finger in two runs: the array path sorts
-        models = {id(self.fingers[k].model) for k, _, _ in segs}
-        if len(models) != 1 or self.fingers[segs[0][0]].model is None:
-            return None  # several models, or none: the array path
-        return segs
-
-    def _process_small(self, samples: SampleArrays, segs: list[tuple[int, int, int]],
-                       ) -> WrenchBatch:
-        """:meth:`process` for a live turn's few samples (grouped by finger, baselines
-        settled): the per-sample bookkeeping in plain floats, the image, the estimate,
-        the filter and the OOD distance through the same code as the array path.
-        ``test_live_turns_equal_one_batch`` holds the two paths to the same results."""
-        assert self._channels is not None and self._fmap is not None
-        n = len(samples)
-        t = samples.t.tolist()
-        raw_v: FloatArray = np.multiply(samples.counts, self._vpc, dtype=np.float64)
-        chans = self._channel_list
-        tax_in = [[r[j] for j in chans] for r in raw_v.tolist()]
-        sat_rows = [[r[j] for j in chans] for r in samples.saturated.tolist()]
-        d = self.depth.at(samples.t)
-        p = d.pressure_pa.tolist()
-        tr = d.transient.tolist()
-        bad = d.fault.tolist()
-        dev: list[list[float]] = []
-        base: list[list[float]] = []
-        contact: list[bool] = []
-        prev: list[float] = []
-        for k, lo, hi in segs:
-            f = self.fingers[k]
-            prev.append(f.last_t if f.last_t is not None else t[lo])
-            prev.extend(t[lo:hi - 1])
-            d_k, v0, c_k = f.baseline.settled_rows(t[lo:hi], tax_in[lo:hi], p[lo:hi],
-                                                   tr[lo:hi])
-            dev.extend(d_k)
-            base.extend([v0] * (hi - lo))
-            contact.extend(c_k)
-            if f.has_fault_history:
-                bad[lo:hi] = [b or x for b, x in zip(
-                    bad[lo:hi], f.sensor_fault_at(samples.t[lo:hi]).tolist(), strict=True)]
-        taxel_v = np.array(dev)
-        images = self._fmap.image(taxel_v)
-        model = self.fingers[segs[0][0]].model
-        assert model is not None  # _small_segments: one shared model
-        w = np.asarray(model.estimate(images), dtype=np.float64)
-        wl = w.tolist()
-        wf = np.concatenate([self.fingers[k].filter.apply(w[lo:hi]) for k, lo, hi in segs])
-        check = model.ood if self.cfg.flags.ood else None
-        ood = ([False] * n if check is None else
-               (check.distance(taxel_v) > check.threshold).tolist())
-        lim = self._limit_list
-        stale_s = self.cfg.flags.stale_s
-        masks = []
-        for i in range(n):
-            m = 0
-            if any(sat_rows[i]):
-                m |= BIT[Flag.SATURATED]
-            if any(abs(x) > lm for x, lm in zip(wl[i], lim, strict=True)):
-                m |= BIT[Flag.OVERLOAD]
-            if t[i] - prev[i] > stale_s:
-                m |= BIT[Flag.STALE]
-            if tr[i]:
-                m |= BIT[Flag.BASELINE_UNSETTLED]
-            if p[i] != p[i]:  # NaN: no fresh, valid DEPTH
-                m |= BIT[Flag.DEPTH_UNKNOWN]
-            if bad[i]:
-                m |= BIT[Flag.SENSOR_FAULT]
-            if contact[i]:
-                m |= BIT[Flag.CONTACT]
-            if ood[i]:
-                m |= BIT[Flag.OUT_OF_DISTRIBUTION]
-            masks.append(m)
-        for k, lo, hi in segs:
-            f = self.fingers[k]
-            f.last_t = t[hi - 1]
-            f.samples += hi - lo
-            f.last_flags = masks[hi - 1]
-            f.last_wrench = tuple(wl[hi - 1])
-        return WrenchBatch(samples.node, samples.seq, samples.t, raw_v, taxel_v,
-                           np.array(base), w, wf, d.pressure_pa, np.array(masks, np.int64),
-                           np.array(contact, bool), np.array(sat_rows, bool))
 
     def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
                   segs: list[tuple[FingerModel | None, int, int]],
@@ -457,12 +347,8 @@ def _segments(fi: npt.NDArray[np.int64],
     """Rows grouped by finger index: ``[(finger, lo, hi)]`` over the rows in ``order``
     (None when each finger's rows are contiguous already, as in a live turn)."""
     n = fi.shape[0]
-    if n <= _SMALL:
-        ks = fi.tolist()
-        cuts = [i for i in range(1, n) if ks[i] != ks[i - 1]]
-        if len(cuts) + 1 == len(set(ks)):  # each finger in one run
-            bounds = [0, *cuts, n]
-            return [(ks[lo], lo, hi) for lo, hi in itertools.pairwise(bounds)], None
+    if n and fi[0] == fi[-1] and (fi == fi[0]).all():
+        return [(int(fi[0]), 0, n)], None
     order = np.argsort(fi, kind="stable")
     sk = fi[order]
     edges = np.flatnonzero(sk[1:] != sk[:-1]) + 1
