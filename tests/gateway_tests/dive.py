@@ -25,7 +25,7 @@ from seaskin_gateway.core.icd import load_icd
 from seaskin_gateway.core.pipeline import Pipeline, WrenchBatch
 from seaskin_sim.engine import Simulation
 from seaskin_sim.faults import FaultSet
-from seaskin_sim.scenarios import dive
+from seaskin_sim.scenarios import Scenario, dive, grasp
 
 FloatArray = npt.NDArray[np.float64]
 LOADED_N = 0.3  # the reference is "loaded" above this |F|
@@ -112,9 +112,12 @@ def _runs(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
                     strict=True))
 
 
-def score(out: Output, ref: Reference, *, skip_s: float = 1.0) -> DiveScore:
+def score(out: Output, ref: Reference, *, skip_s: float = 1.0,
+          unloaded_after_s: float = 0.05) -> DiveScore:
     """Each node of ``out`` against ``ref``, joined by sample number (t · rate); the first
-    ``skip_s`` (the auto-tare) is left out."""
+    ``skip_s`` (the auto-tare) is left out. Unloaded drift is taken over the samples
+    unloaded for at least ``unloaded_after_s`` (the moving average's window and the end
+    of the ramp)."""
     scores = {}
     for node, t_out in out.t.items():
         k_out = np.rint(t_out * ref.rate_hz).astype(np.int64)
@@ -143,7 +146,8 @@ def score(out: Output, ref: Reference, *, skip_s: float = 1.0) -> DiveScore:
                 delays.append(float(t[end - 1] - t[hi]))  # never released before next load
         false_on = [float(t[hi - 1] - t[lo]) for lo, hi in _runs(on & ~loaded)]
         err = out.wrench[node][i_out] - w_ref
-        free = ~loaded
+        last_loaded = np.maximum.accumulate(np.where(loaded, t, -np.inf))
+        free = ~loaded & (t - last_loaded >= unloaded_after_s)
         grasp = w_ref[:, 2] > 2.0
         scores[node] = NodeScore(
             len(t), prec, rec, f1, delays, sum(d > LOCKUP_S for d in false_on),
@@ -162,13 +166,30 @@ class Dive:
     loads: list[dict[str, float]]
 
 
-def simulate(*, depth_m: float = 10.0, fingers: int = 1, grasps: int = 2, seed: int = 0,
-             serial: str = "SK-0101", descent_m_s: float = 1.0, surface_c: float = 20.0,
-             deep_c: float = 4.0, rate_hz: float = 500.0, settle_s: float = 10.0,
-             faults: Sequence[str] = (), fault_seed: int = 0) -> Dive:
-    """A dive (``seaskin_sim.scenarios.dive``) simulated in one step."""
-    scen = dive.build(nodes=fingers, seed=seed, depth_m=depth_m, descent_m_s=descent_m_s,
-                      grasps=grasps, settle_s=settle_s, surface_c=surface_c, deep_c=deep_c)
+def dive_scenario(*, depth_m: float = 10.0, fingers: int = 1, grasps: int = 2, seed: int = 0,
+                  descent_m_s: float = 1.0, surface_c: float = 20.0, deep_c: float = 4.0,
+                  settle_s: float = 10.0, surface_s: float = 5.0) -> Scenario:
+    """``seaskin_sim.scenarios.dive``: ``surface_s`` at the surface, descent, ``settle_s``
+    at depth, grasps, ``settle_s``, ascent, ``surface_s``."""
+    return dive.build(nodes=fingers, seed=seed, depth_m=depth_m, descent_m_s=descent_m_s,
+                      grasps=grasps, settle_s=settle_s, surface_c=surface_c, deep_c=deep_c,
+                      surface_s=surface_s)
+
+
+def grasp_scenario(*, grasps: int = 3, rest_s: float = 1.0, pressure_kpa: float = 101.325,
+                   temperature_c: float = 20.0, seed: int = 0) -> Scenario:
+    """``seaskin_sim.scenarios.grasp`` at constant conditions, ``rest_s`` between grasps."""
+    scen = grasp.build(nodes=1, seed=seed, grasps=grasps, rest_s=rest_s,
+                       pressure_kpa=pressure_kpa, temperature_c=temperature_c)
+    cycle = float(scen.meta["cycle_s"])
+    return grasp.build(nodes=1, seed=seed, grasps=grasps, rest_s=rest_s,
+                       pressure_kpa=pressure_kpa, temperature_c=temperature_c,
+                       duration=cycle - 0.01)
+
+
+def simulate(scen: Scenario, *, seed: int = 0, serial: str = "SK-0101",
+             rate_hz: float = 500.0, faults: Sequence[str] = (), fault_seed: int = 0) -> Dive:
+    """The whole scenario simulated in one step (frames in bus order, as logged)."""
     icd = load_icd()
     fs = FaultSet(list(faults), fault_seed, icd) if faults else None
     sim = Simulation(scen, rate_hz=rate_hz, seed=seed, serial=serial, faults=fs, icd=icd)
@@ -178,9 +199,32 @@ def simulate(*, depth_m: float = 10.0, fingers: int = 1, grasps: int = 2, seed: 
     frames = FrameBatch(fb.ids.astype(np.int64), fb.data.copy().view("<u8").reshape(-1),
                         fb.dlc.astype(np.int64), fb.ts.astype(np.float64),
                         np.ones(len(fb), bool))
-    ref = Reference({n: chunk.t for n in range(fingers)},
-                    {n: chunk.reference[n][:, [0, 1, 2, 5]] for n in range(fingers)}, rate_hz)
+    nodes = range(scen.nodes)
+    ref = Reference({n: chunk.t for n in nodes},
+                    {n: chunk.reference[n][:, [0, 1, 2, 5]] for n in nodes}, rate_hz)
     return Dive(frames, ref, list(scen.loads))
+
+
+def exact_taxel_volts(scen: Scenario, node: int, serial: str, rate_hz: float = 500.0,
+                      ) -> tuple[FloatArray, FloatArray]:
+    """(t, Ṽ) with a perfect baseline: the skin's noise-free volts under the scenario's
+    load minus the same skin's noise-free volts unloaded, under the same pressure and
+    temperature history (what any baseline can at best subtract)."""
+    from seaskin_gateway.core.geometry import load_skin
+    from seaskin_sim.engine import node_serial
+    from seaskin_sim.physics import SkinModel, fabricate
+
+    assert scen.duration is not None
+    t = np.arange(round(scen.duration * rate_hz)) / rate_hz
+    c = scen.conditions(t)
+    params = fabricate(load_skin(), node_serial(serial, node), 1.0)
+    ch = list(params.channels)
+
+    def volts(w: FloatArray) -> FloatArray:
+        skin = SkinModel(params, rate_hz, 0, noise=False)
+        return skin.respond(t, w, c.contact_mm[node], c.pressure_kpa, c.water_c).volts[:, ch]
+
+    return t, volts(c.wrench[node]) - volts(np.zeros_like(c.wrench[node]))
 
 
 def chunks_of(frames: FrameBatch, cuts: Iterable[int]) -> list[FrameBatch]:

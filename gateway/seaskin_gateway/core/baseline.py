@@ -174,12 +174,11 @@ class Baseline:
         """The creep lags' decaying sum at times ``t`` ([N] → [N, n])."""
         # math.exp per sample and term by term: numpy's SIMD exp and a matmul would make
         # a row's bits depend on where it falls in the array
-        t0 = self._t_lag
+        t0, exp = self._t_lag, math.exp
         (a1, a2), (tau1, tau2) = self._fracs.tolist(), self._taus.tolist()
-        ts = t.tolist()
-        g1 = np.array([a1 * math.exp((t0 - x) / tau1) for x in ts])
-        g2 = np.array([a2 * math.exp((t0 - x) / tau2) for x in ts])
-        return np.asarray(g1[:, None] * self._lag[0] + g2[:, None] * self._lag[1])
+        g = np.array([(a1 * exp((t0 - x) / tau1), a2 * exp((t0 - x) / tau2))
+                      for x in t.tolist()])
+        return np.asarray(g[:, 0:1] * self._lag[0] + g[:, 1:2] * self._lag[1])
 
     def _settled(self, t: FloatArray, v: FloatArray, tr: BoolArray) -> BaselineOut:
         """Rows within one block: V₀ and the creep lags as of the last block."""
@@ -187,7 +186,7 @@ class Baseline:
         drift = self.level + (t - self.t_level)[:, None] * self.slope
         d = v - drift
         # the recovery explains load away, never adds any: clipped into [0, d] per taxel
-        e = d - np.clip(self._creep(t), np.minimum(d, 0.0), np.maximum(d, 0.0))
+        e = d - np.minimum(np.maximum(self._creep(t), np.minimum(d, 0.0)), np.maximum(d, 0.0))
         ratio = load_ratio(e, self.theta)
         contact, held = self.detector.run(t.tolist(), ratio.tolist())
         taxel_v = np.where(contact[:, None], d, e)
@@ -224,11 +223,15 @@ class Baseline:
         if dt <= 0.0:
             return
         tau = self.cfg.transient_tau_s if bool(tr.any()) else self.cfg.drift_tau_s
-        th = math.exp(-dt / tau)
+        # the level's gain grows with the time since its last update (after a hold it
+        # takes what is there); the slope's is one block's, so what a hold left behind
+        # is not read as a rate
+        step = min(dt, float(t[-1] - t[0]) * len(t) / max(1, len(t) - 1))
+        th, th_step = math.exp(-dt / tau), math.exp(-step / tau)
         pred = self.level + self.slope * dt
         innov = w.mean(axis=0) - pred
         self.level = pred + (1.0 - th * th) * innov
-        self.slope = self.slope + ((1.0 - th) ** 2 / dt) * innov
+        self.slope = self.slope + ((1.0 - th_step) ** 2 / step) * innov
         self.t_level = tm
 
     def _remember(self, t: FloatArray, w: FloatArray) -> None:

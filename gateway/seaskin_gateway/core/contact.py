@@ -5,9 +5,10 @@ Per sample, each taxel's load signal (baseline- and creep-recovery-subtracted vo
 ``contact_sigma`` · σᵢ), σᵢ being the taxel's noise over the tare window. The sample's
 *load ratio* is r = maxᵢ |Ṽᵢ| / θᵢ.
 
-* **On** when r rises above the re-arm level: 1, or, right after a release, the level
-  the release happened at, decaying with ``creep_slow_tau_s`` (what the recovery model
-  leaves unexplained cannot start a contact).
+* **On** when r rises above 1 plus the level the last contact was released at, that
+  level decaying with ``creep_slow_tau_s``: what the recovery model leaves unexplained
+  right after a release, or noise on it, cannot start a contact; a new load, one
+  threshold above it, does.
 * **Off** when r falls below ``contact_off_ratio`` (hysteresis, so noise at the
   threshold does not chatter) **or** below ``contact_release_ratio`` × the contact's
   peak r. The second rule releases a large load as it is taken off, while its creep
@@ -70,10 +71,8 @@ class ContactDetector:
                 peak = max(peak, r)
                 if r < off_ratio or r < rel * peak:
                     on, rearm, t_rel = False, r, ti
-            else:
-                level = rearm * math.exp((t_rel - ti) / tau) if rearm > 1.0 else 1.0
-                if r > max(1.0, level):
-                    on, peak = True, r
+            elif r > 1.0 and (rearm <= 0.0 or r > 1.0 + rearm * math.exp((t_rel - ti) / tau)):
+                on, peak = True, r
             contact.append(on)
             held.append(on or ti - t_rel < hold)
         self.on, self.peak, self.rearm, self.t_release = on, peak, rearm, t_rel

@@ -193,7 +193,7 @@ class Pipeline:
         on contiguous slices. Every stage's output for a sample depends on the samples
         before it only, never on how they were cut into calls.
         """
-        fi = self._finger_of[np.clip(samples.node, 0, MAX_NODES)]
+        fi = self._finger_of[np.minimum(np.maximum(samples.node, 0), MAX_NODES)]
         if (fi < 0).any():
             keep = fi >= 0
             self.unconfigured += int((~keep).sum())
