@@ -105,3 +105,31 @@ def test_replay_of_simulated_dive_with_faults(tmp_path: Path) -> None:
         # depth is known once the first DEPTH frame is in, and it is the descent's
         depth = np.array([np.nan if r["depth_pa"] is None else r["depth_pa"] for _, r in rows])
         assert np.nanmax(depth) > 101_325 + 1.5 * 1025 * 9.8
+
+
+def test_blf_and_its_logconvert_csv_replay_the_same(tmp_path: Path) -> None:
+    """The same dive from its BLF and from the .csv python-can's ``logconvert`` makes of
+    it (the same frames at the same times, read by another reader in other batches): the
+    same samples, wrenches, flags and contact, record for record."""
+    import sys
+
+    dive = tmp_path / "dive"
+    subprocess.run([script("seaskin-sim"), "dive", "--out", str(dive), "--fingers", "2",
+                    "--depth-m", "3", "--grasps", "1", "--rate", "250", "--no-progress",
+                    "--t0", str(T0)], check=True, capture_output=True, timeout=120)
+    blf = dive / "taxels.blf"
+    csv = dive / "taxels.csv"
+    subprocess.run([sys.executable, "-m", "can.logconvert", str(blf), str(csv)], check=True,
+                   capture_output=True, timeout=300)
+    cfg = write_config(tmp_path, tiny_model(tmp_path / "model"))
+    outs = []
+    for log in (blf, csv):
+        out = tmp_path / f"{log.suffix[1:]}.jsonl"
+        counters = run_replay(log, out, cfg)
+        outs.append((counters, out.read_text().splitlines()))
+    (c_blf, r_blf), (c_csv, r_csv) = outs
+    assert c_blf == c_csv and c_blf["samples"] > 2 * 250 * 20
+    assert len(r_blf) == len(r_csv)
+    differ = [i for i, (a, b) in enumerate(zip(r_blf, r_csv, strict=True)) if a != b]
+    assert not differ, f"{len(differ)} records differ, first: {r_blf[differ[0]]}"
+    assert any('"contact":true' in r for r in r_blf)
