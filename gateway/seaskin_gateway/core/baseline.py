@@ -51,6 +51,7 @@ from .gateway_config import BaselineConfig
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+_LAG_ZERO_V = 1e-7  # creep lags below this (a tenth of an ADC count) are zero
 
 
 @dataclass(frozen=True)
@@ -88,13 +89,16 @@ class Baseline:
         self._fracs = np.array([c.creep_fast, c.creep_slow])
         self._taus = np.array([c.creep_fast_tau_s, c.creep_slow_tau_s])
         self._lag = np.zeros((2, n_taxels))  # creep lag states (V) at _t_lag
+        self._lag_zero = True
         self._t_lag = 0.0
         self.ratio = 0.0
         self.last_t: float | None = None
         self.tares = 0
         self._buf: list[FloatArray] = []  # auto-tare window
         self._buf_t: list[FloatArray] = []
-        self._pend: list[tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]] = []
+        # rows of the current block: t, V − drift, V − creep, free, transient, contact
+        self._pend: list[tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray,
+                               BoolArray]] = []
         self._pend_n = 0  # rows of the current block so far
         self._recent: deque[tuple[FloatArray, FloatArray]] = deque()  # free (t, V − creep)
 
@@ -170,8 +174,11 @@ class Baseline:
             self._buf, self._buf_t = [window[half:]], [wt[half:]]
         return k
 
-    def _creep(self, t: FloatArray) -> FloatArray:
-        """The creep lags' decaying sum at times ``t`` ([N] → [N, n])."""
+    def _creep(self, t: FloatArray) -> FloatArray | None:
+        """The creep lags' decaying sum at times ``t`` ([N] → [N, n]); None when the
+        lags are zero (no load for many time constants)."""
+        if self._lag_zero:
+            return None
         # math.exp per sample and term by term: numpy's SIMD exp and a matmul would make
         # a row's bits depend on where it falls in the array
         t0, exp = self._t_lag, math.exp
@@ -185,36 +192,45 @@ class Baseline:
         assert self.level is not None
         drift = self.level + (t - self.t_level)[:, None] * self.slope
         d = v - drift
+        creep = self._creep(t)
         # the recovery explains load away, never adds any: clipped into [0, d] per taxel
-        e = d - np.minimum(np.maximum(self._creep(t), np.minimum(d, 0.0)), np.maximum(d, 0.0))
+        e = d if creep is None else d - np.minimum(np.maximum(creep, np.minimum(d, 0.0)),
+                                                   np.maximum(d, 0.0))
         ratio = load_ratio(e, self.theta)
         contact, held = self.detector.run(t.tolist(), ratio.tolist())
-        taxel_v = np.where(contact[:, None], d, e)
+        taxel_v = np.where(contact[:, None], d, e) if contact.any() else e
         free = ~held
         w = drift + e  # V − creep recovery: the unloaded skin, were it unloaded
-        if free.any():
-            self._remember(t[free], w[free])
-        self._pend.append((t, d, w, free, tr))
+        self._pend.append((t, d, w, free, tr, contact))
         self._pend_n += t.shape[0]
         self.ratio = float(ratio[-1])
         self.last_t = float(t[-1])
         if self._pend_n == self.cfg.chunk:
             self._block()
-        return BaselineOut(taxel_v, v - taxel_v, contact, tr.copy(), ratio)
+        return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio)
 
     def _block(self) -> None:
         """A block is complete: the creep lags follow its load, and V₀ its free rows."""
         assert self.level is not None
-        cols = [np.concatenate([p[j] for p in self._pend]) for j in range(5)]
-        t, d, w, free, tr = cols
+        cols = [np.concatenate([p[j] for p in self._pend]) for j in range(6)]
+        t, d, w, free, tr, contact = cols
         self._pend, self._pend_n = [], 0
-        # creep: d = c·u + Σ aⱼ·lagⱼ(u), solved for this block's u at its last time
+        self._remember(t[free], w[free])
+        # creep: d = c·u + Σ aⱼ·lagⱼ(u), solved for this block's u at its last time; a
+        # block without contact carries no load (u = 0), and lags decay to exactly zero
         t_end = float(t[-1])
         g = np.exp((self._t_lag - t_end) / self._taus)
-        c = 1.0 - float(self._fracs.sum())
-        u = (d.mean(axis=0) - (self._fracs * g) @ self._lag) / (
-            c + float((self._fracs * (1.0 - g)).sum()))
-        self._lag = self._lag * g[:, None] + (1.0 - g)[:, None] * u[None, :]
+        if contact.any():
+            c = 1.0 - float(self._fracs.sum())
+            u = (d.mean(axis=0) - (self._fracs * g) @ self._lag) / (
+                c + float((self._fracs * (1.0 - g)).sum()))
+            self._lag = self._lag * g[:, None] + (1.0 - g)[:, None] * u[None, :]
+            self._lag_zero = False
+        elif not self._lag_zero:
+            self._lag = self._lag * g[:, None]
+            self._lag_zero = float(np.abs(self._lag).max()) < _LAG_ZERO_V
+            if self._lag_zero:
+                self._lag = np.zeros_like(self._lag)
         self._t_lag = t_end
         if not free.all():
             return  # held: V₀ goes on along its slope
@@ -235,9 +251,11 @@ class Baseline:
         self.t_level = tm
 
     def _remember(self, t: FloatArray, w: FloatArray) -> None:
+        """A block's free rows, for tare (blocks older than ``tare_s`` are dropped)."""
         self._recent.append((t, w))
-        newest = float(t[-1])
-        while self._recent and float(self._recent[0][0][-1]) < newest - self.cfg.tare_s:
+        newest = self.last_t if self.last_t is not None else -math.inf
+        while self._recent and (not self._recent[0][0].shape[0] or float(
+                self._recent[0][0][-1]) < newest - self.cfg.tare_s):
             self._recent.popleft()
 
     # -- commands ---------------------------------------------------------------------
@@ -250,14 +268,16 @@ class Baseline:
             return TareResult(False, "no baseline yet: the auto-tare is still collecting "
                                      f"{self.cfg.tare_s:g} s of unloaded samples")
         newest = self.last_t if self.last_t is not None else -math.inf
-        recent = [(t, w) for t, w in self._recent if float(t[-1]) >= newest - self.cfg.tare_s]
-        if not recent:
+        parts = [*self._recent, *((p[0][p[3]], p[2][p[3]]) for p in self._pend)]
+        t = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0)
+        keep = t >= newest - self.cfg.tare_s
+        if not keep.any():
             return TareResult(False, "no unloaded samples in the last "
                                      f"{self.cfg.tare_s:g} s (the finger was released "
                                      f"less than {self.cfg.release_s:g} s ago)")
-        rows = np.concatenate([w for _, w in recent])
+        rows = np.concatenate([p[1] for p in parts])[keep]
         self.level = rows.mean(axis=0)
-        self.t_level = float(np.concatenate([t for t, _ in recent]).mean())
+        self.t_level = float(t[keep].mean())
         self.tares += 1
         v0 = self.v0
         assert v0 is not None

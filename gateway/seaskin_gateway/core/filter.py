@@ -59,8 +59,9 @@ class MovingAverage:
         pad = self.n - 1 - h
         full = np.concatenate([np.zeros((pad, x.shape[1])), self._rows, x])
         total = full[0:m].copy()
+        add = np.add
         for j in range(1, self.n):
-            total += full[j:j + m]
+            add(total, full[j:j + m], out=total)
         count = np.minimum(np.arange(h + 1, h + 1 + m), self.n)
         self._rows = full[full.shape[0] - min(h + m, self.n - 1):] if self.n > 1 \
             else self._rows

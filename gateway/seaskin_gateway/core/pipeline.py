@@ -209,7 +209,7 @@ class Pipeline:
         raw_v: FloatArray = np.multiply(samples.counts, self._vpc, dtype=np.float64)
         d = self.depth.at(t)
         if self._channels is not None:
-            tax_in = raw_v[:, self._channels]
+            tax_in = raw_v.take(self._channels, axis=1)  # C order: the baseline's sums
             sat = samples.saturated[:, self._channels]
         else:
             tax_in = np.concatenate([self.fingers[k].fmap.taxel_volts(raw_v[lo:hi])
@@ -242,14 +242,12 @@ class Pipeline:
         wf = wf_parts[0] if len(wf_parts) == 1 else np.concatenate(wf_parts)
         mask = self._flags(t - prev > self.cfg.flags.stale_s, w, b, sat, d.pressure_pa, bad,
                            ood_rows, no_model)
-        last_w = w.tolist()
-        last_m = mask.tolist()
         for k, lo, hi in segs:
             f = self.fingers[k]
             f.last_t = float(t[hi - 1])
             f.samples += hi - lo
-            f.last_flags = last_m[hi - 1]
-            f.last_wrench = tuple(last_w[hi - 1])
+            f.last_flags = int(mask[hi - 1])
+            f.last_wrench = tuple(w[hi - 1].tolist())
         out = WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
                           d.pressure_pa, mask, b.contact, sat)
         return out if order is None else out.select(np.argsort(order, kind="stable"))
@@ -291,14 +289,10 @@ class Pipeline:
                no_model: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
         conds = [sat.any(axis=1), (np.abs(w) > self._limits).any(axis=1), gaps, b.unsettled,
                  np.isnan(depth_pa), bad, b.contact, no_model]
-        bits: tuple[np.int64, ...] = _CONDITION_BITS
-        if ood is not None:
-            conds.append(ood)
-            bits = (*bits, _B_OOD)
-        mask = np.zeros(w.shape[0], np.int64)
-        for bit, c in zip(bits, conds, strict=True):
-            mask |= c * bit
-        return mask
+        if ood is None:
+            return np.asarray(np.stack(conds, axis=1) @ _CONDITION_BITS)
+        conds.append(ood)
+        return np.asarray(np.stack(conds, axis=1) @ _CONDITION_BITS_OOD)
 
     # -- commands and state ------------------------------------------------------------
     def tare(self, finger: str | None = None) -> dict[str, TareResult]:
@@ -338,8 +332,9 @@ _B_FAULT = np.int64(BIT[Flag.SENSOR_FAULT])
 _B_CONTACT = np.int64(BIT[Flag.CONTACT])
 _B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
 _B_NO_MODEL = np.int64(BIT[Flag.NO_MODEL])
-_CONDITION_BITS = (_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT, _B_CONTACT,
-                   _B_NO_MODEL)
+_CONDITION_BITS = np.array([_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT,
+                            _B_CONTACT, _B_NO_MODEL], np.int64)
+_CONDITION_BITS_OOD = np.append(_CONDITION_BITS, _B_OOD)
 
 
 def _segments(fi: npt.NDArray[np.int64],
