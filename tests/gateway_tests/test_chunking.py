@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core.flags import OodCheck
-from seaskin_gateway.core.gateway_config import load_gateway_config
 from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
 
 from gateway_tests.dive import Dive, chunks_of, dive_scenario, run, simulate

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from seaskin_gateway.core.gateway_config import load_gateway_config
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core.pipeline import Pipeline
 
 from gateway_tests.dive import (
