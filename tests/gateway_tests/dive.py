@@ -210,7 +210,7 @@ def exact_taxel_volts(scen: Scenario, node: int, serial: str, rate_hz: float = 5
     """(t, Ṽ) with a perfect baseline: the skin's noise-free volts under the scenario's
     load minus the same skin's noise-free volts unloaded, under the same pressure and
     temperature history (what any baseline can at best subtract)."""
-    from seaskin_gateway.core.geometry import load_skin
+    from seaskin_gateway.config_files import load_skin
     from seaskin_sim.engine import node_serial
     from seaskin_sim.physics import SkinModel, fabricate
 

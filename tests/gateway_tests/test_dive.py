@@ -143,11 +143,12 @@ def test_shipped_model_unloaded_drift_and_grasp_bias_at_30m(tmp_path: Path) -> N
     150 ms after each unloading, the release allowance), and during grasps the mean
     error within half the testbed RMSE of what a perfect baseline gives (the model's own
     dive error is the model's; the baseline adds no bias of its own)."""
-    from seaskin_gateway.core.estimate import Estimator
+    from seaskin_gateway.config_files import load_skin
     from seaskin_gateway.core.features import feature_map
-    from seaskin_gateway.core.geometry import load_skin
+    from seaskin_gateway.onnx_session import open_estimator
 
-    est = Estimator.load(MODEL, [load_skin()])
+    skin = load_skin()
+    est = open_estimator(MODEL, [skin])
     scen = dive_scenario(depth_m=30.0, grasps=3, settle_s=5.0, seed=41)
     dive = simulate(scen, seed=41, serial="SK-0001")
     pipe = pipeline(tmp_path, 1, est.run)
@@ -155,7 +156,7 @@ def test_shipped_model_unloaded_drift_and_grasp_bias_at_30m(tmp_path: Path) -> N
     s = score(Output.of(out), dive.reference, unloaded_after_s=0.15).nodes[0]
     t, exact = exact_taxel_volts(scen, 0, "SK-0001")
     best = score(Output({0: t}, {0: np.zeros(len(t), bool)},
-                        {0: est.run(feature_map().image(exact))}), dive.reference).nodes[0]
+                        {0: est.run(feature_map(skin).image(exact))}), dive.reference).nodes[0]
     print(s, "\nperfect baseline: grasp mean", best.grasp_mean)
     assert (s.unloaded_max_abs[:3] <= 3 * TESTBED_RMSE).all(), s.unloaded_max_abs
     assert (np.abs(s.grasp_mean - best.grasp_mean)[:3] <= 0.5 * TESTBED_RMSE).all(), \
