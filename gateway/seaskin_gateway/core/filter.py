@@ -42,33 +42,36 @@ class NoFilter:
 class MovingAverage:
     """Mean of the last ``n`` inputs (fewer right after a reset).
 
-    State: the last ``n − 1`` inputs. Each output is the sum of its own window added in
-    one fixed order (oldest first), so any cutting of the input gives the same bits.
+    State: the last ``n − 1`` inputs (zeros before the first) and how many there were.
+    Each output is the sum of its own window added in one fixed order (oldest first), so
+    any cutting of the input gives the same bits.
     """
 
     def __init__(self, n: int) -> None:
         self.n = max(1, n)
-        self._rows = np.zeros((0, 4))
+        self._rows: FloatArray = np.zeros((self.n - 1, 4))
+        self._seen = 0  # inputs held in _rows (the rest are the zeros before the first)
 
     def apply(self, x: FloatArray) -> FloatArray:
         x = np.asarray(x, dtype=np.float64)
         m = x.shape[0]
         if m == 0:
             return x.copy()
-        h = self._rows.shape[0]
-        pad = self.n - 1 - h
-        full = np.concatenate([np.zeros((pad, x.shape[1])), self._rows, x])
+        full = np.concatenate((self._rows, x))
         total = full[0:m].copy()
         add = np.add
         for j in range(1, self.n):
             add(total, full[j:j + m], out=total)
-        count = np.minimum(np.arange(h + 1, h + 1 + m), self.n)
-        self._rows = full[full.shape[0] - min(h + m, self.n - 1):] if self.n > 1 \
-            else self._rows
-        return np.asarray(total / count[:, None])
+        seen = self._seen
+        self._seen = min(seen + m, self.n - 1)
+        self._rows = full[m:]
+        if seen + 1 >= self.n:
+            return np.asarray(total / self.n)
+        return np.asarray(total / np.minimum(np.arange(seen + 1, seen + 1 + m), self.n)[:, None])
 
     def reset(self) -> None:
-        self._rows = np.zeros((0, 4))
+        self._rows = np.zeros((self.n - 1, 4))
+        self._seen = 0
 
 
 class LowPass:

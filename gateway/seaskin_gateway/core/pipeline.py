@@ -290,9 +290,9 @@ class Pipeline:
         conds = [sat.any(axis=1), (np.abs(w) > self._limits).any(axis=1), gaps, b.unsettled,
                  np.isnan(depth_pa), bad, b.contact, no_model]
         if ood is None:
-            return np.asarray(np.stack(conds, axis=1) @ _CONDITION_BITS)
+            return np.asarray(_CONDITION_BITS @ np.array(conds))
         conds.append(ood)
-        return np.asarray(np.stack(conds, axis=1) @ _CONDITION_BITS_OOD)
+        return np.asarray(_CONDITION_BITS_OOD @ np.array(conds))
 
     # -- commands and state ------------------------------------------------------------
     def tare(self, finger: str | None = None) -> dict[str, TareResult]:
