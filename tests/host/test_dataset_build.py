@@ -126,3 +126,37 @@ def test_gateway_baseline_agrees_with_the_per_load_one(tmp_path) -> None:
     # both remove the 0.1 V offsets; they differ by the slow creep left from the last load
     assert np.abs(gw.taxel_v - trial.taxel_v).max() < 2e-3
     assert np.abs(gw.taxel_v).max() < 0.09
+
+
+def test_short_baselines_build_with_the_phase_options(tmp_path, capsys) -> None:
+    """0.3 s between loads leaves less than recover_s + min_baseline_s + guard: every
+    load is dropped with the defaults, the error says which options to change, and with
+    them the same logs build."""
+    series, ref, loads = synthetic_traces(loads=5, seed=2, rest_s=0.3)
+    write_run(tmp_path / "run", series, ref)
+    args = ["dataset", "build", "--taxels", str(tmp_path / "run" / "taxels.blf"),
+            "--reference", str(tmp_path / "run" / "reference.csv"), "--out", str(tmp_path / "ds")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "5× less than 0.1 s unloaded before the ramp" in err and "--recover-s" in err
+    assert len(err.strip().splitlines()) == 1
+    assert main([*args, "--recover-s", "0.05", "--min-baseline-s", "0.05"]) == 0
+    ds = load_dataset(tmp_path / "ds")
+    assert ds.summary["loads_kept"] == 5 and len(ds) == 5 * 40
+    for k in range(5):
+        assert np.allclose(ds.of_trials([k]).wrench.mean(axis=0), loads[k],
+                           atol=[0.02, 0.02, 0.04, 2e-4])
+        assert np.abs(ds.of_trials([k]).taxel_v).max() < 0.09  # its own baseline removed
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--recover-s", "-0.1", "recover_s (--recover-s) = -0.1: must be ≥ 0"),
+    ("--min-hold-s", "0", "min_hold_s (--min-hold-s) = 0: must be > 0"),
+    ("--settle-rate", "nan", "settle_rate (--settle-rate) = nan"),
+    ("--min-baseline-s", "0.8", "min_baseline_s (0.8 s) is longer than baseline_s"),
+])
+def test_phase_options_are_checked(tmp_path, capsys, option, value, words) -> None:
+    assert main(["dataset", "build", "--taxels", str(tmp_path / "none.blf"), "--reference",
+                 str(tmp_path / "none.csv"), "--out", str(tmp_path / "ds"), option, value]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1

@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jitter-mm", type=float, default=0.25,
                         help="contact-centre jitter between loads, 1 σ mm (default 0.25)")
     parser.add_argument("--hold-s", type=float, default=2.0, help="hold per load, s (default 2)")
+    parser.add_argument("--baseline-s", type=float, default=0.6,
+                        help="unloaded time before each load's ramp, s (default 0.6)")
     add_skin_options(parser)
     add_fault_options(parser)
 
@@ -37,12 +39,12 @@ def run(args: argparse.Namespace) -> int:
         raise SeaskinError(f"--loads {args.loads}: need at least one load")
     if not 0.0 < args.pressure_kpa <= 100_000:
         raise SeaskinError(f"--pressure-kpa {args.pressure_kpa:g}: must be in (0, 100000]")
-    if args.hold_s <= 0 or args.jitter_mm < 0:
-        raise SeaskinError("--hold-s must be > 0 and --jitter-mm >= 0")
+    if args.hold_s <= 0 or args.baseline_s <= 0 or args.jitter_mm < 0:
+        raise SeaskinError("--hold-s and --baseline-s must be > 0 and --jitter-mm >= 0")
     run_file_scenario(args, "testbed",
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
                        "temperature_c": args.temperature_c, "jitter_mm": args.jitter_mm,
-                       "hold_s": args.hold_s},
+                       "hold_s": args.hold_s, "baseline_s": args.baseline_s},
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
                        "temperature_c": args.temperature_c})
     return 0

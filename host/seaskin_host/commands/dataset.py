@@ -19,6 +19,8 @@ HELP = "build calibration datasets from testbed logs (build, info, synth)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from seaskin_host.dataset.phases import PHASE_OPTIONS, PhaseConfig
+
     sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     b = sub.add_parser("build", help="taxel CAN log + reference.csv → dataset folder")
     b.add_argument("--taxels", required=True, help="taxel CAN log (.blf, .asc, .log, …)")
@@ -27,9 +29,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--out", required=True, help="dataset folder to write")
     b.add_argument("--per-load", type=int, default=40,
                    help="equilibrated hold samples kept per load (default %(default)s)")
-    b.add_argument("--settle-rate", type=float, default=0.03,
-                   help="settled when every taxel changes by less than this fraction of its "
-                        "response per second (default %(default)s)")
     b.add_argument("--baseline", choices=("trial", "gateway"), default="trial",
                    help="trial: each load's own unloaded mean (eq. 4.11); gateway: the "
                         "gateway's running depth-aware baseline, as deployed (default "
@@ -38,6 +37,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
     b.add_argument("--plot", action="store_true",
                    help="also write phases.png (one load's phases) into the dataset folder")
+    g = b.add_argument_group("phases (how loads, holds and baselines are found)")
+    for name, (what, _, _) in PHASE_OPTIONS.items():
+        g.add_argument(f"--{name.replace('_', '-')}", dest=f"phase_{name}", type=float,
+                       metavar="S" if name.endswith("_s") else "X",
+                       default=getattr(PhaseConfig(), name),
+                       help=f"{what} (default %(default)s)")
     i = sub.add_parser("info", help="print a dataset's summary")
     i.add_argument("data", help="dataset folder")
     s = sub.add_parser("synth", help="a synthetic dataset (no physics), for dry runs")
@@ -77,12 +82,11 @@ def run(args: argparse.Namespace) -> int:
         save_dataset(synthetic_dataset(args.loads, args.per_load, args.seed), args.out)
         print(f"wrote {args.out} ({args.loads} synthetic loads × {args.per_load})")
         return 0
-    from dataclasses import replace
-
     from seaskin_host.dataset.build import BuildConfig, build_dataset
+    from seaskin_host.dataset.phases import PHASE_OPTIONS, PhaseConfig, remedy
 
-    cfg = BuildConfig(per_load=args.per_load, baseline=args.baseline)
-    cfg = replace(cfg, phases=replace(cfg.phases, settle_rate=args.settle_rate))
+    phases = PhaseConfig(**{name: getattr(args, f"phase_{name}") for name in PHASE_OPTIONS})
+    cfg = BuildConfig(per_load=args.per_load, baseline=args.baseline, phases=phases)
     built = build_dataset(args.taxels, args.reference, cfg, skin=args.skin, node=args.node)
     ds = built.dataset
     out = save_dataset(ds, args.out)
@@ -91,6 +95,11 @@ def run(args: argparse.Namespace) -> int:
     _print_summary(summary)
     for d in summary.get("dropped", [])[:10]:
         print(f"  dropped load at t={d['t']} s: {d['reason']}")
+    if summary.get("dropped_reasons"):
+        top = max(summary["dropped_reasons"].items(), key=lambda kv: kv[1])[0]
+        fix = remedy(top)
+        if fix:
+            print(f"  to keep the loads dropped as {top!r}: {fix}")
     if args.plot:
         from seaskin_host.dataset.plots import plot_phases
 

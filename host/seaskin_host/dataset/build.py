@@ -26,7 +26,7 @@ from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.features import FeatureMap, feature_map, subtract_baseline
 
-from .phases import PhaseConfig, equilibrated, find_loads, noise_sigma
+from .phases import PhaseConfig, equilibrated, find_loads, noise_sigma, remedy
 from .store import Dataset
 
 log = logging.getLogger(__name__)
@@ -233,8 +233,9 @@ def assemble_dataset(taxels: TaxelSeries, ref: Reference, taxel_names: tuple[str
         reasons = Counter(d["reason"].split(" (")[0] for d in dropped)
         detail = "; ".join(f"{n}× {r}" for r, n in reasons.most_common(3)) or \
             "no loads found in the reference"
+        fix = remedy(reasons.most_common(1)[0][0] if reasons else detail)
         raise DataError(f"no load gave equilibrated samples ({len(loads) + len(rejected)} "
-                        f"found: {detail})")
+                        f"found: {detail})" + (f"; to keep them, {fix}" if fix else ""))
     summary: dict[str, Any] = {
         "loads_found": len(loads) + len(rejected),
         "loads_kept": len(rows_v),

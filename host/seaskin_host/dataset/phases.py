@@ -16,10 +16,12 @@ no I/O:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from seaskin_gateway.core.errors import DataError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -28,21 +30,78 @@ FloatArray = npt.NDArray[np.float64]
 LOAD_FLOOR = np.array([0.05, 0.05, 0.1, 0.3e-3])
 
 
+#: Every phase timing and tolerance, with its meaning (the CLI's options are made from
+#: this table: ``--recover-s`` for ``recover_s``, …). ``(default, lower bound, strict)``:
+#: a value must be above the bound (strict) or at least it.
+PHASE_OPTIONS: dict[str, tuple[str, float, bool]] = {
+    "smooth_s": ("moving-average window on the reference, s", 0.0, False),
+    "noise_k": ("a load leaves the reference's noise band by this many noise σ", 0.0, True),
+    "min_load_s": ("shorter excursions of the reference are spikes, not loads, s", 0.0, True),
+    "bridge_s": ("join load runs separated by less than this, s", 0.0, False),
+    "hold_rel_tol": ("hold: every axis within this fraction of the plateau", 0.0, True),
+    "min_hold_s": ("shortest hold kept, s", 0.0, True),
+    "baseline_s": ("longest baseline window used before a ramp, s", 0.0, True),
+    "min_baseline_s": ("shortest baseline window kept, s", 0.0, True),
+    "baseline_guard_s": ("gap left between the baseline and the detected ramp-up, s",
+                         0.0, False),
+    "recover_s": ("time skipped after the previous ramp-down before the baseline, s",
+                  0.0, False),
+    "settle_window_s": ("taxel rate of change measured across this window, s", 0.0, True),
+    "settle_rate": ("settled when every taxel changes by less than this fraction of its "
+                    "response per second", 0.0, True),
+    "hold_guard_s": ("samples this close to the hold's end are not used, s", 0.0, False),
+}
+
+
 @dataclass(frozen=True)
 class PhaseConfig:
-    smooth_s: float = 0.02  # moving-average window on the reference
+    """Phase timings and tolerances (see :data:`PHASE_OPTIONS`); checked on creation."""
+
+    smooth_s: float = 0.02
     noise_k: float = 8.0  # load threshold = max(noise_k · noise σ, LOAD_FLOOR)
-    min_load_s: float = 0.2  # shorter excursions are spikes, not loads
-    bridge_s: float = 0.05  # join runs separated by less than this
-    hold_rel_tol: float = 0.02  # hold: within 2 % of the plateau (or the threshold)
+    min_load_s: float = 0.2
+    bridge_s: float = 0.05
+    hold_rel_tol: float = 0.02  # (or the load threshold, if larger)
     min_hold_s: float = 0.5
-    baseline_s: float = 0.5  # longest baseline window used
+    baseline_s: float = 0.5
     min_baseline_s: float = 0.1
-    baseline_guard_s: float = 0.05  # gap kept before the ramp-up is detected
-    recover_s: float = 0.2  # skip this long after the previous ramp-down
-    settle_window_s: float = 0.1  # rate of change measured across this window
+    baseline_guard_s: float = 0.05
+    recover_s: float = 0.2
+    settle_window_s: float = 0.1
     settle_rate: float = 0.03  # per second, relative to each taxel's response
-    hold_guard_s: float = 0.02  # samples this close to the hold's end are not used
+    hold_guard_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name, (_, bound, strict) in PHASE_OPTIONS.items():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and (value > bound if strict else value >= bound)):
+                raise DataError(f"phase option {name} (--{name.replace('_', '-')}) = {value:g}: "
+                                f"must be {'>' if strict else '≥'} {bound:g}")
+        if self.min_baseline_s > self.baseline_s:
+            raise DataError(f"phase option min_baseline_s ({self.min_baseline_s:g} s) is longer "
+                            f"than baseline_s ({self.baseline_s:g} s): no baseline could pass")
+
+    def unloaded_needed_s(self) -> float:
+        """Unloaded time a load needs before its ramp for its baseline to be kept."""
+        return self.recover_s + self.min_baseline_s + self.baseline_guard_s
+
+
+#: What to change when loads are dropped for a reason (keyed by a word of the reason).
+REMEDIES = {
+    "unloaded": "shorten --recover-s, --baseline-guard-s or --min-baseline-s (a load needs "
+                "recover + min-baseline + guard seconds unloaded before its ramp)",
+    "holds": "lower --min-hold-s or raise --hold-rel-tol",
+    "settle": "raise --settle-rate or lower --per-load",
+    "no loads": "lower --noise-k or --min-load-s (is the reference the testbed's?)",
+}
+
+
+def remedy(reason: str) -> str | None:
+    """The options to change for loads dropped (or none found) for ``reason``."""
+    for key, what in REMEDIES.items():
+        if key in reason:
+            return what
+    return None
 
 
 @dataclass(frozen=True)
@@ -124,7 +183,9 @@ def find_loads(ref: FloatArray, rate_hz: float, cfg: PhaseConfig = PhaseConfig()
                                 f"(longest {(h1 - h0) / rate_hz:.2f} s)"))
             continue
         if base_hi - base_lo < cfg.min_baseline_s * rate_hz:
-            rejected.append((a, f"less than {cfg.min_baseline_s} s unloaded before the ramp"))
+            rejected.append((a, f"less than {cfg.min_baseline_s} s unloaded before the ramp "
+                                f"(found {max(0, base_hi - base_lo) / rate_hz:.2f} s after "
+                                f"recover_s {cfg.recover_s} s)"))
             continue
         loads.append(LoadPhases(i, (base_lo, base_hi), (a, h0), (h0, h1), (h1, b)))
     return loads, rejected
