@@ -28,6 +28,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hold-s", type=float, default=2.0, help="hold per load, s (default 2)")
     parser.add_argument("--baseline-s", type=float, default=0.6,
                         help="unloaded time before each load's ramp, s (default 0.6)")
+    parser.add_argument("--offset-mm", type=float, default=0.0,
+                        help="contact centre this far off the calibrated one, random "
+                             "direction per load, mm (default 0)")
+    parser.add_argument("--load-scale", type=float, default=1.0,
+                        help="scale every load range by this (default 1: fx, fy ±5 N, fz "
+                             "0..10 N, τz ±30 N·mm)")
     add_skin_options(parser)
     add_fault_options(parser)
 
@@ -39,12 +45,17 @@ def run(args: argparse.Namespace) -> int:
         raise SeaskinError(f"--loads {args.loads}: need at least one load")
     if not 0.0 < args.pressure_kpa <= 100_000:
         raise SeaskinError(f"--pressure-kpa {args.pressure_kpa:g}: must be in (0, 100000]")
-    if args.hold_s <= 0 or args.baseline_s <= 0 or args.jitter_mm < 0:
-        raise SeaskinError("--hold-s and --baseline-s must be > 0 and --jitter-mm >= 0")
+    if args.hold_s <= 0 or args.baseline_s <= 0 or args.jitter_mm < 0 or args.offset_mm < 0:
+        raise SeaskinError("--hold-s and --baseline-s must be > 0, --jitter-mm and "
+                           "--offset-mm >= 0")
+    if not 0 < args.load_scale <= 10:
+        raise SeaskinError(f"--load-scale {args.load_scale:g}: must be in (0, 10]")
     run_file_scenario(args, "testbed",
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
                        "temperature_c": args.temperature_c, "jitter_mm": args.jitter_mm,
-                       "hold_s": args.hold_s, "baseline_s": args.baseline_s},
+                       "hold_s": args.hold_s, "baseline_s": args.baseline_s,
+                       "offset_mm": args.offset_mm, "load_scale": args.load_scale},
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
-                       "temperature_c": args.temperature_c})
+                       "temperature_c": args.temperature_c, "offset_mm": args.offset_mm,
+                       "load_scale": args.load_scale})
     return 0

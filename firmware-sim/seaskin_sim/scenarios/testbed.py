@@ -4,8 +4,10 @@ Each load is (1) baseline, no load; (2) a ramp while the platform moves; (3) a 2
 hold (§4.5.2: "held constant for two seconds"); (4) a ramp down. Loads are uniform in
 fx, fy ∈ [−5, 5] N, fz ∈ [0, 10] N, τz ∈ [−30, 30] N·mm (§4.5.4.1). The contact
 centre jitters between loads by ``jitter_mm`` (1 σ, clipped at 3σ): care was taken to
-hold it constant (§4.7.2.1), so the default is small. The chamber's pressure and
-temperature are constant and equilibrated.
+hold it constant (§4.7.2.1), so the default is small; ``offset_mm`` moves it that far
+from the calibrated centre, in a random direction per load (a finger pressed elsewhere).
+``load_scale`` scales every range (2: loads up to twice the calibrated ones). The
+chamber's pressure and temperature are constant and equilibrated.
 """
 
 from __future__ import annotations
@@ -26,8 +28,11 @@ TZ_RANGE_NMM = (-30.0, 30.0)
 def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float = 101.325,
           temperature_c: float = 20.0, jitter_mm: float = 0.25, lead_in_s: float = 1.0,
           baseline_s: float = 0.6, ramp_s: float = 0.5, hold_s: float = 2.0,
-          endless: bool = False, **_: Any) -> Scenario:
+          endless: bool = False, offset_mm: float = 0.0, load_scale: float = 1.0,
+          **_: Any) -> Scenario:
     rng = np.random.default_rng(seed)
+    k = float(load_scale)
+    ranges = [(lo * k, hi * k) for lo, hi in (FX_RANGE, FY_RANGE, FZ_RANGE, TZ_RANGE_NMM)]
     period = baseline_s + 2 * ramp_s + hold_s
     wrench_tracks, contact_tracks = [], []
     rows: list[dict[str, Any]] = []
@@ -35,9 +40,11 @@ def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float 
         keys: list[tuple[float, list[float]]] = [(0.0, [0.0] * 4)]
         ckeys: list[tuple[float, list[float]]] = [(0.0, [0.0, 0.0])]
         for k in range(loads):
-            w = [float(rng.uniform(*FX_RANGE)), float(rng.uniform(*FY_RANGE)),
-                 float(rng.uniform(*FZ_RANGE)), float(rng.uniform(*TZ_RANGE_NMM))]
+            w = [float(rng.uniform(*r)) for r in ranges]
             c = np.clip(rng.normal(0.0, jitter_mm, 2), -3 * jitter_mm, 3 * jitter_mm)
+            if offset_mm:
+                a = float(rng.uniform(0.0, 2 * np.pi))
+                c = c + offset_mm * np.array([np.cos(a), np.sin(a)])
             t0 = lead_in_s + k * period
             t_up, t_hold = t0 + baseline_s, t0 + baseline_s + ramp_s
             t_down, t_end = t_hold + hold_s, t_hold + hold_s + ramp_s
@@ -59,6 +66,7 @@ def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float 
                     constant([pressure_kpa]), constant([temperature_c]), duration, rows,
                     {"loads": loads, "period_s": period, "baseline_s": baseline_s,
                      "ramp_s": ramp_s, "hold_s": hold_s, "lead_in_s": lead_in_s,
-                     "jitter_mm": jitter_mm, "ranges": {"fx": FX_RANGE, "fy": FY_RANGE,
-                                                        "fz": FZ_RANGE,
-                                                        "tz_nmm": TZ_RANGE_NMM}})
+                     "jitter_mm": jitter_mm, "offset_mm": offset_mm,
+                     "load_scale": load_scale,
+                     "ranges": {"fx": ranges[0], "fy": ranges[1], "fz": ranges[2],
+                                "tz_nmm": ranges[3]}})

@@ -68,13 +68,24 @@ class OodCheck:
 
     @staticmethod
     def from_stats(stats: Mapping[str, Any], n_taxels: int, where: str) -> OodCheck | None:
-        """None when the card has no OOD statistics; ModelError when they are malformed."""
+        """None when the card has no OOD statistics; ModelError when they are malformed.
+
+        With ``input_stats["ood"]`` (cards from this version on) the check is the combined
+        detector of :mod:`.novelty`, its threshold set for the card's false-alarm
+        ``rate``; without it, the Mahalanobis distance alone against ``ood_threshold``.
+        """
         if "ood_cov_inv" not in stats or "mean" not in stats:
             return None
         try:
-            check = OodCheck(stats["mean"], stats["ood_cov_inv"], stats.get("ood_threshold", 5.0))
-        except (TypeError, ValueError) as exc:
-            raise ModelError(f"{where}: input_stats unusable: {exc}") from None
+            if "ood" in stats:
+                from .novelty import NoveltyCheck
+
+                check: OodCheck = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
+            else:
+                check = OodCheck(stats["mean"], stats["ood_cov_inv"],
+                                 stats.get("ood_threshold", 5.0))
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ModelError(f"{where}: input_stats unusable: {exc!s}") from None
         if check.mean.shape != (n_taxels,) or check.cov_inv.shape != (n_taxels, n_taxels):
             raise ModelError(f"{where}: input_stats must be over {n_taxels} taxels "
                              f"(mean {check.mean.shape}, ood_cov_inv {check.cov_inv.shape})")

@@ -1,36 +1,88 @@
-"""Score an exported model on a dataset: R² and RMSE per axis, predicted-vs-true PNGs.
+"""Score models: on a dataset, on novelties (the OOD flag), on unseen skins, on a dive.
 
-The model is loaded through its card (sha256 and taxel layout checked) and run with
-ONNX Runtime on the gateway's tactile images, exactly as the gateway would.
+    evaluate --model M --data DS [--held-out]          R², RMSE, predicted-vs-true PNGs
+    evaluate --model M --data DS --held-out --novelty [--other-skin DS …] [--offset DS]
+             [--beyond DS] [--conditions DS]           OOD false alarms and detections
+    evaluate --model GENERIC --skins DS … [--short-fit 20] [--adapt linear,finetune]
+                                                       generic vs short fit vs full
+    evaluate --dive DIR --models MODELS                the dive accuracy benchmark
+
+Models are loaded through their cards (sha256 and taxel layout checked) and run with
+ONNX Runtime on the gateway's tactile images, or (--dive) through the gateway's replay.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from seaskin_host.dataset.store import Dataset
 
 NAME = "evaluate"
-HELP = "R², RMSE and predicted-vs-true plots for a model on a dataset"
+HELP = "score a model: dataset R²/RMSE, OOD novelties, unseen skins, dive benchmark"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", required=True, help="model folder (model.onnx + card.json)")
-    p.add_argument("--data", required=True, help="dataset folder")
+    p.add_argument("--model", help="model folder (model.onnx + card.json)")
+    p.add_argument("--data", help="dataset folder")
     p.add_argument("--held-out", action="store_true",
                    help="score only the trials the model was tested on (the dataset must be "
                         "the one it was trained on; the split is re-made from its card)")
     p.add_argument("--plots", help="folder for the PNGs (default: <data>/eval-<model name>)")
     p.add_argument("--json", help="also write the metrics to this JSON file")
     p.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
+    n = p.add_argument_group("novelty: the OOD flag's false alarms and detections")
+    n.add_argument("--novelty", action="store_true",
+                   help="print the OOD table (with --model, --data [--held-out])")
+    n.add_argument("--other-skin", action="append", default=[], metavar="DS",
+                   help="a dataset of another skin (repeatable)")
+    n.add_argument("--offset", metavar="DS", help="a testbed dataset with the contact ≥ 3 mm off")
+    n.add_argument("--beyond", metavar="DS", help="a testbed dataset with wider load ranges")
+    n.add_argument("--conditions", metavar="DS",
+                   help="a testbed dataset at a pressure/temperature beyond the training's")
+    s = p.add_argument_group("skins: a generic model on unseen skins")
+    s.add_argument("--skins", nargs="+", metavar="DS",
+                   help="datasets of skins the --model (generic) never saw")
+    s.add_argument("--short-fit", type=int, default=20, metavar="LOADS",
+                   help="loads of each skin for the short fit (default %(default)s)")
+    s.add_argument("--adapt", default="linear,finetune",
+                   help="short-fit methods, comma-separated (default %(default)s)")
+    s.add_argument("--no-full", action="store_true",
+                   help="skip the full per-skin calibration (a CNN per skin)")
+    d = p.add_argument_group("dive: the dive accuracy benchmark")
+    d.add_argument("--dive", metavar="DIR", help="a `seaskin-sim dive` folder (with reference)")
+    d.add_argument("--models", metavar="MODELS",
+                   help="a folder of models (one per skin, found by serial) or one model")
+    d.add_argument("--config", help="gateway config (default: the demo's)")
+    d.add_argument("--out", help="folder for dive_metrics.csv and dive.png (default DIR/benchmark)")
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
+    from seaskin_gateway.core.errors import SeaskinError
 
+    if args.dive:
+        if not args.models:
+            raise SeaskinError("--dive needs --models (a folder of models, or one model)")
+        from seaskin_host.evaluation.dive import format_results, run_benchmark
+
+        results, meta = run_benchmark(args.dive, args.models, args.out, args.config)
+        print(format_results(results, meta))
+        out = Path(args.out) if args.out else Path(args.dive) / "benchmark"
+        print(f"wrote {out / 'dive_metrics.csv'} and {out / 'dive.png'}")
+        return 0
+    if not args.model:
+        raise SeaskinError("give --model (with --data or --skins), or --dive with --models")
+    if args.skins:
+        return _skins(args)
+    if not args.data:
+        raise SeaskinError("--model needs --data (or --skins)")
+    return _novelty(args) if args.novelty else _dataset(args)
+
+
+def _held_out(args: argparse.Namespace) -> Dataset:
     from seaskin_host.dataset.store import load_dataset
-    from seaskin_host.evaluation.evaluate import evaluate_model
-    from seaskin_host.evaluation.plots import plot_pred_vs_true
-    from seaskin_host.training.metrics import format_scores
 
     ds = load_dataset(args.data)
     if args.held_out:
@@ -39,6 +91,17 @@ def run(args: argparse.Namespace) -> int:
         from seaskin_host.training.split import held_out_of
 
         ds = held_out_of(ds, load_card(args.model)[1].training.get("split", {}))
+    return ds
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    import json
+
+    from seaskin_host.evaluation.evaluate import evaluate_model
+    from seaskin_host.evaluation.plots import plot_pred_vs_true
+    from seaskin_host.training.metrics import format_scores
+
+    ds = _held_out(args)
     ev = evaluate_model(args.model, ds, args.skin)
     print(f"model {ev.card.name} ({ev.card.sha256[:12]}…) on {args.data}: {len(ds)} rows, "
           f"{len(ds.trials)} trials")
@@ -52,4 +115,46 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps({"model": ev.card.name, "data": str(args.data),
                                                **ev.scores.to_json()}, indent=2) + "\n")
+    return 0
+
+
+def _novelty(args: argparse.Namespace) -> int:
+    from seaskin_host.dataset.store import load_dataset
+    from seaskin_host.evaluation.novelty import format_table, load_check, novelty_table
+
+    card, check = load_check(args.model)
+    held = _held_out(args)
+    train = load_dataset(args.data)  # the training ranges: the model's own dataset
+    others = [(Path(o).name, load_dataset(o)) for o in args.other_skin]
+    def maybe(path: str | None) -> Dataset | None:
+        return load_dataset(path) if path else None
+
+    rows = novelty_table(args.model, held, train.wrench, others, maybe(args.offset),
+                         maybe(args.beyond), maybe(args.conditions))
+    rate = card.input_stats.get("ood_rate", "not stated")
+    print(f"model {card.name}: OOD threshold {check.threshold:.3g} "
+          f"({type(check).__name__}; set for a false-alarm rate of {rate})")
+    print(format_table(rows))
+    return 0 if all(r.ok for r in rows) else 1
+
+
+def _skins(args: argparse.Namespace) -> int:
+    from seaskin_host.dataset.store import load_dataset
+    from seaskin_host.evaluation.skins import format_rows, study, worst
+    from seaskin_host.training.adapt import METHODS
+
+    methods = [m.strip() for m in args.adapt.split(",") if m.strip()]
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        from seaskin_gateway.core.errors import SeaskinError
+
+        raise SeaskinError(f"--adapt {','.join(bad)}: choose from {', '.join(METHODS)}")
+    skins = [load_dataset(d) for d in args.skins]
+    rows = study(args.model, skins, args.short_fit, methods, not args.no_full,
+                 names=[Path(d).name if Path(d).name != "ds" else Path(d).parent.name
+                        for d in args.skins])
+    print(format_rows(rows))
+    print(f"worst R² over skins and axes: generic {worst(rows, 'generic'):.4f} (target ≥ 0.98)"
+          + "".join(f"; short fit {m} {worst(rows, f'short fit ({m}'):.4f}" for m in methods)
+          + " (target ≥ 0.99)")
     return 0

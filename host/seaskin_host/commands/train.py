@@ -3,7 +3,12 @@
 The split is by trial: every sample of one load is in train, validation or test, never
 two of them. The CNN is exported to ONNX, checked against torch on the test set, and
 written with its model card (input contract, units, sha256, metrics on the held-out
-trials, input statistics for the gateway's out-of-distribution flag).
+trials, the out-of-distribution detector with its threshold set for --ood-rate on the
+validation trials).
+
+Several --data (e.g. testbeds of many skins) train one model on all of them; --generic
+marks it as meant for any skin of the layout. --init MODEL starts from a trained model
+(usually a generic one) and fits it to this skin's few loads (--adapt).
 """
 
 from __future__ import annotations
@@ -18,34 +23,71 @@ HELP = "train the CNN and baselines on a dataset; write model.onnx + card.json"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from seaskin_host.training.options import add_fit_arguments
 
-    p.add_argument("--data", required=True, help="dataset folder (seaskin-host dataset build)")
+    p.add_argument("--data", required=True, action="append",
+                   help="dataset folder (seaskin-host dataset build); repeat to train on "
+                        "several (e.g. testbeds of many skins)")
     p.add_argument("--out", required=True, help="model folder to write, e.g. models/NAME")
     p.add_argument("--name", help="model name in the card (default: the folder's name)")
     p.add_argument("--no-baselines", action="store_true",
                    help="skip the linear and MLP baselines")
+    p.add_argument("--generic", action="store_true",
+                   help="mark the model generic (trained across skins; the card says so)")
+    p.add_argument("--init", metavar="MODEL",
+                   help="start from this model folder (e.g. models/generic-cnn) and fit it to "
+                        "the data's skin: a short per-skin fit from a few loads")
+    p.add_argument("--adapt", choices=("linear", "finetune", "both"), default="linear",
+                   help="with --init: a linear correction on top (closed form), fine-tuning "
+                        "of every weight, or both (default %(default)s)")
+    p.add_argument("--ridge", type=float, default=1e-3,
+                   help="with --init: ridge of the linear correction (default %(default)s)")
+    p.add_argument("--adapt-epochs", type=int, default=30,
+                   help="with --init: fine-tuning epochs (default %(default)s)")
+    p.add_argument("--ood-rate", type=float, default=0.01,
+                   help="out-of-distribution false-alarm rate on held-out in-distribution "
+                        "samples; the threshold is set for it (default %(default)s)")
     add_fit_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
+    from dataclasses import replace
 
-    from seaskin_host.dataset.store import load_dataset
+    from seaskin_gateway.core.errors import SeaskinError
+
+    from seaskin_host.dataset.store import combine_datasets, load_dataset
     from seaskin_host.training.options import train_options
 
-    ds = load_dataset(args.data)  # user errors first, before torch is imported
+    ds = combine_datasets([load_dataset(d) for d in args.data])  # user errors before torch
+    if not 0 < args.ood_rate < 0.5:
+        raise SeaskinError(f"--ood-rate {args.ood_rate:g}: must be in (0, 0.5)")
+    if args.ridge < 0 or args.adapt_epochs < 1:
+        raise SeaskinError("--ridge must be >= 0 and --adapt-epochs at least 1")
+    if args.init is not None:
+        from seaskin_gateway.core.modelcard import load_card
+
+        load_card(args.init)  # its weights.pt is checked when torch is loaded
     opts = train_options(args, baselines=not args.no_baselines)
 
+    from seaskin_host.training.adapt import AdaptConfig
     from seaskin_host.training.metrics import format_scores
     from seaskin_host.training.pipeline import train_all
 
+    opts = replace(opts, ood_rate=args.ood_rate, generic=args.generic, init=args.init,
+                   adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs))
     out = Path(args.out)
-    print(f"dataset {args.data}: {len(ds)} rows, {len(ds.trials)} trials")
+    print(f"data: {len(ds)} rows, {len(ds.trials)} trials from {len(args.data)} dataset(s)"
+          + (f"; starting from {args.init} ({args.adapt})" if args.init else ""))
     report = train_all(ds, out, args.name or out.resolve().name, opts, skin=args.skin)
     print(f"split by trial: {json.dumps(report.split)}")
     print(format_scores(report.scores))
     cnn = report.fits["cnn"]
-    print(f"cnn: {cnn.epochs_run} epochs (best {cnn.best_epoch}), {cnn.seconds:.1f} s; "
-          f"ONNX Runtime vs torch max |diff| {report.ort_max_diff:.2e}")
-    print(f"wrote {out / report.card.model_file} and card.json "
+    if args.init:
+        print(f"short fit from {args.init}: 'init' is that model on the same test trials")
+    else:
+        print(f"cnn: {cnn.epochs_run} epochs (best {cnn.best_epoch}), {cnn.seconds:.1f} s")
+    print(f"ONNX Runtime vs torch max |diff| {report.ort_max_diff:.2e}; OOD: "
+          f"{report.card.metrics['ood_rate_on_test']:.2%} of the test samples flagged "
+          f"(threshold set for {args.ood_rate:.2%} on the validation trials)")
+    print(f"wrote {out / report.card.model_file}, card.json and weights.pt "
           f"(sha256 {report.card.sha256[:12]}…) in {report.seconds:.1f} s")
     return 0

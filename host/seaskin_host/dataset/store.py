@@ -101,3 +101,32 @@ def load_dataset(path: str | Path) -> Dataset:
     return Dataset(data["taxel_v"].astype(np.float64), data["wrench"].astype(np.float64),
                    data["trial"].astype(np.int64), data["t"].astype(np.float64),
                    tuple(str(s) for s in data["taxel_names"]), summary)
+
+
+#: Trial ids of the k-th dataset combined are offset by k × this (ids stay unique).
+TRIAL_STRIDE = 1_000_000
+
+
+def combine_datasets(datasets: list[Dataset]) -> Dataset:
+    """Several datasets as one (e.g. testbeds of many skins): rows concatenated, the k-th
+    dataset's trial ids offset by k × :data:`TRIAL_STRIDE`; the summary lists each
+    dataset's source and conditions under ``parts``."""
+    if not datasets:
+        raise DataError("no datasets to combine")
+    names = datasets[0].taxel_names
+    for k, ds in enumerate(datasets):
+        if ds.taxel_names != names:
+            raise DataError(f"dataset {k + 1} has taxels {list(ds.taxel_names)}, the first "
+                            f"{list(names)}: datasets of one model must share a skin layout")
+        if len(ds.trials) and (ds.trials.min() < 0 or ds.trials.max() >= TRIAL_STRIDE):
+            raise DataError(f"dataset {k + 1}: trial ids must be in [0, {TRIAL_STRIDE})")
+    if len(datasets) == 1:
+        return datasets[0]
+    parts = [{"source": ds.summary.get("source", {}),
+              "conditions": ds.summary.get("conditions", {}), "rows": len(ds),
+              "trials": len(ds.trials)} for ds in datasets]
+    return Dataset(np.concatenate([d.taxel_v for d in datasets]),
+                   np.concatenate([d.wrench for d in datasets]),
+                   np.concatenate([d.trial + k * TRIAL_STRIDE for k, d in enumerate(datasets)]),
+                   np.concatenate([d.t for d in datasets]), names,
+                   {"parts": parts})

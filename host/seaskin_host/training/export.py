@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import subprocess
 import warnings
+from dataclasses import asdict
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -18,11 +19,14 @@ from seaskin_gateway.core.types import SkinGeometry
 from seaskin_gateway.modelfiles import file_sha256, save_card
 from torch import nn
 
+from .nets import CnnShape, tactile_cnn
+
 INPUT_NAME = "taxel_image"
+#: The torch weights beside ``model.onnx`` (not read by the gateway): what
+#: ``seaskin-host train --init MODEL`` starts from.
+TORCH_FILE = "weights.pt"
 OUTPUT_NAME = "wrench"
 ORT_TOLERANCE = 1e-5
-OOD_QUANTILE = 0.999
-OOD_MARGIN = 1.5
 
 
 def onnx_bytes(model: nn.Module, example: npt.NDArray[np.float32]) -> bytes:
@@ -63,25 +67,6 @@ def check_ort_matches_torch(blob: bytes, model: nn.Module,
     return diff
 
 
-def input_stats(taxel_v: npt.NDArray[np.floating]) -> dict[str, Any]:
-    """Per-taxel statistics and the Mahalanobis out-of-distribution gate.
-
-    The gateway flags a sample when sqrt((v − mean)ᵀ · ood_cov_inv · (v − mean)) exceeds
-    ``ood_threshold``: the training set's 99.9th-percentile distance × 1.5.
-    """
-    v = np.asarray(taxel_v, dtype=np.float64)
-    mean = v.mean(axis=0)
-    cov = np.cov(v, rowvar=False)
-    cov += np.eye(len(mean)) * max(1e-12, 1e-6 * float(np.trace(cov)) / len(mean))
-    inv = np.linalg.inv(cov)
-    d = np.sqrt(np.einsum("ni,ij,nj->n", v - mean, inv, v - mean))
-    return {"mean": mean.tolist(), "std": v.std(axis=0).tolist(),
-            "min": v.min(axis=0).tolist(), "max": v.max(axis=0).tolist(),
-            "ood_cov_inv": inv.tolist(),
-            "ood_threshold": float(np.quantile(d, OOD_QUANTILE) * OOD_MARGIN),
-            "ood_distance": "sqrt((v - mean)^T ood_cov_inv (v - mean)), v in volts"}
-
-
 def code_revision() -> str:
     here = Path(__file__).resolve().parent
     try:
@@ -99,9 +84,10 @@ def _serials(training: dict[str, Any]) -> tuple[str, ...]:
 
 
 def write_model(folder: str | Path, name: str, blob: bytes, geometry: SkinGeometry,
-                taxel_v_train: npt.NDArray[np.floating], training: dict[str, Any],
+                stats: dict[str, Any], training: dict[str, Any],
                 metrics: dict[str, Any]) -> ModelCard:
-    """Write ``model.onnx`` and its card (sha256 of the bytes written) into ``folder``."""
+    """Write ``model.onnx`` and its card (sha256 of the bytes written) into ``folder``;
+    ``stats`` are its ``input_stats`` (:func:`.ood.fit_ood`)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / MODEL_FILE
@@ -112,8 +98,39 @@ def write_model(folder: str | Path, name: str, blob: bytes, geometry: SkinGeomet
         input_shape=(None, 1, rows, cols),
         taxels=tuple((t.name, t.cell) for t in geometry.taxels),
         output_name=OUTPUT_NAME, output_axes=OUTPUT_AXES,
-        input_stats=input_stats(taxel_v_train), training=training, metrics=metrics,
+        input_stats=stats, training=training, metrics=metrics,
         code_revision=code_revision(), serials=_serials(training),
+        generic=bool(training.get("generic", False)),
         created=datetime.now(UTC).isoformat(timespec="seconds"))
     save_card(card, folder)
     return card
+
+
+def save_torch(model: nn.Module, shape: CnnShape, image_shape: tuple[int, ...],
+               folder: str | Path) -> Path:
+    """The CNN's weights and shape, for a later fit that starts from it (``--init``)."""
+    path = Path(folder) / TORCH_FILE
+    torch.save({"state": model.state_dict(), "cnn": asdict(shape),
+                "image_shape": list(image_shape)}, path)
+    return path
+
+
+def load_torch(folder: str | Path) -> tuple[nn.Module, CnnShape]:
+    """The CNN saved by :func:`save_torch` in a model folder; errors say what to do."""
+    path = Path(folder) / TORCH_FILE
+    if not path.exists():
+        raise ModelError(f"{path}: no torch weights beside the model (only models trained "
+                         "by this version of `seaskin-host train` can be fitted further)")
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+        cnn = saved["cnn"]
+        shape = CnnShape(conv=tuple(cnn["conv"]), dense=int(cnn["dense"]),
+                         activation=str(cnn["activation"]),
+                         linear_skip=bool(cnn["linear_skip"]))
+        dummy = np.zeros((1, *[int(d) for d in saved["image_shape"]]), np.float32)
+        model = tactile_cnn(dummy, np.zeros((1, len(OUTPUT_AXES))), shape)
+        model.load_state_dict(saved["state"])
+    except (OSError, KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise ModelError(f"{path}: unusable torch weights: {exc}") from None
+    model.eval()
+    return model, shape

@@ -12,16 +12,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.features import FeatureMap
-from seaskin_gateway.core.modelcard import ModelCard
+from seaskin_gateway.core.flags import OodCheck
+from seaskin_gateway.core.modelcard import ModelCard, load_card
 from torch import nn
 
 from ..dataset.store import Dataset
-from .export import check_ort_matches_torch, onnx_bytes, write_model
+from .adapt import AdaptConfig, adapt
+from .export import check_ort_matches_torch, load_torch, onnx_bytes, save_torch, write_model
 from .fit import FitConfig, FitResult, fit, predict
 from .inputs import feature_map_for, images, kept_taxels
 from .linear import fit_linear
 from .metrics import Scores, score
 from .nets import CnnShape, tactile_cnn, taxel_mlp
+from .ood import DEFAULT_RATE, conditions_of, fit_ood
 from .split import Split, split_by_trial
 
 log = logging.getLogger(__name__)
@@ -35,6 +38,10 @@ class TrainOptions:
     val: float = 0.1
     split_seed: int = 7
     baselines: bool = True
+    ood_rate: float = DEFAULT_RATE  # false alarms on held-out in-distribution samples
+    generic: bool = False  # trained across skins, for any skin of this layout
+    init: str | Path | None = None  # a model folder to start from (a short per-skin fit)
+    adapt: AdaptConfig = field(default_factory=AdaptConfig)
 
 
 @dataclass(frozen=True)
@@ -77,15 +84,65 @@ def train_baselines(split: Split, opts: TrainOptions, keep: Sequence[bool] | Non
              "mlp": score(split.test.wrench, predict(mlp, v_te))}, {"mlp": res})
 
 
+def _fit_json(cfg: FitConfig, result: FitResult | None) -> dict[str, Any]:
+    return {"seed": cfg.seed, "epochs_max": cfg.epochs, "batch_size": cfg.batch_size,
+            "lr": cfg.lr, "patience": cfg.patience, "rows_per_epoch": cfg.rows_per_epoch,
+            "torch_threads": cfg.threads, "schedule": cfg.schedule,
+            "weight_decay": cfg.weight_decay, **(result.to_json() if result else {})}
+
+
+def _datasets_json(ds: Dataset) -> list[dict[str, Any]]:
+    parts = ds.summary.get("parts")
+    if isinstance(parts, list):
+        return parts
+    return [{"source": ds.summary.get("source", {}),
+             "conditions": ds.summary.get("conditions", {}), "rows": len(ds),
+             "trials": len(ds.trials)}]
+
+
+def short_fit(split: Split, fm: FeatureMap, init: str | Path, opts: TrainOptions,
+              ) -> tuple[TrainedCnn, Scores, ModelCard]:
+    """The model in folder ``init`` fitted to this skin's train + validation trials;
+    also returns the init model's scores on the same test trials, and its card."""
+    base, _ = load_torch(init)
+    _, init_card = load_card(init)
+    parts = [d for d in (split.train, split.val) if len(d)]
+    x = np.concatenate([images(fm, d) for d in parts])
+    y = np.concatenate([d.wrench for d in parts])
+    model, result = adapt(base, x, y, opts.adapt, opts.fit)
+    x_test = images(fm, split.test)
+    pred = predict(model, x_test)
+    before = score(split.test.wrench, predict(base, x_test))
+    res = result or FitResult(0, 0, float("nan"), 0.0, (), ())
+    return TrainedCnn(model, score(split.test.wrench, pred), res, pred), before, init_card
+
+
 def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = TrainOptions(),
               skin: str | Path | None = None) -> TrainReport:
-    """The `seaskin-host train` workflow: split by trial, fit, check, export, card."""
+    """The `seaskin-host train` workflow: split by trial, fit (from scratch, or from
+    ``opts.init``), check, export, card (with the OOD detector set for ``opts.ood_rate``)."""
     start = time.perf_counter()
     fm = feature_map_for(ds, skin)
     split = split_by_trial(ds, opts.test, opts.val, opts.split_seed)
     log.info("split by trial: %s", split.describe())
-    cnn = train_cnn(split, fm, replace(opts, fit=replace(opts.fit, label="cnn")))
+    init_json: dict[str, Any] | None = None
+    conditions = conditions_of(_datasets_json(ds))
+    if opts.init is not None:
+        cnn, before, init_card = short_fit(split, fm, opts.init, opts)
+        init_json = {"model": init_card.name, "sha256": init_card.sha256,
+                     "generic": bool(init_card.training.get("generic", False)),
+                     "method": opts.adapt.method, "ridge": opts.adapt.ridge,
+                     "epochs": opts.adapt.epochs, "lr": opts.adapt.lr,
+                     "before_on_test": before.to_json()}
+        cond = (init_card.input_stats.get("ood") or {}).get("conditions") or {}
+        for key, (lo, hi) in cond.items():
+            mine = conditions.get(key, [lo, hi])
+            conditions[key] = [min(lo, mine[0]), max(hi, mine[1])]
+    else:
+        cnn = train_cnn(split, fm, replace(opts, fit=replace(opts.fit, label="cnn")))
     scores = {"cnn": cnn.scores}
+    if init_json is not None:
+        scores["init"] = before
     fits = {"cnn": cnn.fit}
     if opts.baselines:
         b_scores, b_fits = train_baselines(split, opts)
@@ -94,17 +151,18 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     x_test = images(fm, split.test)
     blob = onnx_bytes(cnn.model, x_test)
     diff = check_ort_matches_torch(blob, cnn.model, x_test)
+    stats = fit_ood(split.train.taxel_v, split.train.wrench, split.val.taxel_v, opts.ood_rate,
+                    conditions)
     seconds = time.perf_counter() - start
+    datasets = _datasets_json(ds)
     training: dict[str, Any] = {
-        "dataset": ds.summary.get("source", {}),
+        "dataset": datasets[0]["source"] if len(datasets) == 1 else {},
         "conditions": ds.summary.get("conditions", {}),
+        "datasets": datasets,
+        "generic": opts.generic,
         "split": {"by": "trial", "seed": opts.split_seed, "test_fraction": opts.test,
                   "val_fraction": opts.val, **split.describe()},
-        "fit": {"seed": opts.fit.seed, "epochs_max": opts.fit.epochs,
-                "batch_size": opts.fit.batch_size, "lr": opts.fit.lr,
-                "patience": opts.fit.patience, "rows_per_epoch": opts.fit.rows_per_epoch,
-                "torch_threads": opts.fit.threads, "schedule": opts.fit.schedule,
-                "weight_decay": opts.fit.weight_decay, **cnn.fit.to_json()},
+        "fit": _fit_json(opts.fit, cnn.fit if init_json is None else None),
         "architecture": {"conv_channels": list(opts.cnn.conv), "kernel": 3,
                          "dense": opts.cnn.dense, "activation": opts.cnn.activation,
                          "linear_skip": opts.cnn.linear_skip,
@@ -112,9 +170,22 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
         "seconds": round(seconds, 1),
         "ort_vs_torch_max_abs_diff": diff,
     }
+    if init_json is not None:
+        training["init"] = init_json
     metrics: dict[str, Any] = {"held_out": "test trials (never seen in training)",
-                               **cnn.scores.to_json()}
+                               **cnn.scores.to_json(),
+                               "ood_rate_on_test": float(np.mean(
+                                   _ood_flags(stats, split.test.taxel_v)))}
     if opts.baselines:
-        metrics["baselines"] = {k: v.to_json() for k, v in scores.items() if k != "cnn"}
-    card = write_model(out, name, blob, fm.geometry, split.train.taxel_v, training, metrics)
+        metrics["baselines"] = {k: v.to_json() for k, v in scores.items()
+                                if k not in ("cnn", "init")}
+    card = write_model(out, name, blob, fm.geometry, stats, training, metrics)
+    save_torch(cnn.model, opts.cnn, (1, *fm.geometry.image_shape), out)
     return TrainReport(card, scores, split.describe(), fits, diff, seconds)
+
+
+def _ood_flags(stats: dict[str, Any], taxel_v: npt.NDArray[np.float64],
+               ) -> npt.NDArray[np.bool_]:
+    check = OodCheck.from_stats(stats, taxel_v.shape[1], "the new card")
+    assert check is not None
+    return np.asarray(check.distance(taxel_v) > check.threshold)

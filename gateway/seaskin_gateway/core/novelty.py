@@ -1,0 +1,108 @@
+"""The out-of-distribution score of a model card's ``input_stats["ood"]`` (pure, cheap).
+
+Four scores of the baseline-subtracted taxel volts Ṽ, each divided by its own scale
+(its 99.9th percentile on the training rows), and the largest of them is the score the
+gateway compares with ``threshold`` (set on held-out in-distribution trials for the
+card's ``rate`` of false alarms):
+
+* ``mahalanobis``: sqrt((Ṽ − μ)ᵀ Σ⁻¹ (Ṽ − μ)), the training data's spread;
+* ``residual``: Mahalanobis distance of the reconstruction residual Ṽ − R·φ(ŵ) − r₀,
+  where ŵ = C·Ṽ + c is the card's linear calibration and φ(ŵ) its monomials up to
+  ``degree``. Seven taxels carry four loads: a skin's responses lie on a 4-dimensional
+  surface, and another skin, a dead or drifting taxel or a contact elsewhere leaves it;
+* ``load_range``: max over fx, fy, fz, τz of |ŵ − centre| / half-range of the training
+  loads (loads beyond the calibrated ranges);
+* ``taxel_range``: the same per taxel, on Ṽ against the training volts' range.
+
+``conditions`` (pressure kPa and temperature °C ranges of the training data) is checked
+by :meth:`NoveltyCheck.conditions_ok`, from the DEPTH frames, not from Ṽ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .flags import OodCheck
+
+FloatArray = npt.NDArray[np.float64]
+COMPONENTS = ("mahalanobis", "residual", "load_range", "taxel_range")
+DETECTOR = "max of scaled mahalanobis, residual, load_range, taxel_range (v2)"
+
+
+def poly_terms(w: FloatArray, degree: int) -> FloatArray:
+    """Every monomial of the columns of ``w`` of order 1..``degree`` (no constant), per
+    row: the reconstruction's regressors (4 loads: 14 terms at degree 2, 34 at 3)."""
+    cols = [w]
+    prev: list[tuple[int, ...]] = [(i,) for i in range(w.shape[1])]
+    for _ in range(degree - 1):
+        prev = [(*p, j) for p in prev for j in range(p[-1], w.shape[1])]
+        cols.append(np.column_stack([np.prod(w[:, list(p)], axis=1) for p in prev]))
+    return np.hstack(cols)
+
+
+def _mahalanobis(d: FloatArray, inv: FloatArray) -> FloatArray:
+    return np.asarray(np.sqrt(np.maximum(np.einsum("ij,ij->i", d @ inv, d), 0.0)))
+
+
+class NoveltyCheck(OodCheck):
+    """The card's v2 detector; ``distance`` is the combined, scaled score."""
+
+    def __init__(self, spec: Mapping[str, Any], mean: Any, cov_inv: Any) -> None:
+        super().__init__(mean, cov_inv, float(spec["threshold"]))
+        f = np.float64
+        self.calib = np.asarray(spec["calib"], f)  # (4, n)
+        self.calib_offset = np.asarray(spec["calib_offset"], f)  # (4,)
+        self.load_centre = np.asarray(spec["load_centre"], f)
+        self.load_half = np.asarray(spec["load_half"], f)
+        self.degree = int(spec.get("degree", 2))
+        self.recon = np.asarray(spec["recon"], f)  # (terms, n), on (ŵ − centre) / half
+        self.recon_offset = np.asarray(spec["recon_offset"], f)
+        self.resid_cov_inv = np.asarray(spec["resid_cov_inv"], f)
+        self.taxel_centre = np.asarray(spec["taxel_centre"], f)
+        self.taxel_half = np.asarray(spec["taxel_half"], f)
+        self.scales = np.asarray([spec["scales"][c] for c in COMPONENTS], f)
+        self.rate = float(spec.get("rate", float("nan")))
+        cond = spec.get("conditions") or {}
+        self.pressure_kpa = tuple(cond["pressure_kpa"]) if "pressure_kpa" in cond else None
+        self.temperature_c = (tuple(cond["temperature_c"]) if "temperature_c" in cond
+                              else None)
+        n = self.mean.shape[0]
+        terms = poly_terms(np.zeros((1, 4)), self.degree).shape[1]
+        shapes = {"calib": (self.calib.shape, (4, n)), "recon": (self.recon.shape, (terms, n)),
+                  "resid_cov_inv": (self.resid_cov_inv.shape, (n, n)),
+                  "taxel_half": (self.taxel_half.shape, (n,)),
+                  "load_half": (self.load_half.shape, (4,))}
+        for key, (got, want) in shapes.items():
+            if got != want:
+                raise ValueError(f"ood.{key} has shape {list(got)}, expected {list(want)}")
+
+    def components(self, taxel_v: FloatArray) -> FloatArray:
+        """(N, 4) scores in :data:`COMPONENTS` order, each divided by its scale."""
+        v = np.asarray(taxel_v, dtype=np.float64)
+        w = (v @ self.calib.T + self.calib_offset - self.load_centre) / self.load_half
+        resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
+        return np.column_stack([
+            _mahalanobis(v - self.mean, self.cov_inv),
+            _mahalanobis(resid, self.resid_cov_inv),
+            np.abs(w).max(axis=1),
+            (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),
+        ]) / self.scales
+
+    def distance(self, taxel_v: FloatArray) -> FloatArray:
+        return np.asarray(self.components(taxel_v).max(axis=1))
+
+    def conditions_ok(self, pressure_pa: FloatArray, temperature_c: FloatArray | None = None,
+                      ) -> npt.NDArray[np.bool_]:
+        """True where pressure (and temperature, if given) are inside the training range."""
+        p = np.asarray(pressure_pa, dtype=np.float64) / 1e3
+        ok = np.ones(p.shape, bool)
+        if self.pressure_kpa is not None:
+            ok &= (p >= self.pressure_kpa[0]) & (p <= self.pressure_kpa[1])
+        if temperature_c is not None and self.temperature_c is not None:
+            t = np.asarray(temperature_c, dtype=np.float64)
+            ok &= (t >= self.temperature_c[0]) & (t <= self.temperature_c[1])
+        return ok

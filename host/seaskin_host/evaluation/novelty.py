@@ -1,0 +1,136 @@
+"""How often a model's out-of-distribution flag fires: on held-out in-distribution
+samples (false alarms) and on each kind of novelty (detections).
+
+The flag is computed by the gateway's own check (``OodCheck.from_stats`` on the card's
+``input_stats``) on baseline-subtracted taxel volts. Novelties:
+
+* **another skin**: datasets of other skins under the same protocol;
+* **dead taxel**: one taxel reads zero (its baseline) on the held-out samples, each
+  taxel in turn; **drifting taxel**: one taxel offset by ± ``drift`` V, each in turn;
+* **contact centre off**: a testbed run with the contact ≥ 3 mm from the calibrated
+  centre (``seaskin-sim testbed --offset-mm 3``);
+* **loads beyond the training ranges**: the rows of a wider testbed run (``--load-scale
+  2``) with some axis more than 10 % of its half-range outside the training data's;
+* **pressure or temperature beyond them**: a run in another chamber condition, flagged
+  by the card's ``conditions`` ranges against the DEPTH frames (the taxel volts of an
+  equilibrated skin do not change with pressure).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from seaskin_gateway.core.errors import ModelError
+from seaskin_gateway.core.flags import OodCheck
+from seaskin_gateway.core.modelcard import ModelCard, load_card
+from seaskin_gateway.core.novelty import NoveltyCheck
+
+from ..dataset.store import Dataset
+
+RANGE_MARGIN = 0.1  # of each axis' half-range
+FALSE_ALARM_TARGET = 0.01
+DETECTION_TARGET = 0.90
+
+
+@dataclass(frozen=True)
+class NoveltyRow:
+    novelty: str
+    rows: int
+    flagged: float
+    target: str
+    ok: bool
+    note: str = ""
+
+
+def load_check(model: str | Path) -> tuple[ModelCard, OodCheck]:
+    _, card = load_card(model)
+    check = OodCheck.from_stats(card.input_stats, len(card.taxels), str(model))
+    if check is None:
+        raise ModelError(f"{model}: the card has no OOD statistics")
+    return card, check
+
+
+def flagged(check: OodCheck, taxel_v: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    return np.asarray(check.distance(taxel_v) > check.threshold)
+
+
+def _detect(name: str, rows: int, rate: float, note: str = "") -> NoveltyRow:
+    return NoveltyRow(name, rows, rate, f"≥ {DETECTION_TARGET:.0%}", rate >= DETECTION_TARGET,
+                      note)
+
+
+def beyond_rows(ds: Dataset, train_wrench: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    lo, hi = train_wrench.min(axis=0), train_wrench.max(axis=0)
+    m = RANGE_MARGIN * (hi - lo) / 2
+    return np.asarray(((ds.wrench < lo - m) | (ds.wrench > hi + m)).any(axis=1))
+
+
+def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArray[np.float64],
+                  others: Sequence[tuple[str, Dataset]] = (), offset: Dataset | None = None,
+                  beyond: Dataset | None = None, conditions: Dataset | None = None,
+                  drifts: Sequence[float] = (0.03, 0.1)) -> list[NoveltyRow]:
+    """The table: false alarms on ``held_out``, then detection of each novelty given."""
+    _, check = load_check(model)
+    v = held_out.taxel_v
+    fa = float(flagged(check, v).mean())
+    rows = [NoveltyRow("held-out in-distribution (false alarms)", len(v), fa,
+                       f"≤ {FALSE_ALARM_TARGET:.0%}", fa <= FALSE_ALARM_TARGET)]
+    for name, ds in others:
+        rows.append(_detect(f"another skin ({name})", len(ds),
+                            float(flagged(check, ds.taxel_v).mean())))
+    per = []
+    for k in range(v.shape[1]):
+        dead = v.copy()
+        dead[:, k] = 0.0
+        per.append(float(flagged(check, dead).mean()))
+    worst = int(np.argmin(per))
+    rows.append(_detect("dead taxel (each in turn)", len(v) * v.shape[1], float(np.mean(per)),
+                        f"worst {held_out.taxel_names[worst]} {per[worst]:.0%}"))
+    for dv in drifts:
+        per = []
+        for k in range(v.shape[1]):
+            for sign in (1.0, -1.0):
+                moved = v.copy()
+                moved[:, k] += sign * dv
+                per.append(float(flagged(check, moved).mean()))
+        rows.append(_detect(f"drifting taxel (±{dv * 1e3:.0f} mV, each in turn)",
+                            len(v) * v.shape[1] * 2, float(np.mean(per)),
+                            f"worst {min(per):.0%}"))
+    if offset is not None:
+        rows.append(_detect("contact centre ≥ 3 mm off", len(offset),
+                            float(flagged(check, offset.taxel_v).mean())))
+    if beyond is not None:
+        sel = beyond_rows(beyond, train_wrench)
+        rows.append(_detect("loads beyond the training ranges (> 10 %)", int(sel.sum()),
+                            float(flagged(check, beyond.taxel_v[sel]).mean())
+                            if sel.any() else float("nan")))
+    if conditions is not None:
+        cond = conditions.summary.get("conditions", {})
+        p_kpa = float(cond.get("pressure_kpa", float("nan")))
+        t_c = float(cond.get("temperature_c", float("nan")))
+        volts = float(flagged(check, conditions.taxel_v).mean())
+        if isinstance(check, NoveltyCheck) and check.pressure_kpa is not None:
+            out = ~check.conditions_ok(np.full(len(conditions), p_kpa * 1e3),
+                                       np.full(len(conditions), t_c))
+            rate = float(out.mean())
+            note = (f"{p_kpa:g} kPa / {t_c:g} °C against the card's "
+                    f"{check.pressure_kpa} kPa, {check.temperature_c} °C; the taxel "
+                    f"volts alone flag {volts:.0%}")
+        else:
+            rate, note = volts, "the card has no conditions: taxel volts only"
+        rows.append(_detect("pressure or temperature beyond the training's", len(conditions),
+                            rate, note))
+    return rows
+
+
+def format_table(rows: Sequence[NoveltyRow]) -> str:
+    head = f"{'case':<48}{'samples':>9}{'flagged':>9}{'target':>8}  ok"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r.novelty:<48}{r.rows:>9}{r.flagged:>9.1%}{r.target:>8}  "
+                     f"{'pass' if r.ok else 'FAIL'}" + (f"  ({r.note})" if r.note else ""))
+    return "\n".join(lines)
