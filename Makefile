@@ -9,7 +9,7 @@ BIN     := $(VENV)/bin
 DURATION ?= 0
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-slow lint bench model venv debian clean help
+.PHONY: demo test test-slow lint bench model model-generic bench-dive venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s]  run the simulated gripper, gateway and dashboard"
@@ -18,6 +18,8 @@ help:
 	@echo "make lint               ruff + mypy"
 	@echo "make bench              gateway benchmarks (figures printed)"
 	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
+	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
+	@echo "make bench-dive         the dive accuracy benchmark (3 skins, each its own model)"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -74,6 +76,52 @@ model: $(VENV)/.installed
 	        --plots $$work/eval; \
 	done
 	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
+
+# A generic model across GEN_SKINS simulated skins (GEN_LOADS testbed loads each, chamber
+# conditions spread over 101-1200 kPa and 4-20 °C), then on three skins it never saw: the
+# generic model, a 20-load fit starting from it, each skin's own 20-load linear matrix
+# and a full calibration. One training at a time (nice).
+GEN_WORK ?= build/generic
+GEN_SKINS ?= 16
+GEN_LOADS ?= 300
+GEN_P ?= 101.325 300 600 900 1200 101.325 450 750 1050 101.325 200 1150 101.325 500 850 1100
+GEN_T ?= 20 16 10 6 4 12 18 8 5 4 14 20 8 6 12 4
+UNSEEN ?= DV-0100 DV-0100.1 DV-0100.2
+model-generic: $(VENV)/.installed
+	@set -e; for i in $$(seq 1 $(GEN_SKINS)); do s=$$(printf GEN-%02d $$i); \
+	  d=$(GEN_WORK)/$$s; [ -f $$d/ds/dataset.npz ] && continue; \
+	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed $$((99 + i)) \
+	    --serial $$s --pressure-kpa $$(echo $(GEN_P) | cut -d' ' -f$$(( (i - 1) % 16 + 1 ))) \
+	    --temperature-c $$(echo $(GEN_T) | cut -d' ' -f$$(( (i - 1) % 16 + 1 ))) --no-progress; \
+	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
+	    --reference $$d/tb/reference.csv --out $$d/ds; done
+	@set -e; for s in $(UNSEEN); do d=$(GEN_WORK)/$$s; [ -f $$d/ds/dataset.npz ] && continue; \
+	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed 7 --serial $$s \
+	    --no-progress; \
+	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
+	    --reference $$d/tb/reference.csv --out $$d/ds; done
+	nice $(BIN)/seaskin-host train $$(for i in $$(seq 1 $(GEN_SKINS)); do \
+	  printf -- "--data $(GEN_WORK)/GEN-%02d/ds " $$i; done) --generic \
+	  --out $(GEN_WORK)/generic-cnn --name generic-cnn --no-baselines
+	nice $(BIN)/seaskin-host evaluate --model $(GEN_WORK)/generic-cnn \
+	  --skins $(foreach s,$(UNSEEN),$(GEN_WORK)/$(s)/ds) --short-fit 20
+
+# The dive accuracy benchmark: a 100 m dive at 1 m/s with three fingers (skins DV-0100,
+# .1, .2), each skin calibrated on its own testbed (model per serial), then the
+# gateway's replay scored against the reference.
+DIVE_WORK ?= build/bench-dive
+bench-dive: $(VENV)/.installed
+	$(BIN)/seaskin-sim dive --out $(DIVE_WORK)/dive --fingers 3 --depth-m 100 \
+	  --descent-m-s 1 --grasps 6 --serial DV-0100 --seed 11 --no-progress
+	@set -e; for s in $(UNSEEN); do d=$(DIVE_WORK)/$$s; \
+	  [ -f $(DIVE_WORK)/models/$$s/card.json ] && continue; \
+	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed 7 --serial $$s \
+	    --no-progress; \
+	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
+	    --reference $$d/tb/reference.csv --out $$d/ds; \
+	  nice $(BIN)/seaskin-host train --data $$d/ds --out $(DIVE_WORK)/models/$$s \
+	    --no-baselines; done
+	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
