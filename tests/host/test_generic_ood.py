@@ -33,10 +33,13 @@ def test_combined_datasets_keep_trials_apart() -> None:
 
 
 def test_generic_training_then_a_short_fit(tmp_path, capsys) -> None:
-    for k in (1, 2, 3):
+    for k in (1, 2):
         save_dataset(synthetic_dataset(loads=30, per_load=10, seed=k), tmp_path / f"d{k}")
+    # the third skin's taxels have gains 30 % (1 σ) off: the generic model misreads it
+    save_dataset(other_skin(synthetic_dataset(loads=30, per_load=10, seed=3), 9, 0.3),
+                 tmp_path / "d3")
     assert main(["train", "--data", str(tmp_path / "d1"), "--data", str(tmp_path / "d2"),
-                 "--generic", "--out", str(tmp_path / "g"), "--epochs", "3", "--no-progress",
+                 "--generic", "--out", str(tmp_path / "g"), "--epochs", "10", "--no-progress",
                  "--no-baselines", "--ood-rate", "0.02"]) == 0
     out = capsys.readouterr().out
     assert "from 2 dataset(s)" in out and "OOD:" in out
@@ -51,8 +54,9 @@ def test_generic_training_then_a_short_fit(tmp_path, capsys) -> None:
     assert "starting from" in out and "init" in out
     _, fitted = load_card(tmp_path / "s")
     assert fitted.training["init"]["model"] == "g" and fitted.training["generic"] is False
-    assert fitted.training["init"]["method"] == "linear"
-    assert fitted.metrics["r2"]["fz"] >= fitted.training["init"]["before_on_test"]["r2"]["fz"]
+    assert fitted.training["init"]["method"] == "input"
+    before = fitted.training["init"]["before_on_test"]["r2_mean"]
+    assert fitted.metrics["r2_mean"] > before + 0.05, (before, fitted.metrics)
     Estimator.load(tmp_path / "s", [load_skin()])  # sha256 and I/O checked by the gateway
     # a model folder without torch weights cannot be fitted further: one line
     (tmp_path / "g" / "weights.pt").unlink()
@@ -104,7 +108,7 @@ def test_novelty_table(tmp_path) -> None:
     rows = novelty_table(tmp_path / "m", split.test, split.train.wrench,
                          [("skin B", other_skin(split.test, 3))], conditions=deep)
     by = {r.novelty.split(" (")[0]: r for r in rows}
-    assert by["held-out in-distribution"].flagged <= 0.03
+    assert by["held-out in-distribution"].flagged <= 0.05  # 60 loads: one is 1.7 %
     assert by["another skin"].flagged >= 0.9 and by["another skin"].ok
     assert by["dead taxel"].flagged > 0.5
     assert by["drifting taxel"].rows == len(split.test) * 14

@@ -1,11 +1,10 @@
 """The out-of-distribution score of a model card's ``input_stats["ood"]`` (pure, cheap).
 
-Four scores of the baseline-subtracted taxel volts Ṽ, each divided by its own scale
-(its 99.9th percentile on the training rows), and the largest of them is the score the
-gateway compares with ``threshold`` (set on held-out in-distribution trials for the
-card's ``rate`` of false alarms):
+Three scores of the baseline-subtracted taxel volts Ṽ, each divided by its own scale
+(its tail on held-out in-distribution trials), and the largest of them is the score the
+gateway compares with ``threshold`` (set on those trials for the card's ``rate`` of
+false alarms):
 
-* ``mahalanobis``: sqrt((Ṽ − μ)ᵀ Σ⁻¹ (Ṽ − μ)), the training data's spread;
 * ``residual``: Mahalanobis distance of the reconstruction residual Ṽ − R·φ(ŵ) − r₀,
   where ŵ = C·Ṽ + c is the card's linear calibration and φ(ŵ) its monomials up to
   ``degree``. Seven taxels carry four loads: a skin's responses lie on a 4-dimensional
@@ -14,8 +13,11 @@ card's ``rate`` of false alarms):
   loads (loads beyond the calibrated ranges);
 * ``taxel_range``: the same per taxel, on Ṽ against the training volts' range.
 
-``conditions`` (pressure kPa and temperature °C ranges of the training data) is checked
-by :meth:`NoveltyCheck.conditions_ok`, from the DEPTH frames, not from Ṽ.
+The card's plain Mahalanobis gate (``ood_cov_inv``, ``ood_threshold``) is not part of
+it: loads at the corners of the calibrated ranges are far in that metric yet ordinary,
+and the range scores catch loads beyond them. ``conditions`` (pressure kPa and
+temperature °C ranges of the training data) is checked by
+:meth:`NoveltyCheck.conditions_ok`, from the DEPTH frames, not from Ṽ.
 """
 
 from __future__ import annotations
@@ -29,8 +31,8 @@ import numpy.typing as npt
 from .flags import OodCheck
 
 FloatArray = npt.NDArray[np.float64]
-COMPONENTS = ("mahalanobis", "residual", "load_range", "taxel_range")
-DETECTOR = "max of scaled mahalanobis, residual, load_range, taxel_range (v2)"
+COMPONENTS = ("residual", "load_range", "taxel_range")
+DETECTOR = "max of scaled residual, load_range, taxel_range (v2)"
 
 
 def poly_terms(w: FloatArray, degree: int) -> FloatArray:
@@ -81,12 +83,11 @@ class NoveltyCheck(OodCheck):
                 raise ValueError(f"ood.{key} has shape {list(got)}, expected {list(want)}")
 
     def components(self, taxel_v: FloatArray) -> FloatArray:
-        """(N, 4) scores in :data:`COMPONENTS` order, each divided by its scale."""
+        """(N, 3) scores in :data:`COMPONENTS` order, each divided by its scale."""
         v = np.asarray(taxel_v, dtype=np.float64)
         w = (v @ self.calib.T + self.calib_offset - self.load_centre) / self.load_half
         resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
         return np.column_stack([
-            _mahalanobis(v - self.mean, self.cov_inv),
             _mahalanobis(resid, self.resid_cov_inv),
             np.abs(w).max(axis=1),
             (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),

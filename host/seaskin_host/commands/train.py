@@ -21,7 +21,7 @@ HELP = "train the CNN and baselines on a dataset; write model.onnx + card.json"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from seaskin_host.training.options import add_fit_arguments
+    from seaskin_host.training.options import ADAPT_METHODS, add_fit_arguments
 
     p.add_argument("--data", required=True, action="append",
                    help="dataset folder (seaskin-host dataset build); repeat to train on "
@@ -35,13 +35,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--init", metavar="MODEL",
                    help="start from this model folder (e.g. models/generic-cnn) and fit it to "
                         "the data's skin: a short per-skin fit from a few loads")
-    p.add_argument("--adapt", choices=("linear", "finetune", "both"), default="linear",
-                   help="with --init: a linear correction on top (closed form), fine-tuning "
-                        "of every weight, or both (default %(default)s)")
+    p.add_argument("--adapt", choices=ADAPT_METHODS, default="input",
+                   help="with --init: input = this skin's taxels mapped onto the model's "
+                        "(a 7×7 map fitted through it), linear = a linear correction on top, "
+                        "finetune = every weight trained further, or combinations (default "
+                        "%(default)s)")
     p.add_argument("--ridge", type=float, default=1e-3,
                    help="with --init: ridge of the linear correction (default %(default)s)")
-    p.add_argument("--adapt-epochs", type=int, default=30,
-                   help="with --init: fine-tuning epochs (default %(default)s)")
+    p.add_argument("--adapt-epochs", type=int, default=60,
+                   help="with --init: epochs of the input map or fine-tuning (%(default)s)")
+    p.add_argument("--adapt-lr", type=float, default=3e-3,
+                   help="with --init: their learning rate (default %(default)s)")
     p.add_argument("--ood-rate", type=float, default=0.01,
                    help="out-of-distribution false-alarm rate on held-out in-distribution "
                         "samples; the threshold is set for it (default %(default)s)")
@@ -60,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
     ds = combine_datasets([load_dataset(d) for d in args.data])  # user errors before torch
     if not 0 < args.ood_rate < 0.5:
         raise SeaskinError(f"--ood-rate {args.ood_rate:g}: must be in (0, 0.5)")
-    if args.ridge < 0 or args.adapt_epochs < 1:
-        raise SeaskinError("--ridge must be >= 0 and --adapt-epochs at least 1")
+    if args.ridge < 0 or args.adapt_epochs < 1 or not args.adapt_lr > 0:
+        raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
     if args.init is not None:
         from seaskin_gateway.core.modelcard import load_card
 
@@ -73,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_host.training.pipeline import train_all
 
     opts = replace(opts, ood_rate=args.ood_rate, generic=args.generic, init=args.init,
-                   adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs))
+                   adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs,
+                                     args.adapt_lr))
     out = Path(args.out)
     print(f"data: {len(ds)} rows, {len(ds.trials)} trials from {len(args.data)} dataset(s)"
           + (f"; starting from {args.init} ({args.adapt})" if args.init else ""))

@@ -9,7 +9,11 @@ error. With a few testbed loads of the skin itself that error can be fitted:
   iterations; ``ridge`` is relative to the taxel volts' energy);
 * ``finetune``: every weight trained further at a small learning rate for a fixed number
   of epochs (no early stopping: a few loads leave nothing to validate on);
-* ``both``: the linear correction, then fine-tuning of the whole.
+* ``both``: the linear correction, then fine-tuning of the whole;
+* ``input``: the model frozen, this skin's taxel volts mapped by (I + Δ)·v + d before
+  it (Δ 7 × 7, fitted by gradient for ``epochs``): per-taxel gains and cross-talk
+  between taxels are what fabrication changes most;
+* ``input+linear``: the input map, then the linear correction on top.
 
 The result is one torch module (the correction is a layer of it), exported like any other.
 """
@@ -25,16 +29,17 @@ import torch
 from torch import nn
 
 from .fit import FitConfig, FitResult, fit, predict
+from .options import ADAPT_METHODS
 
-METHODS = ("linear", "finetune", "both", "input")
+METHODS = ADAPT_METHODS
 
 
 @dataclass(frozen=True)
 class AdaptConfig:
-    method: str = "linear"
-    ridge: float = 1e-3  # relative to mean squared taxel volts
-    epochs: int = 30  # fine-tuning epochs
-    lr: float = 3e-4
+    method: str = "input"
+    ridge: float = 1e-3  # linear: relative to mean squared volts; input: weight decay of Δ
+    epochs: int = 60  # fine-tuning / input-map epochs
+    lr: float = 3e-3
 
 
 class _Corrected(nn.Module):
@@ -108,7 +113,7 @@ def adapt(model: nn.Module, x: npt.NDArray[np.float32], y: npt.NDArray[np.floati
     if cfg.method in ("linear", "both"):
         out = linear_correction(out, x, y, cfg.ridge)
     result = None
-    if cfg.method == "input":
+    if cfg.method.startswith("input"):
         for p in out.parameters():
             p.requires_grad_(False)
         flat = x.reshape(len(x), -1)
@@ -118,6 +123,8 @@ def adapt(model: nn.Module, x: npt.NDArray[np.float32], y: npt.NDArray[np.floati
                                               patience=cfg.epochs, rows_per_epoch=0,
                                               weight_decay=cfg.ridge, schedule="cosine",
                                               label="short fit"))
+    if cfg.method == "input+linear":
+        out = linear_correction(out, x, y, cfg.ridge)
     if cfg.method in ("finetune", "both"):
         result = fit(out, x, y, x, y, replace(fit_cfg, epochs=cfg.epochs, lr=cfg.lr,
                                               patience=cfg.epochs, rows_per_epoch=0,

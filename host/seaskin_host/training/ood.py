@@ -1,8 +1,9 @@
 """Fitting the card's out-of-distribution detector and setting its threshold for a rate.
 
-The statistics come from the training rows; the threshold from held-out
-in-distribution rows (the validation trials, never trained on): the (1 − rate) quantile
-of the score there, so that about ``rate`` of in-distribution samples are flagged.
+The statistics come from the training rows; the scales and the threshold from held-out
+in-distribution rows (the validation trials, never trained on): each score is divided
+by its own (1 − rate/3) quantile there, and the threshold is the (1 − rate) quantile of
+the largest, so that about ``rate`` of in-distribution samples are flagged.
 The score itself is the gateway's own code (:mod:`seaskin_gateway.core.novelty`).
 """
 
@@ -17,9 +18,9 @@ from seaskin_gateway.core.novelty import COMPONENTS, DETECTOR, NoveltyCheck, pol
 
 from .linear import fit_linear
 
-SCALE_QUANTILE = 0.999
 DEFAULT_RATE = 0.01
 DEGREE = 3
+RIDGE = 0.0  # of the reconstruction, relative to its regressors' mean energy
 
 
 def _inv(cov: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -35,7 +36,7 @@ def _ranges(x: npt.NDArray[np.float64]) -> tuple[list[float], list[float]]:
 
 def fit_ood(v_train: npt.ArrayLike, y_train: npt.ArrayLike, v_held: npt.ArrayLike,
             rate: float = DEFAULT_RATE, conditions: dict[str, list[float]] | None = None,
-            degree: int = DEGREE,
+            degree: int = DEGREE, ridge: float = RIDGE,
             ) -> dict[str, Any]:
     """``input_stats`` for a card: per-taxel statistics, the Mahalanobis gate and the
     combined detector (``ood``), both with thresholds for ``rate`` on ``v_held``."""
@@ -52,7 +53,10 @@ def fit_ood(v_train: npt.ArrayLike, y_train: npt.ArrayLike, v_held: npt.ArrayLik
     load_centre, load_half = _ranges(w_hat)
     wn = (w_hat - np.asarray(load_centre)) / np.asarray(load_half)
     phi = np.hstack([poly_terms(wn, degree), np.ones((len(v), 1))])
-    coef, *_ = np.linalg.lstsq(phi, v, rcond=None)
+    gram = phi.T @ phi
+    reg = np.eye(len(gram)) * ridge * float(np.trace(gram)) / len(gram)
+    reg[-1, -1] = 0.0  # the constant is not shrunk
+    coef = np.linalg.solve(gram + reg, phi.T @ v)
     resid = v - phi @ coef
     taxel_centre, taxel_half = _ranges(v)
     spec: dict[str, Any] = {
@@ -64,8 +68,11 @@ def fit_ood(v_train: npt.ArrayLike, y_train: npt.ArrayLike, v_held: npt.ArrayLik
         "taxel_centre": taxel_centre, "taxel_half": taxel_half,
         "scales": dict.fromkeys(COMPONENTS, 1.0),
     }
-    raw = NoveltyCheck(spec, mean, cov_inv).components(v)
-    spec["scales"] = {c: float(max(np.quantile(raw[:, k], SCALE_QUANTILE), 1e-12))
+    # each score scaled by its own tail on the held-out rows (a 1 − rate/3 quantile),
+    # so that every one of them trips at a comparable false-alarm rate
+    raw = NoveltyCheck(spec, mean, cov_inv).components(held)
+    q = 1.0 - rate / len(COMPONENTS)
+    spec["scales"] = {c: float(max(np.quantile(raw[:, k], q), 1e-12))
                       for k, c in enumerate(COMPONENTS)}
     check = NoveltyCheck(spec, mean, cov_inv)
     spec["threshold"] = float(np.quantile(check.distance(held), 1.0 - rate))

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+#: Short per-skin fit methods (see .adapt), here so the CLI needs no torch import.
+ADAPT_METHODS = ("linear", "finetune", "both", "input", "input+linear")
+
 if TYPE_CHECKING:
     from .pipeline import TrainOptions
 
