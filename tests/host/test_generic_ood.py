@@ -69,29 +69,29 @@ def test_generic_training_then_a_short_fit(tmp_path, capsys) -> None:
 
 def test_ood_threshold_is_set_for_the_rate_on_held_out_trials() -> None:
     ds = synthetic_dataset(loads=400, per_load=10, seed=4)
-    split = split_by_trial(ds, test=0.4, val=0.3, seed=1)
-    stats = fit_ood(split.train.taxel_v, split.train.wrench, split.val.taxel_v, 0.05,
+    split = split_by_trial(ds, test=0.4, val=0.1, seed=1)
+    stats = fit_ood(split.train.taxel_v, split.train.wrench, split.train.trial, 0.05,
                     {"pressure_kpa": [90.0, 1200.0]})
     check = OodCheck.from_stats(stats, 7, "card")
     assert isinstance(check, NoveltyCheck) and check.rate == 0.05
-    val = float((check.distance(split.val.taxel_v) > check.threshold).mean())
-    assert 0.04 <= val <= 0.06  # the quantile it was set at
+    fit = float((check.distance(split.train.taxel_v) > check.threshold).mean())
+    assert fit <= 0.05  # on its own rows at most the rate
     test = float((check.distance(split.test.taxel_v) > check.threshold).mean())
-    assert test <= 0.10, test  # trials it never saw: near the rate, not far above
+    assert 0.005 <= test <= 0.08, test  # 160 loads it never saw: at most near the rate
     assert check.components(split.test.taxel_v).shape == (len(split.test), len(COMPONENTS))
     # the Mahalanobis-only gate is set for the same rate (and old cards still use it)
     old = {k: v for k, v in stats.items() if k != "ood"}
     plain = OodCheck.from_stats(old, 7, "card")
     assert type(plain) is OodCheck
-    assert float((plain.distance(split.val.taxel_v) > plain.threshold).mean()) <= 0.06
+    assert float((plain.distance(split.test.taxel_v) > plain.threshold).mean()) <= 0.06
     # conditions are checked from the DEPTH frames
     assert check.conditions_ok(np.array([101e3, 2000e3])).tolist() == [True, False]
 
 
 def test_novelty_table(tmp_path) -> None:
     ds = synthetic_dataset(loads=300, per_load=10, seed=6)
-    split = split_by_trial(ds, test=0.2, val=0.2, seed=2)
-    stats = fit_ood(split.train.taxel_v, split.train.wrench, split.val.taxel_v, 0.01,
+    split = split_by_trial(ds, test=0.2, val=0.1, seed=2)
+    stats = fit_ood(split.train.taxel_v, split.train.wrench, split.train.trial, 0.01,
                     conditions_of([{"conditions": {"pressure_kpa": 101.3,
                                                    "temperature_c": 20.0}}]))
     assert stats["ood"]["conditions"] == {"pressure_kpa": [91.3, 111.3],

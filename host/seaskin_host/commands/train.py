@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"cnn: {cnn.epochs_run} epochs (best {cnn.best_epoch}), {cnn.seconds:.1f} s")
     print(f"ONNX Runtime vs torch max |diff| {report.ort_max_diff:.2e}; OOD: "
           f"{report.card.metrics['ood_rate_on_test']:.2%} of the test samples flagged "
-          f"(threshold set for {args.ood_rate:.2%} on the validation trials)")
+          f"(threshold set for {args.ood_rate:.2%} on loads it did not see, cross-fitted)")
     print(f"wrote {out / report.card.model_file}, card.json and weights.pt "
           f"(sha256 {report.card.sha256[:12]}…) in {report.seconds:.1f} s")
     return 0

@@ -1,9 +1,13 @@
 """Fitting the card's out-of-distribution detector and setting its threshold for a rate.
 
-The statistics come from the training rows; the scales and the threshold from held-out
-in-distribution rows (the validation trials, never trained on): each score is divided
-by its own (1 − rate/3) quantile there, and the threshold is the (1 − rate) quantile of
-the largest, so that about ``rate`` of in-distribution samples are flagged.
+The statistics come from the rows the model was fitted and validated on; the scales
+and the threshold from scores on loads the detector did not see: cross-fitted by trial
+(each fold's rows scored by a detector fitted on the other folds), each score divided
+by its own (1 − rate/3) quantile there (the range scores never below 1.1, a tenth of
+the range's half-width beyond it), and the threshold 1 on the largest: at most ``rate``
+of in-distribution samples from new loads are flagged.
+The plain Mahalanobis gate (for cards read by older gateways) is set at its
+(1 − rate/10) quantile on the same rows.
 The score itself is the gateway's own code (:mod:`seaskin_gateway.core.novelty`).
 """
 
@@ -19,7 +23,9 @@ from seaskin_gateway.core.novelty import COMPONENTS, DETECTOR, NoveltyCheck, pol
 from .linear import fit_linear
 
 DEFAULT_RATE = 0.01
-DEGREE = 3
+DEGREE = 2
+FOLDS = 5
+RANGE_FLOOR = 1.1
 RIDGE = 0.0  # of the reconstruction, relative to its regressors' mean energy
 
 
@@ -34,21 +40,10 @@ def _ranges(x: npt.NDArray[np.float64]) -> tuple[list[float], list[float]]:
     return ((lo + hi) / 2).tolist(), half.tolist()
 
 
-def fit_ood(v_train: npt.ArrayLike, y_train: npt.ArrayLike, v_held: npt.ArrayLike,
-            rate: float = DEFAULT_RATE, conditions: dict[str, list[float]] | None = None,
-            degree: int = DEGREE, ridge: float = RIDGE,
-            ) -> dict[str, Any]:
-    """``input_stats`` for a card: per-taxel statistics, the Mahalanobis gate and the
-    combined detector (``ood``), both with thresholds for ``rate`` on ``v_held``."""
-    if not 0 < rate < 0.5:
-        raise DataError(f"OOD rate {rate:g}: must be in (0, 0.5)")
-    v = np.asarray(v_train, dtype=np.float64)
-    held = np.asarray(v_held, dtype=np.float64)
-    if len(held) < 2 or len(v) < v.shape[1] + 2:
-        raise DataError("too few rows to set the OOD threshold: record more loads")
-    mean = v.mean(axis=0)
-    cov_inv = _inv(np.cov(v, rowvar=False))
-    lin = fit_linear(v, y_train)
+def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: int,
+              ridge: float) -> dict[str, Any]:
+    """The detector's statistics from rows (v, y), scales 1 and threshold 1."""
+    lin = fit_linear(v, y)
     w_hat = lin.predict(v)
     load_centre, load_half = _ranges(w_hat)
     wn = (w_hat - np.asarray(load_centre)) / np.asarray(load_half)
@@ -59,30 +54,69 @@ def fit_ood(v_train: npt.ArrayLike, y_train: npt.ArrayLike, v_held: npt.ArrayLik
     coef = np.linalg.solve(gram + reg, phi.T @ v)
     resid = v - phi @ coef
     taxel_centre, taxel_half = _ranges(v)
-    spec: dict[str, Any] = {
-        "detector": DETECTOR, "rate": rate, "threshold": 1.0, "degree": degree,
-        "calib": lin.matrix.tolist(), "calib_offset": lin.offset.tolist(),
-        "load_centre": load_centre, "load_half": load_half,
-        "recon": coef[:-1].tolist(), "recon_offset": coef[-1].tolist(),
-        "resid_cov_inv": _inv(np.cov(resid, rowvar=False)).tolist(),
-        "taxel_centre": taxel_centre, "taxel_half": taxel_half,
-        "scales": dict.fromkeys(COMPONENTS, 1.0),
-    }
-    # each score scaled by its own tail on the held-out rows (a 1 − rate/3 quantile),
-    # so that every one of them trips at a comparable false-alarm rate
-    raw = NoveltyCheck(spec, mean, cov_inv).components(held)
+    return {"detector": DETECTOR, "threshold": 1.0, "degree": degree,
+            "calib": lin.matrix.tolist(), "calib_offset": lin.offset.tolist(),
+            "load_centre": load_centre, "load_half": load_half,
+            "recon": coef[:-1].tolist(), "recon_offset": coef[-1].tolist(),
+            "resid_cov_inv": _inv(np.cov(resid, rowvar=False)).tolist(),
+            "taxel_centre": taxel_centre, "taxel_half": taxel_half,
+            "scales": dict.fromkeys(COMPONENTS, 1.0)}
+
+
+def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
+                    trial: npt.NDArray[np.int64], folds: int, degree: int, ridge: float,
+                    seed: int = 7) -> npt.NDArray[np.float64]:
+    """(N, components) raw scores of every row from a detector fitted without its trial's
+    fold (cross-fitting by trial): what the detector gives on loads it never saw."""
+    ids = np.random.default_rng(seed).permutation(np.unique(trial))
+    out = np.zeros((len(v), len(COMPONENTS)))
+    mean, cov_inv = v.mean(axis=0), _inv(np.cov(v, rowvar=False))
+    for k in range(folds):
+        held = np.isin(trial, ids[k::folds])
+        spec = _detector(v[~held], y[~held], degree, ridge)
+        out[held] = NoveltyCheck(spec, mean, cov_inv).components(v[held])
+    return out
+
+
+def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
+            rate: float = DEFAULT_RATE, conditions: dict[str, list[float]] | None = None,
+            degree: int = DEGREE, ridge: float = RIDGE, folds: int = FOLDS,
+            ) -> dict[str, Any]:
+    """``input_stats`` for a card from the rows a model was fitted and validated on
+    (``trial``: their load ids): per-taxel statistics, the Mahalanobis gate and the
+    combined detector (``ood``), both with thresholds for ``rate`` of false alarms on
+    loads not seen (cross-fitted by trial in ``folds`` folds)."""
+    if not 0 < rate < 0.5:
+        raise DataError(f"OOD rate {rate:g}: must be in (0, 0.5)")
+    v = np.asarray(v_fit, dtype=np.float64)
+    y = np.asarray(y_fit, dtype=np.float64)
+    trial = np.asarray(trial, dtype=np.int64)
+    if len(np.unique(trial)) < max(folds, 10) or len(v) < v.shape[1] + 2:
+        raise DataError(f"too few loads ({len(np.unique(trial))}) to set the OOD threshold: "
+                        "record at least 10")
+    mean = v.mean(axis=0)
+    cov_inv = _inv(np.cov(v, rowvar=False))
+    spec = {"rate": rate, **_detector(v, y, degree, ridge), "cross_fitted_folds": folds}
+    raw = held_out_scores(v, y, trial, folds, degree, ridge)
+    # each score scaled by its own tail on unseen loads (a 1 − rate/3 quantile), so that
+    # every one trips at a comparable false-alarm rate
     q = 1.0 - rate / len(COMPONENTS)
-    spec["scales"] = {c: float(max(np.quantile(raw[:, k], q), 1e-12))
-                      for k, c in enumerate(COMPONENTS)}
-    check = NoveltyCheck(spec, mean, cov_inv)
-    spec["threshold"] = float(np.quantile(check.distance(held), 1.0 - rate))
+    scales = np.maximum(np.quantile(raw, q, axis=0), 1e-12)
+    # a range trips no closer than RANGE_FLOOR × its half-width: new loads at the corners
+    # of the calibrated box fall a little outside the training rows' hull
+    ranged = [COMPONENTS.index("load_range"), COMPONENTS.index("taxel_range")]
+    scales[ranged] = np.maximum(scales[ranged], RANGE_FLOOR)
+    spec["scales"] = {c: float(x) for c, x in zip(COMPONENTS, scales, strict=True)}
+    # threshold 1: each score has rate/3 of the budget, so together at most ``rate``
+    spec["threshold"] = 1.0
+    spec["cross_fitted_rate"] = float(((raw / scales).max(axis=1) > 1.0).mean())
     if conditions:
         spec["conditions"] = conditions
-    d_held = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", held - mean, cov_inv, held - mean), 0))
+    d = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", v - mean, cov_inv, v - mean), 0))
     return {"mean": mean.tolist(), "std": v.std(axis=0).tolist(),
             "min": v.min(axis=0).tolist(), "max": v.max(axis=0).tolist(),
             "ood_cov_inv": cov_inv.tolist(),
-            "ood_threshold": float(np.quantile(d_held, 1.0 - rate)),
+            "ood_threshold": float(np.quantile(d, 1.0 - rate / 10)),
             "ood_distance": "sqrt((v - mean)^T ood_cov_inv (v - mean)), v in volts",
             "ood_rate": rate, "ood": spec}
 

@@ -151,8 +151,10 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     x_test = images(fm, split.test)
     blob = onnx_bytes(cnn.model, x_test)
     diff = check_ort_matches_torch(blob, cnn.model, x_test)
-    stats = fit_ood(split.train.taxel_v, split.train.wrench, split.val.taxel_v, opts.ood_rate,
-                    conditions)
+    fitted = [d for d in (split.train, split.val) if len(d)]
+    stats = fit_ood(np.concatenate([d.taxel_v for d in fitted]),
+                    np.concatenate([d.wrench for d in fitted]),
+                    np.concatenate([d.trial for d in fitted]), opts.ood_rate, conditions)
     seconds = time.perf_counter() - start
     datasets = _datasets_json(ds)
     training: dict[str, Any] = {
