@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from seaskin_gateway.core.estimate import Estimator
+from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.flags import OodCheck
-from seaskin_gateway.core.geometry import load_skin
-from seaskin_gateway.core.modelcard import ModelCard, file_sha256, load_card, save_card
+from seaskin_gateway.core.modelcard import ModelCard
 from seaskin_gateway.core.novelty import COMPONENTS, NoveltyCheck
+from seaskin_gateway.modelfiles import file_sha256, load_card, save_card
+from seaskin_gateway.onnx_session import open_estimator
 from seaskin_host.cli import main
 from seaskin_host.dataset.store import Dataset, combine_datasets, save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
@@ -57,7 +58,7 @@ def test_generic_training_then_a_short_fit(tmp_path, capsys) -> None:
     assert fitted.training["init"]["method"] == "input"
     before = fitted.training["init"]["before_on_test"]["r2_mean"]
     assert fitted.metrics["r2_mean"] > before + 0.05, (before, fitted.metrics)
-    Estimator.load(tmp_path / "s", [load_skin()])  # sha256 and I/O checked by the gateway
+    open_estimator(tmp_path / "s", [load_skin()])  # sha256 and I/O checked by the gateway
     # a model folder without torch weights cannot be fitted further: one line
     (tmp_path / "g" / "weights.pt").unlink()
     capsys.readouterr()

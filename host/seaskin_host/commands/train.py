@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     if args.ridge < 0 or args.adapt_epochs < 1 or not args.adapt_lr > 0:
         raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
     if args.init is not None:
-        from seaskin_gateway.core.modelcard import load_card
+        from seaskin_gateway.modelfiles import load_card
 
         load_card(args.init)  # its weights.pt is checked when torch is loaded
     opts = train_options(args, baselines=not args.no_baselines)

@@ -38,7 +38,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.errors import DataError, ModelError
-from seaskin_gateway.core.modelcard import OUTPUT_AXES, load_card
+from seaskin_gateway.core.modelcard import OUTPUT_AXES
+from seaskin_gateway.modelfiles import load_card
 
 FloatArray = npt.NDArray[np.float64]
 LOADED_N = 0.3
@@ -145,11 +146,11 @@ def _read_jsonl(path: Path) -> Replayed:
 
 def replay_finger(log: Path, cfg: Any, finger: Any, model: Path, work: Path) -> Replayed:
     """The gateway's replay of one finger with its own model."""
-    from seaskin_gateway.core.estimate import Estimator
+    from seaskin_gateway.onnx_session import open_estimator
     from seaskin_gateway.replay import replay_log
 
     one = replace(cfg, fingers=(finger,))
-    est = Estimator.load(model, [finger.skin], batch=4096)
+    est = open_estimator(model, [finger.skin], batch=4096)
     out = work / f"{finger.name}.jsonl"
     replay_log(log, out, one, estimator=est)
     return _read_jsonl(out)
@@ -245,7 +246,7 @@ def run_benchmark(folder: str | Path, models: str | Path, out: str | Path | None
                   config: str | Path | None = None, plot: bool = True,
                   ) -> tuple[list[FingerResult], dict[str, Any]]:
     """Replay the dive in ``folder`` with a model per skin; score; write CSV and PNG."""
-    from seaskin_gateway.core.gateway_config import load_gateway_config
+    from seaskin_gateway.config_files import load_gateway_config
 
     folder, models = Path(folder), Path(models)
     refs, meta = read_reference(folder)

@@ -26,8 +26,9 @@ import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.errors import ModelError
 from seaskin_gateway.core.flags import OodCheck
-from seaskin_gateway.core.modelcard import ModelCard, load_card
+from seaskin_gateway.core.modelcard import ModelCard
 from seaskin_gateway.core.novelty import NoveltyCheck
+from seaskin_gateway.modelfiles import load_card
 
 from ..dataset.store import Dataset
 

@@ -13,7 +13,8 @@ import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.features import FeatureMap
 from seaskin_gateway.core.flags import OodCheck
-from seaskin_gateway.core.modelcard import ModelCard, load_card
+from seaskin_gateway.core.modelcard import ModelCard
+from seaskin_gateway.modelfiles import load_card
 from torch import nn
 
 from ..dataset.store import Dataset
