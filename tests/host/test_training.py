@@ -68,7 +68,10 @@ def test_train_exports_a_model_the_card_describes(tmp_path) -> None:
     assert card.training["split"]["by"] == "trial"
     assert card.training["split"]["test_trials"] == 10
     stats = card.input_stats
-    assert np.allclose(stats["mean"], split_by_trial(ds).train.taxel_v.mean(axis=0))
+    split = split_by_trial(ds)  # the OOD statistics: the rows fitted and validated on
+    fitted = np.concatenate([split.train.taxel_v, split.val.taxel_v])
+    assert np.allclose(stats["mean"], fitted.mean(axis=0))
+    assert stats["ood"]["rate"] == 0.01 and stats["ood"]["cross_fitted_folds"] == 5
     inv = np.asarray(stats["ood_cov_inv"])
     assert inv.shape == (7, 7) and stats["ood_threshold"] > 0
     # ONNX Runtime on the gateway's own images reproduces the card's test metrics
