@@ -81,6 +81,12 @@ def run(args: argparse.Namespace) -> int:
     return _novelty(args) if args.novelty else _dataset(args)
 
 
+def _label(path: str) -> str:
+    """A dataset's name for tables: its folder, or the parent of a folder named ds."""
+    p = Path(path)
+    return p.parent.name if p.name == "ds" else p.name
+
+
 def _held_out(args: argparse.Namespace) -> Dataset:
     from seaskin_host.dataset.store import load_dataset
 
@@ -125,7 +131,7 @@ def _novelty(args: argparse.Namespace) -> int:
     card, check = load_check(args.model)
     held = _held_out(args)
     train = load_dataset(args.data)  # the training ranges: the model's own dataset
-    others = [(Path(o).name, load_dataset(o)) for o in args.other_skin]
+    others = [(_label(o), load_dataset(o)) for o in args.other_skin]
     def maybe(path: str | None) -> Dataset | None:
         return load_dataset(path) if path else None
 
@@ -151,10 +157,9 @@ def _skins(args: argparse.Namespace) -> int:
         raise SeaskinError(f"--adapt {','.join(bad)}: choose from {', '.join(METHODS)}")
     skins = [load_dataset(d) for d in args.skins]
     rows = study(args.model, skins, args.short_fit, methods, not args.no_full,
-                 names=[Path(d).name if Path(d).name != "ds" else Path(d).parent.name
-                        for d in args.skins])
+                 names=[_label(d) for d in args.skins])
     print(format_rows(rows))
     print(f"worst R² over skins and axes: generic {worst(rows, 'generic'):.4f} (target ≥ 0.98)"
-          + "".join(f"; short fit {m} {worst(rows, f'short fit ({m}'):.4f}" for m in methods)
+          + "".join(f"; short fit {m} {worst(rows, f'short fit ({m},'):.4f}" for m in methods)
           + " (target ≥ 0.99)")
     return 0
