@@ -46,6 +46,7 @@ def test_generic_training_then_a_short_fit(tmp_path, capsys) -> None:
     assert "from 2 dataset(s)" in out and "OOD:" in out
     _, card = load_card(tmp_path / "g")
     assert card.training["generic"] is True and len(card.training["datasets"]) == 2
+    assert set(card.training["load_ranges"]) == {"fx", "fy", "fz", "tz"}
     assert card.input_stats["ood_rate"] == 0.02 and card.input_stats["ood"]["rate"] == 0.02
     assert (tmp_path / "g" / "weights.pt").exists()
     # the short fit starts from it, on a third dataset, and is a model like any other

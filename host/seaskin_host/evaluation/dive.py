@@ -21,7 +21,10 @@ gateway with a model per finger computes). Definitions:
   is zero), during the descent and ascent too;
 * **tare available**: the share of free samples with contact off (the gateway refuses
   a tare in contact);
-* **OOD**: the share of grasp samples flagged ``out_of_distribution``.
+* **OOD**: the share of grasp samples flagged ``out_of_distribution``, and of the
+  *ordinary* grasp samples: those whose reference is inside the loads the model was
+  calibrated on (the card's ``training.load_ranges``; a grasp harder than the testbed
+  went is rightly out of distribution).
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ class FingerResult:
     contact: dict[str, float]  # precision, recall, f1, release_median_s, release_max_s, …
     drift: dict[str, float]  # axis → max |filtered| in free time
     ood_grasp: float
+    ood_ordinary: float  # grasp samples inside the model's calibrated load ranges
     ood_all: float
     tare_available: float
     samples: int
@@ -175,7 +179,7 @@ def _quiet(loaded: npt.NDArray[np.bool_], t: FloatArray, s: float) -> npt.NDArra
 
 
 def score_finger(rep: Replayed, ref_t: FloatArray, ref_w: FloatArray,
-                 ) -> dict[str, Any]:
+                 load_ranges: Mapping[str, Any] | None = None) -> dict[str, Any]:
     ref = np.column_stack([np.interp(rep.t, ref_t, ref_w[:, i]) for i in range(4)])
     loaded = np.linalg.norm(ref[:, :3], axis=1) > LOADED_N
     grasp = ref[:, 2] > GRASP_FZ_N
@@ -214,6 +218,12 @@ def score_finger(rep: Replayed, ref_t: FloatArray, ref_w: FloatArray,
         v = np.abs(rep.filtered[free, i]) * AXIS_SCALE[a]
         out["drift"][a] = float(v.max()) if len(v) else math.nan
     out["ood_grasp"] = float(rep.ood[grasp].mean()) if grasp.any() else math.nan
+    ordinary = grasp.copy()
+    for i, a in enumerate(OUTPUT_AXES):
+        if load_ranges and a in load_ranges:
+            lo, hi = load_ranges[a]
+            ordinary &= (ref[:, i] >= lo) & (ref[:, i] <= hi)
+    out["ood_ordinary"] = float(rep.ood[ordinary].mean()) if ordinary.any() else math.nan
     out["ood_all"] = float(rep.ood.mean())
     out["tare_available"] = float((~c[free]).mean()) if free.any() else math.nan
     out["ref"] = ref
@@ -238,7 +248,8 @@ def checks_for(r: FingerResult) -> list[tuple[str, str, bool]]:
                     bool(abs(g["mean"]) <= tb)))
         out.append((f"unloaded drift {a} ≤ 3× testbed", f"{r.drift[a]:.3f} vs {3 * tb:.3f}",
                     bool(r.drift[a] <= 3 * tb)))
-    out.append(("OOD ≤ 2 % in grasps", f"{r.ood_grasp:.1%}", bool(r.ood_grasp <= 0.02)))
+    out.append(("OOD ≤ 2 % in ordinary grasps", f"{r.ood_ordinary:.1%}",
+                bool(r.ood_ordinary <= 0.02)))
     return out
 
 
@@ -266,11 +277,12 @@ def run_benchmark(folder: str | Path, models: str | Path, out: str | Path | None
             mpath = model_for(models, serial)
             _, card = load_card(mpath)
             rep = replay_finger(folder / "taxels.blf", cfg, f, mpath, Path(tmp))
-            s = score_finger(rep, *refs[f.node])
+            s = score_finger(rep, *refs[f.node], card.training.get("load_ranges"))
             r = FingerResult(f.name, f.node, serial, f"{card.name} ({mpath})",
                              {a: float(v) for a, v in (card.metrics.get("rmse") or {}).items()},
                              s["grasp"], s["contact"], s["drift"], s["ood_grasp"],
-                             s["ood_all"], s["tare_available"], len(rep.t))
+                             s["ood_ordinary"], s["ood_all"], s["tare_available"],
+                             len(rep.t))
             results.append(replace(r, checks=checks_for(r)))
             traces[f.name] = (rep, s)
     write_csv(results, out_dir / "dive_metrics.csv")
@@ -297,6 +309,7 @@ def write_csv(results: list[FingerResult], path: Path) -> Path:
                 w.writerow([*base, f"contact_{k}", "", f"{v:.6g}",
                             "s" if k.endswith("_s") else ""])
             w.writerow([*base, "ood_grasp", "", f"{r.ood_grasp:.6g}", ""])
+            w.writerow([*base, "ood_ordinary_grasp", "", f"{r.ood_ordinary:.6g}", ""])
             w.writerow([*base, "ood_all", "", f"{r.ood_all:.6g}", ""])
             w.writerow([*base, "tare_available", "", f"{r.tare_available:.6g}", ""])
             for what, fig, ok in r.checks:
@@ -321,14 +334,16 @@ def format_results(results: list[FingerResult], meta: Mapping[str, Any]) -> str:
                          f"{r.drift[a]:>8.3f}")
     lines.append("")
     head = (f"{'finger':<7}{'serial':<12}{'precision':>10}{'recall':>8}{'F1':>7}"
-            f"{'release med/max':>17}{'lock-ups':>9}{'OOD grasp':>10}{'tare ok':>9}")
-    lines += ["contact (reference |F| > 0.3 N), OOD, tare:", head, "-" * len(head)]
+            f"{'release med/max':>17}{'lock-ups':>9}{'OOD grasp':>10}{'ordinary':>9}"
+            f"{'tare ok':>9}")
+    lines += ["contact (reference |F| > 0.3 N), OOD (all grasps; ordinary: inside the "
+              "calibrated loads), tare:", head, "-" * len(head)]
     for r in results:
         c = r.contact
         lines.append(f"{r.finger:<7}{r.serial:<12}{c['precision']:>10.3f}{c['recall']:>8.3f}"
                      f"{c['f1']:>7.3f}{c['release_median_s'] * 1e3:>9.0f}/"
                      f"{c['release_max_s'] * 1e3:<5.0f}ms{c['lockups']:>7.0f}"
-                     f"{r.ood_grasp:>10.1%}{r.tare_available:>9.1%}")
+                     f"{r.ood_grasp:>10.1%}{r.ood_ordinary:>9.1%}{r.tare_available:>9.1%}")
     lines.append("")
     lines.append("targets (issue 14):")
     for r in results:

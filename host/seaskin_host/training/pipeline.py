@@ -163,6 +163,7 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
         "conditions": ds.summary.get("conditions", {}),
         "datasets": datasets,
         "generic": opts.generic,
+        "load_ranges": _load_ranges(np.concatenate([d.wrench for d in fitted])),
         "split": {"by": "trial", "seed": opts.split_seed, "test_fraction": opts.test,
                   "val_fraction": opts.val, **split.describe()},
         "fit": _fit_json(opts.fit, cnn.fit if init_json is None else None),
@@ -185,6 +186,12 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     card = write_model(out, name, blob, fm.geometry, stats, training, metrics)
     save_torch(cnn.model, opts.cnn, (1, *fm.geometry.image_shape), out)
     return TrainReport(card, scores, split.describe(), fits, diff, seconds)
+
+
+def _load_ranges(wrench: npt.NDArray[np.float64]) -> dict[str, list[float]]:
+    """Per axis [min, max] of the loads a model was fitted on (N, N·m)."""
+    return {a: [float(wrench[:, i].min()), float(wrench[:, i].max())]
+            for i, a in enumerate(("fx", "fy", "fz", "tz"))}
 
 
 def _ood_flags(stats: dict[str, Any], taxel_v: npt.NDArray[np.float64],
