@@ -117,3 +117,26 @@ def test_novelty_table(tmp_path) -> None:
     assert by["pressure or temperature beyond the training's"].flagged == 1.0
     text = format_table(rows)
     assert "another skin (skin B)" in text and "pass" in text
+
+
+def test_skin_maps_share_one_network_in_the_average_skins_frame(tmp_path, capsys) -> None:
+    import torch
+    from seaskin_gateway.core.features import feature_map
+    from seaskin_host.training.joint import SkinMaps, taxel_cells, with_skin
+    from seaskin_host.training.nets import tactile_cnn
+
+    ds = synthetic_dataset(loads=6, per_load=5, seed=1)
+    x = feature_map(load_skin()).image(ds.taxel_v)
+    base = tactile_cnn(x, ds.wrench)
+    joint = SkinMaps(base, taxel_cells(x), 3)
+    skins = np.arange(len(x)) % 3
+    xs = torch.as_tensor(with_skin(x, skins))
+    with torch.no_grad():
+        assert torch.allclose(joint(xs), base(torch.as_tensor(x)), atol=1e-6)  # maps at 0
+        joint.delta[1] += 0.3  # one skin's map moved: the centred maps move all of them
+        moved = joint(xs) - base(torch.as_tensor(x))
+    assert all(float(moved[skins == k].abs().max()) > 1e-4 for k in range(3))
+    save_dataset(ds, tmp_path / "d")
+    assert main(["train", "--data", str(tmp_path / "d"), "--skin-maps", "--out",
+                 str(tmp_path / "m")]) == 2
+    assert "--skin-maps needs several --data" in capsys.readouterr().err

@@ -32,6 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="skip the linear and MLP baselines")
     p.add_argument("--generic", action="store_true",
                    help="mark the model generic (trained across skins; the card says so)")
+    p.add_argument("--skin-maps", action="store_true",
+                   help="with several --data (each one skin): train with an input map per "
+                        "skin, so the network learns one skin frame (the short fit then maps "
+                        "a new skin onto it); the model written is the network alone")
     p.add_argument("--init", metavar="MODEL",
                    help="start from this model folder (e.g. models/generic-cnn) and fit it to "
                         "the data's skin: a short per-skin fit from a few loads")
@@ -66,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         raise SeaskinError(f"--ood-rate {args.ood_rate:g}: must be in (0, 0.5)")
     if args.ridge < 0 or args.adapt_epochs < 1 or not args.adapt_lr > 0:
         raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
+    if args.skin_maps and (len(args.data) < 2 or args.init):
+        raise SeaskinError("--skin-maps needs several --data (one per skin) and no --init")
     if args.init is not None:
         from seaskin_gateway.modelfiles import load_card
 
@@ -77,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_host.training.pipeline import train_all
 
     opts = replace(opts, ood_rate=args.ood_rate, generic=args.generic, init=args.init,
+                   skin_maps=args.skin_maps,
                    adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs,
                                      args.adapt_lr))
     out = Path(args.out)

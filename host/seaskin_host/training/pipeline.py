@@ -22,6 +22,7 @@ from .adapt import AdaptConfig, adapt
 from .export import check_ort_matches_torch, load_torch, onnx_bytes, save_torch, write_model
 from .fit import FitConfig, FitResult, fit, predict
 from .inputs import feature_map_for, images, kept_taxels
+from .joint import SkinMaps, skin_index, taxel_cells, with_skin
 from .linear import fit_linear
 from .metrics import Scores, score
 from .nets import CnnShape, tactile_cnn, taxel_mlp
@@ -42,6 +43,7 @@ class TrainOptions:
     ood_rate: float = DEFAULT_RATE  # false alarms on held-out in-distribution samples
     generic: bool = False  # trained across skins, for any skin of this layout
     init: str | Path | None = None  # a model folder to start from (a short per-skin fit)
+    skin_maps: bool = False  # across skins: an input map per dataset, one skin frame
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
 
 
@@ -67,8 +69,15 @@ def train_cnn(split: Split, fm: FeatureMap, opts: TrainOptions,
               keep: Sequence[bool] | None = None) -> TrainedCnn:
     x_tr = images(fm, split.train, keep)
     model = tactile_cnn(x_tr, split.train.wrench, opts.cnn)
-    result = fit(model, x_tr, split.train.wrench, images(fm, split.val, keep), split.val.wrench,
-                 replace(opts.fit, label=opts.fit.label or "cnn"))
+    x_val = images(fm, split.val, keep)
+    label = replace(opts.fit, label=opts.fit.label or "cnn")
+    if opts.skin_maps:  # one skin frame: a map per training skin, the network shared
+        skins = int(skin_index(split.train).max()) + 1
+        joint = SkinMaps(model, taxel_cells(x_tr), skins)
+        result = fit(joint, with_skin(x_tr, skin_index(split.train)), split.train.wrench,
+                     with_skin(x_val, skin_index(split.val)), split.val.wrench, label)
+    else:
+        result = fit(model, x_tr, split.train.wrench, x_val, split.val.wrench, label)
     pred = predict(model, images(fm, split.test, keep))
     return TrainedCnn(model, score(split.test.wrench, pred), result, pred)
 
@@ -163,6 +172,7 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
         "conditions": ds.summary.get("conditions", {}),
         "datasets": datasets,
         "generic": opts.generic,
+        "skin_maps": opts.skin_maps,
         "load_ranges": _load_ranges(np.concatenate([d.wrench for d in fitted])),
         "split": {"by": "trial", "seed": opts.split_seed, "test_fraction": opts.test,
                   "val_fraction": opts.val, **split.describe()},
