@@ -3,7 +3,7 @@
     evaluate --model M --data DS [--held-out]          R², RMSE, predicted-vs-true PNGs
     evaluate --model M --data DS --held-out --novelty [--other-skin DS …] [--offset DS]
              [--beyond DS] [--conditions DS]           OOD false alarms and detections
-    evaluate --model GENERIC --skins DS … [--short-fit 20] [--adapt linear,finetune]
+    evaluate --model GENERIC --skins DS … [--short-fit 20] [--adapt input,finetune]
                                                        generic vs short fit vs full
     evaluate --dive DIR --models MODELS                the dive accuracy benchmark
 
@@ -47,7 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="datasets of skins the --model (generic) never saw")
     s.add_argument("--short-fit", type=int, default=20, metavar="LOADS",
                    help="loads of each skin for the short fit (default %(default)s)")
-    s.add_argument("--adapt", default="linear,finetune",
+    s.add_argument("--adapt", default="input,finetune",
                    help="short-fit methods, comma-separated (default %(default)s)")
     s.add_argument("--no-full", action="store_true",
                    help="skip the full per-skin calibration (a CNN per skin)")
