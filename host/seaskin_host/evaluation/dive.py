@@ -44,6 +44,8 @@ from seaskin_gateway.core.errors import DataError, ModelError
 from seaskin_gateway.core.modelcard import OUTPUT_AXES
 from seaskin_gateway.modelfiles import load_card
 
+from ..dataset.phases import runs
+
 FloatArray = npt.NDArray[np.float64]
 LOADED_N = 0.3
 GRASP_FZ_N = 2.0
@@ -160,12 +162,6 @@ def replay_finger(log: Path, cfg: Any, finger: Any, model: Path, work: Path) -> 
     return _read_jsonl(out)
 
 
-def _runs(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
-    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    e = np.flatnonzero(np.diff(m))
-    return list(zip(e[::2].tolist(), e[1::2].tolist(), strict=True))
-
-
 def _quiet(loaded: npt.NDArray[np.bool_], t: FloatArray, s: float) -> npt.NDArray[np.bool_]:
     """Unloaded, and at least ``s`` from any loaded sample on both sides."""
     idx = np.flatnonzero(loaded)
@@ -198,13 +194,13 @@ def score_finger(rep: Replayed, ref_t: FloatArray, ref_w: FloatArray,
     prec = tp / max(float(c.sum()), 1.0)
     rec = tp / max(float(loaded.sum()), 1.0)
     delays, lockups = [], 0
-    for lo, hi in _runs(~loaded):
+    for lo, hi in runs(~loaded):
         if lo == 0 or rep.t[hi - 1] - rep.t[lo] < QUIET_S:
             continue  # not an unloading, or the finger is loaded again within a second
         off = np.flatnonzero(~c[lo:hi])
         delays.append(float(rep.t[lo + off[0]] - rep.t[lo]) if len(off) else
                       float(rep.t[hi - 1] - rep.t[lo]))
-    for lo, hi in _runs(c & ~loaded):
+    for lo, hi in runs(c & ~loaded):
         if rep.t[hi - 1] - rep.t[lo] > QUIET_S:
             lockups += 1
     out["contact"] = {"precision": prec, "recall": rec,
