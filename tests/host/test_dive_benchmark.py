@@ -55,3 +55,9 @@ def test_one_model_for_every_finger_and_a_missing_one(dive, tmp_path, capsys) ->
     assert main(["evaluate", "--dive", str(dive), "--models", str(models)]) == 2
     err = capsys.readouterr().err
     assert "no model for skin SK-0001.1" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_gateway_library_picks_each_skins_model(dive, tmp_path) -> None:
+    results, _ = run_benchmark(dive, ROOT / "models", tmp_path / "lib", plot=False)
+    names = {r.finger: r.model.split(" (")[0] for r in results}
+    assert names == {"f0": "seed7-cnn", "f1": "sk-0001.1-cnn"}  # by the cards' serials

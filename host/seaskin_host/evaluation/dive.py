@@ -4,8 +4,9 @@ gateway's own offline replay, scored against the reference wrench.
     seaskin-sim dive --out DIR --fingers 3 …      (taxels.blf, reference.csv, meta.json)
     seaskin-host evaluate --dive DIR --models MODELS
 
-Each finger gets the model whose card names its skin's serial (from ``meta.json``), or
-the folder named after the serial, or one model for every finger. The replay is
+Each finger gets the model the gateway's model library holds for its skin's serial
+(from ``meta.json``), or the folder named after the serial, or one model for every
+finger. The replay is
 :func:`seaskin_gateway.replay.replay_log`, once per finger with that finger alone in the
 config and its model (fingers are independent in the pipeline, so this is what a
 gateway with a model per finger computes). Definitions:
@@ -110,23 +111,19 @@ def read_reference(folder: Path) -> tuple[dict[int, tuple[FloatArray, FloatArray
 
 
 def model_for(models: Path, serial: str) -> Path:
-    """The model for a skin: ``models`` itself when it is one model folder, else the
-    sub-folder whose card names ``serial`` (card ``serials``, or the training data's
-    serial), else the sub-folder named ``serial``."""
+    """The model for a skin: ``models`` itself when it is one model folder, else what the
+    gateway's model library holds for ``serial`` (the card naming it), else the
+    sub-folder named ``serial``."""
+    from seaskin_gateway.model_library import ModelLibrary
+
     if (models / "card.json").exists():
         return models
     if not models.is_dir():
         raise DataError(f"{models}: not a model folder nor a folder of models")
+    entry = ModelLibrary.scan(models, verify=False).for_serial(serial)
+    if entry is not None:
+        return entry.folder
     named = models / serial
-    for sub in sorted(p for p in models.iterdir() if (p / "card.json").exists()):
-        _, card = load_card(sub, verify=False)
-        serials = list(getattr(card, "serials", ()) or ())
-        for part in card.training.get("datasets", []) or []:
-            src = part.get("source", {}) if isinstance(part, dict) else {}
-            if isinstance(src, dict) and src.get("serial"):
-                serials.append(str(src["serial"]))
-        if serial in serials and not card.training.get("generic", False):
-            return sub
     if (named / "card.json").exists():
         return named
     raise ModelError(f"{models}: no model for skin {serial} (no card names it, no folder "
