@@ -48,10 +48,13 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
     load_centre, load_half = _ranges(w_hat)
     wn = (w_hat - np.asarray(load_centre)) / np.asarray(load_half)
     phi = np.hstack([poly_terms(wn, degree), np.ones((len(v), 1))])
-    gram = phi.T @ phi
-    reg = np.eye(len(gram)) * ridge * float(np.trace(gram)) / len(gram)
-    reg[-1, -1] = 0.0  # the constant is not shrunk
-    coef = np.linalg.solve(gram + reg, phi.T @ v)
+    if ridge > 0:
+        gram = phi.T @ phi
+        reg = np.eye(len(gram)) * ridge * float(np.trace(gram)) / len(gram)
+        reg[-1, -1] = 0.0  # the constant is not shrunk
+        coef = np.linalg.solve(gram + reg, phi.T @ v)
+    else:  # least squares (minimum norm when a few loads leave terms undetermined)
+        coef = np.linalg.lstsq(phi, v, rcond=None)[0]
     resid = v - phi @ coef
     taxel_centre, taxel_half = _ranges(v)
     return {"detector": DETECTOR, "threshold": 1.0, "degree": degree,
@@ -91,9 +94,10 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     v = np.asarray(v_fit, dtype=np.float64)
     y = np.asarray(y_fit, dtype=np.float64)
     trial = np.asarray(trial, dtype=np.int64)
-    if len(np.unique(trial)) < max(folds, 10) or len(v) < v.shape[1] + 2:
-        raise DataError(f"too few loads ({len(np.unique(trial))}) to set the OOD threshold: "
-                        "record at least 10")
+    loads = len(np.unique(trial))
+    if loads < 2 or len(v) < v.shape[1] + 2:
+        raise DataError(f"too few loads ({loads}) to set the OOD threshold: record more")
+    folds = max(2, min(folds, loads))  # a few loads: fewer folds, a rougher threshold
     mean = v.mean(axis=0)
     cov_inv = _inv(np.cov(v, rowvar=False))
     spec = {"rate": rate, **_detector(v, y, degree, ridge), "cross_fitted_folds": folds}
