@@ -151,6 +151,9 @@ class GuardedSink(Sink):
     def on_alarm(self, alarm: Alarm) -> None:
         self._call("on_alarm", alarm)
 
+    def on_log(self, record: Mapping[str, Any]) -> None:
+        self._call("on_log", record)
+
     def poll(self, now: float) -> None:
         if self.inner is not None:
             self._call("poll", now)

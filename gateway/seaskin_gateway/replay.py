@@ -8,13 +8,16 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from .core import schema
 from .core.estimate import Estimator
 from .core.flags import BIT
 from .core.gateway_config import GatewayConfig
 from .core.pipeline import WrenchBatch
 from .core.types import Flag
-from .engine import build_engine
+from .engine import Engine, build_engine
 from .logs import CanLog
+from .service import finger_statuses
+from .sinks.base import Sink
 from .sinks.jsonl_out import open_output
 
 Progress = Callable[[int, int], None]
@@ -34,10 +37,13 @@ def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *
     asm, pipe = eng.assembler, eng.pipeline
     next_report = time.monotonic() + progress_s
     no_model = 0
+    clock = _BusClock(cfg.zenoh.status_period_s)
 
     def out(batch: WrenchBatch) -> None:
         nonlocal no_model
         sink.on_wrenches(batch)
+        if len(batch):
+            clock.tick(float(batch.t[-1]), eng, sink)
         lacking = (batch.flags & _NO_MODEL) != 0
         if lacking.any():
             no_model += int(lacking.sum())
@@ -59,6 +65,8 @@ def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *
                 next_report += progress_s
         asm.flush()
         out(pipe.process(asm.take_arrays()))
+        if clock.last is not None:
+            clock.report(clock.last, eng, sink)
     finally:
         sink.close()
     counters = asm.counters().as_dict()
@@ -66,3 +74,30 @@ def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *
     counters.update(can_log.counts.as_dict())
     counters["no_model_samples"] = no_model
     return counters
+
+
+class _BusClock:
+    """Status and health into the replay's output every ``period_s`` of the log's bus
+    time, as the live gateway writes them (at the batch's newest sample)."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.first: float | None = None
+        self.last: float | None = None
+        self.due = 0.0
+
+    def tick(self, t: float, eng: Engine, sink: Sink) -> None:
+        if self.first is None:
+            self.first = self.due = t
+        self.last = t
+        if t >= self.due:
+            self.report(t, eng, sink)
+            self.due = t + self.period_s
+
+    def report(self, t: float, eng: Engine, sink: Sink) -> None:
+        sink.on_status(finger_statuses(eng, t, {}))
+        counters = eng.assembler.counters().as_dict()
+        counters["unconfigured_samples"] = eng.pipeline.unconfigured
+        sink.on_health(schema.health_payload(
+            vehicle=eng.cfg.vehicle, uptime_s=t - (self.first or t), counters=counters,
+            rates_hz={}, latency_ms={}, model=eng.models.health()))

@@ -46,6 +46,28 @@ def _percentiles_ms(seconds: list[float]) -> dict[str, float]:
             "max": float(x.max()), "n": float(x.size)}
 
 
+def finger_statuses(engine: Engine, now_bus: float, rates: dict[str, float],
+                    ) -> list[dict[str, Any]]:
+    """Every finger's status payload at bus time ``now_bus`` (live and in a replay)."""
+    pipe = engine.pipeline
+    out = []
+    for f in pipe.fingers:
+        st = f.status
+        skin = None if st is None else {
+            "uptime_ms": st.uptime_ms, "sample_rate_hz": st.sample_rate_hz,
+            "fw_version": st.fw_version,
+            "errors": [str(e.name).lower() for e in SkinError if e and st.errors & e]}
+        state = f.baseline.state
+        if state == "settled" and pipe.depth.transient_now(now_bus):
+            state = "settling"
+        out.append(schema.status_payload(
+            vehicle=engine.cfg.vehicle, finger=f.cfg.name, node=f.cfg.node,
+            contact=f.baseline.contact, baseline=state,
+            flags=names(pipe.current_flags(f, now_bus)), skin=skin,
+            rate_hz=rates.get(f.cfg.name, 0.0)))
+    return out
+
+
 class GatewayService:
     def __init__(self, engine: Engine, bus: Any, sinks: Sequence[Sink]) -> None:
         self.engine = engine
@@ -273,24 +295,7 @@ class GatewayService:
             alarms=[*self.alarms.current(), *self.engine.models.current_alarms()])
 
     def statuses(self) -> list[dict[str, Any]]:
-        pipe = self.engine.pipeline
-        now_bus = time.time() + self._bus_offset
-        out = []
-        for f in pipe.fingers:
-            st = f.status
-            skin = None if st is None else {
-                "uptime_ms": st.uptime_ms, "sample_rate_hz": st.sample_rate_hz,
-                "fw_version": st.fw_version,
-                "errors": [str(e.name).lower() for e in SkinError if e and st.errors & e]}
-            state = f.baseline.state
-            if state == "settled" and pipe.depth.transient_now(now_bus):
-                state = "settling"
-            out.append(schema.status_payload(
-                vehicle=self.cfg.vehicle, finger=f.cfg.name, node=f.cfg.node,
-                contact=f.baseline.contact, baseline=state,
-                flags=names(pipe.current_flags(f, now_bus)), skin=skin,
-                rate_hz=self._rates.get(f.cfg.name, 0.0)))
-        return out
+        return finger_statuses(self.engine, time.time() + self._bus_offset, self._rates)
 
     # -- commands -----------------------------------------------------------------------
     def handle_command(self, req: dict[str, Any]) -> dict[str, Any]:

@@ -27,8 +27,12 @@ def _payloads() -> dict[str, dict]:
         "health": schema.health_payload(vehicle="rov1", uptime_s=3.0, counters={"frames": 4},
                                         rates_hz={"f0": 500.0}, latency_ms={"p50": 1.0},
                                         model={"name": "m", "sha256": "ab"}),
-        "log": {"v": 1, "timestamp": {"sec": 1, "nsec": 2}, "level": 3, "message": "x",
-                "name": "seaskin.gateway"},
+        "log": schema.log_payload(t=1.5, level=30, message="x", name="seaskin.gateway"),
+        "command": schema.command_reply(ok=False, result="error", reason="r", code="bad_type"),
+        "wrench_row": schema.wrench_row(t=1.5, node=0, finger="f0", seq=3, raw_v=[0.1] * 8,
+                                        taxel_v=[float("nan")] * 7, baseline_v=[0.0] * 7,
+                                        wrench=(1, 2, 3, 0.1), wrench_filtered=(1, 2, 3, 0),
+                                        depth_pa=float("nan"), flags=[], contact=False),
     }
 
 
@@ -45,6 +49,8 @@ def test_builders_match_their_schema(topic: str) -> None:
     ("wrench", "raw", {"fx": "1", "fy": 0, "fz": 0, "tz": 0}), ("wrench", "contact", 1),
     ("status", "flags", 5), ("status", "baseline", "maybe"), ("taxels", "taxel_v", "x"),
     ("health", "counters", {"frames": 1.5}), ("depth", "vehicle", "a/b"),
+    ("log", "level", 9), ("command", "result", "maybe"), ("wrench_row", "raw_v", [True]),
+    ("wrench_row", "wrench", {"fx": 1}),
 ])
 def test_schema_refuses_wrong_types(topic: str, field: str, bad: object) -> None:
     p = json.loads(schema.dumps(_payloads()[topic]))

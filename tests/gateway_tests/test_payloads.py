@@ -1,34 +1,34 @@
-"""The fast JSON formatters produce the schema's payloads: the same keys and values, numbers
-to the formatter's stated precision (SIG_DIGITS significant digits, times to the µs)."""
+"""The batch encoders produce the schema's payloads: the same keys and values, every
+number exactly (orjson writes shortest round-trip doubles), NaN and ±inf as null, and each
+payload valid under its JSON Schema (the independent `jsonschema` validator)."""
 
 from __future__ import annotations
 
 import json
 
+import jsonschema
 import numpy as np
 from seaskin_gateway.core import schema
 from seaskin_gateway.core.flags import BIT, names
 from seaskin_gateway.core.pipeline import WrenchBatch
 from seaskin_gateway.core.types import Flag
-from seaskin_gateway.sinks.records import SIG_DIGITS, zenoh_payloads
-
-REL = 10.0 ** (1 - SIG_DIGITS)
+from seaskin_gateway.sinks.records import wrench_rows, zenoh_payloads
 
 
 def same(got: object, want: object, key: str = "") -> None:
-    """Equal structure; floats within the stated precision (``t*``: 1 µs)."""
+    """Equal structure and values, floats bit for bit (NaN where null is wanted: None)."""
     if isinstance(want, dict):
         assert isinstance(got, dict) and got.keys() == want.keys(), key
         for k in want:
             same(got[k], want[k], k)
-    elif isinstance(want, list):
+    elif isinstance(want, (list, tuple, np.ndarray)):
         assert isinstance(got, list) and len(got) == len(want), key
         for g, w in zip(got, want, strict=True):
             same(g, w, key)
-    elif isinstance(want, float):
-        assert isinstance(got, (int, float)), key
-        tol = 1e-6 if key.startswith("t") else REL * abs(want)
-        assert abs(got - want) <= tol, (key, got, want)
+    elif isinstance(want, (float, np.floating)) and not np.isfinite(want):
+        assert got is None, (key, got)
+    elif isinstance(want, (float, np.floating)):
+        assert isinstance(got, float) and got == float(want), (key, got, want)
     else:
         assert got == want, key
 
@@ -57,11 +57,13 @@ def test_zenoh_payloads_equal_schema() -> None:
             t_pub=123.5, raw=b.wrench[i], filtered=b.wrench_filtered[i],
             flags=names(int(b.flags[i])), contact=bool(b.contact[i]), frame_id=fid)
         same(json.loads(wrench), want)
+        jsonschema.validate(json.loads(wrench), schema.PAYLOAD_SCHEMAS["wrench"])
         assert schema.loads(wrench)["v"] == schema.SCHEMA_VERSION
         assert taxels is not None
         same(json.loads(taxels), schema.taxels_payload(
             vehicle="rov9", finger=name, node=node, seq=int(b.seq[i]), t=float(b.t[i]),
             names=tnames[node], taxel_v=b.taxel_v[i], saturated=b.saturated[i]))
+        jsonschema.validate(json.loads(taxels), schema.PAYLOAD_SCHEMAS["taxels"])
     assert all(t is None for _, _, t in zenoh_payloads(b, "rov9", fingers, None, 1.0))
 
 
@@ -80,9 +82,25 @@ def test_non_finite_numbers_become_null() -> None:
         raw=b.wrench[0], filtered=b.wrench_filtered[0], flags=[], contact=False)["raw"])
 
 
+def test_jsonl_rows_equal_schema_and_never_hold_nan() -> None:
+    b = batch()
+    b.raw_v[2, 5] = np.nan
+    rows = wrench_rows(b, {0: "f0", 1: "f1"})
+    assert len(rows) == len(b)
+    for i, line in enumerate(rows):
+        assert b"NaN" not in line and b"Infinity" not in line
+        got = json.loads(line)
+        jsonschema.validate(got, schema.PAYLOAD_SCHEMAS["wrench_row"])
+        same(got, schema.wrench_row(
+            t=float(b.t[i]), node=int(b.node[i]), finger=("f0", "f1")[int(b.node[i])],
+            seq=int(b.seq[i]), raw_v=b.raw_v[i], taxel_v=b.taxel_v[i],
+            baseline_v=b.baseline_v[i], wrench=b.wrench[i], wrench_filtered=b.wrench_filtered[i],
+            depth_pa=float(b.depth_pa[i]), flags=sorted(names(int(b.flags[i]))),
+            contact=bool(b.contact[i])))
+    assert json.loads(rows[0])["depth_pa"] is None and json.loads(rows[2])["raw_v"][5] is None
+
+
 def test_huge_finite_numbers_stay_numbers() -> None:
-    """The formatter checks finiteness with one sum; an overflowing sum must not null a
-    finite value (it only takes the slower per-value path)."""
     b = batch()
     b.wrench[:, 0] = 1.5e308
     rows = zenoh_payloads(b, "rov9", {0: ("f0", ""), 1: ("f1", "")}, None, 1.0)

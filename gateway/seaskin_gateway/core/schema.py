@@ -11,16 +11,19 @@ Keys (``<vehicle>`` and ``<finger>`` are names from the gateway config)::
     seaskin/<vehicle>/gateway/log                the gateway's log (Foxglove Log shape)
 
 Every payload is a JSON object with ``"v": SCHEMA_VERSION``; readers must ignore
-fields they don't know. Times: ``t`` is the sample's bus timestamp (seconds, the CAN
+fields they don't know. Every payload is encoded by :func:`dumps` (orjson): a NaN or ±inf
+becomes ``null``, never a bare ``NaN``; Zenoh puts carry the encoding ``application/json``.
+Times: ``t`` is the sample's bus timestamp (seconds, the CAN
 interface's clock), ``t_pub`` the gateway's wall clock at publication (Unix seconds).
 """
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
+
+import orjson
 
 SCHEMA_VERSION = 1
 ROOT = "seaskin"
@@ -107,10 +110,10 @@ def wrench_payload(*, vehicle: str, finger: str, node: int, seq: int, t: float, 
 def taxels_payload(*, vehicle: str, finger: str, node: int, seq: int, t: float,
                    names: Sequence[str], taxel_v: Sequence[float],
                    saturated: Sequence[bool]) -> dict[str, Any]:
-    """Baseline-subtracted taxel volts in the skin's taxel order."""
+    """Baseline-subtracted taxel volts in the skin's taxel order (sequences of floats and
+    booleans: lists or numpy arrays, as :func:`dumps` writes either)."""
     return {"v": SCHEMA_VERSION, "vehicle": vehicle, "finger": finger, "node": node,
-            "seq": seq, "t": t, "names": list(names), "taxel_v": [float(x) for x in taxel_v],
-            "saturated": [bool(s) for s in saturated]}
+            "seq": seq, "t": t, "names": names, "taxel_v": taxel_v, "saturated": saturated}
 
 
 def status_payload(*, vehicle: str, finger: str, node: int, contact: bool, baseline: str,
@@ -154,17 +157,45 @@ def command_request(command: str, finger: str | None = None, **args: Any) -> dic
     return {"v": SCHEMA_VERSION, "command": command, "finger": finger, "args": args}
 
 
-def command_reply(*, ok: bool, result: str, reason: str = "", **extra: Any) -> dict[str, Any]:
-    """``result`` is 'applied', 'refused' or 'error'; ``reason`` says why when not applied."""
-    return {"v": SCHEMA_VERSION, "ok": bool(ok), "result": result, "reason": reason, **extra}
+def command_reply(*, ok: bool, result: str, reason: str = "", code: str = "",
+                  **extra: Any) -> dict[str, Any]:
+    """``result`` is 'applied', 'refused' (valid, but not now: e.g. tare in contact) or
+    'error' (not acted on: ``code`` says what kind of fault, e.g. ``bad_type``; see
+    ``core.command.REFUSAL_CODES``, plus ``internal``); ``reason`` says why in one line."""
+    out = {"v": SCHEMA_VERSION, "ok": bool(ok), "result": result, "reason": reason, **extra}
+    if code:
+        out["code"] = code
+    return out
 
 
-def dumps(payload: Mapping[str, Any]) -> bytes:
-    return json.dumps(payload, separators=(",", ":"), allow_nan=False).encode()
+def wrench_row(*, t: float, node: int, finger: str | None, seq: int, raw_v: Sequence[float],
+               taxel_v: Sequence[float], baseline_v: Sequence[float],
+               wrench: Sequence[float], wrench_filtered: Sequence[float], depth_pa: float,
+               flags: Sequence[str], contact: bool) -> dict[str, Any]:
+    """One completed sample as the replay's ``.jsonl`` keeps it (volts, N, N·m, Pa)."""
+    return {"t": t, "node": node, "finger": finger, "seq": seq, "raw_v": raw_v,
+            "taxel_v": taxel_v, "baseline_v": baseline_v, "wrench": _w(wrench),
+            "wrench_filtered": _w(wrench_filtered), "depth_pa": depth_pa,
+            "flags": flags, "contact": contact}
+
+
+def log_payload(*, t: float, level: int, message: str, name: str) -> dict[str, Any]:
+    """A gateway log record in Foxglove's Log shape; ``level`` is Python's logging level
+    (DEBUG 10 … CRITICAL 50), written as Foxglove's (DEBUG 1 … FATAL 5)."""
+    sec = int(t)
+    return {"v": SCHEMA_VERSION, "timestamp": {"sec": sec, "nsec": int((t - sec) * 1e9)},
+            "level": min(5, max(1, level // 10)),
+            "message": message, "name": name}
+
+
+def dumps(payload: Any) -> bytes:
+    """The one JSON encoder of every payload: compact UTF-8, NaN and ±inf as null."""
+    return orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 def loads(data: bytes | bytearray | memoryview | str) -> dict[str, Any]:
-    obj = json.loads(bytes(data) if not isinstance(data, str) else data)
+    """A payload (strict JSON: ``NaN`` is not a value); ValueError when not one."""
+    obj = orjson.loads(bytes(data) if not isinstance(data, str) else data)
     if not isinstance(obj, dict) or "v" not in obj:
         raise ValueError("not a seaskin payload (no version field)")
     return obj
@@ -193,6 +224,7 @@ _AXES = _obj({k: _NUM_OR_NULL for k in ("fx", "fy", "fz", "tz")})
 _HEAD = {"v": _VERSION, "vehicle": _NAME, "finger": _NAME, "node": _UINT, "seq": _UINT,
          "t": _NUM}
 _MS = {"type": "object", "additionalProperties": _NUM}
+_VOLTS = {"type": "array", "items": _NUM_OR_NULL}
 
 PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
     "wrench": _obj({**_HEAD, "t_pub": _NUM, "frame_id": {"type": "string"},
@@ -220,9 +252,19 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                     "model": {"type": "object"},
                     "alarms": {"type": "array", "items": {"type": "string"}}},
                    required=("v", "vehicle", "uptime_s", "counters"), title="seaskin.Health"),
+    "command": _obj({"v": _VERSION, "ok": {"type": "boolean"},
+                     "result": {"enum": ["applied", "refused", "error"]},
+                     "reason": {"type": "string"}, "code": {"type": "string"}},
+                    required=("v", "ok", "result", "reason"), title="seaskin.CommandReply"),
+    "wrench_row": _obj({"t": _NUM, "node": _UINT, "finger": {"type": ["string", "null"]},
+                        "seq": _UINT, "raw_v": _VOLTS, "taxel_v": _VOLTS,
+                        "baseline_v": _VOLTS, "wrench": _AXES, "wrench_filtered": _AXES,
+                        "depth_pa": _NUM_OR_NULL, "flags": _FLAGS,
+                        "contact": {"type": "boolean"}}, title="seaskin.WrenchRow"),
     "log": _obj({"v": _VERSION, "timestamp": _obj({"sec": _UINT, "nsec": _UINT}),
                  "level": {"type": "integer", "minimum": 0, "maximum": 5},
                  "message": {"type": "string"}, "name": {"type": "string"}},
                 title="seaskin.Log"),
 }
-"""Per topic (the last part of a seaskin key, as :func:`parse_key` returns it)."""
+"""Per topic (the last part of a seaskin key, as :func:`parse_key` returns it; ``command``
+is the queryable's reply), and ``wrench_row``: a line of the replay's ``.jsonl``."""

@@ -42,6 +42,9 @@ class Sink:
     def on_health(self, health: Mapping[str, Any]) -> None:
         """The gateway's health payload (core.schema.health_payload), 1 Hz."""
 
+    def on_log(self, record: Mapping[str, Any]) -> None:
+        """A gateway log record (core.schema.log_payload: warnings and errors, limited)."""
+
     def on_alarm(self, alarm: Alarm) -> None:
         """An alarm (each sink rate-limits as its link needs)."""
 

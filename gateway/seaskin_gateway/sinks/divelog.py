@@ -70,6 +70,9 @@ class DiveLog(Sink):
     def on_status(self, statuses: Sequence[Mapping[str, Any]]) -> None:
         self._mcap.on_status(statuses)
 
+    def on_log(self, record: Mapping[str, Any]) -> None:
+        self._mcap.on_log(record)
+
     def poll(self, now: float) -> None:
         if now >= self._next_flush:
             self.flush()

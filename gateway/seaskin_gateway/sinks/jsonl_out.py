@@ -1,4 +1,4 @@
-"""JSON Lines output of the replay: one record per completed sample (see records.py)."""
+"""JSON Lines output of the replay: one ``schema.wrench_row`` per completed sample."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ class JsonlOut(Sink):
     def __init__(self, path: str | Path, cfg: GatewayConfig) -> None:
         self.path = Path(path)
         try:
-            self._f: IO[str] = open(self.path, "w", encoding="utf-8")  # noqa: SIM115
+            self._f: IO[bytes] = open(self.path, "wb")  # noqa: SIM115
         except OSError as exc:
             raise DataError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         self._names = {f.node: f.name for f in cfg.fingers}
@@ -27,8 +27,8 @@ class JsonlOut(Sink):
     def on_wrenches(self, batch: WrenchBatch) -> None:
         rows = wrench_rows(batch, self._names)
         if rows:
-            self._f.write("\n".join(rows))
-            self._f.write("\n")
+            self._f.write(b"\n".join(rows))
+            self._f.write(b"\n")
             self.records += len(rows)
 
     def close(self) -> None:

@@ -1,11 +1,17 @@
-"""MCAP output (Foxglove opens it): wrench, depth, health and status streams as JSON.
+"""MCAP output (Foxglove opens it): wrench, depth, health, status and log streams.
 
 Topics (``<v>`` the vehicle, ``<f>`` a finger; the same names as the Zenoh keys)::
 
     seaskin/<v>/gripper/<f>/wrench   every sample: CDR, ros2msg seaskin_msgs/msg/GripWrench
     seaskin/<v>/depth                every DEPTH reading (JSON, the Zenoh payload)
-    seaskin/<v>/gateway/health       1 Hz, live (JSON)
-    seaskin/<v>/gripper/<f>/status   1 Hz, live (JSON)
+    seaskin/<v>/gateway/health       1 Hz (JSON)
+    seaskin/<v>/gripper/<f>/status   1 Hz and on change (JSON)
+    seaskin/<v>/gateway/log          the gateway's warnings and errors (live, JSON)
+
+Every JSON channel carries its payload's JSON Schema (``core.schema.PAYLOAD_SCHEMAS``); a
+channel is registered with its first message, so a finger that never sent has none.
+Messages without a bus time of their own (health, status) are stamped with the bus clock
+(the wall clock moved by the latest sample's offset), never with 0.
 
 The live dive log (``wrench_encoding="json"``) writes the wrench stream as the Zenoh
 wrench payload (JSON, ``core.schema.wrench_payload``); the replay's wrench stream is binary
@@ -15,7 +21,10 @@ floats of JSON per sample cost more than everything else in a replay; it is enco
 for a whole batch at once with a numpy structured array. Taxel volts are not repeated
 here: the dive log's BLF holds every raw frame, and replaying it reproduces them.
 Message times are the bus timestamps (ns). :meth:`McapOut.flush` closes the current
-chunk and flushes the file; the live service calls it at least once a second.
+chunk and flushes the file; the live service calls it at least once a second. The CDR
+stream is written in bulk through :mod:`.mcap_bulk` (the one adapter to the library's
+private writer state, version-pinned) and through ``add_message`` where that is not
+supported.
 """
 
 from __future__ import annotations
@@ -35,9 +44,9 @@ from ..core.gateway_config import GatewayConfig
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from .base import Sink
+from .mcap_bulk import bulk_writer
 from .records import PayloadFormatter
 
-_OBJ = {"type": "object"}
 GRIP_WRENCH_NAME = "seaskin_msgs/msg/GripWrench"
 GRIP_WRENCH_MSG = """\
 # One finger's grip wrench (seaskin gateway), skin frame, N and N*m.
@@ -87,73 +96,6 @@ def _lookup(table: dict[int, int], keys: np.ndarray) -> np.ndarray:
     return lut[keys]
 
 
-class _BulkMessages:
-    """Many same-size Message records into the mcap Writer's current chunk at once.
-
-    ``mcap.writer.Writer.add_message`` costs ~10 µs a message in Python; here the records
-    of a whole batch are one numpy structured array, and the chunk's message index and
-    the file's statistics are updated as ``add_message`` would. This reaches into the
-    Writer's private state (mcap 1.6, pinned); if that is not there, :meth:`add` returns
-    False and the caller falls back to ``add_message``.
-    """
-
-    def __init__(self, writer: Any, size: int) -> None:
-        self.w = writer
-        self.dtype = np.dtype({
-            "names": ["op", "len", "ch", "seq", "log", "pub", "data"],
-            "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8", ("u1", size)],
-            "offsets": [0, 1, 9, 11, 15, 23, 31], "itemsize": 31 + size})
-        self.size = size
-        self.ok = all(hasattr(writer, a) for a in (
-            "_Writer__chunk_builder", "_Writer__statistics", "_Writer__maybe_finalize_chunk"))
-
-    def add(self, channels: np.ndarray, seqs: np.ndarray, times: np.ndarray,
-            payload: bytes) -> bool:
-        if not self.ok:
-            return False
-        cb = self.w._Writer__chunk_builder
-        stats = self.w._Writer__statistics
-        if cb is None:
-            return False
-        n = channels.shape[0]
-        rec = np.zeros(n, self.dtype)
-        rec["op"] = 0x05  # MCAP Message
-        rec["len"] = self.dtype.itemsize - 9
-        rec["ch"] = channels
-        rec["seq"] = seqs
-        rec["log"] = times
-        rec["pub"] = times
-        rec["data"] = np.frombuffer(payload, np.uint8).reshape(n, self.size)
-        start = cb.record_writer.count
-        offsets = (start + np.arange(n) * self.dtype.itemsize).tolist()
-        t_list = times.tolist()
-        t_min, t_max = min(t_list), max(t_list)
-        from mcap.records import MessageIndex
-
-        for ch in np.unique(channels).tolist():
-            sel = np.flatnonzero(channels == ch).tolist()
-            idx = cb.message_indices.get(ch)
-            if idx is None:
-                idx = cb.message_indices[ch] = MessageIndex(channel_id=ch, records=[])
-            idx.records.extend((t_list[i], offsets[i]) for i in sel)
-            stats.channel_message_counts[ch] += len(sel)
-        if cb.num_messages == 0:
-            cb.message_start_time = t_min
-        else:
-            cb.message_start_time = min(cb.message_start_time, t_min)
-        cb.message_end_time = max(cb.message_end_time, t_max)
-        cb.num_messages += n
-        if stats.message_count == 0:
-            stats.message_start_time = t_min
-        else:
-            stats.message_start_time = min(stats.message_start_time, t_min)
-        stats.message_end_time = max(stats.message_end_time, t_max)
-        stats.message_count += n
-        cb.record_writer._buffer.write(rec.tobytes())
-        self.w._Writer__maybe_finalize_chunk()
-        return True
-
-
 class McapOut(Sink):
     name = "mcap"
 
@@ -169,30 +111,57 @@ class McapOut(Sink):
             raise DataError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         self._w = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._w.start(profile="", library="seaskin-gateway")
-        self._s_obj = self._w.register_schema("seaskin.Object", "jsonschema",
-                                              json.dumps(_OBJ).encode())
         self._json = wrench_encoding == "json"
-        if self._json:  # the Zenoh wrench payload, as the live dive log keeps it
-            self._s_wrench = self._s_obj
-        else:
-            self._s_wrench = self._w.register_schema(GRIP_WRENCH_NAME, "ros2msg",
-                                                     GRIP_WRENCH_MSG.encode())
-        self._ch_wrench = {f.node: self._w.register_channel(
-            schema.key_wrench(cfg.vehicle, f.name), "json" if self._json else "cdr",
-            self._s_wrench) for f in cfg.fingers}
+        self._schemas: dict[str, int] = {}
+        self._wrench_topic = {f.node: schema.key_wrench(cfg.vehicle, f.name)
+                              for f in cfg.fingers}
+        self._ch_wrench: dict[int, int] = {}  # node → channel, registered at its first sample
         self._fmt = PayloadFormatter(cfg.vehicle, {f.node: (f.name, f.frame_id)
                                                    for f in cfg.fingers}, None)
         self._ch: dict[str, int] = {}
-        self._bulk = _BulkMessages(self._w, CDR_DTYPE.itemsize)
+        self._bulk = None if self._json else bulk_writer(self._w, CDR_DTYPE.itemsize)
         self._seq = 0
         self.messages = 0
-        self.last_t = 0.0
+        self._offset: float | None = None  # bus clock − wall clock, from the latest sample
 
-    def _channel(self, topic: str) -> int:
-        ch = self._ch.get(topic)
+    def _schema(self, topic: str) -> int:
+        """The schema id of a JSON topic (``core.schema.PAYLOAD_SCHEMAS``), or of the CDR
+        GripWrench definition."""
+        sid = self._schemas.get(topic)
+        if sid is None:
+            if topic == "wrench" and not self._json:
+                sid = self._w.register_schema(GRIP_WRENCH_NAME, "ros2msg",
+                                              GRIP_WRENCH_MSG.encode())
+            else:
+                js = schema.PAYLOAD_SCHEMAS[topic]
+                sid = self._w.register_schema(str(js["title"]), "jsonschema",
+                                              json.dumps(js).encode())
+            self._schemas[topic] = sid
+        return sid
+
+    def _channel(self, key: str) -> int:
+        ch = self._ch.get(key)
         if ch is None:
-            ch = self._ch[topic] = self._w.register_channel(topic, "json", self._s_obj)
+            parsed = schema.parse_key(key)
+            topic = parsed[2] if parsed is not None else "health"
+            encoding = "cdr" if topic == "wrench" and not self._json else "json"
+            ch = self._ch[key] = self._w.register_channel(key, encoding, self._schema(topic))
         return ch
+
+    def _wrench_channel(self, node: int) -> int:
+        ch = self._ch_wrench.get(node)
+        if ch is None:
+            ch = self._ch_wrench[node] = self._channel(self._wrench_topic[node])
+        return ch
+
+    def now(self) -> float:
+        """Bus time now: the wall clock moved by the latest sample's offset (the wall
+        clock itself before any sample: SocketCAN and the `remote` server stamp with it).
+        In a replay, that is the latest sample's time."""
+        return time.time() + (self._offset or 0.0)
+
+    def _seen(self, t_last: float) -> None:
+        self._offset = t_last - time.time()
 
     def _add(self, channel: int, t: float, data: bytes) -> None:
         ns = int(t * 1e9)
@@ -204,6 +173,8 @@ class McapOut(Sink):
         n = len(batch)
         if n == 0:
             return
+        for node in np.unique(batch.node).tolist():
+            self._wrench_channel(node)
         times = (batch.t * 1e9).astype(np.int64)
         if self._json:
             rows = self._fmt.rows(batch, time.time())
@@ -211,20 +182,20 @@ class McapOut(Sink):
                 self._seq += 1
                 self._w.add_message(self._ch_wrench[node], ns, payload, ns, self._seq)
             self.messages += n
-            self.last_t = float(batch.t[-1])
+            self._seen(float(batch.t[-1]))
             return
         channels = np.array([self._ch_wrench[int(x)] for x in batch.node.tolist()]
                             if n < 64 else _lookup(self._ch_wrench, batch.node))
         seqs = self._seq + 1 + np.arange(n)
-        if not self._bulk.add(channels, seqs, times, encode_cdr(batch)):
-            data = encode_cdr(batch)
+        data = encode_cdr(batch)
+        if self._bulk is None or not self._bulk.add(channels, seqs, times, data):
             size = CDR_DTYPE.itemsize
             add = self._w.add_message
             for i, (ch, ns) in enumerate(zip(channels.tolist(), times.tolist(), strict=True)):
                 add(ch, ns, data[i * size:(i + 1) * size], ns, int(seqs[i]))
         self._seq += n
         self.messages += n
-        self.last_t = float(batch.t[-1])
+        self._seen(float(batch.t[-1]))
 
     def on_depth(self, readings: Sequence[DepthReading]) -> None:
         topic = schema.key_depth(self.cfg.vehicle)
@@ -235,13 +206,19 @@ class McapOut(Sink):
                 sensor_fault=r.sensor_fault)))
 
     def on_health(self, health: Mapping[str, Any]) -> None:
-        self._add(self._channel(schema.key_health(self.cfg.vehicle)),
-                  float(health.get("t", self.last_t)), schema.dumps(health))
+        self._add(self._channel(schema.key_health(self.cfg.vehicle)), self.now(),
+                  schema.dumps(health))
 
     def on_status(self, statuses: Sequence[Mapping[str, Any]]) -> None:
+        when = self.now()
         for s in statuses:
             self._add(self._channel(schema.key_status(self.cfg.vehicle, str(s["finger"]))),
-                      float(s.get("t", self.last_t)), schema.dumps(s))
+                      when, schema.dumps(s))
+
+    def on_log(self, record: Mapping[str, Any]) -> None:
+        ts = record["timestamp"]
+        t = ts["sec"] + ts["nsec"] / 1e9 + (self._offset or 0.0)
+        self._add(self._channel(schema.key_log(self.cfg.vehicle)), t, schema.dumps(record))
 
     def flush(self) -> None:
         self._w.flush()

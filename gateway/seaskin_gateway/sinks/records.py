@@ -1,86 +1,46 @@
-"""WrenchBatch rows as JSON text, fast: one formatting pass per row, no json.dumps.
+"""WrenchBatch rows as JSON payloads: each row built by :mod:`~seaskin_gateway.core.schema`'s
+builder and encoded by ``schema.dumps`` (orjson; NaN and ±inf become null).
 
-The replay's ``.jsonl`` lines and the dive log's MCAP wrench messages share this format:
-``t`` (bus time of the sample's first frame), ``node``, ``finger``, ``seq``, ``raw_v``
-(8 channel volts), ``taxel_v`` (baseline-subtracted, skin's taxel order), ``baseline_v``,
-``wrench`` and ``wrench_filtered`` ({fx, fy, fz, tz} in N and N·m), ``depth_pa`` (or
-null), ``flags`` (list of names), ``contact``.
+* :class:`PayloadFormatter`: the Zenoh (and dive-log MCAP) ``wrench`` and ``taxels``
+  payloads (``schema.wrench_payload`` / ``schema.taxels_payload``);
+* :func:`wrench_rows`: the replay's ``.jsonl`` lines (``schema.wrench_row``).
+
+Numbers are written exactly (shortest round-trip): a reader gets the gateway's doubles.
 """
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping
-from typing import Any
 
+from ..core import schema
 from ..core.flags import names
 from ..core.pipeline import WrenchBatch
-from ..core.schema import SCHEMA_VERSION
+
+_FLAG_NAMES: dict[int, list[str]] = {}
 
 
-def _num(x: float) -> str:
-    return repr(x) if math.isfinite(x) else "null"
-
-
-def _list(xs: list[float]) -> str:
-    return "[" + ",".join([repr(x) if math.isfinite(x) else "null" for x in xs]) + "]"
-
-
-def _wrench(w: list[float]) -> str:
-    return (f'{{"fx":{_num(w[0])},"fy":{_num(w[1])},"fz":{_num(w[2])},'
-            f'"tz":{_num(w[3])}}}')
-
-
-_FLAGS_JSON: dict[int, str] = {}
-
-
-def _flags_json(masks: list[int]) -> dict[int, str]:
-    for m in set(masks):
-        if m not in _FLAGS_JSON:
-            _FLAGS_JSON[m] = json.dumps(sorted(names(m)))
-    return _FLAGS_JSON
-
-
-SIG_DIGITS = 9
+def flag_names(mask: int) -> list[str]:
+    """The sorted flag names of a bit mask (cached: a handful of masks occur)."""
+    out = _FLAG_NAMES.get(mask)
+    if out is None:
+        out = _FLAG_NAMES[mask] = sorted(names(mask))
+    return out
 
 
 class PayloadFormatter:
-    """Zenoh (and MCAP) wrench/taxels payloads, with per-finger templates decided once:
-    the JSON of ``schema.wrench_payload`` / ``schema.taxels_payload`` (``fingers``:
-    node → (name, frame_id)), each row formatted in one ``%`` pass.
-
-    Numbers are written at :data:`SIG_DIGITS` significant digits (volts, N, N·m: far
-    finer than the ADC's 1.4·10⁻⁷ V step or the CNN's error) and times to the
-    microsecond; shortest-round-trip ``repr`` costs three times as much per number. A
-    row holding NaN or ±inf gets ``null`` there (strict JSON), through a slower path.
-    """
+    """Zenoh wrench (and taxels) payloads of a batch; ``fingers``: node → (name, frame_id),
+    ``taxel_names``: node → the skin's taxel names (None: no taxels payloads)."""
 
     def __init__(self, vehicle: str, fingers: Mapping[int, tuple[str, str]],
                  taxel_names: Mapping[int, list[str]] | None) -> None:
-        g = f"%.{SIG_DIGITS}g"
-        wr = "{" + ",".join(f'"{k}":{g}' for k in ("fx", "fy", "fz", "tz")) + "}"
-        v = _esc(json.dumps(vehicle))
-        self.with_taxels = taxel_names is not None
-        self._fast: dict[int, tuple[str, str]] = {}
-        for n, (name, fid) in fingers.items():
-            head = (f'{{"v":{SCHEMA_VERSION},"vehicle":{v},"finger":{_esc(json.dumps(name))},'
-                    f'"node":{n},"seq":%d,"t":%.6f,')
-            frame = _esc(json.dumps(fid or f"{name}_skin"))
-            wrench = (f'{head}"t_pub":%.6f,"frame_id":{frame},"raw":{wr},"filtered":{wr},'
-                      '"flags":%s,"contact":%s}')
-            taxels = ""
-            if taxel_names is not None:
-                names_ = taxel_names[n]
-                taxels = (f'{head}"names":{_esc(json.dumps(list(names_)))},"taxel_v":['
-                          + ",".join([g] * len(names_)) + '],"saturated":[%s]}')
-            self._fast[n] = (wrench, taxels)
-        self._slow = {n: (w.replace(g, "%s"), x.replace(g, "%s"))
-                      for n, (w, x) in self._fast.items()}
-        self._sat_json: dict[tuple[bool, ...], str] = {}  # at most 2⁸ per taxel count
+        self.vehicle = vehicle
+        self.fingers = {n: (name, fid or f"{name}_skin") for n, (name, fid) in fingers.items()}
+        self.taxel_names = dict(taxel_names) if taxel_names is not None else None
 
     def rows(self, batch: WrenchBatch, t_pub: float) -> list[tuple[int, bytes, bytes | None]]:
         """(node, wrench payload, taxels payload or None) per row."""
+        dumps, wrench, taxels = schema.dumps, schema.wrench_payload, schema.taxels_payload
+        vehicle, fingers, tnames = self.vehicle, self.fingers, self.taxel_names
         node = batch.node.tolist()
         seq = batch.seq.tolist()
         t = batch.t.tolist()
@@ -88,32 +48,19 @@ class PayloadFormatter:
         wf = batch.wrench_filtered.tolist()
         fl = batch.flags.tolist()
         contact = batch.contact.tolist()
-        fj = _flags_json(fl)
-        tax = self.with_taxels
-        xs: list[list[float]] = batch.taxel_v.tolist() if tax else []
-        sat: list[list[bool]] = batch.saturated.tolist() if tax else []
-        # one sum for the lot: NaN and ±inf propagate (an overflow only takes the slow path)
-        total = sum(map(sum, w)) + sum(map(sum, wf)) + (sum(map(sum, xs)) if tax else 0.0)
-        finite = math.isfinite(total)
-        templates = self._fast if finite else self._slow
-        sat_json = self._sat_json
+        xs: list[list[float]] = batch.taxel_v.tolist() if tnames is not None else []
+        sat: list[list[bool]] = batch.saturated.tolist() if tnames is not None else []
         out: list[tuple[int, bytes, bytes | None]] = []
-        for i in range(len(node)):
-            n = node[i]
-            w_t, x_t = templates[n]
-            wi: list[Any] = w[i] if finite else [_num(x) for x in w[i]]
-            wfi: list[Any] = wf[i] if finite else [_num(x) for x in wf[i]]
-            wrench = (w_t % (seq[i], t[i], t_pub, *wi, *wfi, fj[fl[i]],
-                             "true" if contact[i] else "false")).encode()
-            taxels = None
-            if tax:
-                key = tuple(sat[i])
-                s_ = sat_json.get(key)
-                if s_ is None:
-                    s_ = sat_json[key] = ",".join(["true" if x else "false" for x in key])
-                vals: list[Any] = xs[i] if finite else [_num(x) for x in xs[i]]
-                taxels = (x_t % (seq[i], t[i], *vals, s_)).encode()
-            out.append((n, wrench, taxels))
+        for i, n in enumerate(node):
+            name, fid = fingers[n]
+            wp = dumps(wrench(vehicle=vehicle, finger=name, node=n, seq=seq[i], t=t[i],
+                              t_pub=t_pub, raw=w[i], filtered=wf[i], flags=flag_names(fl[i]),
+                              contact=contact[i], frame_id=fid))
+            tp = None
+            if tnames is not None:
+                tp = dumps(taxels(vehicle=vehicle, finger=name, node=n, seq=seq[i], t=t[i],
+                                  names=tnames[n], taxel_v=xs[i], saturated=sat[i]))
+            out.append((n, wp, tp))
         return out
 
 
@@ -124,13 +71,9 @@ def zenoh_payloads(batch: WrenchBatch, vehicle: str, fingers: Mapping[int, tuple
     return PayloadFormatter(vehicle, fingers, taxel_names).rows(batch, t_pub)
 
 
-def _esc(text: str) -> str:
-    """Literal text inside a ``%`` template."""
-    return text.replace("%", "%%")
-
-
-def wrench_rows(batch: WrenchBatch, finger_names: Mapping[int, str]) -> list[str]:
-    """One JSON object (text) per row."""
+def wrench_rows(batch: WrenchBatch, finger_names: Mapping[int, str]) -> list[bytes]:
+    """One ``schema.wrench_row`` JSON object per row."""
+    dumps, row = schema.dumps, schema.wrench_row
     node = batch.node.tolist()
     seq = batch.seq.tolist()
     t = batch.t.tolist()
@@ -142,16 +85,7 @@ def wrench_rows(batch: WrenchBatch, finger_names: Mapping[int, str]) -> list[str
     depth = batch.depth_pa.tolist()
     flags = batch.flags.tolist()
     contact = batch.contact.tolist()
-    fj = {k: json.dumps(v) for k, v in finger_names.items()}
-    flag_json: dict[int, str] = {}
-    for m in set(flags):
-        flag_json[m] = json.dumps(names(m))
-    out = []
-    for i in range(len(node)):
-        out.append(
-            f'{{"t":{t[i]!r},"node":{node[i]},"finger":{fj.get(node[i], "null")},'
-            f'"seq":{seq[i]},"raw_v":{_list(raw[i])},"taxel_v":{_list(tax[i])},'
-            f'"baseline_v":{_list(base[i])},"wrench":{_wrench(w[i])},'
-            f'"wrench_filtered":{_wrench(wf[i])},"depth_pa":{_num(depth[i])},'
-            f'"flags":{flag_json[flags[i]]},"contact":{"true" if contact[i] else "false"}}}')
-    return out
+    return [dumps(row(t=t[i], node=n, finger=finger_names.get(n), seq=seq[i], raw_v=raw[i],
+                      taxel_v=tax[i], baseline_v=base[i], wrench=w[i], wrench_filtered=wf[i],
+                      depth_pa=depth[i], flags=flag_names(flags[i]), contact=contact[i]))
+            for i, n in enumerate(node)]

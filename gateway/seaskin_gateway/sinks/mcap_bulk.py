@@ -1,0 +1,100 @@
+"""The one place that reaches into the ``mcap`` library's private writer state.
+
+Why: ``mcap.writer.Writer.add_message`` (the public API) costs ~11 µs a message in Python
+on this project's VM; the replay writes one GripWrench message per sample at 30–60k
+samples/s, so the public path alone would take a third to half of the replay's time. Here
+a batch of same-size Message records is one numpy structured array written into the
+writer's current chunk, with the chunk's message index and the file's statistics updated
+as ``add_message`` would (measured: ~1 µs a message).
+
+Pinned to :data:`SUPPORTED` (the writer's private names and record layout are those of
+these versions). Outside that range, or when the private state is not there,
+:func:`bulk_writer` returns None and the caller uses ``add_message``.
+``tests/gateway_tests/test_mcap_bulk.py`` fails when the library changes: it checks the
+version range against the installed one and that a file written in bulk reads back
+(CRCs validated) exactly as the same messages written through ``add_message``.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import version
+from typing import Any
+
+import numpy as np
+
+SUPPORTED = ((1, 6), (1, 7))  # mcap >= 1.6, < 1.7
+_PRIVATE = ("_Writer__chunk_builder", "_Writer__statistics", "_Writer__maybe_finalize_chunk")
+
+
+def mcap_version() -> tuple[int, int]:
+    major, minor = version("mcap").split(".")[:2]
+    return int(major), int(minor)
+
+
+def supported() -> bool:
+    lo, hi = SUPPORTED
+    return lo <= mcap_version() < hi
+
+
+class BulkMessages:
+    """Many same-size Message records (``size`` bytes of data each) into ``writer``."""
+
+    def __init__(self, writer: Any, size: int) -> None:
+        self.w = writer
+        self.dtype = np.dtype({
+            "names": ["op", "len", "ch", "seq", "log", "pub", "data"],
+            "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8", ("u1", size)],
+            "offsets": [0, 1, 9, 11, 15, 23, 31], "itemsize": 31 + size})
+        self.size = size
+
+    def add(self, channels: np.ndarray, seqs: np.ndarray, times: np.ndarray,
+            payload: bytes) -> bool:
+        """Write the records; False (nothing written) when there is no open chunk."""
+        from mcap.records import MessageIndex
+
+        cb = self.w._Writer__chunk_builder
+        stats = self.w._Writer__statistics
+        if cb is None:
+            return False
+        n = channels.shape[0]
+        rec = np.zeros(n, self.dtype)
+        rec["op"] = 0x05  # MCAP Message
+        rec["len"] = self.dtype.itemsize - 9
+        rec["ch"] = channels
+        rec["seq"] = seqs
+        rec["log"] = times
+        rec["pub"] = times
+        rec["data"] = np.frombuffer(payload, np.uint8).reshape(n, self.size)
+        start = cb.record_writer.count
+        offsets = (start + np.arange(n) * self.dtype.itemsize).tolist()
+        t_list = times.tolist()
+        t_min, t_max = min(t_list), max(t_list)
+        for ch in np.unique(channels).tolist():
+            sel = np.flatnonzero(channels == ch).tolist()
+            idx = cb.message_indices.get(ch)
+            if idx is None:
+                idx = cb.message_indices[ch] = MessageIndex(channel_id=ch, records=[])
+            idx.records.extend((t_list[i], offsets[i]) for i in sel)
+            stats.channel_message_counts[ch] += len(sel)
+        if cb.num_messages == 0:
+            cb.message_start_time = t_min
+        else:
+            cb.message_start_time = min(cb.message_start_time, t_min)
+        cb.message_end_time = max(cb.message_end_time, t_max)
+        cb.num_messages += n
+        if stats.message_count == 0:
+            stats.message_start_time = t_min
+        else:
+            stats.message_start_time = min(stats.message_start_time, t_min)
+        stats.message_end_time = max(stats.message_end_time, t_max)
+        stats.message_count += n
+        cb.record_writer._buffer.write(rec.tobytes())
+        self.w._Writer__maybe_finalize_chunk()
+        return True
+
+
+def bulk_writer(writer: Any, size: int) -> BulkMessages | None:
+    """A :class:`BulkMessages` for ``writer``, or None where this mcap is not supported."""
+    if not supported() or not all(hasattr(writer, a) for a in _PRIVATE):
+        return None
+    return BulkMessages(writer, size)
