@@ -12,18 +12,20 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .core import schema
 from .core.alarms import AlarmEdges
+from .core.command import CommandRequest, CommandValidator, Refusal
 from .core.flags import BIT, names
 from .core.framebatch import FrameBatch, RawFrame
 from .core.types import Command, Flag, SkinError
 from .engine import Engine
 from .sinks.base import Alarm, Sink
+from .sinks.logtap import LogTap
 
 log = logging.getLogger(__name__)
 _SMALL_TURN = 256  # frames: up to this many, assembled one by one rather than in numpy
@@ -93,6 +95,10 @@ class GatewayService:
         self._bus_offset = 0.0  # bus clock − wall clock, from the latest frame
         self.published = 0
         self.send_errors = 0
+        self.validator = CommandValidator([f.name for f in self.cfg.fingers])
+        self.commands_refused = 0  # requests that did not validate
+        self.command_errors = 0  # commands (or a sink's poll) that failed inside
+        self.logtap = LogTap.attach(logging.getLogger("seaskin_gateway"))
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
@@ -201,6 +207,9 @@ class GatewayService:
         while self._outbox:
             fid, data = self._outbox.popleft()
             self._send(fid, data)
+        for record in self.logtap.take():
+            for s in self.sinks:
+                s.on_log(record)
         if now >= self._next_health:
             self._update_rates(now)
             h = self.health()
@@ -217,7 +226,11 @@ class GatewayService:
             self._next_status = now + self.cfg.zenoh.status_period_s
             self._last_status_sent = now
         for s in self.sinks:
-            s.poll(now)
+            try:  # incoming commands are handled here: one that fails must not stop the loop
+                s.poll(now)
+            except Exception:
+                self.command_errors += 1
+                log.exception("%s: poll failed", s.name)
 
     def _status_signature(self) -> tuple[Any, ...]:
         """What makes a status change worth sending at once (cheap: no payloads)."""
@@ -225,13 +238,21 @@ class GatewayService:
                      for f in self.engine.pipeline.fingers)
 
     def _send(self, fid: int, data: bytes) -> None:
+        """A frame to the skins (SKIN_CMD); once sent, also to the sinks that keep frames
+        (the dive log's CAN log holds what the gateway said as well as what it heard)."""
         import can
 
+        msg = can.Message(arbitration_id=fid, data=data, is_extended_id=False, is_rx=False,
+                          timestamp=time.time() + self._bus_offset)
         try:
-            self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+            self.bus.send(msg)
         except can.CanError as exc:
             self.send_errors += 1
             log.warning("cannot send 0x%03X: %s", fid, exc)
+            return
+        for s in self.sinks:
+            if s.wants_frames:
+                s.on_frames([msg])
 
     # -- state for health and status ----------------------------------------------------
     def _update_rates(self, now: float) -> None:
@@ -282,6 +303,9 @@ class GatewayService:
         c["unconfigured_samples"] = self.engine.pipeline.unconfigured
         c["published"] = self.published
         c["send_errors"] = self.send_errors
+        c["commands_refused"] = self.commands_refused
+        c["command_errors"] = self.command_errors
+        c["log_dropped"] = self.logtap.dropped
         for s in self.sinks:
             c.update(s.counters())
         return c
@@ -298,42 +322,48 @@ class GatewayService:
         return finger_statuses(self.engine, time.time() + self._bus_offset, self._rates)
 
     # -- commands -----------------------------------------------------------------------
-    def handle_command(self, req: dict[str, Any]) -> dict[str, Any]:
-        """A ``command_request`` → a ``command_reply`` (thread-safe)."""
-        cmd = req.get("command")
-        finger = req.get("finger")
-        args = req.get("args") or {}
-        if cmd not in schema.COMMANDS:
-            return schema.command_reply(ok=False, result="error",
-                                        reason=f"unknown command {cmd!r}; one of "
-                                               f"{', '.join(schema.COMMANDS)}")
-        if finger is not None and self.cfg.finger_by_name(str(finger)) is None:
-            return schema.command_reply(ok=False, result="error",
-                                        reason=f"no finger {finger!r}; fingers: "
-                                        + ", ".join(f.name for f in self.cfg.fingers))
-        with self.lock:
-            if cmd == "tare":
-                return self._tare(finger)
-            if cmd == "status":
-                return schema.command_reply(ok=True, result="applied", health=self.health(),
-                                            status=self.statuses())
-            nodes = [f.node for f in self.cfg.fingers if finger is None or f.name == finger]
-            if cmd == "set_rate":
-                try:
-                    rate = int(args.get("rate_hz") or 0)
-                except (TypeError, ValueError):
-                    rate = 0
-                if not 1 <= rate <= 2000:
-                    return schema.command_reply(ok=False, result="error",
-                                                reason="set_rate needs args.rate_hz in 1..2000")
-                code, arg = Command.SET_SAMPLE_RATE, rate
-            else:
-                code = Command.START_STREAMING if cmd == "start" else Command.STOP_STREAMING
-                arg = 0
-            for node in nodes:
-                self._outbox.append(self.engine.icd.encode_cmd(node, code, arg))
-            return schema.command_reply(ok=True, result="applied",
-                                        reason=f"{code.name} sent to nodes {nodes}")
+    def handle_command(self, req: CommandRequest | Refusal | Mapping[str, Any]) -> dict[str, Any]:
+        """A command → its ``command_reply`` (thread-safe). Zenoh and MAVLink hand in what
+        :mod:`core.command` made of a request (a :class:`CommandRequest`, or the
+        :class:`Refusal` of one that did not validate); a mapping is validated here. Only
+        a validated request acts; one that fails inside answers ``internal`` and is
+        counted (``command_errors``), and the gateway carries on."""
+        if isinstance(req, Mapping):
+            try:
+                req = self.validator.from_mapping(req)
+            except Refusal as exc:
+                req = exc
+        if isinstance(req, Refusal):
+            self.commands_refused += 1
+            log.warning("command refused (%s): %s", req.code, req.reason)
+            return schema.command_reply(ok=False, result="error", code=req.code,
+                                        reason=req.reason)
+        try:
+            with self.lock:
+                return self._execute(req)
+        except Exception as exc:
+            self.command_errors += 1
+            log.exception("command %s failed", req.command)
+            return schema.command_reply(ok=False, result="error", code="internal",
+                                        reason=f"{req.command} failed inside the gateway: "
+                                               f"{type(exc).__name__}")
+
+    def _execute(self, req: CommandRequest) -> dict[str, Any]:
+        if req.command == "tare":
+            return self._tare(req.finger)
+        if req.command == "status":
+            return schema.command_reply(ok=True, result="applied", health=self.health(),
+                                        status=self.statuses())
+        if req.command == "set_rate":
+            code, arg = Command.SET_SAMPLE_RATE, req.arg("rate_hz")
+        else:
+            code = Command.START_STREAMING if req.command == "start" else Command.STOP_STREAMING
+            arg = 0
+        nodes = [f.node for f in self.cfg.fingers if req.finger in (None, f.name)]
+        for node in nodes:
+            self._outbox.append(self.engine.icd.encode_cmd(node, code, arg))
+        return schema.command_reply(ok=True, result="applied",
+                                    reason=f"{code.name} sent to nodes {nodes}")
 
     def _tare(self, finger: str | None) -> dict[str, Any]:
         results = self.engine.pipeline.tare(finger)
@@ -349,10 +379,6 @@ class GatewayService:
         return schema.command_reply(ok=ok, result="applied" if ok else "refused",
                                     reason=reason, fingers=detail)
 
-    def tare_for_mavlink(self, finger: str | None) -> tuple[bool, str]:
-        reply = self._tare(finger)
-        return bool(reply["ok"]), str(reply["reason"])
-
     def close(self) -> None:
         """Stop: samples still incomplete are given up and counted as dropped (so the
         final counters account for every frame), then every sink is closed (flushed)."""
@@ -361,6 +387,7 @@ class GatewayService:
             self.engine.assembler.flush()
         if pending:
             log.info("stopping: %d incomplete samples counted as dropped", pending)
+        self.logtap.detach()
         for s in self.sinks:
             try:
                 s.close()

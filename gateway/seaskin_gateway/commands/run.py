@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         if cfg.mavlink.enabled:
             from ..sinks.mavlink_sink import MavlinkSink
 
-            sinks.append(MavlinkSink(cfg, service.tare_for_mavlink))
+            sinks.append(MavlinkSink(cfg, service.handle_command))
         if cfg.divelog.enabled:  # first: health then carries the guard's alarm and counters
             from ..diskguard import GuardedSink
             from ..sinks.divelog import DiveLog

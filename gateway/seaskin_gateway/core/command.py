@@ -36,7 +36,8 @@ REFUSAL_CODES: tuple[str, ...] = RefusalCode.__args__  # type: ignore[attr-defin
 
 @dataclass(frozen=True)
 class IntArg:
-    """An integer argument in ``lo..hi``; booleans and non-integral numbers are refused."""
+    """An integer argument in ``lo..hi`` (2.0 counts as 2, as in JSON Schema); booleans
+    and numbers with a fraction are refused, never rounded or cut."""
 
     lo: int
     hi: int
@@ -73,6 +74,17 @@ class CommandRequest:
 
     def arg(self, name: str) -> int:
         return dict(self.args)[name]
+
+
+def _integer(value: Any) -> int | None:
+    """An integer as JSON Schema counts one (2 or 2.0), never a boolean; else None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return None
 
 
 def _show(value: Any) -> str:
@@ -127,7 +139,7 @@ class CommandValidator:
         if "v" not in obj:
             raise Refusal("missing", f"no version: send \"v\": {SCHEMA_VERSION}")
         v = obj["v"]
-        if isinstance(v, bool) or not isinstance(v, int) or v != SCHEMA_VERSION:
+        if _integer(v) != SCHEMA_VERSION:
             raise Refusal("bad_version", f"version {_show(v)} is not supported; this gateway "
                                          f"speaks v {SCHEMA_VERSION}")
         if "command" not in obj:
@@ -209,11 +221,37 @@ class CommandValidator:
                     raise Refusal("bad_type", f"args.{name} {_show(value)}: "
                                               f"{arg.describe()}")
                 value = int(value)
-            elif isinstance(value, bool) or not isinstance(value, int):
+            elif _integer(value) is None:
                 raise Refusal("bad_type", f"args.{name} is {arg.describe()}, not "
                                           f"{_kind(value)} ({_show(value)})")
+            value = _integer(value)
+            assert isinstance(value, int)
             if not arg.lo <= value <= arg.hi:
-                raise Refusal("out_of_range", f"args.{name} {_show(value)} outside "
+                raise Refusal("out_of_range", f"args.{name} {_show(args[name])} outside "
                                               f"{arg.lo}..{arg.hi}")
             out.append((name, int(value)))
         return CommandRequest(command, finger, tuple(out))
+
+
+def request_schema(fingers: Sequence[str]) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a valid ``command_request`` for these fingers:
+    the same rules as :class:`CommandValidator`, for clients and the tests' oracle."""
+    variants = []
+    for name, spec in COMMAND_ARGS.items():
+        args = {"type": "object", "additionalProperties": False,
+                "properties": {k: {"type": "integer", "minimum": a.lo, "maximum": a.hi}
+                               for k, a in spec.items()}, "required": sorted(spec)}
+        variant: dict[str, Any] = {"properties": {"command": {"const": name}, "args": args}}
+        if spec:
+            variant["required"] = ["args"]
+        else:
+            variant["properties"]["args"] = {"oneOf": [{"type": "null"}, args]}
+        variants.append(variant)
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": "seaskin.CommandRequest", "type": "object",
+            "additionalProperties": False, "required": ["v", "command"],
+            "properties": {"v": {"const": SCHEMA_VERSION},
+                           "command": {"enum": list(COMMAND_ARGS)},
+                           "finger": {"enum": [None, *fingers]},
+                           "args": {"type": ["object", "null"]}},
+            "oneOf": variants}

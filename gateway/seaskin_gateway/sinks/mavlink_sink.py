@@ -8,10 +8,16 @@ seaskin dialect, everything), STATUSTEXT alarms (rate-limited), COMMAND_LONG tar
   ``<finger>_F`` (x, y, z = filtered fx, fy, fz in N), NAMED_VALUE_FLOAT ``<finger>_tz``
   (filtered τz in N·m), GRIP_WRENCH (raw and filtered, flags, depth).
 * STATUSTEXT per alarm, at most one per (kind, finger) every ``alarm_interval_s``;
-  overload and sensor faults are MAV_SEVERITY_WARNING, slip MAV_SEVERITY_NOTICE.
+  overload and sensor faults are MAV_SEVERITY_WARNING, slip MAV_SEVERITY_NOTICE. A text
+  longer than 50 bytes goes out in MAVLink 2 chunks (same ``id``, ``chunk_seq`` 0, 1, …;
+  the last chunk shorter than 50 bytes, empty if need be).
 * COMMAND_LONG MAV_CMD_USER_1 (31010) addressed to our ids (or broadcast): tare;
-  param1 = finger node, or −1 / NaN for all. Answered by COMMAND_ACK: ACCEPTED, or
-  TEMPORARILY_REJECTED with a STATUSTEXT giving the reason (e.g. in contact).
+  param1 = finger node, or −1 for all, validated by :mod:`..core.command` as the Zenoh
+  queryable validates its requests. Answered by COMMAND_ACK: ACCEPTED; TEMPORARILY_REJECTED
+  when it is valid but cannot act now (in contact: unload and retry); DENIED when it is not
+  valid (NaN, ±inf, no finger on that node: a retry cannot help); FAILED when it failed
+  inside the gateway; UNSUPPORTED for other commands. Whatever is not ACCEPTED gets a
+  STATUSTEXT ``seaskin: tare: <reason>``, the reason in the words of the Zenoh reply.
 * With ``[mavlink] signing_key`` (MAVLink 2 signing, ``seaskin-gateway keys generate``)
   everything sent is signed and a command is acted on only when signed with that key:
   unsigned, wrongly signed and replayed commands are refused (no ACK) and counted in
@@ -29,6 +35,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from ..core.command import CommandRequest, CommandValidator, Refusal
 from ..core.gateway_config import GatewayConfig
 from ..core.pipeline import WrenchBatch
 from ..mavlink import dialect
@@ -36,7 +43,8 @@ from .base import Alarm, Sink
 
 log = logging.getLogger(__name__)
 MAV_CMD_TARE = 31010  # MAV_CMD_USER_1
-TareHandler = Callable[[str | None], tuple[bool, str]]
+CommandHandler = Callable[[CommandRequest | Refusal], dict[str, Any]]
+STATUSTEXT_BYTES = 50
 
 
 def connect(url: str, system_id: int, component_id: int) -> Any:
@@ -55,10 +63,12 @@ def connect(url: str, system_id: int, component_id: int) -> Any:
 class MavlinkSink(Sink):
     name = "mavlink"
 
-    def __init__(self, cfg: GatewayConfig, tare: TareHandler) -> None:
+    def __init__(self, cfg: GatewayConfig, handler: CommandHandler) -> None:
         m = cfg.mavlink
         self.cfg = cfg
-        self.tare = tare
+        self.handler = handler
+        self.validator = CommandValidator([f.name for f in cfg.fingers])
+        self._text_id = 0
         self.mod = dialect.load()
         try:
             self.conn = connect(m.url, m.system_id, m.component_id)
@@ -137,7 +147,13 @@ class MavlinkSink(Sink):
         self._statustext(alarm.severity, alarm.text)
 
     def _statustext(self, severity: int, text: str) -> None:
-        self.mav.statustext_send(severity, f"seaskin: {text}"[:50].encode())
+        chunks = statustext_chunks(f"seaskin: {text}")
+        if len(chunks) == 1:
+            self.mav.statustext_send(severity, chunks[0])
+            return
+        self._text_id = self._text_id % 0xFFFF + 1
+        for seq, chunk in enumerate(chunks):
+            self.mav.statustext_send(severity, chunk, id=self._text_id, chunk_seq=seq)
 
     def poll(self, now: float) -> None:
         if now >= self._next_heartbeat:
@@ -167,18 +183,43 @@ class MavlinkSink(Sink):
             self.mav.command_ack_send(msg.command, m.MAV_RESULT_UNSUPPORTED, 0, 0,
                                       msg.get_srcSystem(), msg.get_srcComponent())
             return
-        p1 = msg.param1
-        finger = None if (math.isnan(p1) or p1 < 0) else self._names.get(int(p1))
-        if finger is None and not (math.isnan(p1) or p1 < 0):
-            ok, reason = False, f"no finger on node {int(p1)}"
-        else:
-            ok, reason = self.tare(finger)
-        result = m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED
+        request: CommandRequest | Refusal
+        try:
+            request = self.validator.tare_node(float(msg.param1), self._names)
+        except Refusal as exc:
+            request = exc
+        try:
+            reply = self.handler(request)
+        except Exception:  # answered all the same; the service counts its own failures
+            log.exception("tare failed")
+            reply = {"result": "error", "code": "internal", "reason": "failed inside the gateway"}
+        result = {"applied": m.MAV_RESULT_ACCEPTED, "refused": m.MAV_RESULT_TEMPORARILY_REJECTED,
+                  }.get(str(reply.get("result")), m.MAV_RESULT_DENIED)
+        if reply.get("code") == "internal":
+            result = m.MAV_RESULT_FAILED
         self.mav.command_ack_send(MAV_CMD_TARE, result, 0, 0, msg.get_srcSystem(),
                                   msg.get_srcComponent())
-        if not ok:
-            self._statustext(m.MAV_SEVERITY_WARNING, f"tare refused: {reason}")
+        if result != m.MAV_RESULT_ACCEPTED:
+            self._statustext(m.MAV_SEVERITY_WARNING, f"tare: {reply.get('reason', '')}")
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self.conn.close()
+
+
+def statustext_chunks(text: str) -> list[bytes]:
+    """``text`` as UTF-8 STATUSTEXT chunks of at most 50 bytes, cut between characters;
+    one chunk when it fits, else the last one shorter than 50 (empty if need be)."""
+    data = text.encode()
+    if len(data) <= STATUSTEXT_BYTES:
+        return [data]
+    out = []
+    while data:
+        cut = min(STATUSTEXT_BYTES, len(data))
+        while cut < len(data) and (data[cut] & 0xC0) == 0x80:  # inside a UTF-8 character
+            cut -= 1
+        out.append(data[:cut])
+        data = data[cut:]
+    if len(out[-1]) == STATUSTEXT_BYTES:
+        out.append(b"")
+    return out

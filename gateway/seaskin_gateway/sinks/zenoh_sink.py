@@ -1,10 +1,15 @@
 """Zenoh: every wrench and taxel vector at full rate, status, depth and health, and the
 command queryable. Keys and payloads are :mod:`seaskin_gateway.core.schema`'s.
 
+Every put and reply carries the encoding ``application/json``. ``…/gateway/log`` carries
+the gateway's warnings and errors (``on_log``: Foxglove Log shape, rate-limited by the
+service's log tap).
+
 The queryable ``seaskin/<vehicle>/gateway/command`` takes a ``command_request`` JSON
-payload (or, without payload, the selector parameters ``command=…;finger=…;rate_hz=…``)
-and replies one ``command_reply``. Commands are handed to ``handler`` (the service's
-thread-safe command entry) from Zenoh's thread.
+payload (or, without payload, the selector parameters ``command=…;finger=…;rate_hz=…``),
+validates it with :mod:`..core.command` and replies one ``command_reply``. The validated
+request (or its refusal) is handed to ``handler`` (the service's thread-safe command
+entry) from Zenoh's thread; a reply always goes back.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from ..core import schema
+from ..core.command import CommandRequest, CommandValidator, Refusal
 from ..core.depth import depth_m
 from ..core.gateway_config import GatewayConfig
 from ..core.pipeline import WrenchBatch
@@ -24,7 +30,7 @@ from .base import Sink
 from .records import PayloadFormatter
 
 log = logging.getLogger(__name__)
-CommandHandler = Callable[[dict[str, Any]], dict[str, Any]]
+CommandHandler = Callable[[CommandRequest | Refusal], dict[str, Any]]
 
 
 class ZenohSink(Sink):
@@ -35,11 +41,16 @@ class ZenohSink(Sink):
 
         z = cfg.zenoh
         self.cfg = cfg
+        self.validator = CommandValidator([f.name for f in cfg.fingers])
         self.vehicle = cfg.vehicle
         self.handler = handler
         self.settings = ZenohSettings(z.config_file, z.mode, z.connect, z.listen)
         self.session = self.settings.open()
-        dec = self.session.declare_publisher
+        self._json = zenoh.Encoding.APPLICATION_JSON
+        declare = self.session.declare_publisher
+
+        def dec(key: str, **kw: Any) -> Any:
+            return declare(key, encoding=self._json, **kw)
         # A subscriber too slow for the full-rate streams must not stall the gateway (with
         # BLOCK, back-pressure through the router held its loop up to ~1 s in the demo);
         # the dive log keeps every sample and every payload carries its seq, so a
@@ -58,6 +69,7 @@ class ZenohSink(Sink):
                         for f in cfg.fingers}
         self._depth = dec(schema.key_depth(cfg.vehicle))
         self._health = dec(schema.key_health(cfg.vehicle))
+        self._log = dec(schema.key_log(cfg.vehicle))
         self._fmt = PayloadFormatter(
             cfg.vehicle, {f.node: (f.name, f.frame_id) for f in cfg.fingers},
             {f.node: list(f.skin.taxel_names) for f in cfg.fingers} if self._taxels else None)
@@ -92,20 +104,35 @@ class ZenohSink(Sink):
     def on_health(self, health: Mapping[str, Any]) -> None:
         self._health.put(schema.dumps(health))
 
+    def on_log(self, record: Mapping[str, Any]) -> None:
+        self._log.put(schema.dumps(record))
+
     # -- commands -----------------------------------------------------------------------
     def _on_query(self, query: Any) -> None:
         try:
-            request = _request(query)
-            reply = self.handler(request)
-        except ValueError as exc:
-            reply = schema.command_reply(ok=False, result="error", reason=str(exc))
+            reply = self.handler(self.request(query.payload, query.parameters))
         except Exception as exc:  # a reply must always go back
             log.exception("command failed")
-            reply = schema.command_reply(ok=False, result="error", reason=f"internal: {exc}")
+            reply = schema.command_reply(ok=False, result="error", code="internal",
+                                         reason=f"the gateway failed: {type(exc).__name__}")
         try:
-            query.reply(schema.key_command(self.vehicle), schema.dumps(reply))
+            query.reply(schema.key_command(self.vehicle), schema.dumps(reply),
+                        encoding=self._json)
         except Exception:
             log.exception("cannot reply to a command query")
+        finally:  # the query ends now, not when the last reference to it goes (a logged
+            query.drop()  # traceback's frames can keep it alive: the asker then waits)
+
+    def request(self, payload: Any, parameters: Any) -> CommandRequest | Refusal:
+        """A query's ``command_request`` payload, or without one its selector parameters
+        (``zenoh.Parameters``: iterating gives (key, value) pairs), validated."""
+        try:
+            data = payload.to_bytes() if payload is not None else b""
+            if data:
+                return self.validator.from_json(data)
+            return self.validator.from_selector(iter(parameters))
+        except Refusal as exc:
+            return exc
 
     def close(self) -> None:
         try:
@@ -113,18 +140,3 @@ class ZenohSink(Sink):
         finally:
             self.session.close()
 
-
-def _request(query: Any) -> dict[str, Any]:
-    payload = query.payload
-    if payload is not None and len(payload.to_bytes()):
-        try:
-            req = schema.loads(payload.to_bytes())
-        except ValueError as exc:
-            raise ValueError(f"bad command payload: {exc}") from None
-        return req
-    params = dict(query.parameters.items()) if hasattr(query.parameters, "items") else {}
-    if "command" not in params:
-        raise ValueError("no command: send a command_request payload or ?command=…")
-    cmd = params.pop("command")
-    finger = params.pop("finger", None)
-    return schema.command_request(cmd, finger, **params)
