@@ -305,6 +305,25 @@ def test_new_life_frames_before_the_boot_status_are_kept() -> None:
         assert asm.counters().dropped == 1
 
 
+@pytest.mark.parametrize("order", [(2, 3, 0, 1), (0, 1, 2, 3), (1, 0, 3, 2)])
+def test_fast_reboot_before_any_status_is_not_mixed(order: tuple[int, ...]) -> None:
+    """A node reboots faster than gap_s and its new life's seq hits a pending one of the
+    old life before any SKIN_STATUS says so (statuses come at 1 Hz): the frame gap does.
+    The new parts arrive 10 ms after the old ones (a reboot is at least 5 ms of silence;
+    a sample's parts leave in one burst), in any order, in one run as the batch path's
+    fast lane takes clean samples, or frame by frame."""
+    old = [100 + c for c in range(8)]
+    new = [5000 + c for c in range(8)]
+    msgs = _frames([(0, 0, old, (0, 1, 2, 3), 0.0), (0, 1, old, (0, 1), 0.002),
+                    (0, 1, new, order, 0.012), (0, 2, new, (0, 1, 2, 3), 0.014)])
+    for asm in (_live(msgs), _batched(msgs, 1), _batched(msgs, 4), _batched(msgs, 16)):
+        out = asm.take_samples()
+        for s in out:
+            assert len({c // 1000 for c in s.counts}) == 1, f"seq {s.seq} mixed: {s.counts}"
+        assert [(s.seq, s.counts[0]) for s in out] == [(0, 100), (1, 5000), (2, 5000)]
+        assert asm.counters().dropped == 1  # the old life's half sample
+
+
 def test_running_node_statuses_change_nothing() -> None:
     """A running node's SKIN_STATUS (boot long ago) between its frames, even one per
     sample, leaves assembly exactly as without it."""

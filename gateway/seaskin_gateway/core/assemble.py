@@ -36,6 +36,12 @@ Rules:
 * A node's SKIN_STATUS gives its boot time (bus time − ``uptime_ms``, plus 5 ms): its
   pending samples started before that are from before a reboot, and are **dropped**;
   so a node rebooting faster than ``gap_s`` never gets old and new parts mixed.
+* The frame gap says the same before any SKIN_STATUS does: a sample's four frames leave
+  its node in one burst (well under a millisecond), and a node that reboots is silent
+  for at least 5 ms. A part more than 5 ms away from the first part of the pending
+  sample with its seq is of another sample: the pending one is **dropped** (counted)
+  and the part starts that seq anew, so a new life's seq that collides with an old
+  pending one is never completed with the old parts.
 """
 
 from __future__ import annotations
@@ -76,6 +82,7 @@ _HALF = SEQ_MOD // 2
 _COMPLETE = 0b1111
 _BOOT_SLACK_S = 0.005  # uptime's 1 ms steps and the status frame's queueing: a node
 #                         streams nothing in its first 5 ms after boot
+BURST_S = _BOOT_SLACK_S  # the parts of one sample are never this far apart (see above)
 
 
 @dataclass(frozen=True)
@@ -408,6 +415,8 @@ class Assembler:
         last = st.last_t if st is not None and st.last_t is not None else float(tt[0])
         run_max = np.maximum.accumulate(np.concatenate([[last], tt]))[:-1]
         ok &= ~((tt - run_max) > self.gap_s).reshape(g, 4).any(axis=1)
+        T = tt.reshape(g, 4)
+        ok &= (T.max(axis=1) - T.min(axis=1)) <= BURST_S
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else g
 
@@ -468,6 +477,10 @@ class Assembler:
             c.late += 1
             return
         p = st.pending.get(seq)
+        if p is not None and abs(t - p[1]) > BURST_S:  # another sample with this seq
+            del st.pending[seq]
+            c.dropped += 1
+            p = None
         if p is None:
             if seq in st.done:
                 c.duplicates += 1
