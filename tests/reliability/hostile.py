@@ -182,9 +182,8 @@ def _perturb(rng: random.Random, icd: Icd, plan: Plan, items: list[_Item], truth
             res.append(_Item(_copy(it.msg, bytes(it.msg.data)), it.t, it.sample, it.part))
             truth.duplicates += 1
     i = 0
-    burst = 0.5 / plan.rate_hz  # a node's sample leaves it in one burst
     while i + 1 < len(res):  # swap neighbours: reordering within one sample's span
-        if rng.random() < plan.swap_p and abs(res[i].t - res[i + 1].t) < burst:
+        if rng.random() < plan.swap_p:
             res[i], res[i + 1] = res[i + 1], res[i]
             i += 2
         else:

@@ -36,12 +36,13 @@ Rules:
 * A node's SKIN_STATUS gives its boot time (bus time − ``uptime_ms``, plus 5 ms): its
   pending samples started before that are from before a reboot, and are **dropped**;
   so a node rebooting faster than ``gap_s`` never gets old and new parts mixed.
-* The frame gap says the same before any SKIN_STATUS does: a sample's four frames leave
-  its node in one burst (well under a millisecond), and a node that reboots is silent
-  for at least 5 ms. A part more than 5 ms away from the first part of the pending
-  sample with its seq is of another sample: the pending one is **dropped** (counted)
-  and the part starts that seq anew, so a new life's seq that collides with an old
-  pending one is never completed with the old parts.
+* Before any SKIN_STATUS says so, the frames do: a node sends a sample's parts in order
+  (0, 1, 2, 3), so a rebooted node whose new seq hits a pending one of its old life
+  first repeats a part that sample has, with other data (a bus duplicate is a
+  retransmission: the same data). Such a part starts that seq anew; the old parts are
+  **dropped**. (The frames' timestamps cannot say it through a relay: over python-can
+  ``remote`` on a loaded machine the four frames of one sample were stamped up to 80 ms
+  apart, 3 % of them more than 5 ms.)
 """
 
 from __future__ import annotations
@@ -82,7 +83,6 @@ _HALF = SEQ_MOD // 2
 _COMPLETE = 0b1111
 _BOOT_SLACK_S = 0.005  # uptime's 1 ms steps and the status frame's queueing: a node
 #                         streams nothing in its first 5 ms after boot
-BURST_S = _BOOT_SLACK_S  # the parts of one sample are never this far apart (see above)
 
 
 @dataclass(frozen=True)
@@ -415,8 +415,6 @@ class Assembler:
         last = st.last_t if st is not None and st.last_t is not None else float(tt[0])
         run_max = np.maximum.accumulate(np.concatenate([[last], tt]))[:-1]
         ok &= ~((tt - run_max) > self.gap_s).reshape(g, 4).any(axis=1)
-        T = tt.reshape(g, 4)
-        ok &= (T.max(axis=1) - T.min(axis=1)) <= BURST_S
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else g
 
@@ -477,25 +475,26 @@ class Assembler:
             c.late += 1
             return
         p = st.pending.get(seq)
-        if p is not None and abs(t - p[1]) > BURST_S:  # another sample with this seq
-            del st.pending[seq]
-            c.dropped += 1
-            p = None
         if p is None:
             if seq in st.done:
                 c.duplicates += 1
                 return
             p = st.pending[seq] = [0, t, [0] * CHANNELS_PER_NODE, [False] * CHANNELS_PER_NODE]
         bit = 1 << part
-        if p[0] & bit:
-            c.duplicates += 1
-            return
-        p[0] |= bit
-        if t < p[1]:
-            p[1] = t
         k = 2 * part
         counts = p[2]
         sat = p[3]
+        if p[0] & bit:
+            if counts[k] == a and counts[k + 1] == b and sat[k] == sa and sat[k + 1] == sb:
+                c.duplicates += 1
+                return
+            c.dropped += 1  # the same part with other data: another sample with this seq
+            p = st.pending[seq] = [0, t, [0] * CHANNELS_PER_NODE, [False] * CHANNELS_PER_NODE]
+            counts = p[2]
+            sat = p[3]
+        p[0] |= bit
+        if t < p[1]:
+            p[1] = t
         counts[k] = a
         counts[k + 1] = b
         sat[k] = sa
