@@ -1,11 +1,13 @@
 """The one place that reaches into the ``mcap`` library's private writer state.
 
-Why: ``mcap.writer.Writer.add_message`` (the public API) costs ~11 µs a message in Python
-on this project's VM; the replay writes one GripWrench message per sample at 30–60k
-samples/s, so the public path alone would take a third to half of the replay's time. Here
+Why: ``mcap.writer.Writer.add_message`` (the public API) costs 11–30 µs a message in
+Python on this project's VM; the replay writes one GripWrench message per sample at
+30–60k samples/s, so the public path alone would take a third to half of the replay's
+time. Here
 a batch of same-size Message records is one numpy structured array written into the
 writer's current chunk, with the chunk's message index and the file's statistics updated
-as ``add_message`` would (measured: ~1 µs a message).
+as ``add_message`` would: 4.2 µs a message against 18.5 µs through ``add_message`` in
+the same run (batches of 4,096 GripWrench records).
 
 Pinned to :data:`SUPPORTED` (the writer's private names and record layout are those of
 these versions). Outside that range, or when the private state is not there,
