@@ -16,6 +16,7 @@ from typing import Any
 
 import can
 from gateway_tests.gwkit import tiny_model
+from gateway_tests.live import wait_for
 from seaskin_gateway.core import schema
 from seaskin_gateway.core.gateway_config import load_gateway_config
 from seaskin_gateway.core.icd import load_icd
@@ -135,13 +136,7 @@ class Rig:
         return schema.loads(ok.payload.to_bytes())
 
     def wait(self, cond: Any, timeout: float, what: str) -> Any:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            v = cond()
-            if v:
-                return v
-            time.sleep(0.01)
-        raise TimeoutError(f"{what} not within {timeout} s")
+        return wait_for(cond, timeout, what)
 
     def marker(self) -> list[can.Message]:
         """Send a valid ``start`` for f0 and wait for its SKIN_CMD: every frame the

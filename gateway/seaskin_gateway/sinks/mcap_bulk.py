@@ -78,21 +78,21 @@ class BulkMessages:
                 idx = cb.message_indices[ch] = MessageIndex(channel_id=ch, records=[])
             idx.records.extend((t_list[i], offsets[i]) for i in sel)
             stats.channel_message_counts[ch] += len(sel)
-        if cb.num_messages == 0:
-            cb.message_start_time = t_min
-        else:
-            cb.message_start_time = min(cb.message_start_time, t_min)
-        cb.message_end_time = max(cb.message_end_time, t_max)
-        cb.num_messages += n
-        if stats.message_count == 0:
-            stats.message_start_time = t_min
-        else:
-            stats.message_start_time = min(stats.message_start_time, t_min)
-        stats.message_end_time = max(stats.message_end_time, t_max)
-        stats.message_count += n
+        _span(cb, "num_messages", t_min, t_max, n)
+        _span(stats, "message_count", t_min, t_max, n)
         cb.record_writer._buffer.write(rec.tobytes())
         self.w._Writer__maybe_finalize_chunk()
         return True
+
+
+def _span(record: Any, count: str, t_min: int, t_max: int, n: int) -> None:
+    """Widen a chunk's or the file's message time span and count as add_message does."""
+    if getattr(record, count) == 0:
+        record.message_start_time = t_min
+    else:
+        record.message_start_time = min(record.message_start_time, t_min)
+    record.message_end_time = max(record.message_end_time, t_max)
+    setattr(record, count, getattr(record, count) + n)
 
 
 def bulk_writer(writer: Any, size: int) -> BulkMessages | None:
