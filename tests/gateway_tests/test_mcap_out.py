@@ -23,8 +23,8 @@ import can
 import jsonschema
 import numpy as np
 from mcap.reader import make_reader
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core import schema
-from seaskin_gateway.core.gateway_config import load_gateway_config
 from seaskin_gateway.core.pipeline import WrenchBatch
 from seaskin_gateway.sinks import mcap_bulk
 from seaskin_gateway.sinks.divelog import DiveLog

@@ -17,8 +17,8 @@ from typing import Any
 import can
 from gateway_tests.gwkit import tiny_model
 from gateway_tests.live import wait_for
+from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core import schema
-from seaskin_gateway.core.gateway_config import load_gateway_config
 from seaskin_gateway.core.icd import load_icd
 from seaskin_gateway.engine import build_engine
 from seaskin_gateway.service import GatewayService
