@@ -12,7 +12,7 @@ from seaskin_gateway.core import schema
 from seaskin_gateway.core.flags import BIT, names
 from seaskin_gateway.core.pipeline import WrenchBatch
 from seaskin_gateway.core.types import Flag
-from seaskin_gateway.sinks.records import wrench_rows, zenoh_payloads
+from seaskin_gateway.sinks.records import ONE_CALL_FROM, dump_rows, wrench_rows, zenoh_payloads
 
 
 def same(got: object, want: object, key: str = "") -> None:
@@ -98,6 +98,33 @@ def test_jsonl_rows_equal_schema_and_never_hold_nan() -> None:
             depth_pa=float(b.depth_pa[i]), flags=sorted(names(int(b.flags[i]))),
             contact=bool(b.contact[i])))
     assert json.loads(rows[0])["depth_pa"] is None and json.loads(rows[2])["raw_v"][5] is None
+
+
+def test_rows_cut_right_whatever_the_names_hold() -> None:
+    """A batch is encoded in one call and cut between rows: names holding the cut's own
+    text (quotes, braces, commas) must not move a cut."""
+    b = batch()
+    odd = '},{"v":1,"t":'
+    rows = zenoh_payloads(b, odd, {0: (odd, odd), 1: ("f1", "")}, {0: [odd] * 7,
+                                                                   1: list("ABCDEFG")}, 2.0)
+    assert len(rows) == len(b)
+    for i, (node, wrench, taxels) in enumerate(rows):
+        got = json.loads(wrench)
+        assert (got["vehicle"], got["seq"], got["node"]) == (odd, int(b.seq[i]), node)
+        assert json.loads(taxels)["seq"] == int(b.seq[i])
+    lines = wrench_rows(b, {0: odd, 1: "f1"})
+    assert [json.loads(x)["finger"] for x in lines] == [odd if n == 0 else "f1"
+                                                        for n in b.node.tolist()]
+    assert zenoh_payloads(b.select(np.arange(0)), "r", {0: ("f0", "")}, None, 1.0) == []
+
+
+def test_one_call_and_a_call_per_row_give_the_same_bytes() -> None:
+    rows = [schema.wrench_payload(vehicle='r"},{"v":', finger="f0", node=0, seq=i, t=i / 3,
+                                  t_pub=1.0, raw=(i, np.nan, 1e300, -0.0),
+                                  filtered=(1, 2, 3, 4), flags=["contact"], contact=True)
+            for i in range(3 * ONE_CALL_FROM)]
+    assert dump_rows(rows, "v") == [schema.dumps(r) for r in rows]
+    assert dump_rows(rows[:3], "v") == [schema.dumps(r) for r in rows[:3]]
 
 
 def test_huge_finite_numbers_stay_numbers() -> None:
