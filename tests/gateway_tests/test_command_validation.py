@@ -115,3 +115,18 @@ def test_every_command_has_a_schema_and_the_json_schema_agrees() -> None:
         assert not jsonschema.Draft202012Validator(js).is_valid(req), req
         with pytest.raises(Refusal):
             V.from_mapping(req)
+
+
+def test_the_rate_range_is_the_dbcs() -> None:
+    """set_rate's range is what the DBC says a skin does ("up to 2 kHz") and what
+    SKIN_CMD's ``arg`` can carry."""
+    from importlib.resources import files
+
+    import cantools
+
+    db = cantools.database.load_file(str(files("seaskin_gateway") / "data" / "seaskin.dbc"))
+    taxel = db.get_message_by_name("TAXEL_0_0")
+    assert "up to 2 kHz" in (taxel.comment or "") and command.MAX_RATE_HZ == 2000
+    arg = db.get_message_by_name("SKIN_CMD_0").get_signal_by_name("arg")
+    assert arg.minimum <= 1 and arg.maximum >= command.MAX_RATE_HZ
+    assert command.COMMAND_ARGS["set_rate"]["rate_hz"].hi == command.MAX_RATE_HZ
