@@ -8,9 +8,9 @@ the real Zenoh and MAVLink sinks on a virtual CAN bus, samples streaming in).
   ``jsonschema``): what the schema refuses gets a typed refusal (a code of
   ``REFUSAL_CODES`` and a reason), never ``internal``; what it accepts is acted on.
 * Zenoh selectors: any parameters; a typed answer, never ``internal``.
-* MAVLink over UDP: COMMAND_LONG with any command id and params (NaN, ±inf, huge): a tare
-  for a configured node or −1 is ACCEPTED or TEMPORARILY_REJECTED, any other tare DENIED,
-  any other command UNSUPPORTED.
+* MAVLink over UDP: raw datagrams of any bytes, then COMMAND_LONG with any command id and
+  params (NaN, ±inf, huge): a tare for a configured node or −1 is ACCEPTED or
+  TEMPORARILY_REJECTED, any other tare DENIED, any other command UNSUPPORTED.
 
 Nothing reaches the skins (no SKIN_CMD frame on the bus but the test's own marker) and the
 gateway keeps publishing. Figures (requests tried per path, refusals by code) are printed.
@@ -86,6 +86,7 @@ def test_hostile_commands_are_refused_and_never_reach_the_skins(
     tried: Counter[str] = Counter()
     codes: Counter[str] = Counter()
     acks: Counter[int] = Counter()
+    resent: Counter[str] = Counter()
     started = time.monotonic()
     with Rig(tmp_path, zenoh_router.endpoint, port, feed_hz=100) as rig:
         conn = gcs(port)
@@ -132,13 +133,17 @@ def test_hostile_commands_are_refused_and_never_reach_the_skins(
                                                                         max_size=6))
         def mavlink(cmd: int, p1: float, rest: list[float]) -> None:
             tried["mavlink"] += 1
-            conn.mav.command_long_send(1, 158, cmd, 0, p1, *rest)
-            deadline = time.monotonic() + 10
             result = None
-            while result is None and time.monotonic() < deadline:
-                m = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
-                if m is not None and m.command == cmd:
-                    result = int(m.result)
+            for attempt in range(3):  # a ground station resends a command not acknowledged
+                conn.mav.command_long_send(1, 158, cmd, attempt, p1, *rest)
+                deadline = time.monotonic() + 2
+                while result is None and time.monotonic() < deadline:
+                    m = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+                    if m is not None and m.command == cmd:
+                        result = int(m.result)
+                if result is not None:
+                    break
+                resent["mavlink"] += 1
             assert result is not None, f"no COMMAND_ACK for {cmd} {p1}"
             acks[result] += 1
             if cmd != 31010:
@@ -148,11 +153,21 @@ def test_hostile_commands_are_refused_and_never_reach_the_skins(
             else:
                 assert result == 2, (p1, result)  # DENIED
 
+        @settings(FUZZ, max_examples=60)
+        @given(st.binary(min_size=1, max_size=280))
+        def mavlink_bytes(data: bytes) -> None:
+            tried["mavlink raw datagram"] += 1
+            # garbage, truncated or foreign packets on the command socket: pymavlink parses
+            # a stream, so a truncated packet can swallow the next datagram (the next
+            # command goes unanswered once and is resent, as ground stations do)
+            conn.write(data)
+
         try:
             zenoh_objects()
             zenoh_bytes()
             zenoh_selectors()
-            mavlink()
+            mavlink_bytes()
+            mavlink()  # each answered as before: the garbage changed nothing
             sent = rig.marker()
             assert sent == [], f"SKIN_CMD frames reached the skins: {sent}"
             after = rig.wrenches
@@ -165,6 +180,7 @@ def test_hostile_commands_are_refused_and_never_reach_the_skins(
               + ", ".join(f"{k} {v}" for k, v in sorted(tried.items()))
               + "), refusals " + ", ".join(f"{k} {v}" for k, v in sorted(codes.items()))
               + ", MAVLink ACKs " + ", ".join(f"{k}: {v}" for k, v in sorted(acks.items()))
+              + f" (resent after no ACK {resent['mavlink']})"
               + f", internal errors {internal}, SKIN_CMDs reaching the skins 0, "
               f"{rig.wrenches - wrenches_before} wrenches published meanwhile, "
               f"{time.monotonic() - started:.1f} s")
