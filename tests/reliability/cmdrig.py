@@ -40,6 +40,7 @@ class Rig:
     divelog: Path | None = None  # a dive log in this folder when given
     skin_cmds: list[can.Message] = field(default_factory=list)
     wrenches: int = 0
+    encodings: set[str] = field(default_factory=set)  # of every wrench and log sample
     logs: list[dict[str, Any]] = field(default_factory=list)
 
     def __enter__(self) -> Rig:
@@ -112,9 +113,11 @@ class Rig:
     def _on_wrench(self, sample: Any) -> None:
         with self._lock:
             self.wrenches += 1
+            self.encodings.add(str(sample.encoding))
 
     def _on_log(self, sample: Any) -> None:
         with self._lock:
+            self.encodings.add(str(sample.encoding))
             self.logs.append(schema.loads(sample.payload.to_bytes()))
 
     def commands_seen(self) -> list[can.Message]:

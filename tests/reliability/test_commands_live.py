@@ -113,6 +113,7 @@ def test_mavlink_non_finite_tare_is_denied_and_the_gateway_carries_on(
             before = rig.wrenches
             rig.wait(lambda: rig.wrenches > before + 20, 10, "wrenches after the commands")
             assert rig.stop.is_set() is False and rig.service.counters()["commands_refused"] == 5
+            assert rig.encodings == {"application/json"}
             assert rig.marker() == []
         finally:
             conn.close()
