@@ -130,3 +130,19 @@ def test_the_rate_range_is_the_dbcs() -> None:
     arg = db.get_message_by_name("SKIN_CMD_0").get_signal_by_name("arg")
     assert arg.minimum <= 1 and arg.maximum >= command.MAX_RATE_HZ
     assert command.COMMAND_ARGS["set_rate"]["rate_hz"].hi == command.MAX_RATE_HZ
+
+
+@pytest.mark.parametrize("text", [
+    "x" * 50, "x" * 51, "x" * 100, "seaskin: tare: f0: in contact (load ratio 3.2 ≥ 1 on the "
+    "contact detector): unload the finger and tare again", "é" * 60, "a" + "≥" * 40])
+def test_statustext_chunks(text: str) -> None:
+    from seaskin_gateway.sinks.mavlink_sink import statustext_chunks
+
+    chunks = statustext_chunks(text)
+    if len(text.encode()) <= 50:
+        assert chunks == [text.encode()]
+        return
+    assert all(len(c) == 50 for c in chunks[:-1]) and len(chunks[-1]) < 50
+    parts = [c.decode() for c in chunks]  # each valid UTF-8 on its own
+    joined = "".join(parts)
+    assert joined.replace(" ", "") == text.replace(" ", "") and len(joined) >= len(text)

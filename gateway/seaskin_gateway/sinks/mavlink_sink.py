@@ -208,18 +208,19 @@ class MavlinkSink(Sink):
 
 
 def statustext_chunks(text: str) -> list[bytes]:
-    """``text`` as UTF-8 STATUSTEXT chunks of at most 50 bytes, cut between characters;
-    one chunk when it fits, else the last one shorter than 50 (empty if need be)."""
+    """``text`` as UTF-8 STATUSTEXT chunks: one when it fits in 50 bytes; else chunks of
+    exactly 50 bytes but the last, which is shorter (empty if need be), as a receiver
+    finds the end. A character that would straddle two chunks moves to the next one,
+    its place padded with spaces, so that every chunk is valid UTF-8 on its own."""
     data = text.encode()
     if len(data) <= STATUSTEXT_BYTES:
         return [data]
     out = []
-    while data:
-        cut = min(STATUSTEXT_BYTES, len(data))
+    while len(data) >= STATUSTEXT_BYTES:
+        cut = STATUSTEXT_BYTES
         while cut < len(data) and (data[cut] & 0xC0) == 0x80:  # inside a UTF-8 character
             cut -= 1
-        out.append(data[:cut])
+        out.append(data[:cut].ljust(STATUSTEXT_BYTES))
         data = data[cut:]
-    if len(out[-1]) == STATUSTEXT_BYTES:
-        out.append(b"")
+    out.append(data)
     return out
