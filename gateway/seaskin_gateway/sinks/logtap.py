@@ -42,6 +42,8 @@ class LogTap(logging.Handler):
             self.logger = None
 
     def emit(self, record: logging.LogRecord) -> None:
+        if record.levelno < self.level:  # a logger checks it; a direct handle() does not
+            return
         text = record.getMessage()
         if record.exc_info and record.exc_info[1] is not None:
             text += f": {type(record.exc_info[1]).__name__}: {record.exc_info[1]}"
