@@ -3,8 +3,9 @@
 Zenoh (a ``command_request`` JSON payload or the selector's parameters) and MAVLink
 (COMMAND_LONG tare) both turn what arrived into a :class:`CommandRequest` here, or get a
 :class:`Refusal` with a typed ``code`` and one line saying what was wrong. Only a
-``CommandRequest`` reaches :meth:`seaskin_gateway.service.GatewayService.execute`, so
-nothing reaches a skin unless it validated. Pure: no I/O.
+``CommandRequest`` is acted on by
+:meth:`seaskin_gateway.service.GatewayService.handle_command` (a ``Refusal`` is answered
+and counted), so nothing reaches a skin unless it validated. Pure: no I/O.
 
 Per command, the arguments (``COMMAND_ARGS``): ``tare``, ``start``, ``stop`` and
 ``status`` take none; ``set_rate`` takes ``rate_hz``, an integer 1..:data:`MAX_RATE_HZ`
@@ -21,7 +22,7 @@ import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import orjson
 
@@ -31,7 +32,7 @@ MAX_RATE_HZ = 2000
 MAX_REQUEST_BYTES = 4096  # a request is a few dozen bytes; more is refused unread
 RefusalCode = Literal["bad_json", "too_large", "bad_version", "bad_type", "unknown_field",
                       "unknown_command", "unknown_finger", "missing", "out_of_range"]
-REFUSAL_CODES: tuple[str, ...] = RefusalCode.__args__  # type: ignore[attr-defined]
+REFUSAL_CODES: tuple[str, ...] = get_args(RefusalCode)
 
 
 @dataclass(frozen=True)
