@@ -36,9 +36,20 @@ def _payloads() -> dict[str, dict]:
     }
 
 
-@pytest.mark.parametrize("topic", sorted(schema.PAYLOAD_SCHEMAS))
+SCHEMAS = {**schema.PAYLOAD_SCHEMAS, **schema.OTHER_SCHEMAS}
+
+
+def test_published_and_other_payloads_are_apart() -> None:
+    assert not set(schema.PAYLOAD_SCHEMAS) & set(schema.OTHER_SCHEMAS)
+    for topic in schema.PAYLOAD_SCHEMAS:  # each a topic parse_key knows
+        key = (schema.key_finger("r", "f", topic) if topic in ("wrench", "taxels", "status")
+               else f"{schema.ROOT}/r/{'gateway/' if topic in ('health', 'log') else ''}{topic}")
+        assert schema.parse_key(key) is not None and schema.parse_key(key)[2] == topic  # type: ignore[index]
+
+
+@pytest.mark.parametrize("topic", sorted(SCHEMAS))
 def test_builders_match_their_schema(topic: str) -> None:
-    s = schema.PAYLOAD_SCHEMAS[topic]
+    s = SCHEMAS[topic]
     jsonschema.Draft202012Validator.check_schema(s)
     # through JSON text, as a subscriber sees it
     jsonschema.validate(json.loads(schema.dumps(_payloads()[topic])), s)
@@ -56,4 +67,4 @@ def test_schema_refuses_wrong_types(topic: str, field: str, bad: object) -> None
     p = json.loads(schema.dumps(_payloads()[topic]))
     p[field] = bad
     with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(p, schema.PAYLOAD_SCHEMAS[topic])
+        jsonschema.validate(p, SCHEMAS[topic])

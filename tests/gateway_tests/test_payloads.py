@@ -90,7 +90,7 @@ def test_jsonl_rows_equal_schema_and_never_hold_nan() -> None:
     for i, line in enumerate(rows):
         assert b"NaN" not in line and b"Infinity" not in line
         got = json.loads(line)
-        jsonschema.validate(got, schema.PAYLOAD_SCHEMAS["wrench_row"])
+        jsonschema.validate(got, schema.OTHER_SCHEMAS["wrench_row"])
         same(got, schema.wrench_row(
             t=float(b.t[i]), node=int(b.node[i]), finger=("f0", "f1")[int(b.node[i])],
             seq=int(b.seq[i]), raw_v=b.raw_v[i], taxel_v=b.taxel_v[i],

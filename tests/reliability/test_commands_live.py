@@ -65,7 +65,7 @@ def test_selector_commands_with_zenoh_parameters(tmp_path: Path, zenoh_router) -
     with Rig(tmp_path, zenoh_router.endpoint, free_udp_port()) as rig:
         status = rig.ask("?command=status")
         assert status["ok"] and [s["finger"] for s in status["status"]] == ["f0", "f1"]
-        jsonschema.validate(status, schema.PAYLOAD_SCHEMAS["command"])
+        jsonschema.validate(status, schema.OTHER_SCHEMAS["command"])
         tared = rig.ask("?command=tare;finger=f1")  # valid; no baseline yet: refused
         assert tared["result"] == "refused" and list(tared["fingers"]) == ["f1"]
         rate = rig.ask("?command=set_rate;finger=f0;rate_hz=250")

@@ -252,6 +252,15 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                     "model": {"type": "object"},
                     "alarms": {"type": "array", "items": {"type": "string"}}},
                    required=("v", "vehicle", "uptime_s", "counters"), title="seaskin.Health"),
+    "log": _obj({"v": _VERSION, "timestamp": _obj({"sec": _UINT, "nsec": _UINT}),
+                 "level": {"type": "integer", "minimum": 0, "maximum": 5},
+                 "message": {"type": "string"}, "name": {"type": "string"}},
+                title="seaskin.Log"),
+}
+"""Per published topic (the last part of a seaskin key, as :func:`parse_key` returns it):
+what a subscriber receives."""
+
+OTHER_SCHEMAS: dict[str, dict[str, Any]] = {
     "command": _obj({"v": _VERSION, "ok": {"type": "boolean"},
                      "result": {"enum": ["applied", "refused", "error"]},
                      "reason": {"type": "string"}, "code": {"type": "string"}},
@@ -261,10 +270,6 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                         "baseline_v": _VOLTS, "wrench": _AXES, "wrench_filtered": _AXES,
                         "depth_pa": _NUM_OR_NULL, "flags": _FLAGS,
                         "contact": {"type": "boolean"}}, title="seaskin.WrenchRow"),
-    "log": _obj({"v": _VERSION, "timestamp": _obj({"sec": _UINT, "nsec": _UINT}),
-                 "level": {"type": "integer", "minimum": 0, "maximum": 5},
-                 "message": {"type": "string"}, "name": {"type": "string"}},
-                title="seaskin.Log"),
 }
-"""Per topic (the last part of a seaskin key, as :func:`parse_key` returns it; ``command``
-is the queryable's reply), and ``wrench_row``: a line of the replay's ``.jsonl``."""
+"""The payloads that are not published on a topic: ``command``, the command queryable's
+reply (``command_reply``), and ``wrench_row``, a line of the replay's ``.jsonl``."""
