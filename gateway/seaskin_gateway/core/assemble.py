@@ -36,6 +36,13 @@ Rules:
 * A node's SKIN_STATUS gives its boot time (bus time − ``uptime_ms``, plus 5 ms): its
   pending samples started before that are from before a reboot, and are **dropped**;
   so a node rebooting faster than ``gap_s`` never gets old and new parts mixed.
+* Before any SKIN_STATUS says so, the frames do: a node sends a sample's parts in order
+  (0, 1, 2, 3), so a rebooted node whose new seq hits a pending one of its old life
+  first repeats a part that sample has, with other data (a bus duplicate is a
+  retransmission: the same data). Such a part starts that seq anew; the old parts are
+  **dropped**. (The frames' timestamps cannot say it through a relay: over python-can
+  ``remote`` on a loaded machine the four frames of one sample were stamped up to 80 ms
+  apart, 3 % of them more than 5 ms.)
 """
 
 from __future__ import annotations
@@ -474,15 +481,20 @@ class Assembler:
                 return
             p = st.pending[seq] = [0, t, [0] * CHANNELS_PER_NODE, [False] * CHANNELS_PER_NODE]
         bit = 1 << part
-        if p[0] & bit:
-            c.duplicates += 1
-            return
-        p[0] |= bit
-        if t < p[1]:
-            p[1] = t
         k = 2 * part
         counts = p[2]
         sat = p[3]
+        if p[0] & bit:
+            if counts[k] == a and counts[k + 1] == b and sat[k] == sa and sat[k + 1] == sb:
+                c.duplicates += 1
+                return
+            c.dropped += 1  # the same part with other data: another sample with this seq
+            p = st.pending[seq] = [0, t, [0] * CHANNELS_PER_NODE, [False] * CHANNELS_PER_NODE]
+            counts = p[2]
+            sat = p[3]
+        p[0] |= bit
+        if t < p[1]:
+            p[1] = t
         counts[k] = a
         counts[k + 1] = b
         sat[k] = sa
