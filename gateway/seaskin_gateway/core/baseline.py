@@ -96,7 +96,7 @@ class Baseline:
         self.tares = 0
         self._buf: list[FloatArray] = []  # auto-tare window
         self._buf_t: list[FloatArray] = []
-        # rows of the current block: t, V − drift, V − creep, free, transient, contact
+        # rows of the current block: t, V − drift, V − creep, held, transient, contact
         self._pend: list[tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray,
                                BoolArray]] = []
         self._pend_n = 0  # rows of the current block so far
@@ -129,6 +129,8 @@ class Baseline:
         n = t.shape[0]
         tr = transient if transient is not None else np.zeros(n, bool)
         v = np.ascontiguousarray(v, dtype=np.float64)  # row order: sums run the same way
+        if self.level is not None and n <= self.cfg.chunk - self._pend_n and n:
+            return self._settled(t, v, tr)  # within one block (a live turn, mostly)
         outs: list[BaselineOut] = []
         i = 0
         while i < n:
@@ -190,21 +192,22 @@ class Baseline:
     def _settled(self, t: FloatArray, v: FloatArray, tr: BoolArray) -> BaselineOut:
         """Rows within one block: V₀ and the creep lags as of the last block."""
         assert self.level is not None
-        drift = self.level + (t - self.t_level)[:, None] * self.slope
+        drift = (t - self.t_level)[:, None] * self.slope
+        drift += self.level
         d = v - drift
         creep = self._creep(t)
         # the recovery explains load away, never adds any: clipped into [0, d] per taxel
         e = d if creep is None else d - np.minimum(np.maximum(creep, np.minimum(d, 0.0)),
                                                    np.maximum(d, 0.0))
         ratio = load_ratio(e, self.theta)
-        contact, held = self.detector.run(t.tolist(), ratio.tolist())
-        taxel_v = np.where(contact[:, None], d, e) if contact.any() else e
-        free = ~held
+        tl, rl = t.tolist(), ratio.tolist()
+        contact, held, any_on = self.detector.run(tl, rl)
+        taxel_v = np.where(contact[:, None], d, e) if any_on else e
         w = drift + e  # V − creep recovery: the unloaded skin, were it unloaded
-        self._pend.append((t, d, w, free, tr, contact))
-        self._pend_n += t.shape[0]
-        self.ratio = float(ratio[-1])
-        self.last_t = float(t[-1])
+        self._pend.append((t, d, w, held, tr, contact))
+        self._pend_n += len(tl)
+        self.ratio = rl[-1]
+        self.last_t = tl[-1]
         if self._pend_n == self.cfg.chunk:
             self._block()
         return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio)
@@ -213,7 +216,8 @@ class Baseline:
         """A block is complete: the creep lags follow its load, and V₀ its free rows."""
         assert self.level is not None
         cols = [np.concatenate([p[j] for p in self._pend]) for j in range(6)]
-        t, d, w, free, tr, contact = cols
+        t, d, w, held, tr, contact = cols
+        free = ~held
         self._pend, self._pend_n = [], 0
         self._remember(t[free], w[free])
         # creep: d = c·u + Σ aⱼ·lagⱼ(u), solved for this block's u at its last time; a
@@ -268,7 +272,7 @@ class Baseline:
             return TareResult(False, "no baseline yet: the auto-tare is still collecting "
                                      f"{self.cfg.tare_s:g} s of unloaded samples")
         newest = self.last_t if self.last_t is not None else -math.inf
-        parts = [*self._recent, *((p[0][p[3]], p[2][p[3]]) for p in self._pend)]
+        parts = [*self._recent, *((p[0][~p[3]], p[2][~p[3]]) for p in self._pend)]
         t = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0)
         keep = t >= newest - self.cfg.tare_s
         if not keep.any():

@@ -40,9 +40,7 @@ def thresholds(sigma: FloatArray, on_v: float, k_sigma: float) -> FloatArray:
 
 def load_ratio(taxel_v: FloatArray, theta: FloatArray) -> FloatArray:
     """r per sample: the largest |Ṽᵢ|/θᵢ over the taxels ([N, n] → [N])."""
-    if taxel_v.shape[0] == 0:
-        return np.zeros(0)
-    return np.asarray(np.maximum.reduce(np.abs(taxel_v) / theta, axis=-1), dtype=np.float64)
+    return np.asarray(np.maximum.reduce(np.abs(taxel_v) / theta, axis=-1))
 
 
 class ContactDetector:
@@ -59,8 +57,9 @@ class ContactDetector:
         self.rearm = 0.0  # the load ratio the last contact was released at
         self.t_release = -math.inf
 
-    def run(self, t: list[float], ratio: list[float]) -> tuple[BoolArray, BoolArray]:
-        """(contact, held) per sample; held: in contact or within ``hold_s`` after it."""
+    def run(self, t: list[float], ratio: list[float]) -> tuple[BoolArray, BoolArray, bool]:
+        """(contact, held) per sample, and whether any is in contact; held: in contact or
+        within ``hold_s`` after it."""
         on, peak, rearm, t_rel = self.on, self.peak, self.rearm, self.t_release
         off_ratio, rel, tau, hold = self.off_ratio, self.release_ratio, self.rearm_tau_s, \
             self.hold_s
@@ -76,4 +75,4 @@ class ContactDetector:
             contact.append(on)
             held.append(on or ti - t_rel < hold)
         self.on, self.peak, self.rearm, self.t_release = on, peak, rearm, t_rel
-        return np.array(contact, dtype=bool), np.array(held, dtype=bool)
+        return np.array(contact, dtype=bool), np.array(held, dtype=bool), True in contact

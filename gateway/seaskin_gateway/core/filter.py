@@ -58,15 +58,18 @@ class MovingAverage:
         if m == 0:
             return x.copy()
         full = np.concatenate((self._rows, x))
-        total = full[0:m].copy()
+        if self.n == 1:
+            return full
+        total = np.add(full[0:m], full[1:m + 1])
         add = np.add
-        for j in range(1, self.n):
+        for j in range(2, self.n):
             add(total, full[j:j + m], out=total)
         seen = self._seen
         self._seen = min(seen + m, self.n - 1)
         self._rows = full[m:]
         if seen + 1 >= self.n:
-            return np.asarray(total / self.n)
+            total /= self.n
+            return total
         return np.asarray(total / np.minimum(np.arange(seen + 1, seen + 1 + m), self.n)[:, None])
 
     def reset(self) -> None:

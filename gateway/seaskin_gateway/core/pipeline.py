@@ -158,6 +158,8 @@ class Pipeline:
             for f in self.fingers:
                 f.model = shared
         self.unconfigured = 0
+        self._model_list: list[tuple[FingerModel, int | None]] | None = None
+        self._model_of = np.zeros(0, np.int64)
 
     # -- inputs besides samples --------------------------------------------------------
     def push_depth(self, readings: Iterable[DepthReading]) -> None:
@@ -176,6 +178,7 @@ class Pipeline:
         if f is None:
             raise ValueError(f"no finger {finger!r}")
         f.model = model
+        self._model_list = None
 
     def finger(self, name: str) -> FingerState | None:
         for f in self.fingers:
@@ -187,11 +190,12 @@ class Pipeline:
     def process(self, samples: SampleArrays) -> WrenchBatch:
         """Every configured sample of ``samples``, in input order.
 
-        Rows are grouped by finger (one stable sort when they are not already), the
-        stateless stages (volts, taxel order, image, estimate, flags) run once over the
-        whole call, and the stateful ones (baseline, contact, filter, stale) per finger,
-        on contiguous slices. Every stage's output for a sample depends on the samples
-        before it only, never on how they were cut into calls.
+        The stateless stages (volts, taxel order, image, estimate, flags) run once over
+        the whole call in input order; the stateful ones (baseline, contact, filter,
+        stale) per finger, on contiguous slices of the rows grouped by finger (one stable
+        sort of their inputs when a finger's rows are not contiguous already). Every
+        stage's output for a sample depends on the samples before it only, never on how
+        they were cut into calls.
         """
         fi = self._finger_of[np.minimum(np.maximum(samples.node, 0), MAX_NODES)]
         if (fi < 0).any():
@@ -203,78 +207,89 @@ class Pipeline:
         if n == 0:
             return _empty(0, self.fingers[0].fmap.n_taxels if self.fingers else 0)
         segs, order = _segments(fi)
-        if order is not None:
-            samples = samples.select(order)
+        inv = None if order is None else _inverse(order)
         t = samples.t
         raw_v: FloatArray = np.multiply(samples.counts, self._vpc, dtype=np.float64)
         d = self.depth.at(t)
+        # the stateful stages' inputs, grouped by finger (``_s``: in ``order``)
+        t_s = t if order is None else t[order]
+        tr_s = d.transient if order is None else d.transient[order]
         if self._channels is not None:
-            tax_in = raw_v.take(self._channels, axis=1)  # C order: the baseline's sums
+            tax_s = (raw_v if order is None else raw_v[order]).take(self._channels, axis=1)
             sat = samples.saturated[:, self._channels]
         else:
-            tax_in = np.concatenate([self.fingers[k].fmap.taxel_volts(raw_v[lo:hi])
-                                     for k, lo, hi in segs])
-            sat = np.concatenate([samples.saturated[lo:hi, self.fingers[k].channels]
-                                  for k, lo, hi in segs])
-        outs = [self.fingers[k].baseline.update(t[lo:hi], tax_in[lo:hi], d.pressure_pa[lo:hi],
-                                                d.transient[lo:hi]) for k, lo, hi in segs]
+            raw_s = raw_v if order is None else raw_v[order]
+            tax_s = np.concatenate([self.fingers[k].fmap.taxel_volts(raw_s[lo:hi])
+                                    for k, lo, hi in segs])
+            sat_s = np.concatenate([(samples.saturated if order is None else
+                                     samples.saturated[order])[lo:hi, self.fingers[k].channels]
+                                    for k, lo, hi in segs])
+            sat = sat_s if inv is None else sat_s[inv]
+        outs = [self.fingers[k].baseline.update(t_s[lo:hi], tax_s[lo:hi], None, tr_s[lo:hi])
+                for k, lo, hi in segs]
         b = outs[0] if len(outs) == 1 else BaselineOut(
             *(np.concatenate([getattr(o, name) for o in outs]) for name in _BASELINE_FIELDS))
+        if inv is not None:  # back to input order
+            b = BaselineOut(b.taxel_v[inv], b.baseline_v[inv], b.contact[inv], b.unsettled[inv],
+                            b.ratio[inv])
         if self._fmap is not None:
             images = self._fmap.image(b.taxel_v)
         else:
-            images = np.concatenate([self.fingers[k].fmap.image(b.taxel_v[lo:hi])
-                                     for k, lo, hi in segs])
-        w, ood_rows, no_model = self._estimate(images, b.taxel_v,
-                                               [(self.fingers[k].model, lo, hi)
-                                                for k, lo, hi in segs])
+            images = np.empty((n, *self.fingers[0].fmap.image_shape), np.float32)
+            for k, lo, hi in segs:
+                rows = slice(lo, hi) if order is None else order[lo:hi]
+                images[rows] = self.fingers[k].fmap.image(b.taxel_v[rows])
+        w, ood_rows, no_model = self._estimate(images, b.taxel_v, fi)
+        w_s = w if order is None else w[order]
         prev = np.empty(n)
-        prev[1:] = t[:-1]
+        prev[1:] = t_s[:-1]
         wf_parts = []
         bad = d.fault
         for k, lo, hi in segs:
             f = self.fingers[k]
-            prev[lo] = f.last_t if f.last_t is not None else t[lo]
-            wf_parts.append(f.filter.apply(w[lo:hi]))
+            prev[lo] = f.last_t if f.last_t is not None else t_s[lo]
+            wf_parts.append(f.filter.apply(w_s[lo:hi]))
             if f.has_fault_history:
-                bad = bad | np.concatenate([np.zeros(lo, bool), f.sensor_fault_at(t[lo:hi]),
-                                            np.zeros(n - hi, bool)])
+                fault = np.zeros(n, bool)
+                fault[lo:hi] = f.sensor_fault_at(t_s[lo:hi])
+                bad = bad | (fault if inv is None else fault[inv])
         wf = wf_parts[0] if len(wf_parts) == 1 else np.concatenate(wf_parts)
-        mask = self._flags(t - prev > self.cfg.flags.stale_s, w, b, sat, d.pressure_pa, bad,
-                           ood_rows, no_model)
+        stale = t_s - prev > self.cfg.flags.stale_s
+        if inv is not None:
+            wf, stale = wf[inv], stale[inv]
+        mask = self._flags(stale, w, b, sat, d.pressure_pa, bad, ood_rows, no_model)
         for k, lo, hi in segs:
             f = self.fingers[k]
-            f.last_t = float(t[hi - 1])
+            last = hi - 1 if order is None else int(order[hi - 1])
+            f.last_t = float(t[last])
             f.samples += hi - lo
-            f.last_flags = int(mask[hi - 1])
-            f.last_wrench = tuple(w[hi - 1].tolist())
-        out = WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
-                          d.pressure_pa, mask, b.contact, sat)
-        return out if order is None else out.select(np.argsort(order, kind="stable"))
+            f.last_flags = int(mask[last])
+            f.last_wrench = tuple(w[last].tolist())
+        return WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
+                           d.pressure_pa, mask, b.contact, sat)
 
     def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
-                  segs: list[tuple[FingerModel | None, int, int]],
+                  fi: npt.NDArray[np.int64],
                   ) -> tuple[FloatArray, npt.NDArray[np.bool_] | None, npt.NDArray[np.bool_]]:
         """Wrenches [N, 4], OOD per row (None: no check ran) and no-model per row, one
-        estimator call per distinct model over all its fingers' rows."""
+        estimator call per distinct model over all its fingers' rows (``fi``: each row's
+        finger)."""
         n = images.shape[0]
-        groups: dict[int, tuple[FingerModel, list[tuple[int, int]]]] = {}
-        no_model = np.zeros(n, bool)
-        for m, lo, hi in segs:
-            if m is None:
-                no_model[lo:hi] = True
-            else:
-                groups.setdefault(id(m), (m, []))[1].append((lo, hi))
-        if len(groups) == 1 and not no_model.any():
-            m = next(iter(groups.values()))[0]
+        models = self._models()
+        if len(models) == 1 and models[0][1] is None:  # one model for every finger
+            m = models[0][0]
             w = np.asarray(m.estimate(images), dtype=np.float64)
             check = m.ood if self.cfg.flags.ood else None
             ood = None if check is None else check.distance(taxel_v) > check.threshold
-            return w, ood, no_model
+            return w, ood, np.zeros(n, bool)
+        group = self._model_of[fi]  # row → index into models, -1: no model
+        no_model = group < 0
         w = np.full((n, 4), math.nan)
         ood_rows: npt.NDArray[np.bool_] | None = None
-        for m, spans in groups.values():
-            rows = np.concatenate([np.arange(lo, hi) for lo, hi in spans])
+        for j, (m, _) in enumerate(models):
+            rows = np.flatnonzero(group == j)
+            if rows.shape[0] == 0:
+                continue
             w[rows] = np.asarray(m.estimate(images[rows]), dtype=np.float64)
             check = m.ood if self.cfg.flags.ood else None
             if check is not None:
@@ -282,6 +297,23 @@ class Pipeline:
                     ood_rows = np.zeros(n, bool)
                 ood_rows[rows] = check.distance(taxel_v[rows]) > check.threshold
         return w, ood_rows, no_model
+
+    def _models(self) -> list[tuple[FingerModel, int | None]]:
+        """The distinct models (by identity), each with None when every finger has it;
+        sets ``_model_of`` (finger → index, -1: no model). Cached until ``set_model``."""
+        if self._model_list is None:
+            distinct: dict[int, int] = {}
+            found: list[FingerModel] = []
+            of = np.full(len(self.fingers), -1, np.int64)
+            for k, f in enumerate(self.fingers):
+                if f.model is not None:
+                    of[k] = distinct.setdefault(id(f.model), len(found))
+                    if of[k] == len(found):
+                        found.append(f.model)
+            every = len(found) == 1 and bool((of == 0).all())
+            self._model_of = of
+            self._model_list = [(m, None if every else j) for j, m in enumerate(found)]
+        return self._model_list
 
     def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
                sat: npt.NDArray[np.bool_], depth_pa: FloatArray,
@@ -335,6 +367,12 @@ _B_NO_MODEL = np.int64(BIT[Flag.NO_MODEL])
 _CONDITION_BITS = np.array([_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT,
                             _B_CONTACT, _B_NO_MODEL], np.int64)
 _CONDITION_BITS_OOD = np.append(_CONDITION_BITS, _B_OOD)
+
+
+def _inverse(order: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+    inv = np.empty_like(order)
+    inv[order] = np.arange(order.shape[0])
+    return inv
 
 
 def _segments(fi: npt.NDArray[np.int64],
