@@ -35,6 +35,11 @@ Every quantity is a function of the sample sequence only: blocks are counted per
 from the auto-tare on (the grid carries across calls), V₀, the creep sum and the contact
 state are evaluated per sample, and a block's update uses its own rows. How the stream
 is cut into calls does not change any output bit.
+
+All fingers of a pipeline are one :class:`Baselines` (state stacked [finger, taxel]): a
+call takes every finger's rows in their input order and computes them together, cut
+only where some finger's auto-tare decides or its block completes. :class:`Baseline` is
+one finger of it (alone, for the host tools and tests: ``Baseline(n).update(t, v)``).
 """
 
 from __future__ import annotations
@@ -51,6 +56,7 @@ from .gateway_config import BaselineConfig
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.intp]
 _LAG_ZERO_V = 1e-7  # creep lags below this (a tenth of an ADC count) are zero
 
 
@@ -70,176 +76,243 @@ class TareResult:
     baseline_v: tuple[float, ...] = ()
 
 
-def _empty(n: int, n_tax: int) -> BaselineOut:
-    e = np.zeros((n, n_tax))
-    return BaselineOut(e, e, np.zeros(n, bool), np.ones(n, bool), np.zeros(n))
+class Baselines:
+    """The baselines of ``fingers`` fingers with ``n_taxels`` taxels each."""
 
-
-class Baseline:
-    def __init__(self, n_taxels: int, cfg: BaselineConfig | None = None) -> None:
+    def __init__(self, n_taxels: int, cfg: BaselineConfig | None = None,
+                 fingers: int = 1) -> None:
         self.cfg = c = cfg if cfg is not None else BaselineConfig()
-        self.n = n_taxels
-        self.level: FloatArray | None = None
-        self.slope = np.zeros(n_taxels)
-        self.t_level = 0.0
-        self.sigma = np.zeros(n_taxels)
+        self.n, self.fingers = n_taxels, fingers
+        self.settled = [False] * fingers
+        self.level = np.zeros((fingers, n_taxels))
+        self.slope = np.zeros((fingers, n_taxels))
+        self.t_level = np.zeros(fingers)
+        self.sigma = np.zeros((fingers, n_taxels))
         self.theta = thresholds(self.sigma, c.contact_on_v, c.contact_sigma)
         self.detector = ContactDetector(c.contact_off_ratio, c.contact_release_ratio,
-                                        c.creep_slow_tau_s, c.release_s)
+                                        c.creep_slow_tau_s, c.release_s, fingers)
         self._fracs = np.array([c.creep_fast, c.creep_slow])
         self._taus = np.array([c.creep_fast_tau_s, c.creep_slow_tau_s])
-        self._lag = np.zeros((2, n_taxels))  # creep lag states (V) at _t_lag
-        self._lag_zero = True
-        self._t_lag = 0.0
-        self.ratio = 0.0
-        self.last_t: float | None = None
-        self.tares = 0
-        self._buf: list[FloatArray] = []  # auto-tare window
-        self._buf_t: list[FloatArray] = []
-        # rows of the current block: t, V − drift, V − creep, held, transient, contact
-        self._pend: list[tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray,
-                               BoolArray]] = []
-        self._pend_n = 0  # rows of the current block so far
-        self._recent: deque[tuple[FloatArray, FloatArray]] = deque()  # free (t, V − creep)
+        self._lag = np.zeros((fingers, 2, n_taxels))  # creep lag states (V) at _t_lag
+        self._lag_zero = [True] * fingers
+        self._t_lag = [0.0] * fingers
+        self.ratio = [0.0] * fingers
+        self.last_t: list[float | None] = [None] * fingers
+        self.tares = [0] * fingers
+        self._buf: list[list[FloatArray]] = [[] for _ in range(fingers)]  # auto-tare window
+        self._buf_t: list[list[FloatArray]] = [[] for _ in range(fingers)]
+        # rows of each finger's current block: t, V − drift, V − creep, held, transient,
+        # contact (the first _pend_n[k] of finger k)
+        m = c.chunk
+        self._pt = np.zeros((fingers, m))
+        self._pd = np.zeros((fingers, m, n_taxels))
+        self._pw = np.zeros((fingers, m, n_taxels))
+        self._pheld = np.zeros((fingers, m), bool)
+        self._ptr = np.zeros((fingers, m), bool)
+        self._pcontact = np.zeros((fingers, m), bool)
+        self._pend_n = [0] * fingers
+        self._recent: list[deque[tuple[FloatArray, FloatArray]]] = [
+            deque() for _ in range(fingers)]  # free (t, V − creep) per finger
 
-    # -- state ------------------------------------------------------------------------
-    @property
-    def state(self) -> str:
-        if self.level is not None:
-            return "settled"
-        return "settling" if self._buf else "none"
-
-    @property
-    def v0(self) -> FloatArray | None:
-        """The drift baseline at the last sample's time (None before the auto-tare)."""
-        if self.level is None:
-            return None
-        t = self.last_t if self.last_t is not None else self.t_level
-        return self.level + self.slope * (t - self.t_level)
-
-    @property
-    def contact(self) -> bool:
-        return self.detector.on
+    def finger(self, k: int) -> Baseline:
+        return Baseline(self.n, self.cfg, stack=self, k=k)
 
     # -- work -------------------------------------------------------------------------
-    def update(self, t: FloatArray, v: FloatArray, pressure_pa: FloatArray | None = None,
+    def update(self, t: FloatArray, v: FloatArray, fi: IntArray | None = None,
                transient: BoolArray | None = None) -> BaselineOut:
-        """One finger's taxel volts ``v`` [N, n] at times ``t`` [N], in time order.
-        ``transient``: within a pressure transient (``pressure_pa`` is not needed)."""
+        """Taxel volts ``v`` [N, n] at times ``t`` [N] of fingers ``fi`` [N] (None: all
+        finger 0), each finger's rows in time order. ``transient``: within a pressure
+        transient."""
         n = t.shape[0]
+        fi = np.zeros(n, np.intp) if fi is None else fi
         tr = transient if transient is not None else np.zeros(n, bool)
         v = np.ascontiguousarray(v, dtype=np.float64)  # row order: sums run the same way
-        if self.level is not None and n <= self.cfg.chunk - self._pend_n and n:
-            return self._settled(t, v, tr)  # within one block (a live turn, mostly)
-        outs: list[BaselineOut] = []
+        fl, tl = fi.tolist(), t.tolist()
+        parts: list[tuple[slice | IntArray, BaselineOut]] = []
+        single = n > 0 and fl.count(fl[0]) == n
         i = 0
         while i < n:
-            if self.level is None:
-                k = self._settling(t[i:], v[i:], outs)
-            else:
-                k = min(n - i, self.cfg.chunk - self._pend_n)
-                outs.append(self._settled(t[i:i + k], v[i:i + k], tr[i:i + k]))
-            i += k
-        if not outs:
-            return _empty(0, self.n)
-        if len(outs) == 1:
-            return outs[0]
-        return BaselineOut(*(np.concatenate([getattr(o, f) for o in outs])
-                             for f in BaselineOut.__dataclass_fields__))
+            j, pos, event = self._plan(fl, tl, i, single)
+            if j > i:
+                self._pass(t, v, fi, tr, fl, tl, i, j, pos, parts)
+            if event is not None:
+                kind, k = event
+                if kind == "block":
+                    self._block(k)
+                else:
+                    self._decide(k)
+            i = j
+        if len(parts) == 1 and isinstance(parts[0][0], slice) and parts[0][0] == slice(0, n):
+            return parts[0][1]
+        out = BaselineOut(np.empty((n, self.n)), np.empty((n, self.n)), np.empty(n, bool),
+                          np.empty(n, bool), np.empty(n))
+        for rows, o in parts:
+            for name in _FIELDS:
+                getattr(out, name)[rows] = getattr(o, name)
+        return out
 
-    def _settling(self, t: FloatArray, v: FloatArray, outs: list[BaselineOut]) -> int:
-        """Collect the auto-tare window; returns the rows taken (settling at the first
-        row past the window, which is left to the settled path)."""
-        t_first = float(self._buf_t[0][0]) if self._buf_t else float(t[0])
-        k = int(np.searchsorted(t, t_first + self.cfg.tare_s, side="left"))
-        if k:
-            self._buf.append(v[:k])
-            self._buf_t.append(t[:k])
-            prov = self._buf[0][0]
-            outs.append(BaselineOut(v[:k] - prov, np.broadcast_to(prov, (k, self.n)).copy(),
-                                    np.zeros(k, bool), np.ones(k, bool), np.zeros(k)))
-            self.last_t = float(t[k - 1])
-        if k == t.shape[0]:
-            return k
-        window = np.concatenate(self._buf)
-        wt = np.concatenate(self._buf_t)
+    def _plan(self, fl: list[int], tl: list[float], i: int, single: bool,
+              ) -> tuple[int, list[int], tuple[str, int] | None]:
+        """The pass from row ``i``: its end, the block position of each of its settled
+        fingers' rows, and the event that ends it (a block completes: its last row is
+        in the pass; an auto-tare decides: its row starts the next pass). ``single``:
+        every row is one finger's."""
+        settled, cnt, chunk = self.settled, list(self._pend_n), self.cfg.chunk
+        k = fl[i]
+        if settled[k] and single:  # one settled finger: up to its block's end
+            j = min(len(fl), i + chunk - cnt[k])
+            return j, list(range(cnt[k], cnt[k] + j - i)), (
+                ("block", k) if cnt[k] + j - i == chunk else None)
+        thr: dict[int, float] = {}
+        pos: list[int] = []
+        for r in range(i, len(fl)):
+            k = fl[r]
+            if settled[k]:
+                pos.append(cnt[k])
+                cnt[k] += 1
+                if cnt[k] == chunk:
+                    return r + 1, pos, ("block", k)
+                continue
+            th = thr.get(k)
+            if th is None:
+                bt = self._buf_t[k]
+                th = thr[k] = (float(bt[0][0]) if bt else tl[r]) + self.cfg.tare_s
+            if tl[r] >= th:
+                return r, pos, ("settle", k)
+        return len(fl), pos, None
+
+    def _pass(self, t: FloatArray, v: FloatArray, fi: IntArray, tr: BoolArray,
+              fl: list[int], tl: list[float], i: int, j: int, pos: list[int],
+              parts: list[tuple[slice | IntArray, BaselineOut]]) -> None:
+        """Rows i..j: no finger's state changes within them."""
+        settled = self.settled
+        ks = set(fl[i:j])
+        waiting = [k for k in ks if not settled[k]]
+        if not waiting:
+            rows: slice | IntArray = slice(i, j)
+            parts.append((rows, self._settled(t[i:j], v[i:j], fi[i:j], tr[i:j],
+                                              fl[i:j], tl[i:j], pos)))
+            return
+        for k in waiting:
+            rk = np.flatnonzero(fi[i:j] == k) + i
+            parts.append((rk, self._settling(k, t[rk], v[rk])))
+        if len(waiting) < len(ks):
+            sub = [r for r in range(i, j) if settled[fl[r]]]
+            rs = np.asarray(sub, dtype=np.intp)
+            parts.append((rs, self._settled(t[rs], v[rs], fi[rs], tr[rs],
+                                            [fl[r] for r in sub], [tl[r] for r in sub], pos)))
+
+    def _settling(self, k: int, t: FloatArray, v: FloatArray) -> BaselineOut:
+        """Rows of finger ``k`` into its auto-tare window (V₀: the window's first)."""
+        self._buf[k].append(v)
+        self._buf_t[k].append(t)
+        m = t.shape[0]
+        prov = self._buf[k][0][0]
+        self.last_t[k] = float(t[-1])
+        return BaselineOut(v - prov, np.broadcast_to(prov, (m, self.n)).copy(),
+                           np.zeros(m, bool), np.ones(m, bool), np.zeros(m))
+
+    def _decide(self, k: int) -> None:
+        """Finger ``k``'s auto-tare window is complete: settle, or keep its newer half."""
+        window = np.concatenate(self._buf[k])
+        wt = np.concatenate(self._buf_t[k])
         sd = window.std(axis=0)
         if float(sd.max()) <= self.cfg.still_v:
-            self.level = window.mean(axis=0)
-            self.t_level = float(wt.mean())
-            self._t_lag = float(wt[-1])
-            self.sigma = sd
-            self.theta = thresholds(sd, self.cfg.contact_on_v, self.cfg.contact_sigma)
-            self._buf, self._buf_t = [], []
+            self.settled[k] = True
+            self.level[k] = window.mean(axis=0)
+            self.t_level[k] = float(wt.mean())
+            self._t_lag[k] = float(wt[-1])
+            self.sigma[k] = sd
+            self.theta[k] = thresholds(sd, self.cfg.contact_on_v, self.cfg.contact_sigma)
+            self._buf[k], self._buf_t[k] = [], []
         else:  # not still: keep the newer half and go on collecting
             half = wt.shape[0] // 2
-            self._buf, self._buf_t = [window[half:]], [wt[half:]]
-        return k
+            self._buf[k], self._buf_t[k] = [window[half:]], [wt[half:]]
 
-    def _creep(self, t: FloatArray) -> FloatArray | None:
-        """The creep lags' decaying sum at times ``t`` ([N] → [N, n]); None when the
-        lags are zero (no load for many time constants)."""
-        if self._lag_zero:
+    def _creep(self, fl: list[int], tl: list[float], fi: IntArray) -> FloatArray | None:
+        """The creep lags' decaying sum at the rows' times ([N] → [N, n]); None when
+        every row's finger has zero lags (no load for many time constants)."""
+        zero = self._lag_zero
+        if all(zero[k] for k in set(fl)):
             return None
         # math.exp per sample and term by term: numpy's SIMD exp and a matmul would make
         # a row's bits depend on where it falls in the array
         t0, exp = self._t_lag, math.exp
         (a1, a2), (tau1, tau2) = self._fracs.tolist(), self._taus.tolist()
-        g = np.array([(a1 * exp((t0 - x) / tau1), a2 * exp((t0 - x) / tau2))
-                      for x in t.tolist()])
-        return np.asarray(g[:, 0:1] * self._lag[0] + g[:, 1:2] * self._lag[1])
+        g = np.array([(0.0, 0.0) if zero[k] else
+                      (a1 * exp((t0[k] - x) / tau1), a2 * exp((t0[k] - x) / tau2))
+                      for k, x in zip(fl, tl, strict=True)])
+        lag = self._lag[fi]
+        return np.asarray(g[:, 0:1] * lag[:, 0] + g[:, 1:2] * lag[:, 1])
 
-    def _settled(self, t: FloatArray, v: FloatArray, tr: BoolArray) -> BaselineOut:
-        """Rows within one block: V₀ and the creep lags as of the last block."""
-        assert self.level is not None
-        drift = (t - self.t_level)[:, None] * self.slope
-        drift += self.level
+    def _settled(self, t: FloatArray, v: FloatArray, fi: IntArray, tr: BoolArray,
+                 fl: list[int], tl: list[float], pos: list[int]) -> BaselineOut:
+        """Rows of settled fingers: V₀ and the creep lags as of each finger's last block."""
+        one = fl[0] if fl.count(fl[0]) == len(fl) else None
+        if one is not None:
+            drift = (t - self.t_level[one])[:, None] * self.slope[one]
+            drift += self.level[one]
+            theta = self.theta[one]
+        else:
+            drift = (t - self.t_level[fi])[:, None] * self.slope[fi]
+            drift += self.level[fi]
+            theta = self.theta[fi]
         d = v - drift
-        creep = self._creep(t)
+        creep = self._creep(fl, tl, fi)
         # the recovery explains load away, never adds any: clipped into [0, d] per taxel
         e = d if creep is None else d - np.minimum(np.maximum(creep, np.minimum(d, 0.0)),
                                                    np.maximum(d, 0.0))
-        ratio = load_ratio(e, self.theta)
-        tl, rl = t.tolist(), ratio.tolist()
-        contact, held, any_on = self.detector.run(tl, rl)
+        ratio = load_ratio(e, theta)
+        rl = ratio.tolist()
+        contact, held, any_on = self.detector.run(tl, rl, fl)
         taxel_v = np.where(contact[:, None], d, e) if any_on else e
         w = drift + e  # V − creep recovery: the unloaded skin, were it unloaded
-        self._pend.append((t, d, w, held, tr, contact))
-        self._pend_n += len(tl)
-        self.ratio = rl[-1]
-        self.last_t = tl[-1]
-        if self._pend_n == self.cfg.chunk:
-            self._block()
+        pend, last_t, last_r = self._pend_n, self.last_t, self.ratio
+        if one is not None:  # consecutive places in its block
+            p: slice | IntArray = slice(pos[0], pos[0] + len(fl))
+            k_: int | IntArray = one
+            pend[one] += len(fl)
+            last_t[one], last_r[one] = tl[-1], rl[-1]
+        else:
+            p, k_ = np.asarray(pos, dtype=np.intp), fi
+            for k, x, r in zip(fl, tl, rl, strict=True):
+                pend[k] += 1
+                last_t[k], last_r[k] = x, r
+        self._pt[k_, p] = t
+        self._pd[k_, p] = d
+        self._pw[k_, p] = w
+        self._pheld[k_, p] = held
+        self._ptr[k_, p] = tr
+        self._pcontact[k_, p] = contact
         return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio)
 
-    def _block(self) -> None:
-        """A block is complete: the creep lags follow its load, and V₀ its free rows."""
-        assert self.level is not None
-        cols = [np.concatenate([p[j] for p in self._pend]) for j in range(6)]
-        t, d, w, held, tr, contact = cols
-        free = ~held
-        self._pend, self._pend_n = [], 0
-        self._remember(t[free], w[free])
+    def _block(self, k: int) -> None:
+        """Finger ``k``'s block is complete: its creep lags follow its load, and V₀ its
+        free rows."""
+        t, d, w = self._pt[k], self._pd[k], self._pw[k]
+        free, tr, contact = ~self._pheld[k], self._ptr[k], self._pcontact[k]
+        self._pend_n[k] = 0
+        self._remember(k, t[free], w[free])
         # creep: d = c·u + Σ aⱼ·lagⱼ(u), solved for this block's u at its last time; a
         # block without contact carries no load (u = 0), and lags decay to exactly zero
         t_end = float(t[-1])
-        g = np.exp((self._t_lag - t_end) / self._taus)
+        g = np.exp((self._t_lag[k] - t_end) / self._taus)
         if contact.any():
             c = 1.0 - float(self._fracs.sum())
-            u = (d.mean(axis=0) - (self._fracs * g) @ self._lag) / (
+            u = (d.mean(axis=0) - (self._fracs * g) @ self._lag[k]) / (
                 c + float((self._fracs * (1.0 - g)).sum()))
-            self._lag = self._lag * g[:, None] + (1.0 - g)[:, None] * u[None, :]
-            self._lag_zero = False
-        elif not self._lag_zero:
-            self._lag = self._lag * g[:, None]
-            self._lag_zero = float(np.abs(self._lag).max()) < _LAG_ZERO_V
-            if self._lag_zero:
-                self._lag = np.zeros_like(self._lag)
-        self._t_lag = t_end
+            self._lag[k] = self._lag[k] * g[:, None] + (1.0 - g)[:, None] * u[None, :]
+            self._lag_zero[k] = False
+        elif not self._lag_zero[k]:
+            self._lag[k] = self._lag[k] * g[:, None]
+            self._lag_zero[k] = float(np.abs(self._lag[k]).max()) < _LAG_ZERO_V
+            if self._lag_zero[k]:
+                self._lag[k] = 0.0
+        self._t_lag[k] = t_end
         if not free.all():
             return  # held: V₀ goes on along its slope
         tm = float(t.mean())
-        dt = tm - self.t_level
+        dt = tm - float(self.t_level[k])
         if dt <= 0.0:
             return
         tau = self.cfg.transient_tau_s if bool(tr.any()) else self.cfg.drift_tau_s
@@ -248,42 +321,112 @@ class Baseline:
         # is not read as a rate
         step = min(dt, float(t[-1] - t[0]) * len(t) / max(1, len(t) - 1))
         th, th_step = math.exp(-dt / tau), math.exp(-step / tau)
-        pred = self.level + self.slope * dt
+        pred = self.level[k] + self.slope[k] * dt
         innov = w.mean(axis=0) - pred
-        self.level = pred + (1.0 - th * th) * innov
-        self.slope = self.slope + ((1.0 - th_step) ** 2 / step) * innov
-        self.t_level = tm
+        self.level[k] = pred + (1.0 - th * th) * innov
+        self.slope[k] = self.slope[k] + ((1.0 - th_step) ** 2 / step) * innov
+        self.t_level[k] = tm
 
-    def _remember(self, t: FloatArray, w: FloatArray) -> None:
+    def _remember(self, k: int, t: FloatArray, w: FloatArray) -> None:
         """A block's free rows, for tare (blocks older than ``tare_s`` are dropped)."""
-        self._recent.append((t, w))
-        newest = self.last_t if self.last_t is not None else -math.inf
-        while self._recent and (not self._recent[0][0].shape[0] or float(
-                self._recent[0][0][-1]) < newest - self.cfg.tare_s):
-            self._recent.popleft()
+        recent = self._recent[k]
+        recent.append((t, w))
+        lt = self.last_t[k]
+        newest = lt if lt is not None else -math.inf
+        while recent and (not recent[0][0].shape[0] or float(
+                recent[0][0][-1]) < newest - self.cfg.tare_s):
+            recent.popleft()
 
     # -- commands ---------------------------------------------------------------------
-    def tare(self) -> TareResult:
-        """Re-zero now from the last ``tare_s`` of free samples; refused in contact."""
-        if self.contact:
-            return TareResult(False, f"in contact (load ratio {self.ratio:.1f} ≥ 1 on the "
+    def tare(self, k: int = 0) -> TareResult:
+        """Re-zero finger ``k`` now from its last ``tare_s`` of free samples; refused in
+        contact."""
+        if self.detector.on[k]:
+            return TareResult(False, f"in contact (load ratio {self.ratio[k]:.1f} ≥ 1 on the "
                                      "contact detector): unload the finger and tare again")
-        if self.level is None:
+        if not self.settled[k]:
             return TareResult(False, "no baseline yet: the auto-tare is still collecting "
                                      f"{self.cfg.tare_s:g} s of unloaded samples")
-        newest = self.last_t if self.last_t is not None else -math.inf
-        parts = [*self._recent, *((p[0][~p[3]], p[2][~p[3]]) for p in self._pend)]
-        t = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0)
+        lt = self.last_t[k]
+        newest = lt if lt is not None else -math.inf
+        m = self._pend_n[k]
+        free = ~self._pheld[k, :m]
+        parts = [*self._recent[k], (self._pt[k, :m][free], self._pw[k, :m][free])]
+        t = np.concatenate([p[0] for p in parts])
         keep = t >= newest - self.cfg.tare_s
         if not keep.any():
             return TareResult(False, "no unloaded samples in the last "
                                      f"{self.cfg.tare_s:g} s (the finger was released "
                                      f"less than {self.cfg.release_s:g} s ago)")
         rows = np.concatenate([p[1] for p in parts])[keep]
-        self.level = rows.mean(axis=0)
-        self.t_level = float(t[keep].mean())
-        self.tares += 1
-        v0 = self.v0
+        self.level[k] = rows.mean(axis=0)
+        self.t_level[k] = float(t[keep].mean())
+        self.tares[k] += 1
+        v0 = self.v0(k)
         assert v0 is not None
         return TareResult(True, f"tared from {rows.shape[0]} unloaded samples",
                           tuple(float(x) for x in v0))
+
+    def v0(self, k: int = 0) -> FloatArray | None:
+        """Finger ``k``'s drift baseline at its last sample's time (None before the
+        auto-tare)."""
+        if not self.settled[k]:
+            return None
+        lt = self.last_t[k]
+        t = lt if lt is not None else float(self.t_level[k])
+        return np.asarray(self.level[k] + self.slope[k] * (t - float(self.t_level[k])))
+
+    def state(self, k: int = 0) -> str:
+        if self.settled[k]:
+            return "settled"
+        return "settling" if self._buf[k] else "none"
+
+
+_FIELDS = tuple(BaselineOut.__dataclass_fields__)
+
+
+class Baseline:
+    """One finger of a :class:`Baselines` (its own, of one finger, unless ``stack``)."""
+
+    def __init__(self, n_taxels: int, cfg: BaselineConfig | None = None, *,
+                 stack: Baselines | None = None, k: int = 0) -> None:
+        self.stack = stack if stack is not None else Baselines(n_taxels, cfg)
+        self.k = k
+        self.cfg = self.stack.cfg
+
+    def update(self, t: FloatArray, v: FloatArray, pressure_pa: FloatArray | None = None,
+               transient: BoolArray | None = None) -> BaselineOut:
+        """This finger's taxel volts ``v`` [N, n] at times ``t`` [N], in time order.
+        ``transient``: within a pressure transient (``pressure_pa`` is not needed)."""
+        return self.stack.update(t, v, np.full(t.shape[0], self.k, np.intp), transient)
+
+    def tare(self) -> TareResult:
+        return self.stack.tare(self.k)
+
+    @property
+    def state(self) -> str:
+        return self.stack.state(self.k)
+
+    @property
+    def v0(self) -> FloatArray | None:
+        return self.stack.v0(self.k)
+
+    @property
+    def contact(self) -> bool:
+        return self.stack.detector.on[self.k]
+
+    @property
+    def theta(self) -> FloatArray:
+        return self.stack.theta[self.k]
+
+    @property
+    def sigma(self) -> FloatArray:
+        return self.stack.sigma[self.k]
+
+    @property
+    def ratio(self) -> float:
+        return self.stack.ratio[self.k]
+
+    @property
+    def tares(self) -> int:
+        return self.stack.tares[self.k]

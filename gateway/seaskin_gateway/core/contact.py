@@ -14,9 +14,9 @@ Per sample, each taxel's load signal (baseline- and creep-recovery-subtracted vo
   peak r. The second rule releases a large load as it is taken off, while its creep
   recovery (a few % of the load, seconds long) still reads far above the threshold.
 
-The state is four floats (on, peak, release level, release time) carried across calls;
-the decision is a loop over plain floats per sample, so any cutting of the stream gives
-the same contact.
+The state is four floats per finger (on, peak, release level, release time) carried
+across calls; the decision is a loop over plain floats per sample, so any cutting of the
+stream gives the same contact.
 
 A load that moves no taxel beyond its threshold is, to this detector, no load: with the
 defaults (4 mV, about 0.1–0.3 N on the seed skin) it is below what the CNN resolves.
@@ -44,35 +44,43 @@ def load_ratio(taxel_v: FloatArray, theta: FloatArray) -> FloatArray:
 
 
 class ContactDetector:
-    """Contact per sample from load ratios (see the module docstring)."""
+    """Contact per sample from load ratios (see the module docstring), for ``fingers``
+    fingers at once (each its own state)."""
 
     def __init__(self, off_ratio: float, release_ratio: float, rearm_tau_s: float,
-                 hold_s: float) -> None:
+                 hold_s: float, fingers: int = 1) -> None:
         self.off_ratio = off_ratio
         self.release_ratio = release_ratio
         self.rearm_tau_s = rearm_tau_s
         self.hold_s = hold_s
-        self.on = False
-        self.peak = 0.0
-        self.rearm = 0.0  # the load ratio the last contact was released at
-        self.t_release = -math.inf
+        self.on = [False] * fingers
+        self.peak = [0.0] * fingers
+        self.rearm = [0.0] * fingers  # the load ratio the last contact was released at
+        self.t_release = [-math.inf] * fingers
 
-    def run(self, t: list[float], ratio: list[float]) -> tuple[BoolArray, BoolArray, bool]:
-        """(contact, held) per sample, and whether any is in contact; held: in contact or
-        within ``hold_s`` after it."""
-        on, peak, rearm, t_rel = self.on, self.peak, self.rearm, self.t_release
+    def run(self, t: list[float], ratio: list[float], finger: list[int],
+            ) -> tuple[BoolArray, BoolArray, bool]:
+        """(contact, held) per sample of ``finger``, and whether any is in contact;
+        held: in contact or within ``hold_s`` after it."""
+        on_, peak_, rearm_, t_rel_ = self.on, self.peak, self.rearm, self.t_release
         off_ratio, rel, tau, hold = self.off_ratio, self.release_ratio, self.rearm_tau_s, \
             self.hold_s
         contact = []
         held = []
-        for ti, r in zip(t, ratio, strict=True):
+        for ti, r, k in zip(t, ratio, finger, strict=True):
+            on = on_[k]
             if on:
-                peak = max(peak, r)
+                peak = max(peak_[k], r)
+                peak_[k] = peak
                 if r < off_ratio or r < rel * peak:
-                    on, rearm, t_rel = False, r, ti
-            elif r > 1.0 and (rearm <= 0.0 or r > 1.0 + rearm * math.exp((t_rel - ti) / tau)):
-                on, peak = True, r
+                    on = on_[k] = False
+                    rearm_[k], t_rel_[k] = r, ti
+            else:
+                rearm = rearm_[k]
+                if r > 1.0 and (rearm <= 0.0 or
+                                r > 1.0 + rearm * math.exp((t_rel_[k] - ti) / tau)):
+                    on = on_[k] = True
+                    peak_[k] = r
             contact.append(on)
-            held.append(on or ti - t_rel < hold)
-        self.on, self.peak, self.rearm, self.t_release = on, peak, rearm, t_rel
+            held.append(on or ti - t_rel_[k] < hold)
         return np.array(contact, dtype=bool), np.array(held, dtype=bool), True in contact

@@ -7,7 +7,8 @@
 * ``lowpass``: a first-order IIR low-pass with cut-off ``cutoff_hz`` at ``rate_hz``.
 * ``none``: filtered = raw.
 
-Filters are vectorised over a chunk and carry their state between chunks; one per finger.
+Filters are vectorised over a chunk and carry their state between chunks; one for all of a
+pipeline's fingers, each finger's state its own.
 """
 
 from __future__ import annotations
@@ -24,84 +25,121 @@ FloatArray = npt.NDArray[np.float64]
 
 
 class WrenchFilter(Protocol):
-    def apply(self, x: FloatArray) -> FloatArray:
-        """[N, 4] raw wrenches in time order → [N, 4] filtered."""
+    def apply(self, x: FloatArray, finger: list[int] | None = None) -> FloatArray:
+        """[N, 4] raw wrenches of fingers ``finger`` (None: all finger 0), each finger's
+        in time order → [N, 4] filtered."""
         ...
 
     def reset(self) -> None: ...
 
 
 class NoFilter:
-    def apply(self, x: FloatArray) -> FloatArray:
+    def __init__(self, fingers: int = 1) -> None:
+        pass
+
+    def apply(self, x: FloatArray, finger: list[int] | None = None) -> FloatArray:
         return np.array(x, dtype=np.float64)
 
     def reset(self) -> None:
         pass
 
 
-class MovingAverage:
-    """Mean of the last ``n`` inputs (fewer right after a reset).
+def _ranks(finger: list[int], fingers: int) -> tuple[list[int], list[int]]:
+    """Each row's index among its finger's rows, and each finger's count."""
+    count = [0] * fingers
+    rank = []
+    for k in finger:
+        rank.append(count[k])
+        count[k] += 1
+    return rank, count
 
-    State: the last ``n − 1`` inputs (zeros before the first) and how many there were.
-    Each output is the sum of its own window added in one fixed order (oldest first), so
-    any cutting of the input gives the same bits.
+
+class MovingAverage:
+    """Mean of the last ``n`` inputs of each finger (fewer right after a reset).
+
+    State per finger: its last ``n − 1`` inputs (zeros before the first) and how many
+    there were. Each output is the sum of its own window added in one fixed order
+    (oldest first), so any cutting of the input gives the same bits.
     """
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, fingers: int = 1) -> None:
         self.n = max(1, n)
-        self._rows: FloatArray = np.zeros((self.n - 1, 4))
-        self._seen = 0  # inputs held in _rows (the rest are the zeros before the first)
+        self.fingers = fingers
+        self._rows: FloatArray = np.zeros((fingers, self.n - 1, 4))
+        self._seen = [0] * fingers  # inputs held in _rows, per finger
 
-    def apply(self, x: FloatArray) -> FloatArray:
+    def apply(self, x: FloatArray, finger: list[int] | None = None) -> FloatArray:
         x = np.asarray(x, dtype=np.float64)
-        m = x.shape[0]
-        if m == 0:
+        m, n = x.shape[0], self.n
+        if m == 0 or n == 1:
             return x.copy()
-        full = np.concatenate((self._rows, x))
-        if self.n == 1:
-            return full
-        total = np.add(full[0:m], full[1:m + 1])
-        add = np.add
-        for j in range(2, self.n):
-            add(total, full[j:j + m], out=total)
         seen = self._seen
-        self._seen = min(seen + m, self.n - 1)
-        self._rows = full[m:]
-        if seen + 1 >= self.n:
-            total /= self.n
-            return total
-        return np.asarray(total / np.minimum(np.arange(seen + 1, seen + 1 + m), self.n)[:, None])
-
-    def reset(self) -> None:
-        self._rows = np.zeros((self.n - 1, 4))
-        self._seen = 0
-
-
-class LowPass:
-    """y[k] = y[k−1] + α (x[k] − y[k−1]), α = 1 − exp(−2π fc / fs)."""
-
-    def __init__(self, cutoff_hz: float, rate_hz: float) -> None:
-        self.alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz / rate_hz)
-        self._y: FloatArray | None = None
-
-    def apply(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=np.float64)
-        out = np.empty_like(x)
-        y = self._y if self._y is not None else (x[0] if x.shape[0] else None)
-        a = self.alpha
-        for i in range(x.shape[0]):
-            y = y + a * (x[i] - y)
-            out[i] = y
-        self._y = None if y is None else np.asarray(y)
+        if self.fingers == 1:  # one finger: its rows are x
+            full = np.concatenate((self._rows[0], x))[None]
+            span, count, fi, ri = m, [m], None, None
+        else:
+            fl = finger if finger is not None else [0] * m
+            rank, count = _ranks(fl, self.fingers)
+            span = max(count)
+            full = np.zeros((self.fingers, n - 1 + span, 4))
+            full[:, :n - 1] = self._rows
+            fi = np.asarray(fl, dtype=np.intp)
+            ri = np.asarray(rank, dtype=np.intp)
+            full[fi, n - 1 + ri] = x
+        # window sums: inputs j..j+n−1 of a finger added oldest first
+        total = np.add(full[:, 0:span], full[:, 1:span + 1])
+        add = np.add
+        for j in range(2, n):
+            add(total, full[:, j:j + span], out=total)
+        if fi is None or ri is None:
+            out = total[0]
+            self._rows = full[:, m:]
+        else:
+            out = total[fi, ri]
+            keep = np.asarray(count, dtype=np.intp)[:, None] + np.arange(n - 1)
+            self._rows = full[np.arange(self.fingers)[:, None], keep]
+        warm = min(s for s, c in zip(seen, count, strict=True) if c) + 1 >= n
+        if warm:
+            out /= n
+        else:  # a finger's first inputs: the mean of those there are
+            first = np.asarray(seen)[fi] + ri if fi is not None and ri is not None else \
+                seen[0] + np.arange(m)
+            out = np.asarray(out / np.minimum(first + 1, n)[:, None])
+        self._seen = [min(s + c, n - 1) for s, c in zip(seen, count, strict=True)]
         return out
 
     def reset(self) -> None:
-        self._y = None
+        self._rows = np.zeros((self.fingers, self.n - 1, 4))
+        self._seen = [0] * self.fingers
 
 
-def make_filter(cfg: FilterConfig) -> WrenchFilter:
+class LowPass:
+    """y[k] = y[k−1] + α (x[k] − y[k−1]) per finger, α = 1 − exp(−2π fc / fs)."""
+
+    def __init__(self, cutoff_hz: float, rate_hz: float, fingers: int = 1) -> None:
+        self.alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz / rate_hz)
+        self._y: list[FloatArray | None] = [None] * fingers
+
+    def apply(self, x: FloatArray, finger: list[int] | None = None) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        out = np.empty_like(x)
+        ys, a = self._y, self.alpha
+        for i in range(x.shape[0]):
+            k = 0 if finger is None else finger[i]
+            y = ys[k]
+            if y is None:
+                y = x[i]
+            y = y + a * (x[i] - y)
+            out[i] = ys[k] = y
+        return out
+
+    def reset(self) -> None:
+        self._y = [None] * len(self._y)
+
+
+def make_filter(cfg: FilterConfig, fingers: int = 1) -> WrenchFilter:
     if cfg.kind == "moving_average":
-        return MovingAverage(cfg.window_samples)
+        return MovingAverage(cfg.window_samples, fingers)
     if cfg.kind == "lowpass":
-        return LowPass(cfg.cutoff_hz, cfg.rate_hz)
+        return LowPass(cfg.cutoff_hz, cfg.rate_hz, fingers)
     return NoFilter()

@@ -18,7 +18,6 @@ Samples from nodes that no finger is configured for are counted and left out.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .assemble import SampleArrays
-from .baseline import Baseline, BaselineOut, TareResult
+from .baseline import Baseline, BaselineOut, Baselines, TareResult
 from .depth import DepthTracker
 from .features import FeatureMap
 from .filter import WrenchFilter, make_filter
@@ -83,12 +82,11 @@ Models = Estimate | FingerModel | Mapping[str, "FingerModel | None"]
 
 
 class FingerState:
-    def __init__(self, cfg: FingerConfig, gw: GatewayConfig, icd: Icd) -> None:
+    def __init__(self, cfg: FingerConfig, icd: Icd, baseline: Baseline) -> None:
         self.cfg = cfg
         self.fmap = FeatureMap(cfg.skin, icd.volts_per_count)
         self.channels = np.asarray(cfg.skin.channels, dtype=np.intp)
-        self.baseline = Baseline(self.fmap.n_taxels, gw.baseline)
-        self.filter: WrenchFilter = make_filter(gw.filter)
+        self.baseline = baseline  # this finger's of the pipeline's Baselines
         self.last_t: float | None = None
         self.samples = 0
         self.last_flags = 0
@@ -131,7 +129,15 @@ class Pipeline:
         self.depth = DepthTracker(timeout_s=cfg.flags.depth_timeout_s,
                                   step_pa=cfg.baseline.pressure_step_pa,
                                   settle_s=cfg.baseline.settle_s)
-        self.fingers = [FingerState(f, cfg, self.icd) for f in cfg.fingers]
+        n_taxels = {len(f.skin.taxels) for f in cfg.fingers}
+        if len(n_taxels) > 1:
+            raise ValueError("every finger's skin must have the same number of taxels, "
+                             f"not {sorted(n_taxels)}")
+        self.baselines = Baselines(n_taxels.pop() if n_taxels else 0, cfg.baseline,
+                                   len(cfg.fingers))
+        self.filter: WrenchFilter = make_filter(cfg.filter, len(cfg.fingers))
+        self.fingers = [FingerState(f, self.icd, self.baselines.finger(k))
+                        for k, f in enumerate(cfg.fingers)]
         self._by_node = {f.cfg.node: f for f in self.fingers}
         self._limits = np.asarray(cfg.limits.as_tuple())
         self._finger_of = np.full(MAX_NODES + 1, -1, np.int64)  # node → finger index
@@ -190,12 +196,11 @@ class Pipeline:
     def process(self, samples: SampleArrays) -> WrenchBatch:
         """Every configured sample of ``samples``, in input order.
 
-        The stateless stages (volts, taxel order, image, estimate, flags) run once over
-        the whole call in input order; the stateful ones (baseline, contact, filter,
-        stale) per finger, on contiguous slices of the rows grouped by finger (one stable
-        sort of their inputs when a finger's rows are not contiguous already). Every
-        stage's output for a sample depends on the samples before it only, never on how
-        they were cut into calls.
+        Every stage runs once over the whole call, in input order: the stateless ones
+        (volts, taxel order, image, estimate, flags) row by row, the stateful ones
+        (baseline, contact, filter, stale) on all fingers at once, each row with its own
+        finger's state. Every stage's output for a sample depends on its finger's
+        samples before it only, never on how they were cut into calls.
         """
         fi = self._finger_of[np.minimum(np.maximum(samples.node, 0), MAX_NODES)]
         if (fi < 0).any():
@@ -205,66 +210,57 @@ class Pipeline:
             fi = fi[keep]
         n = len(samples)
         if n == 0:
-            return _empty(0, self.fingers[0].fmap.n_taxels if self.fingers else 0)
-        segs, order = _segments(fi)
-        inv = None if order is None else _inverse(order)
+            return _empty(0, self.baselines.n)
+        fl = fi.tolist()
         t = samples.t
+        tl = t.tolist()
+        fingers = self.fingers
         raw_v: FloatArray = np.multiply(samples.counts, self._vpc, dtype=np.float64)
         d = self.depth.at(t)
-        # the stateful stages' inputs, grouped by finger (``_s``: in ``order``)
-        t_s = t if order is None else t[order]
-        tr_s = d.transient if order is None else d.transient[order]
         if self._channels is not None:
-            tax_s = (raw_v if order is None else raw_v[order]).take(self._channels, axis=1)
+            tax_in = raw_v.take(self._channels, axis=1)  # C order: the baseline's sums
             sat = samples.saturated[:, self._channels]
         else:
-            raw_s = raw_v if order is None else raw_v[order]
-            tax_s = np.concatenate([self.fingers[k].fmap.taxel_volts(raw_s[lo:hi])
-                                    for k, lo, hi in segs])
-            sat_s = np.concatenate([(samples.saturated if order is None else
-                                     samples.saturated[order])[lo:hi, self.fingers[k].channels]
-                                    for k, lo, hi in segs])
-            sat = sat_s if inv is None else sat_s[inv]
-        outs = [self.fingers[k].baseline.update(t_s[lo:hi], tax_s[lo:hi], None, tr_s[lo:hi])
-                for k, lo, hi in segs]
-        b = outs[0] if len(outs) == 1 else BaselineOut(
-            *(np.concatenate([getattr(o, name) for o in outs]) for name in _BASELINE_FIELDS))
-        if inv is not None:  # back to input order
-            b = BaselineOut(b.taxel_v[inv], b.baseline_v[inv], b.contact[inv], b.unsettled[inv],
-                            b.ratio[inv])
+            tax_in = np.empty((n, self.baselines.n))
+            sat = np.empty((n, self.baselines.n), bool)
+            for k, rows in _rows_of(fi, fl):
+                tax_in[rows] = fingers[k].fmap.taxel_volts(raw_v[rows])
+                sat[rows] = samples.saturated[rows][:, fingers[k].channels]
+        b = self.baselines.update(t, tax_in, fi, d.transient)
         if self._fmap is not None:
             images = self._fmap.image(b.taxel_v)
         else:
-            images = np.empty((n, *self.fingers[0].fmap.image_shape), np.float32)
-            for k, lo, hi in segs:
-                rows = slice(lo, hi) if order is None else order[lo:hi]
-                images[rows] = self.fingers[k].fmap.image(b.taxel_v[rows])
+            images = np.empty((n, *fingers[0].fmap.image_shape), np.float32)
+            for k, rows in _rows_of(fi, fl):
+                images[rows] = fingers[k].fmap.image(b.taxel_v[rows])
         w, ood_rows, no_model = self._estimate(images, b.taxel_v, fi)
-        w_s = w if order is None else w[order]
-        prev = np.empty(n)
-        prev[1:] = t_s[:-1]
-        wf_parts = []
+        wf = self.filter.apply(w, fl if len(fingers) > 1 else None)
+        # stale: against the finger's previous sample (none before the first)
+        stale_s = self.cfg.flags.stale_s
+        prev: list[float | None] = [f.last_t for f in fingers]
+        last: dict[int, int] = {}
+        gaps = []
+        for i, (k, x) in enumerate(zip(fl, tl, strict=True)):
+            p = prev[k]
+            gaps.append(p is not None and x - p > stale_s)
+            prev[k] = x
+            last[k] = i
         bad = d.fault
-        for k, lo, hi in segs:
-            f = self.fingers[k]
-            prev[lo] = f.last_t if f.last_t is not None else t_s[lo]
-            wf_parts.append(f.filter.apply(w_s[lo:hi]))
-            if f.has_fault_history:
+        for k, f in enumerate(fingers):
+            if f.has_fault_history and k in last:
+                rows = fi == k
                 fault = np.zeros(n, bool)
-                fault[lo:hi] = f.sensor_fault_at(t_s[lo:hi])
-                bad = bad | (fault if inv is None else fault[inv])
-        wf = wf_parts[0] if len(wf_parts) == 1 else np.concatenate(wf_parts)
-        stale = t_s - prev > self.cfg.flags.stale_s
-        if inv is not None:
-            wf, stale = wf[inv], stale[inv]
-        mask = self._flags(stale, w, b, sat, d.pressure_pa, bad, ood_rows, no_model)
-        for k, lo, hi in segs:
-            f = self.fingers[k]
-            last = hi - 1 if order is None else int(order[hi - 1])
-            f.last_t = float(t[last])
-            f.samples += hi - lo
-            f.last_flags = int(mask[last])
-            f.last_wrench = tuple(w[last].tolist())
+                fault[rows] = f.sensor_fault_at(t[rows])
+                bad = bad | fault
+        mask = self._flags(np.array(gaps, bool), w, b, sat, d.pressure_pa, bad, ood_rows,
+                           no_model)
+        counts = np.bincount(fi, minlength=len(fingers)).tolist() if len(last) > 1 else None
+        for k, i in last.items():
+            f = fingers[k]
+            f.last_t = tl[i]
+            f.samples += n if counts is None else counts[k]
+            f.last_flags = int(mask[i])
+            f.last_wrench = tuple(w[i].tolist())
         return WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
                            d.pressure_pa, mask, b.contact, sat)
 
@@ -354,7 +350,6 @@ def _empty(n: int, n_tax: int) -> WrenchBatch:
                        np.zeros(n, np.int64), np.zeros(n, bool), np.zeros((n, n_tax), bool))
 
 
-_BASELINE_FIELDS = tuple(BaselineOut.__dataclass_fields__)
 _B_SAT = np.int64(BIT[Flag.SATURATED])
 _B_OVERLOAD = np.int64(BIT[Flag.OVERLOAD])
 _B_STALE = np.int64(BIT[Flag.STALE])
@@ -369,24 +364,7 @@ _CONDITION_BITS = np.array([_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPT
 _CONDITION_BITS_OOD = np.append(_CONDITION_BITS, _B_OOD)
 
 
-def _inverse(order: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
-    inv = np.empty_like(order)
-    inv[order] = np.arange(order.shape[0])
-    return inv
-
-
-def _segments(fi: npt.NDArray[np.int64],
-              ) -> tuple[list[tuple[int, int, int]], npt.NDArray[np.intp] | None]:
-    """Rows grouped by finger index: ``[(finger, lo, hi)]`` over the rows in ``order``
-    (None when each finger's rows are contiguous already, as in a live turn)."""
-    n = fi.shape[0]
-    if n and fi[0] == fi[-1] and (fi == fi[0]).all():
-        return [(int(fi[0]), 0, n)], None
-    order = np.argsort(fi, kind="stable")
-    sk = fi[order]
-    edges = np.flatnonzero(sk[1:] != sk[:-1]) + 1
-    bounds = [0, *edges.tolist(), n]
-    segs = [(int(sk[lo]), lo, hi) for lo, hi in itertools.pairwise(bounds)]
-    if len(segs) == 1:
-        return segs, None
-    return segs, order
+def _rows_of(fi: npt.NDArray[np.int64], fl: list[int],
+             ) -> list[tuple[int, npt.NDArray[np.intp]]]:
+    """Each finger present and its rows (for fingers that differ in wiring or cells)."""
+    return [(k, np.flatnonzero(fi == k)) for k in sorted(set(fl))]
