@@ -6,6 +6,10 @@ BLF read rate ÷ 4 frames a sample, combined with onnxruntime's batch-64 inferen
 and a straightforward loop (cantools per frame, one inference and one json.dumps per
 sample), all measured in this run; each figure is the best of --rounds.
 
+A live turn (:mod:`..bench.turn`): the CPU of one ``Pipeline.process`` call of 2, 8, 24
+and 72 samples, with a trivial estimate, the model, and a model per finger, beside the
+model calls alone.
+
 Live (:mod:`..bench.live`): at 2 fingers × 1 kHz, 4 fingers × 500 Hz (8,000 frames/s,
 the limit of a 1 Mbit/s bus) and 1 finger × 100 Hz, paced frames through ``seaskin-gateway
 run`` and through its floor (the same intake and coalescing, one inference a turn),
@@ -45,6 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "default: python-can-remote on a virtual bus, or can0 without it")
     parser.add_argument("--skip-live", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
+    parser.add_argument("--skip-turn", action="store_true",
+                        help="skip the pipeline-turn figures")
 
 
 def _say(text: str) -> None:
@@ -112,12 +118,39 @@ def run(args: argparse.Namespace) -> int:
             _say(f"  seaskin-gateway replay → MCAP    {f.replay_samples_per_s:>10,.0f} samples/s"
                  f"  = {f.vs_straightforward:.1f}× the straightforward loop (target ≥ 5×), "
                  f"{100 * f.vs_ceiling:.0f} % of the ceiling (target ≥ 100 %)")
+    if not args.skip_turn:
+        assert model is not None
+        _turns(model, core)
     if not args.skip_live:
         assert model is not None
         _live(model, args, core)
     elapsed = time.monotonic() - t_start
     _say(f"bench run time {elapsed // 60:.0f} min {elapsed % 60:02.0f} s")
     return 0
+
+
+def _turns(model: Path, core: int) -> None:
+    from ..bench.turn import turn_costs
+    from ..config_files import load_gateway_config
+    from ..model_library import ModelLibrary
+
+    folder = load_gateway_config().model.folder  # the demo's: a model per skin
+    others = [m.folder for m in ModelLibrary.scan(folder, verify=False).models] \
+        if folder is not None else []
+    models = [model, *(p for p in others if p.resolve() != model.resolve())][:3]
+    saved = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {core})
+    try:
+        costs = turn_costs(models)
+    finally:
+        os.sched_setaffinity(0, saved)
+    _say(f"a live turn: CPU a Pipeline.process call (no sinks), one core, best of 5 × 200; "
+         f"the model calls alone beside it; a model per finger: {len(models)} models")
+    for name in dict.fromkeys(c.estimate for c in costs):
+        row = [c for c in costs if c.estimate == name]
+        cells = "  ".join(f"{c.samples:>2} ({c.fingers}f) {c.pipeline_us:>6,.0f} µs"
+                          + (f" ({c.models_us:,.0f})" if c.models_us else "") for c in row)
+        _say(f"  {name:<20} {cells}")
 
 
 def _live(model: Path, args: argparse.Namespace, core: int) -> None:
