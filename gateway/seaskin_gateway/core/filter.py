@@ -65,7 +65,7 @@ class MovingAverage:
     def __init__(self, n: int, fingers: int = 1) -> None:
         self.n = max(1, n)
         self.fingers = fingers
-        self._rows: FloatArray = np.zeros((fingers, self.n - 1, 4))
+        self._rows: FloatArray = np.zeros((self.n - 1, fingers, 4))  # [input, finger, 4]
         self._seen = [0] * fingers  # inputs held in _rows, per finger
 
     def apply(self, x: FloatArray, finger: list[int] | None = None) -> FloatArray:
@@ -74,32 +74,34 @@ class MovingAverage:
         if m == 0 or n == 1:
             return x.copy()
         seen = self._seen
-        if self.fingers == 1:  # one finger: its rows are x
-            full = np.concatenate((self._rows[0], x))[None]
+        # full[i, k]: finger k's inputs, its last n − 1 before this call first
+        if self.fingers == 1:
+            full = np.concatenate((self._rows[:, 0], x))[:, None]
             span, count, fi, ri = m, [m], None, None
         else:
             fl = finger if finger is not None else [0] * m
             rank, count = _ranks(fl, self.fingers)
             span = max(count)
-            full = np.zeros((self.fingers, n - 1 + span, 4))
-            full[:, :n - 1] = self._rows
+            full = np.zeros((n - 1 + span, self.fingers, 4))
+            full[:n - 1] = self._rows
             fi = np.asarray(fl, dtype=np.intp)
             ri = np.asarray(rank, dtype=np.intp)
-            full[fi, n - 1 + ri] = x
-        # window sums: inputs j..j+n−1 of a finger added oldest first
-        total = np.add(full[:, 0:span], full[:, 1:span + 1])
+            full[n - 1 + ri, fi] = x
+        # window sums: a finger's inputs j..j+n−1 added oldest first
+        total = np.add(full[0:span], full[1:span + 1])
         add = np.add
         for j in range(2, n):
-            add(total, full[:, j:j + span], out=total)
+            add(total, full[j:j + span], out=total)
         if fi is None or ri is None:
-            out = total[0]
-            self._rows = full[:, m:]
+            out = total[:, 0]
+            self._rows = full[m:]
         else:
-            out = total[fi, ri]
-            keep = np.asarray(count, dtype=np.intp)[:, None] + np.arange(n - 1)
-            self._rows = full[np.arange(self.fingers)[:, None], keep]
-        warm = min(s for s, c in zip(seen, count, strict=True) if c) + 1 >= n
-        if warm:
+            out = total[ri, fi]
+            rows = self._rows
+            for k, c in enumerate(count):
+                if c:
+                    rows[:, k] = full[c:c + n - 1, k]
+        if min(s for s, c in zip(seen, count, strict=True) if c) + 1 >= n:
             out /= n
         else:  # a finger's first inputs: the mean of those there are
             first = np.asarray(seen)[fi] + ri if fi is not None and ri is not None else \
@@ -109,7 +111,7 @@ class MovingAverage:
         return out
 
     def reset(self) -> None:
-        self._rows = np.zeros((self.fingers, self.n - 1, 4))
+        self._rows = np.zeros((self.n - 1, self.fingers, 4))
         self._seen = [0] * self.fingers
 
 
