@@ -276,3 +276,44 @@ def test_a_model_per_finger(tmp_path: Path) -> None:
     assert calls == [("one", 20), ("two", 10)] and not np.isnan(out.wrench).any()
     with pytest.raises(ValueError, match="unknown fingers"):
         Pipeline(load_gateway_config(cfg_file), {"z": one})
+
+
+def test_fingers_wired_differently_match_each_alone() -> None:
+    """Two fingers whose skins use other channels (and so other image cells) run in one
+    stacked pass; each finger's rows equal those of a pipeline of that finger alone."""
+    import dataclasses
+
+    from seaskin_gateway.config_files import load_skin
+    from seaskin_gateway.core.gateway_config import FingerConfig
+
+    skin = load_skin()
+    moved = dataclasses.replace(skin, taxels=tuple(  # each taxel one channel over
+        dataclasses.replace(t, channel=(t.channel + 1) % 8) for t in skin.taxels))
+    base = load_gateway_config()
+
+    def pipe(*skins: object) -> Pipeline:
+        fingers = tuple(FingerConfig(f"f{k}", k, s) for k, s in enumerate(skins))
+        return Pipeline(dataclasses.replace(base, fingers=fingers),  # type: ignore[arg-type]
+                        lambda img: img.reshape(img.shape[0], -1)[:, :4].astype(np.float64))
+
+    n = 1500
+    rng = np.random.default_rng(2)
+    node = np.tile([0, 1], n // 2)
+    t = 10.0 + np.repeat(np.arange(n // 2), 2) / RATE
+    counts = (2**21 + rng.normal(0, 3, (n, 8))).astype(np.int64)
+    counts[900:1100, 3] += 60_000  # a press on finger 1's, then finger 0's, taxels
+    both = pipe(skin, moved)
+    outs = [both.process(SampleArrays(node[i:i + 6], np.arange(i, i + 6) % 256, t[i:i + 6],
+                                      counts[i:i + 6], np.zeros((6, 8), bool)))
+            for i in range(0, n, 6)]
+    out = WrenchBatch(*(np.concatenate([getattr(o, k) for o in outs])
+                        for k in WrenchBatch.__dataclass_fields__))
+    assert out.contact.any()
+    for k, s in enumerate((skin, moved)):
+        rows = node == k
+        alone = pipe(s).process(SampleArrays(np.zeros(rows.sum(), np.int64),
+                                             np.arange(rows.sum()) % 256, t[rows],
+                                             counts[rows], np.zeros((rows.sum(), 8), bool)))
+        for name in ("taxel_v", "baseline_v", "wrench", "wrench_filtered", "contact", "flags"):
+            assert np.array_equal(getattr(out, name)[rows], getattr(alone, name),
+                                  equal_nan=True), (k, name)
