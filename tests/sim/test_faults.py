@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
 from seaskin_gateway.core.icd import load_icd
@@ -33,15 +35,25 @@ CLEAN, _ = run([])
 N_TAXEL = int(np.isin(CLEAN.ids, TAXEL_IDS).sum())
 
 
+def _frames(block: FrameBlock) -> Counter[tuple[float, int, bytes]]:
+    return Counter(zip(block.ts.tolist(), block.ids.tolist(),
+                       (bytes(d) for d in block.data.tolist()), strict=True))
+
+
 def test_drop_is_seeded_and_counted() -> None:
     a, sa = run(["drop:p=0.05"], seed=4)
     b, _ = run(["drop:p=0.05"], seed=4)
-    c, _ = run(["drop:p=0.05"], seed=5)
+    c, sc = run(["drop:p=0.05"], seed=5)
     assert np.array_equal(a.ts, b.ts) and np.array_equal(a.data, b.data)
-    assert not np.array_equal(a.ts, c.ts) if len(a) == len(c) else True
+    clean = _frames(CLEAN)
+    gone_a, gone_c = clean - _frames(a), clean - _frames(c)
+    assert not _frames(a) - clean and not _frames(c) - clean  # dropping adds nothing
+    assert gone_a != gone_c  # another seed drops other frames
+    assert all(fid in ICD.taxel for _, fid, _ in gone_a)  # only TAXEL frames are dropped
     dropped = counts(sa)["dropped"]
     assert 0.03 * N_TAXEL < dropped < 0.07 * N_TAXEL
-    assert len(CLEAN) - len(a) == dropped
+    assert len(CLEAN) - len(a) == dropped == gone_a.total()
+    assert counts(sc)["dropped"] == gone_c.total()
 
 
 def test_duplicate_reorder_delay_wrong_dlc() -> None:
