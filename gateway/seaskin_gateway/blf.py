@@ -5,8 +5,9 @@ each other and may span containers. Classic CAN frames are CAN_MESSAGE objects o
 fixed size (48 bytes with a v1 object header), so a run of them is a ``[k, 48]`` byte
 matrix: signature, sizes, types, timestamp, id, DLC and data are checked and extracted
 in a few numpy operations. Any other object (error frames, CAN FD, markers, v2 headers)
-is handed to python-can's own parser, so the frames are those ``can.BLFReader`` yields
-(timestamps equal to within float rounding: python-can sums via ``Decimal``).
+is handed to python-can's public ``can.BLFReader``, wrapped in a BLF of its own (this
+file's header and one uncompressed container), so the frames are those ``can.BLFReader``
+yields (timestamps equal to within float rounding: python-can sums via ``Decimal``).
 
 Frames pass a :class:`~seaskin_gateway.logs.FramePick` (one channel, classic CAN). A
 file cut short (shorter than its header says, or ending inside an object, as a dive log
@@ -16,6 +17,7 @@ why.
 
 from __future__ import annotations
 
+import io
 import struct
 import zlib
 from collections.abc import Iterator
@@ -118,6 +120,9 @@ def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
         raise DataError(f"{p}: not a BLF log: {exc}") from None
     f = reader.file
     start = float(reader.start_timestamp)
+    header_size = f.tell()
+    f.seek(0)
+    others = _PythonCan(f.read(header_size))
     out = _Columns()
     tail = b""
     counts = pick.counts
@@ -146,7 +151,7 @@ def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
             elif method != 0:
                 continue
             data = tail + payload if tail else payload
-            tail = data[_parse(reader, data, start, out, pick):]
+            tail = data[_parse(others, data, start, out, pick):]
             if out.n >= batch_frames:
                 yield out.take()
         size = f.tell()
@@ -168,28 +173,57 @@ def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
         yield out.take()
 
 
-def _parse(reader: Any, data: bytes, start: float, out: _Columns, pick: FramePick) -> int:
+def _parse(others: _PythonCan, data: bytes, start: float, out: _Columns,
+           pick: FramePick) -> int:
     """Parse whole objects of ``data`` into ``out``; returns the bytes consumed."""
     arr = np.frombuffer(data, np.uint8)
     pos = 0
     n = len(data)
+    lo = -1  # start of a run of objects for python-can
     while pos + 16 <= n:
         whole = (n - pos) // _OBJ
         if whole:
             rows = arr[pos:pos + whole * _OBJ].reshape(whole, _OBJ)
             k = _run_length(rows)
             if k:
+                if lo >= 0:
+                    others.parse(data[lo:pos], out, pick)
+                    lo = -1
                 _decode_run(rows[:k], start, out, pick)
                 pos += k * _OBJ
                 continue
-        # one object of another kind: python-can decides what it is
+        # an object of another kind: python-can decides what it is
         at = data.find(b"LOBJ", pos, pos + 8)
         if at < 0:
             raise DataError("BLF: no object signature where one must be")
         _, _, _, size, _ = _BASE.unpack_from(data, at)
         if at + size > n:
-            return at  # continues in the next container
-        for m in reader._parse_data(data[at:at + size]):
-            out.add_message(m, pick)
+            break  # continues in the next container
+        if lo < 0:
+            lo = at
         pos = at + size
+    if lo >= 0:
+        others.parse(data[lo:pos], out, pick)
     return pos
+
+
+class _PythonCan:
+    """Objects the numpy path does not decode, read by python-can's public ``BLFReader``
+    from a BLF of their own: this file's header and one uncompressed container."""
+
+    def __init__(self, header: bytes) -> None:
+        self.header = header
+
+    def parse(self, objects: bytes, out: _Columns, pick: FramePick) -> None:
+        import can
+
+        body = _CONTAINER.pack(0, len(objects)) + objects
+        size = _BASE.size + len(body)
+        blob = (self.header + _BASE.pack(b"LOBJ", _BASE.size, 1, size, _LOG_CONTAINER) + body
+                + bytes(size % 4))
+        reader = can.BLFReader(io.BytesIO(blob))
+        try:
+            for m in reader:
+                out.add_message(m, pick)
+        finally:
+            reader.stop()

@@ -224,3 +224,26 @@ def test_channel_on_a_log_without_channels_is_refused(tmp_path: Path) -> None:
     csv = _convert(write_log(STREAM.frames, tmp_path / "a.blf"), tmp_path / "a.csv")
     with pytest.raises(DataError, match=r"a \.csv log records no channels"):
         CanLog(csv, channel="1")
+
+
+def test_blf_objects_of_other_kinds_read_as_python_can_reads_them(tmp_path: Path) -> None:
+    """Error frames, 29-bit frames and CAN FD frames between classic ones: the numpy path
+    and python-can's public reader agree on every frame (FD frames left out)."""
+    msgs = []
+    for i in range(3000):
+        t = 1000.0 + i * 1e-3
+        msgs.append(can.Message(timestamp=t, arbitration_id=0x100 + i % 4,
+                                data=bytes([i % 256] * 8), is_extended_id=False))
+        if i % 100 == 0:
+            msgs += [can.Message(timestamp=t + 1e-5, is_error_frame=True, data=b""),
+                     can.Message(timestamp=t + 2e-5, arbitration_id=0x300, data=bytes(8),
+                                 is_fd=True, is_extended_id=False),
+                     can.Message(timestamp=t + 3e-5, arbitration_id=0x1234567, data=bytes(8))]
+    log = CanLog(_write(msgs, tmp_path / "mix.blf"))
+    batches = list(log.batches(1000))
+    want = [m for m in can.BLFReader(str(tmp_path / "mix.blf")) if not m.is_fd]
+    assert log.counts.fd_frames == 30 and log.counts.frames == len(want) == 3060
+    t = [x for b in batches for x in b.t.tolist()]
+    assert t == pytest.approx([m.timestamp for m in want], abs=1e-9)
+    assert [x for b in batches for x in b.valid.tolist()] == [
+        not (m.is_error_frame or m.is_extended_id) for m in want]
