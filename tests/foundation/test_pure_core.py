@@ -27,15 +27,6 @@ FORBIDDEN_METHODS = frozenset({
     "is_dir", "stat", "lstat", "mkdir", "unlink", "rmdir", "touch", "rename", "iterdir",
     "glob", "rglob", "load_file", "fdopen", "samefile", "resolve",
 })
-# The one reader left in the core, named here so that it cannot grow unnoticed: the ICD
-# loads the DBC (by default the packaged one) through cantools, cached once a process.
-ALLOWED = {
-    ("icd.py", "import importlib.resources"),
-    ("icd.py", "call .load_file"),
-    ("icd.py", "call .resolve"),
-}
-
-
 def violations(source: str, name: str = "<src>") -> list[str]:
     """What in ``source`` (a core module's text) is I/O or leaves the core."""
     tree = ast.parse(source, name)
@@ -82,16 +73,8 @@ def _core_files() -> list[Path]:
 
 @pytest.mark.parametrize("path", _core_files(), ids=lambda p: p.name)
 def test_core_module_is_pure(path: Path) -> None:
-    bad = [v for v in violations(path.read_text(encoding="utf-8"), str(path))
-           if (path.name, v.split(": ", 1)[1]) not in ALLOWED]
+    bad = violations(path.read_text(encoding="utf-8"), str(path))
     assert not bad, f"{path.relative_to(ROOT)}: I/O in the pure core: {bad}"
-
-
-def test_the_allowed_reader_is_still_there() -> None:
-    """An allowance nothing uses any more goes (so the list stays the truth)."""
-    used = {(p.name, v.split(": ", 1)[1]) for p in _core_files()
-            for v in violations(p.read_text(encoding="utf-8"))}
-    assert used >= ALLOWED, ALLOWED - used
 
 
 @pytest.mark.parametrize("snippet", [
@@ -110,6 +93,7 @@ def test_the_allowed_reader_is_still_there() -> None:
     "p.write_bytes(b'')",
     "import os\nos.replace('a', 'b')",
     "p.exists()",
+    "import cantools\ncantools.database.load_file('x.dbc')",
 ])
 def test_the_check_catches(snippet: str) -> None:
     assert violations(snippet), snippet

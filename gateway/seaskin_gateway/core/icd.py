@@ -1,8 +1,8 @@
 """The CAN interface control document: the DBC, loaded once, turned into a fast codec.
 
 The DBC file (``seaskin_gateway/data/seaskin.dbc``) is the single source of truth for
-frame layout. :func:`load_icd` reads it with cantools and, at load time, turns each
-message into plain integer bit-field extractors, so that per-frame decoding is pure
+frame layout. :func:`icd_from_dbc` parses its text with cantools and, at load time,
+turns each message into plain integer bit-field extractors, so that per-frame decoding is pure
 Python arithmetic with no cantools call in the hot path. The simulator encodes with
 the same object, and the tests check it against ``cantools`` itself.
 
@@ -14,14 +14,17 @@ and every component follows.
 serial's ``length`` and ``crc8`` (:func:`crc8`), and one ``text_<k>`` signal per chunk
 value (byte-aligned ASCII, first character in the lowest byte). How many chunks, how many
 characters each and so the longest serial are read from the DBC at load time.
+
+:func:`load_icd` gives the ICD of a DBC file (default: the packaged one) through the
+loader the edge installs (:mod:`seaskin_gateway.dbc_file`, when the package is
+imported): the file is read there, once a process.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 from .errors import FrameError, IcdError
@@ -390,23 +393,34 @@ class Icd:
         return counts * self.volts_per_count
 
 
+IcdLoader = Callable[[str | Path | None], "Icd"]
+_loader: IcdLoader | None = None
+
+
 def default_dbc_path() -> Path:
-    return Path(str(resources.files("seaskin_gateway") / "data" / DEFAULT_DBC))
+    """The packaged DBC (``seaskin_gateway/data/seaskin.dbc``)."""
+    return Path(__file__).parent.parent / "data" / DEFAULT_DBC
+
+
+def use_icd_loader(loader: IcdLoader) -> None:
+    """Install what :func:`load_icd` calls (the edge's file reader)."""
+    global _loader
+    _loader = loader
 
 
 def load_icd(path: str | Path | None = None) -> Icd:
-    """Load (and cache) the ICD from ``path`` or the packaged DBC."""
-    return _load(str(Path(path).resolve()) if path is not None else str(default_dbc_path()))
+    """The ICD of the DBC at ``path`` or the packaged DBC (read and cached by the edge)."""
+    if _loader is None:
+        raise IcdError("no ICD loader installed (seaskin_gateway installs one on import)")
+    return _loader(path)
 
 
-@lru_cache(maxsize=8)
-def _load(path: str) -> Icd:
+def icd_from_dbc(text: str, source: str) -> Icd:
+    """The ICD of DBC ``text`` (read from ``source``, named in errors)."""
     import cantools  # load-time only
 
     try:
-        db = cantools.database.load_file(path, database_format="dbc", strict=True)
-    except FileNotFoundError:
-        raise IcdError(f"{path}: DBC file not found") from None
+        db = cantools.database.load_string(text, database_format="dbc", strict=True)
     except Exception as exc:  # cantools raises many kinds for a bad file
-        raise IcdError(f"{path}: not a valid DBC: {exc}") from None
-    return Icd(db, path)
+        raise IcdError(f"{source}: not a valid DBC: {exc}") from None
+    return Icd(db, source)
