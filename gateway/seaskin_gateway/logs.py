@@ -58,7 +58,7 @@ from .core.types import SkinStatus
 log = logging.getLogger(__name__)
 
 
-SUPPORTED = ("asc", "blf", "csv", "db", "log", "mf4", "trc")
+SUPPORTED = (".asc", ".blf", ".csv", ".db", ".log", ".mf4", ".trc")  # python-can reads them
 _SUPPORTED_TEXT = (".blf, .asc, .log (candump -l/-L), .csv, .trc, .db (python-can SQLite), "
                    ".mf4 (needs asammdf); any of them .gz")
 _NO_CHANNELS = (".csv", ".db")  # python-can's CSV and SQLite logs record no channel
@@ -150,13 +150,12 @@ class CanLog:
         if p.is_dir():
             raise DataError(f"{p}: a folder, not a log file")
         suffixes = [s.lower() for s in p.suffixes]
-        gz = bool(suffixes) and suffixes[-1] == ".gz"
-        self.suffix = (suffixes[-2] if gz and len(suffixes) > 1 else
-                       (suffixes[-1] if suffixes and not gz else ""))
-        self.gz = gz
-        if self.suffix.lstrip(".") not in SUPPORTED:
-            raise DataError(f"{p}: unknown log format {(self.suffix or p.suffix or 'none')!r}; "
-                            f"supported: {_SUPPORTED_TEXT}")
+        self.gz = gz = suffixes[-1:] == [".gz"]
+        self.suffix = suffixes[-2 if gz else -1] if len(suffixes) > gz else ""
+        if self.suffix not in SUPPORTED:
+            what = (f"unknown log format {self.suffix!r}" if self.suffix else
+                    "no suffix names its format")
+            raise DataError(f"{p}: {what}; supported: {_SUPPORTED_TEXT}")
         if channel is not None and self.suffix in _NO_CHANNELS:
             raise DataError(f"{p}: a {self.suffix} log records no channels; --channel cannot "
                             "pick one")
@@ -260,13 +259,6 @@ class CanLog:
         if not c.frames and not c.truncated:
             out.append(f"{self.path}: no CAN frames in this log")
         return out
-
-
-def iter_log_batches(path: str | Path, batch_frames: int = 65536, *,
-                     channel: str | None = None) -> Iterator[FrameBatch]:
-    """A python-can log (suffix picks the reader) as FrameBatches of up to ``batch_frames``
-    (what :class:`CanLog` reads; its warnings are logged)."""
-    yield from CanLog(path, channel=channel).batches(batch_frames)
 
 
 def read_samples(path: str | Path, icd: Icd | None = None, *, window: int = 4,
