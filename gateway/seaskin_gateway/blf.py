@@ -9,9 +9,9 @@ is handed to python-can's public ``can.BLFReader``, wrapped in a BLF of its own 
 file's header and one uncompressed container), so the frames are those ``can.BLFReader``
 yields (timestamps equal to within float rounding: python-can sums via ``Decimal``).
 
-Frames pass a :class:`~seaskin_gateway.logs.FramePick` (one channel, classic CAN). A
+Frames pass a :class:`~seaskin_gateway.logs.LogCounts` (one channel, classic CAN). A
 file cut short (shorter than its header says, or ending inside an object, as a dive log
-whose writer was killed does) is read up to the cut and ``pick.counts.truncated`` says
+whose writer was killed does) is read up to the cut and ``counts.truncated`` says
 why.
 """
 
@@ -30,7 +30,7 @@ from .core.errors import DataError
 from .core.framebatch import FrameBatch
 
 if TYPE_CHECKING:
-    from .logs import FramePick
+    from .logs import LogCounts
 
 _BASE = struct.Struct("<4sHHLL")  # signature, header size, header version, size, type
 _CONTAINER = struct.Struct("<H6xL4x")  # compression method, uncompressed size
@@ -60,8 +60,8 @@ class _Columns:
         self.valid.append(valid)
         self.n += ids.shape[0]
 
-    def add_message(self, m: Any, pick: FramePick) -> None:
-        if not pick.message(m):
+    def add_message(self, m: Any, counts: LogCounts) -> None:
+        if not counts.keep_message(m):
             return
         data = bytes(m.data)
         ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
@@ -89,8 +89,8 @@ def _run_length(rows: np.ndarray) -> int:
     return int(bad[0]) if bad.size else int(rows.shape[0])
 
 
-def _decode_run(rows: np.ndarray, start: float, out: _Columns, pick: FramePick) -> None:
-    keep = pick.channels(rows[:, 32:34].view("<u2")[:, 0].astype(np.int64) - 1)
+def _decode_run(rows: np.ndarray, start: float, out: _Columns, counts: LogCounts) -> None:
+    keep = counts.keep_channels(rows[:, 32:34].view("<u2")[:, 0].astype(np.int64) - 1)
     if not keep.all():
         rows = rows[keep]
     flags = rows[:, 16:20].view("<u4")[:, 0]
@@ -107,7 +107,7 @@ def _decode_run(rows: np.ndarray, start: float, out: _Columns, pick: FramePick) 
     out.add(np.where(valid, can_id & 0x1FFFFFFF, 0), raw, np.minimum(dlc, 8), t, valid)
 
 
-def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
+def iter_blf_batches(path: str | Path, batch_frames: int, counts: LogCounts,
                      ) -> Iterator[FrameBatch]:
     import can
 
@@ -125,7 +125,6 @@ def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
     others = _PythonCan(f.read(header_size))
     out = _Columns()
     tail = b""
-    counts = pick.counts
     try:
         while True:
             head = f.read(_BASE.size)
@@ -151,7 +150,7 @@ def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
             elif method != 0:
                 continue
             data = tail + payload if tail else payload
-            tail = data[_parse(others, data, start, out, pick):]
+            tail = data[_parse(others, data, start, out, counts):]
             if out.n >= batch_frames:
                 yield out.take()
         size = f.tell()
@@ -174,7 +173,7 @@ def iter_blf_batches(path: str | Path, batch_frames: int, pick: FramePick,
 
 
 def _parse(others: _PythonCan, data: bytes, start: float, out: _Columns,
-           pick: FramePick) -> int:
+           counts: LogCounts) -> int:
     """Parse whole objects of ``data`` into ``out``; returns the bytes consumed."""
     arr = np.frombuffer(data, np.uint8)
     pos = 0
@@ -187,9 +186,9 @@ def _parse(others: _PythonCan, data: bytes, start: float, out: _Columns,
             k = _run_length(rows)
             if k:
                 if lo >= 0:
-                    others.parse(data[lo:pos], out, pick)
+                    others.parse(data[lo:pos], out, counts)
                     lo = -1
-                _decode_run(rows[:k], start, out, pick)
+                _decode_run(rows[:k], start, out, counts)
                 pos += k * _OBJ
                 continue
         # an object of another kind: python-can decides what it is
@@ -203,7 +202,7 @@ def _parse(others: _PythonCan, data: bytes, start: float, out: _Columns,
             lo = at
         pos = at + size
     if lo >= 0:
-        others.parse(data[lo:pos], out, pick)
+        others.parse(data[lo:pos], out, counts)
     return pos
 
 
@@ -214,7 +213,7 @@ class _PythonCan:
     def __init__(self, header: bytes) -> None:
         self.header = header
 
-    def parse(self, objects: bytes, out: _Columns, pick: FramePick) -> None:
+    def parse(self, objects: bytes, out: _Columns, counts: LogCounts) -> None:
         import can
 
         body = _CONTAINER.pack(0, len(objects)) + objects
@@ -224,6 +223,6 @@ class _PythonCan:
         reader = can.BLFReader(io.BytesIO(blob))
         try:
             for m in reader:
-                out.add_message(m, pick)
+                out.add_message(m, counts)
         finally:
             reader.stop()

@@ -70,7 +70,8 @@ _PLAIN_CANDUMP = re.compile(rb"^\s*(\(\d+\.\d+\)\s+)?\S+\s+[0-9A-Fa-f]{1,8}\s+\[
 
 @dataclass
 class LogCounts:
-    """What a log held besides the frames read (filled while it is read)."""
+    """Which frames of a log are ICD frames, classic CAN on one channel (``channel``, or
+    the first one the log names), and what it held besides (filled while it is read)."""
 
     frames: int = 0  # frames handed on (classic CAN, the channel read)
     fd_frames: int = 0  # CAN FD frames left out: the ICD is classic CAN
@@ -87,38 +88,28 @@ class LogCounts:
                 "log_other_channel_frames": self.other_channel_frames,
                 "log_truncated": int(bool(self.truncated))}
 
-
-class FramePick:
-    """Which frames of a log are ICD frames: classic CAN on one channel (``channel``, or
-    the first one the log names). The others are counted in ``counts`` and left out."""
-
-    def __init__(self, channel: str | None, counts: LogCounts) -> None:
-        self.counts = counts
-        counts.channel = channel
-
-    def message(self, m: Any) -> bool:
-        c = self.counts
+    def keep_message(self, m: Any) -> bool:
+        """Whether a python-can Message is an ICD frame (else it is counted)."""
         if m.channel is not None:
             ch = str(m.channel)
-            c.per_channel[ch] += 1
-            if c.channel is None:
-                c.channel = ch
-            elif ch != c.channel:
+            self.per_channel[ch] += 1
+            if self.channel is None:
+                self.channel = ch
+            elif ch != self.channel:
                 return False
         if m.is_fd or len(m.data) > 8:
-            c.fd_frames += 1
+            self.fd_frames += 1
             return False
         return True
 
-    def channels(self, ch: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
-        """Classic frames by (python-can) channel number: which to keep."""
-        c = self.counts
+    def keep_channels(self, ch: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+        """Which classic frames, by (python-can) channel number, are ICD frames."""
         values, n = np.unique(ch, return_counts=True)
         for v, k in zip(values.tolist(), n.tolist(), strict=True):
-            c.per_channel[str(v)] += k
-        if c.channel is None and ch.size:
-            c.channel = str(int(ch[0]))
-        want = c.channel
+            self.per_channel[str(v)] += k
+        if self.channel is None and ch.size:
+            self.channel = str(int(ch[0]))
+        want = self.channel
         if want is None or not want.lstrip("-").isdigit():
             return np.zeros(ch.shape, bool)
         return ch == int(want)
@@ -180,19 +171,19 @@ class CanLog:
 
     def batches(self, batch_frames: int = 65536) -> Iterator[FrameBatch]:
         """The log's ICD frames as FrameBatches of up to ``batch_frames``."""
-        pick = FramePick(self.channel, self.counts)
+        self.counts = LogCounts(channel=self.channel)
         if self.suffix == ".blf" and not self.gz:
             from .blf import iter_blf_batches  # numpy over the BLF's CAN objects
 
-            batches = iter_blf_batches(self.path, batch_frames, pick)
+            batches = iter_blf_batches(self.path, batch_frames, self.counts)
         else:
-            batches = self._python_can(batch_frames, pick)
+            batches = self._python_can(batch_frames)
         for b in batches:
             self.counts.frames += len(b)
             yield b
         self._finish()
 
-    def _python_can(self, batch_frames: int, pick: FramePick) -> Iterator[FrameBatch]:
+    def _python_can(self, batch_frames: int) -> Iterator[FrameBatch]:
         import can
 
         p = self.path
@@ -211,7 +202,7 @@ class CanLog:
         try:
             for m in reader:
                 n += 1
-                if not pick.message(m):
+                if not self.counts.keep_message(m):
                     continue
                 data = bytes(m.data)
                 ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
