@@ -215,9 +215,13 @@ class CanLog:
                     yield FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
                     ids, datas, dlcs, ts, valid = [], [], [], [], []
         except _PARSE_ERRORS as exc:
-            raise DataError(f"{p}: cannot parse this {self.suffix} log after {n} frames "
-                            f"({exc.__class__.__name__}: {exc}): it is corrupt, truncated or "
-                            f"not this format; supported: {_SUPPORTED_TEXT}") from None
+            if n and _at_end(reader):  # frames, then a cut last line: read up to it
+                self.counts.truncated = (f"truncated {self.suffix} log: its last line is cut "
+                                         f"({exc.__class__.__name__}: {exc})")
+            else:
+                raise DataError(f"{p}: cannot parse this {self.suffix} log after {n} frames "
+                                f"({exc.__class__.__name__}: {exc}): it is corrupt or not this "
+                                f"format; supported: {_SUPPORTED_TEXT}") from None
         finally:
             stop = getattr(reader, "stop", None)
             if stop is not None:
@@ -250,6 +254,15 @@ class CanLog:
         if not c.frames and not c.truncated:
             out.append(f"{self.path}: no CAN frames in this log")
         return out
+
+
+def _at_end(reader: Any) -> bool:
+    """Whether a python-can text reader has nothing left after the line it failed on."""
+    f = getattr(reader, "file", None)
+    try:
+        return f is not None and not f.read(1)
+    except (OSError, ValueError):
+        return False
 
 
 def read_samples(path: str | Path, icd: Icd | None = None, *, window: int = 4,

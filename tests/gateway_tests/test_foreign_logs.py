@@ -247,3 +247,24 @@ def test_blf_objects_of_other_kinds_read_as_python_can_reads_them(tmp_path: Path
     assert t == pytest.approx([m.timestamp for m in want], abs=1e-9)
     assert [x for b in batches for x in b.valid.tolist()] == [
         not (m.is_error_frame or m.is_extended_id) for m in want]
+
+
+@pytest.mark.parametrize("suffix", [".log", ".csv"])
+def test_text_log_cut_mid_line_is_read_with_a_warning(tmp_path: Path, suffix: str) -> None:
+    text = _convert(write_log(STREAM.frames, tmp_path / "a.blf"), tmp_path / f"a{suffix}")
+    whole = read_samples(text)
+    raw = text.read_bytes()
+    cut = tmp_path / f"cut{suffix}"
+    cut.write_bytes(raw[: raw.index(b"\n", len(raw) // 2) + 9])  # 8 bytes into a line
+    part = read_samples(cut)
+    assert part.log.truncated.startswith(f"truncated {suffix} log: its last line is cut")
+    assert 0 < part.counters.frames < whole.counters.frames
+
+
+def test_text_log_corrupt_inside_is_an_error(tmp_path: Path) -> None:
+    text = _convert(write_log(STREAM.frames, tmp_path / "a.blf"), tmp_path / "a.log")
+    lines = text.read_text().splitlines()
+    lines[100] = "garbage"
+    text.write_text("\n".join(lines) + "\n")
+    _one_line_error(_replay(text, tmp_path), "a.log", "cannot parse this .log log after 100",
+                    "supported")
