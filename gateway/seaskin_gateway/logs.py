@@ -58,7 +58,7 @@ from .core.types import SkinStatus
 log = logging.getLogger(__name__)
 
 
-SUPPORTED = ("asc", "blf", "csv", "db", "log", "mf4", "trc")
+SUPPORTED = (".asc", ".blf", ".csv", ".db", ".log", ".mf4", ".trc")  # python-can reads them
 _SUPPORTED_TEXT = (".blf, .asc, .log (candump -l/-L), .csv, .trc, .db (python-can SQLite), "
                    ".mf4 (needs asammdf); any of them .gz")
 _NO_CHANNELS = (".csv", ".db")  # python-can's CSV and SQLite logs record no channel
@@ -70,7 +70,8 @@ _PLAIN_CANDUMP = re.compile(rb"^\s*(\(\d+\.\d+\)\s+)?\S+\s+[0-9A-Fa-f]{1,8}\s+\[
 
 @dataclass
 class LogCounts:
-    """What a log held besides the frames read (filled while it is read)."""
+    """Which frames of a log are ICD frames, classic CAN on one channel (``channel``, or
+    the first one the log names), and what it held besides (filled while it is read)."""
 
     frames: int = 0  # frames handed on (classic CAN, the channel read)
     fd_frames: int = 0  # CAN FD frames left out: the ICD is classic CAN
@@ -87,38 +88,28 @@ class LogCounts:
                 "log_other_channel_frames": self.other_channel_frames,
                 "log_truncated": int(bool(self.truncated))}
 
-
-class FramePick:
-    """Which frames of a log are ICD frames: classic CAN on one channel (``channel``, or
-    the first one the log names). The others are counted in ``counts`` and left out."""
-
-    def __init__(self, channel: str | None, counts: LogCounts) -> None:
-        self.counts = counts
-        counts.channel = channel
-
-    def message(self, m: Any) -> bool:
-        c = self.counts
+    def keep_message(self, m: Any) -> bool:
+        """Whether a python-can Message is an ICD frame (else it is counted)."""
         if m.channel is not None:
             ch = str(m.channel)
-            c.per_channel[ch] += 1
-            if c.channel is None:
-                c.channel = ch
-            elif ch != c.channel:
+            self.per_channel[ch] += 1
+            if self.channel is None:
+                self.channel = ch
+            elif ch != self.channel:
                 return False
         if m.is_fd or len(m.data) > 8:
-            c.fd_frames += 1
+            self.fd_frames += 1
             return False
         return True
 
-    def channels(self, ch: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
-        """Classic frames by (python-can) channel number: which to keep."""
-        c = self.counts
+    def keep_channels(self, ch: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+        """Which classic frames, by (python-can) channel number, are ICD frames."""
         values, n = np.unique(ch, return_counts=True)
         for v, k in zip(values.tolist(), n.tolist(), strict=True):
-            c.per_channel[str(v)] += k
-        if c.channel is None and ch.size:
-            c.channel = str(int(ch[0]))
-        want = c.channel
+            self.per_channel[str(v)] += k
+        if self.channel is None and ch.size:
+            self.channel = str(int(ch[0]))
+        want = self.channel
         if want is None or not want.lstrip("-").isdigit():
             return np.zeros(ch.shape, bool)
         return ch == int(want)
@@ -150,13 +141,12 @@ class CanLog:
         if p.is_dir():
             raise DataError(f"{p}: a folder, not a log file")
         suffixes = [s.lower() for s in p.suffixes]
-        gz = bool(suffixes) and suffixes[-1] == ".gz"
-        self.suffix = (suffixes[-2] if gz and len(suffixes) > 1 else
-                       (suffixes[-1] if suffixes and not gz else ""))
-        self.gz = gz
-        if self.suffix.lstrip(".") not in SUPPORTED:
-            raise DataError(f"{p}: unknown log format {(self.suffix or p.suffix or 'none')!r}; "
-                            f"supported: {_SUPPORTED_TEXT}")
+        self.gz = gz = suffixes[-1:] == [".gz"]
+        self.suffix = suffixes[-2 if gz else -1] if len(suffixes) > gz else ""
+        if self.suffix not in SUPPORTED:
+            what = (f"unknown log format {self.suffix!r}" if self.suffix else
+                    "no suffix names its format")
+            raise DataError(f"{p}: {what}; supported: {_SUPPORTED_TEXT}")
         if channel is not None and self.suffix in _NO_CHANNELS:
             raise DataError(f"{p}: a {self.suffix} log records no channels; --channel cannot "
                             "pick one")
@@ -181,19 +171,19 @@ class CanLog:
 
     def batches(self, batch_frames: int = 65536) -> Iterator[FrameBatch]:
         """The log's ICD frames as FrameBatches of up to ``batch_frames``."""
-        pick = FramePick(self.channel, self.counts)
+        self.counts = LogCounts(channel=self.channel)
         if self.suffix == ".blf" and not self.gz:
             from .blf import iter_blf_batches  # numpy over the BLF's CAN objects
 
-            batches = iter_blf_batches(self.path, batch_frames, pick)
+            batches = iter_blf_batches(self.path, batch_frames, self.counts)
         else:
-            batches = self._python_can(batch_frames, pick)
+            batches = self._python_can(batch_frames)
         for b in batches:
             self.counts.frames += len(b)
             yield b
         self._finish()
 
-    def _python_can(self, batch_frames: int, pick: FramePick) -> Iterator[FrameBatch]:
+    def _python_can(self, batch_frames: int) -> Iterator[FrameBatch]:
         import can
 
         p = self.path
@@ -212,7 +202,7 @@ class CanLog:
         try:
             for m in reader:
                 n += 1
-                if not pick.message(m):
+                if not self.counts.keep_message(m):
                     continue
                 data = bytes(m.data)
                 ok = not (m.is_error_frame or m.is_remote_frame or m.is_extended_id)
@@ -225,9 +215,13 @@ class CanLog:
                     yield FrameBatch.from_columns(ids, datas, dlcs, ts, valid)
                     ids, datas, dlcs, ts, valid = [], [], [], [], []
         except _PARSE_ERRORS as exc:
-            raise DataError(f"{p}: cannot parse this {self.suffix} log after {n} frames "
-                            f"({exc.__class__.__name__}: {exc}): it is corrupt, truncated or "
-                            f"not this format; supported: {_SUPPORTED_TEXT}") from None
+            if n and _at_end(reader):  # frames, then a cut last line: read up to it
+                self.counts.truncated = (f"truncated {self.suffix} log: its last line is cut "
+                                         f"({exc.__class__.__name__}: {exc})")
+            else:
+                raise DataError(f"{p}: cannot parse this {self.suffix} log after {n} frames "
+                                f"({exc.__class__.__name__}: {exc}): it is corrupt or not this "
+                                f"format; supported: {_SUPPORTED_TEXT}") from None
         finally:
             stop = getattr(reader, "stop", None)
             if stop is not None:
@@ -262,11 +256,13 @@ class CanLog:
         return out
 
 
-def iter_log_batches(path: str | Path, batch_frames: int = 65536, *,
-                     channel: str | None = None) -> Iterator[FrameBatch]:
-    """A python-can log (suffix picks the reader) as FrameBatches of up to ``batch_frames``
-    (what :class:`CanLog` reads; its warnings are logged)."""
-    yield from CanLog(path, channel=channel).batches(batch_frames)
+def _at_end(reader: Any) -> bool:
+    """Whether a python-can text reader has nothing left after the line it failed on."""
+    f = getattr(reader, "file", None)
+    try:
+        return f is not None and not f.read(1)
+    except (OSError, ValueError):
+        return False
 
 
 def read_samples(path: str | Path, icd: Icd | None = None, *, window: int = 4,
