@@ -8,6 +8,10 @@ clients connect and never read. Its RSS (``/proc/PID/status``) grows by at most
 flood, the same run) during the attack, and keeps at most :data:`AFTER_MB` more once
 the clients went and the junk expired; a good page keeps receiving real wrenches;
 SIGTERM under a flood ends it at once. Figures are printed.
+
+What bounds that shutdown is checked on its own: a closed hub takes nothing more (Zenoh
+callbacks in flight during a shutdown return at once), and the shutdown deadline ends
+a process even while one of its threads holds the GIL (where no Python timer can run).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Any
 import pytest
 from seaskin_gateway.core import schema
 from seaskin_gateway.zenoh_conf import client_settings
+from seaskin_host.topside.hub import Hub
 from support import script
 
 from .attack import StrictReader, origin, request, rss_mb, ws_handshake
@@ -39,6 +44,35 @@ STALLED = 100
 JUNK_VEHICLES, JUNK_FINGERS = 2000, 5
 LOG_FLOOD = 600  # 8 kB each, paced at ~300/s (a faster burst grows Zenoh's own buffers:
 # a bare zenoh-python subscriber takes 39 MB more for 3000 of them in 1.2 s, and keeps it)
+
+
+def test_a_closed_hub_takes_nothing_and_calls_no_alarm() -> None:
+    hub = Hub()
+    alarms: list[None] = []
+    hub.on_alarm = lambda: alarms.append(None)
+    assert hub.ingest(schema.key_wrench("rov1", "f0"), junk_wrench("rov1", "f0", 1))
+    assert len(alarms) == 1 and hub.counters().received == 1
+    hub.close()
+    assert hub.ingest(schema.key_wrench("rov1", "f0"), junk_wrench("rov1", "f0", 2)) is None
+    assert hub.ingest("seaskin/rov2/gripper/f0/wrench", b"{") is None
+    after = hub.counters()
+    assert (after.received, after.bad_payloads, after.vehicles) == (1, 0, 1)
+    assert len(alarms) == 1
+
+
+def test_the_shutdown_deadline_ends_a_process_whose_gil_is_held() -> None:
+    # The main thread sits in one regular-expression match (hours of backtracking) that
+    # never lets the GIL go: a Python timer (exit 3) cannot run; the deadline can.
+    child = subprocess.run(
+        [sys.executable, "-c", "import os, re, threading\n"
+         "from seaskin_host.topside.monitor import arm_shutdown_deadline\n"
+         "threading.Timer(0.2, os._exit, (3,)).start()\n"
+         "arm_shutdown_deadline(0.5)\n"
+         "re.match(r'(a+)+$', 'a' * 64 + 'b')\n"],
+        capture_output=True, text=True, timeout=15)
+    assert child.returncode == 1, child.stderr
+    assert "Timeout (0:00:00.500000)!" in child.stderr
+    assert "in match" in child.stderr  # where it was: every thread's stack is written
 
 
 def junk_wrench(vehicle: str, finger: str, seq: int) -> bytes:

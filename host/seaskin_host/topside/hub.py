@@ -144,6 +144,14 @@ class Hub:
         self._n = Counter[str]()
         self._refused_by_topic = Counter[str]()
         self._last_refusal = ""
+        self._closed = False
+
+    def close(self) -> None:
+        """Take nothing more: from now on :meth:`ingest` returns at once (no parsing, no
+        lock, no ``on_alarm``), so Zenoh callbacks still in flight during a shutdown
+        cost next to nothing."""
+        self._closed = True
+        self.on_alarm = None
 
     def _refuse(self, what: str, topic: str, reason: str) -> None:
         with self._lock:
@@ -154,7 +162,9 @@ class Hub:
 
     def ingest(self, key: str, data: bytes | bytearray | memoryview | str) -> Message | None:
         """Take one Zenoh sample; returns the message, or None if it is not ours, bad,
-        refused, or beyond a cap (each counted)."""
+        refused, or beyond a cap (each counted); None, uncounted, once closed."""
+        if self._closed:
+            return None
         parsed = parse_key(key)
         if parsed is None:
             with self._lock:
@@ -229,8 +239,9 @@ class Hub:
                 pending.dirty.pop(k, None)
             else:
                 pending.dirty[k] = msg
-        if changed and self.on_alarm is not None:
-            self.on_alarm()
+        on_alarm = self.on_alarm  # read once: close() may clear it meanwhile
+        if changed and on_alarm is not None:
+            on_alarm()
         return msg
 
     def _expire(self, now: float) -> None:

@@ -5,6 +5,10 @@ session cannot open without its router. :class:`ZenohLink` validates the setting
 once (a bad config is a user error, reported before anything starts), then keeps trying
 to open the session every ``retry_s`` while the dashboard already serves the page (which
 says so). Once open, Zenoh itself reconnects after a cut link.
+
+:meth:`ZenohLink.close` is bounded: the undeclaration and the session's close run in a
+daemon thread waited for at most ``timeout_s`` (Zenoh's own close may wait seconds for
+its tasks, behind callbacks in flight, on a loaded machine under a flood).
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from .bridge import CommandResult, Subscription, send_command, subscribe
 from .hub import Hub
 
 log = logging.getLogger(__name__)
+
+CLOSE_S = 2.0  # the longest close() waits for Zenoh
 
 
 class ZenohLink:
@@ -78,12 +84,26 @@ class ZenohLink:
                                  f"not connected to Zenoh: {self._state}")
         return send_command(session, vehicle, finger, command)
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = CLOSE_S) -> bool:
+        """Stop connecting, undeclare and close the session; True if that ended within
+        ``timeout_s``, else False (logged) and Zenoh goes on closing in the background.
+        A connection still being opened closes itself when it opens (``_connect``)."""
         self._stop.set()
-        self._thread.join(10)
+        closer = threading.Thread(target=self._close_session, name="zenoh-close",
+                                  daemon=True)
+        closer.start()
+        closer.join(timeout_s)
+        if closer.is_alive():
+            log.warning("zenoh: the session did not close within %g s; not waiting",
+                        timeout_s)
+            return False
+        return True
+
+    def _close_session(self) -> None:
         with self._lock:
-            if self._subscription is not None:
-                self._subscription.undeclare()
-            if self._session is not None:
-                self._session.close()
-            self._session = None
+            subscription, self._subscription = self._subscription, None
+            session, self._session = self._session, None
+            if subscription is not None:
+                subscription.undeclare()
+            if session is not None:
+                session.close()

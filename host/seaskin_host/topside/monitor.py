@@ -1,8 +1,17 @@
-"""``seaskin-host monitor``'s main loop: a Zenoh session, the hub and the web server."""
+"""``seaskin-host monitor``'s main loop: a Zenoh session, the hub and the web server.
+
+A shutdown (SIGTERM, SIGINT, the end of ``--duration``) is bounded, under a flood and on a
+loaded machine too: the hub stops taking samples at once (Zenoh callbacks in flight
+return without parsing or locking), the web server gives in-flight requests
+``shutdown_timeout``, the Zenoh link's close is waited for at most ``CLOSE_S``, and a
+deadline of :data:`SHUTDOWN_S` is armed in :mod:`faulthandler`'s own thread, which runs
+without the GIL: past it, every thread's stack goes to stderr and the process exits 1.
+"""
 
 from __future__ import annotations
 
 import asyncio
+import faulthandler
 import logging
 import signal
 import sys
@@ -17,6 +26,8 @@ from .server import Dashboard, DisplayOptions, ServerLimits, serve
 
 log = logging.getLogger(__name__)
 
+SHUTDOWN_S = 10.0  # from a stop to the process's exit, at most
+
 
 def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: int,
                 options: DisplayOptions, duration: float = 0.0, *,
@@ -29,8 +40,16 @@ def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: in
                               policy=policy, limits=server_limits or ServerLimits())
         asyncio.run(_serve(dashboard, host, port, duration, settings.describe(), token_made))
     finally:
+        hub.close()
         link.close()
     return 0
+
+
+def arm_shutdown_deadline(seconds: float = SHUTDOWN_S) -> None:
+    """End the process within ``seconds`` whatever a shutdown step waits for: past it,
+    faulthandler's watchdog thread (C, no GIL needed) writes every thread's stack to
+    stderr and exits 1."""
+    faulthandler.dump_traceback_later(seconds, exit=True)
 
 
 def say(text: str) -> None:
@@ -44,10 +63,17 @@ async def _serve(dashboard: Dashboard, host: str, port: int, duration: float,
                  zenoh: str, token_made: bool) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
+
+    def shut_down() -> None:
+        if not stop.is_set():
+            arm_shutdown_deadline()
+            dashboard.hub.close()  # first: a flood's callbacks stop competing for the GIL
+            stop.set()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
+        loop.add_signal_handler(sig, shut_down)
     if duration > 0:
-        loop.call_later(duration, stop.set)
+        loop.call_later(duration, shut_down)
     policy = dashboard.policy
 
     def ready(url: str) -> None:
