@@ -7,8 +7,9 @@ to open the session every ``retry_s`` while the dashboard already serves the pag
 says so). Once open, Zenoh itself reconnects after a cut link.
 
 :meth:`ZenohLink.close` is bounded: the undeclaration and the session's close run in a
-daemon thread waited for at most ``timeout_s`` (Zenoh's own close may wait seconds for
-its tasks, behind callbacks in flight, on a loaded machine under a flood).
+daemon thread (started early by :meth:`ZenohLink.begin_close`) waited for at most
+``timeout_s`` (Zenoh's own close may wait seconds for its tasks, behind callbacks in
+flight, on a loaded machine under a flood).
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ class ZenohLink:
         self._state = f"connecting ({settings.describe()})"
         self._stop = threading.Event()
         self._lock = threading.Lock()
+        self._closing_lock = threading.Lock()
+        self._closer: threading.Thread | None = None
         self._thread = threading.Thread(target=self._connect, name="zenoh-link", daemon=True)
 
     def start(self) -> ZenohLink:
@@ -84,16 +87,24 @@ class ZenohLink:
                                  f"not connected to Zenoh: {self._state}")
         return send_command(session, vehicle, finger, command)
 
+    def begin_close(self) -> None:
+        """Stop connecting and start undeclaring and closing the session in a daemon
+        thread (once); returns at once, so an event loop may call it."""
+        with self._closing_lock:
+            if self._closer is None:
+                self._stop.set()
+                self._closer = threading.Thread(target=self._close_session,
+                                                name="zenoh-close", daemon=True)
+                self._closer.start()
+
     def close(self, timeout_s: float = CLOSE_S) -> bool:
-        """Stop connecting, undeclare and close the session; True if that ended within
-        ``timeout_s``, else False (logged) and Zenoh goes on closing in the background.
+        """:meth:`begin_close`, then wait for it at most ``timeout_s``: True if the
+        session closed, else False (logged) and Zenoh goes on closing in the background.
         A connection still being opened closes itself when it opens (``_connect``)."""
-        self._stop.set()
-        closer = threading.Thread(target=self._close_session, name="zenoh-close",
-                                  daemon=True)
-        closer.start()
-        closer.join(timeout_s)
-        if closer.is_alive():
+        self.begin_close()
+        assert self._closer is not None
+        self._closer.join(timeout_s)
+        if self._closer.is_alive():
             log.warning("zenoh: the session did not close within %g s; not waiting",
                         timeout_s)
             return False

@@ -2,8 +2,9 @@
 
 A shutdown (SIGTERM, SIGINT, the end of ``--duration``) is bounded, under a flood and on a
 loaded machine too: the hub stops taking samples at once (Zenoh callbacks in flight
-return without parsing or locking), the web server gives in-flight requests
-``shutdown_timeout``, the Zenoh link's close is waited for at most ``CLOSE_S``, and a
+return without parsing or locking) and the Zenoh link starts closing in the background
+(no more callbacks once undeclared), the web server gives in-flight requests
+``shutdown_timeout``, the link's close is waited for at most ``CLOSE_S``, and a
 deadline of :data:`SHUTDOWN_S` is armed in :mod:`faulthandler`'s own thread, which runs
 without the GIL: past it, every thread's stack goes to stderr and the process exits 1.
 """
@@ -15,6 +16,7 @@ import faulthandler
 import logging
 import signal
 import sys
+from collections.abc import Callable
 
 from seaskin_gateway.core.types import SkinGeometry
 from seaskin_gateway.zenoh_conf import ZenohSettings
@@ -38,7 +40,8 @@ def run_monitor(settings: ZenohSettings, skin: SkinGeometry, host: str, port: in
     try:
         dashboard = Dashboard(hub, link.command, skin, options, link_state=lambda: link.state,
                               policy=policy, limits=server_limits or ServerLimits())
-        asyncio.run(_serve(dashboard, host, port, duration, settings.describe(), token_made))
+        asyncio.run(_serve(dashboard, host, port, duration, settings.describe(), token_made,
+                           link.begin_close))
     finally:
         hub.close()
         link.close()
@@ -60,14 +63,16 @@ def say(text: str) -> None:
 
 
 async def _serve(dashboard: Dashboard, host: str, port: int, duration: float,
-                 zenoh: str, token_made: bool) -> None:
+                 zenoh: str, token_made: bool, unsubscribe: Callable[[], None]) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
 
     def shut_down() -> None:
         if not stop.is_set():
             arm_shutdown_deadline()
-            dashboard.hub.close()  # first: a flood's callbacks stop competing for the GIL
+            # first, so that a flood's callbacks stop competing for the GIL at once
+            dashboard.hub.close()
+            unsubscribe()  # in the background, while the web server shuts down
             stop.set()
 
     for sig in (signal.SIGINT, signal.SIGTERM):
