@@ -5,6 +5,11 @@ session cannot open without its router. :class:`ZenohLink` validates the setting
 once (a bad config is a user error, reported before anything starts), then keeps trying
 to open the session every ``retry_s`` while the dashboard already serves the page (which
 says so). Once open, Zenoh itself reconnects after a cut link.
+
+:meth:`ZenohLink.close` is bounded: the undeclaration and the session's close run in a
+daemon thread (started early by :meth:`ZenohLink.begin_close`) waited for at most
+``timeout_s`` (Zenoh's own close may wait seconds for its tasks, behind callbacks in
+flight, on a loaded machine under a flood).
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ from .hub import Hub
 
 log = logging.getLogger(__name__)
 
+CLOSE_S = 2.0  # the longest close() waits for Zenoh
+
 
 class ZenohLink:
     def __init__(self, settings: ZenohSettings, hub: Hub, retry_s: float = 2.0) -> None:
@@ -33,6 +40,8 @@ class ZenohLink:
         self._state = f"connecting ({settings.describe()})"
         self._stop = threading.Event()
         self._lock = threading.Lock()
+        self._closing_lock = threading.Lock()
+        self._closer: threading.Thread | None = None
         self._thread = threading.Thread(target=self._connect, name="zenoh-link", daemon=True)
 
     def start(self) -> ZenohLink:
@@ -78,12 +87,34 @@ class ZenohLink:
                                  f"not connected to Zenoh: {self._state}")
         return send_command(session, vehicle, finger, command)
 
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(10)
+    def begin_close(self) -> None:
+        """Stop connecting and start undeclaring and closing the session in a daemon
+        thread (once); returns at once, so an event loop may call it."""
+        with self._closing_lock:
+            if self._closer is None:
+                self._stop.set()
+                self._closer = threading.Thread(target=self._close_session,
+                                                name="zenoh-close", daemon=True)
+                self._closer.start()
+
+    def close(self, timeout_s: float = CLOSE_S) -> bool:
+        """:meth:`begin_close`, then wait for it at most ``timeout_s``: True if the
+        session closed, else False (logged) and Zenoh goes on closing in the background.
+        A connection still being opened closes itself when it opens (``_connect``)."""
+        self.begin_close()
+        assert self._closer is not None
+        self._closer.join(timeout_s)
+        if self._closer.is_alive():
+            log.warning("zenoh: the session did not close within %g s; not waiting",
+                        timeout_s)
+            return False
+        return True
+
+    def _close_session(self) -> None:
         with self._lock:
-            if self._subscription is not None:
-                self._subscription.undeclare()
-            if self._session is not None:
-                self._session.close()
-            self._session = None
+            subscription, self._subscription = self._subscription, None
+            session, self._session = self._session, None
+            if subscription is not None:
+                subscription.undeclare()
+            if session is not None:
+                session.close()
