@@ -39,6 +39,7 @@ from .test_commands_live import gcs
 
 FUZZ = settings(deadline=None, suppress_health_check=list(HealthCheck), database=None)
 SCHEMA = jsonschema.Draft202012Validator(command.request_schema(["f0", "f1"]))
+MAX_MAVLINK_FRAME = 280  # bytes: MAVLink 2 header, 255-byte payload, CRC, signature
 SENDS = ("start", "stop", "set_rate")  # valid ones would send SKIN_CMDs: not generated
 
 scalars = (st.none() | st.booleans() | st.integers(-(2**70), 2**70)
@@ -167,6 +168,10 @@ def test_hostile_commands_are_refused_and_never_reach_the_skins(
             zenoh_bytes()
             zenoh_selectors()
             mavlink_bytes()
+            # the last garbage datagram may have left the gateway's stream parser inside a
+            # packet that declared up to 280 bytes: zeros complete it (it fails its CRC)
+            # and are then skipped, as a ground station's heartbeats would do in time
+            conn.write(bytes(MAX_MAVLINK_FRAME))
             mavlink()  # each answered as before: the garbage changed nothing
             sent = rig.marker()
             assert sent == [], f"SKIN_CMD frames reached the skins: {sent}"
