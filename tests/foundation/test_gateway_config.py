@@ -183,3 +183,17 @@ def test_the_docs_list_every_key_with_its_default() -> None:
         assert got == (str(want) if isinstance(want, Path) else want), f"{t}.{k}: docs {v}"
         checked += 1
     assert checked >= 30, checked
+
+
+def test_fingers_whose_skins_differ_in_taxel_count_name_the_finger() -> None:
+    """The pipeline stacks every finger's taxels: a skin with another taxel count is a
+    config error on that finger's skin key, not a crash at the first sample."""
+    full = load_skin(None)
+    short = dataclasses.replace(full, taxels=full.taxels[:-1])
+
+    sec = parse_toml(FINGER + "[[finger]]\nname = 'f1'\nnode = 1\nskin = 'six.toml'\n",
+                     "/etc/seaskin/gw.toml")
+    with pytest.raises(ConfigError) as err:
+        config_from_section(sec, lambda path: short if path is not None else full)
+    assert err.value.key == "finger[1].skin", str(err.value)
+    assert "6 taxels" in err.value.reason and "'f0'" in err.value.reason, str(err.value)

@@ -210,7 +210,12 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
             raise t.error("name", f"finger name {values['name']!r} is used twice")
         skin_path = t.get_path("skin", None, must_exist=True)
         t.done()
-        fingers.append(FingerConfig(skin=read_skin(skin_path), **values))
+        skin = read_skin(skin_path)
+        if fingers and len(skin.taxels) != len(fingers[0].skin.taxels):
+            raise t.error("skin", f"{len(skin.taxels)} taxels, but finger "
+                          f"{fingers[0].name!r}'s skin has {len(fingers[0].skin.taxels)}: "
+                          "every finger's skin needs the same number of taxels")
+        fingers.append(FingerConfig(skin=skin, **values))
     tables_: dict[str, Any] = {name: read_table(sec, name, cls) for name, cls in _TABLES.items()}
     _check_models(sec, tables_["model"])
     sec.done()
