@@ -22,6 +22,10 @@ def _payloads() -> dict[str, dict]:
                                         baseline="settled", flags=[], rate_hz=500.0,
                                         skin={"uptime_ms": 10, "sample_rate_hz": 500,
                                               "fw_version": 1, "errors": []}),
+        "grip": schema.grip_payload(vehicle="rov1", finger="f0", node=0, seq=3, t=1.5,
+                                    state="slipping", margin=0.0, confidence=0.4,
+                                    slip="gross", mu=0.62,
+                                    event={"kind": "slip", "mode": "rotational"}),
         "depth": schema.depth_payload(vehicle="rov1", t=1.0, pressure_pa=2e5, depth_m=9.8,
                                       temperature_c=8.0, sensor_fault=False),
         "health": schema.health_payload(vehicle="rov1", uptime_s=3.0, counters={"frames": 4},
@@ -42,7 +46,7 @@ SCHEMAS = {**schema.PAYLOAD_SCHEMAS, **schema.OTHER_SCHEMAS}
 def test_published_and_other_payloads_are_apart() -> None:
     assert not set(schema.PAYLOAD_SCHEMAS) & set(schema.OTHER_SCHEMAS)
     for topic in schema.PAYLOAD_SCHEMAS:  # each a topic parse_key knows
-        key = (schema.key_finger("r", "f", topic) if topic in ("wrench", "taxels", "status")
+        key = (schema.key_finger("r", "f", topic) if topic in ("wrench", "taxels", "status", "grip")
                else f"{schema.ROOT}/r/{'gateway/' if topic in ('health', 'log') else ''}{topic}")
         assert schema.parse_key(key) is not None and schema.parse_key(key)[2] == topic  # type: ignore[index]
 
@@ -61,7 +65,8 @@ def test_builders_match_their_schema(topic: str) -> None:
     ("status", "flags", 5), ("status", "baseline", "maybe"), ("taxels", "taxel_v", "x"),
     ("health", "counters", {"frames": 1.5}), ("depth", "vehicle", "a/b"),
     ("log", "level", 9), ("command", "result", "maybe"), ("wrench_row", "raw_v", [True]),
-    ("wrench_row", "wrench", {"fx": 1}),
+    ("wrench_row", "wrench", {"fx": 1}), ("grip", "margin", 1.5), ("grip", "state", "held"),
+    ("grip", "slip", True), ("grip", "event", {"kind": "slipped", "mode": ""}),
 ])
 def test_schema_refuses_wrong_types(topic: str, field: str, bad: object) -> None:
     p = json.loads(schema.dumps(_payloads()[topic]))

@@ -255,8 +255,7 @@ def run(pipe: Pipeline, batches: Iterable[FrameBatch], *, window: int = 4,
 
 
 def concat(parts: Sequence[WrenchBatch]) -> WrenchBatch:
-    fields = WrenchBatch.__dataclass_fields__
-    return WrenchBatch(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+    return WrenchBatch.concat(parts)
 
 
 # -- files of the command-line tools --------------------------------------------------

@@ -87,8 +87,10 @@ def test_any_chunking_gives_the_same_bits(tmp_path: Path, cuts: list[int]) -> No
     out, counters, samples = outputs(tmp_path, cuts)
     assert counters == ref_counters
     assert samples == ref_samples
-    for k in WrenchBatch.__dataclass_fields__:
-        assert np.array_equal(getattr(out, k), getattr(ref, k), equal_nan=True), k
+    got = out.columns()
+    assert got.keys() == ref.columns().keys()
+    for k, col in ref.columns().items():
+        assert np.array_equal(got[k], col, equal_nan=True), k
 
 
 def test_the_stream_exercises_every_stage() -> None:

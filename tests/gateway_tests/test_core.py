@@ -207,9 +207,9 @@ def test_live_turns_equal_one_batch(tmp_path: Path, turn: int) -> None:
     parts = [pipe.process(s.select(np.arange(i, min(len(s), i + turn))))
              for i in range(0, len(s), turn)]
     assert sum(len(p) for p in parts) == len(s)
-    for k in WrenchBatch.__dataclass_fields__:
-        got = np.concatenate([getattr(p, k) for p in parts])
-        assert np.array_equal(got, getattr(whole, k), equal_nan=True), k
+    joined = WrenchBatch.concat(parts).columns()
+    for k, col in whole.columns().items():
+        assert np.array_equal(joined[k], col, equal_nan=True), k
     f = [set(names(int(m))) for m in whole.flags]
     assert any("contact" in x for x in f) and any("stale" in x for x in f)
     assert any("saturated" in x for x in f) and any("overload" in x for x in f)
@@ -306,8 +306,7 @@ def test_fingers_wired_differently_match_each_alone() -> None:
     outs = [both.process(SampleArrays(node[i:i + 6], np.arange(i, i + 6) % 256, t[i:i + 6],
                                       counts[i:i + 6], np.zeros((6, 8), bool)))
             for i in range(0, n, 6)]
-    out = WrenchBatch(*(np.concatenate([getattr(o, k) for o in outs])
-                        for k in WrenchBatch.__dataclass_fields__))
+    out = WrenchBatch.concat(outs)
     assert out.contact.any()
     for k, s in enumerate((skin, moved)):
         rows = node == k

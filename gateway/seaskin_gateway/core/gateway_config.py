@@ -150,6 +150,26 @@ class DivelogConfig:
     flush_s: float = setting(1.0, min=0.01, max=1.0)
 
 
+ASSIST_MODES = ("off", "advise", "servo")
+
+
+@dataclass(frozen=True)
+class GripConfig:
+    """Grasp state, grip margin and slip (``core.grip``), and the assist to the gripper."""
+
+    enabled: bool = True
+    mu: float = setting(0.8, min=POSITIVE)  # prior friction coefficient (the fixed-μ rule)
+    min_fz: float = setting(0.5, min=0.0)  # |fz| below this is contact, not a grasp
+    # "advise": STATUSTEXT to the pilot; "servo": squeeze harder on the gripper's servo
+    assist: str = setting("off", choices=ASSIST_MODES)
+    servo_channel: int = setting(9, min=1, max=16)  # MAV_CMD_DO_SET_SERVO instance
+    pwm_open_us: int = setting(1100, min=500, max=2500)
+    pwm_closed_us: int = setting(1900, min=500, max=2500)
+    pwm_step_us: int = setting(25, min=1, max=500)  # the most one assist command moves
+    rate_hz: float = setting(10.0, min=0.1, max=50.0)  # assist commands per second, at most
+    force_ceiling_n: float = setting(12.0, min=POSITIVE)  # |fz| the assist never squeezes past
+
+
 @dataclass(frozen=True)
 class GatewayConfig:
     vehicle: str = setting("rov1", check=_name("vehicle"))  # in table [gateway]
@@ -163,6 +183,7 @@ class GatewayConfig:
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     mavlink: MavlinkConfig = field(default_factory=MavlinkConfig)
     divelog: DivelogConfig = field(default_factory=DivelogConfig)
+    grip: GripConfig = field(default_factory=GripConfig)
     source: Path | None = None
 
     def finger_by_node(self, node: int) -> FingerConfig | None:
@@ -218,6 +239,7 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
         fingers.append(FingerConfig(skin=skin, **values))
     tables_: dict[str, Any] = {name: read_table(sec, name, cls) for name, cls in _TABLES.items()}
     _check_models(sec, tables_["model"])
+    _check_grip(sec, tables_["grip"], tables_["limits"])
     sec.done()
     return GatewayConfig(vehicle=vehicle, fingers=tuple(fingers), bus=bus, source=sec.path,
                          **tables_)
@@ -234,8 +256,18 @@ def _check_models(sec: Section, model: ModelConfig) -> None:
             "folder too (path alone already serves every finger)")
 
 
+def _check_grip(sec: Section, grip: GripConfig, lim: LimitsConfig) -> None:
+    if grip.assist == "servo" and grip.force_ceiling_n >= lim.fz:
+        raise sec.section("grip").error(
+            "force_ceiling_n", f"{grip.force_ceiling_n:g} N must be below the overload limit "
+            f"limits.fz = {lim.fz:g} N (the assist squeezes at most to the ceiling)")
+    if grip.pwm_open_us == grip.pwm_closed_us:
+        raise sec.section("grip").error(
+            "pwm_closed_us", "must differ from pwm_open_us (the servo's closing direction)")
+
+
 _TABLES: dict[str, type] = {
     "model": ModelConfig, "baseline": BaselineConfig, "filter": FilterConfig,
     "limits": LimitsConfig, "flags": FlagsConfig, "zenoh": ZenohConfig,
-    "mavlink": MavlinkConfig, "divelog": DivelogConfig,
+    "mavlink": MavlinkConfig, "divelog": DivelogConfig, "grip": GripConfig,
 }

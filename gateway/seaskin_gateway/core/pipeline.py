@@ -19,8 +19,9 @@ Samples from nodes that no finger is configured for are counted and left out.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +33,7 @@ from .features import FeatureMap
 from .filter import WrenchFilter, make_filter
 from .flags import BIT, OodCheck
 from .gateway_config import FingerConfig, GatewayConfig
+from .grip import GRIP_FIELDS, FrictionCone, GripColumns, GripEvent
 from .icd import Icd, load_icd
 from .types import MAX_NODES, DepthReading, Flag, SkinStatus
 
@@ -55,15 +57,33 @@ class WrenchBatch:
     flags: npt.NDArray[np.int64]  # [N] bit masks (see core.flags)
     contact: npt.NDArray[np.bool_]
     saturated: npt.NDArray[np.bool_]  # [N, n] per taxel
+    grip: GripColumns | None = None  # grasp state, margin, slip (None: grip disabled)
 
     def __len__(self) -> int:
         return int(self.node.shape[0])
 
     def select(self, rows: npt.NDArray[np.intp]) -> WrenchBatch:
-        return WrenchBatch(*(getattr(self, name)[rows] for name in _WRENCH_FIELDS))
+        cols: dict[str, Any] = {name: getattr(self, name)[rows] for name in _WRENCH_FIELDS}
+        return WrenchBatch(**cols, grip=None if self.grip is None else self.grip.select(rows))
+
+    def columns(self) -> dict[str, npt.NDArray[Any]]:
+        """Every column by name, the grip's as ``grip.<name>`` (comparing batches)."""
+        out: dict[str, npt.NDArray[Any]] = {f: getattr(self, f) for f in _WRENCH_FIELDS}
+        if self.grip is not None:
+            out.update({f"grip.{f}": getattr(self.grip, f) for f in GRIP_FIELDS})
+        return out
+
+    @staticmethod
+    def concat(parts: Sequence[WrenchBatch]) -> WrenchBatch:
+        """The rows of ``parts`` one after another (grip kept when every part has it)."""
+        grips = [p.grip for p in parts if p.grip is not None]
+        cols: dict[str, Any] = {f: np.concatenate([getattr(p, f) for p in parts])
+                                for f in _WRENCH_FIELDS}
+        return WrenchBatch(**cols, grip=GripColumns.concat(grips)
+                           if grips and len(grips) == len(parts) else None)
 
 
-_WRENCH_FIELDS = tuple(WrenchBatch.__dataclass_fields__)
+_WRENCH_FIELDS = tuple(f for f in WrenchBatch.__dataclass_fields__ if f != "grip")
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,6 +183,10 @@ class Pipeline:
             shared = models if isinstance(models, FingerModel) else FingerModel(models, ood)
             for f in self.fingers:
                 f.model = shared
+        g = cfg.grip
+        self.grip = FrictionCone(len(self.fingers), mu=g.mu, min_fz=g.min_fz) if g.enabled \
+            else None
+        self.grip_events: list[GripEvent] = []  # the last process() call's, in time order
         self.unconfigured = 0
         self._model_list: list[tuple[FingerModel, int | None]] | None = None
         self._model_of = np.zeros(0, np.int64)
@@ -210,6 +234,7 @@ class Pipeline:
             fi = fi[keep]
         n = len(samples)
         if n == 0:
+            self.grip_events = []
             return _empty(0, self.baselines.n)
         fl = fi.tolist()
         t = samples.t
@@ -254,6 +279,10 @@ class Pipeline:
                 bad = bad | fault
         mask = self._flags(np.array(gaps, bool), w, b, sat, d.pressure_pa, bad, ood_rows,
                            no_model)
+        grip = None
+        self.grip_events = []
+        if self.grip is not None:
+            grip, self.grip_events = self.grip.update(t, fi, wf, b.contact)
         counts = np.bincount(fi, minlength=len(fingers)).tolist() if len(last) > 1 else None
         for k, i in last.items():
             f = fingers[k]
@@ -262,7 +291,7 @@ class Pipeline:
             f.last_flags = int(mask[i])
             f.last_wrench = tuple(w[i].tolist())
         return WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
-                           d.pressure_pa, mask, b.contact, sat)
+                           d.pressure_pa, mask, b.contact, sat, grip)
 
     def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
                   fi: npt.NDArray[np.int64],
@@ -347,7 +376,8 @@ def _empty(n: int, n_tax: int) -> WrenchBatch:
     return WrenchBatch(np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n),
                        np.zeros((n, 8)), np.zeros((n, n_tax)), np.zeros((n, n_tax)),
                        np.zeros((n, 4)), np.zeros((n, 4)), np.full(n, math.nan),
-                       np.zeros(n, np.int64), np.zeros(n, bool), np.zeros((n, n_tax), bool))
+                       np.zeros(n, np.int64), np.zeros(n, bool), np.zeros((n, n_tax), bool),
+                       GripColumns.empty(n))
 
 
 _B_SAT = np.int64(BIT[Flag.SATURATED])

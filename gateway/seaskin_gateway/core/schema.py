@@ -5,6 +5,7 @@ Keys (``<vehicle>`` and ``<finger>`` are names from the gateway config)::
     seaskin/<vehicle>/gripper/<finger>/wrench    every sample (full rate)
     seaskin/<vehicle>/gripper/<finger>/taxels    every sample
     seaskin/<vehicle>/gripper/<finger>/status    1 Hz and on change
+    seaskin/<vehicle>/gripper/<finger>/grip      every sample: grasp state, margin, slip
     seaskin/<vehicle>/depth                      every DEPTH frame (20 Hz)
     seaskin/<vehicle>/gateway/health             1 Hz
     seaskin/<vehicle>/gateway/command            queryable: tare, start, stop, set_rate, status
@@ -56,6 +57,10 @@ def key_status(vehicle: str, finger: str) -> str:
     return key_finger(vehicle, finger, "status")
 
 
+def key_grip(vehicle: str, finger: str) -> str:
+    return key_finger(vehicle, finger, "grip")
+
+
 def key_depth(vehicle: str) -> str:
     return f"{ROOT}/{vehicle}/depth"
 
@@ -78,7 +83,7 @@ def all_vehicles() -> str:
 
 
 _KEY_RE = re.compile(rf"^{ROOT}/(?P<vehicle>[^/]+)/(?:gripper/(?P<finger>[^/]+)/"
-                     r"(?P<ftopic>wrench|taxels|status)|(?P<vtopic>depth|gateway/health|"
+                     r"(?P<ftopic>wrench|taxels|status|grip)|(?P<vtopic>depth|gateway/health|"
                      r"gateway/log))$")
 
 
@@ -123,6 +128,25 @@ def status_payload(*, vehicle: str, finger: str, node: int, contact: bool, basel
     return {"v": SCHEMA_VERSION, "vehicle": vehicle, "finger": finger, "node": node,
             "contact": bool(contact), "baseline": baseline, "flags": sorted(flags),
             "skin": dict(skin) if skin is not None else None, "rate_hz": float(rate_hz)}
+
+
+GRASP_STATES = ("free", "contact", "holding", "slipping", "released", "dropped")
+SLIP_STATES = ("none", "incipient", "gross")
+
+
+def grip_payload(*, vehicle: str, finger: str, node: int, seq: int, t: float, state: str,
+                 margin: float, confidence: float, slip: str, mu: float,
+                 event: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The grasp state (one of :data:`GRASP_STATES`), the grip margin 0..1 (1: far from
+    slip, 0: at the friction limit; null without a grasp) with its ``confidence`` 0..1,
+    ``slip`` (one of :data:`SLIP_STATES`), the finger's friction estimate ``mu`` and, on
+    the sample where one happens, the ``event`` ({"kind", "mode"}: see core.grip)."""
+    out = {"v": SCHEMA_VERSION, "vehicle": vehicle, "finger": finger, "node": node,
+           "seq": seq, "t": t, "state": state, "margin": margin, "confidence": confidence,
+           "slip": slip, "mu": mu}
+    if event is not None:
+        out["event"] = dict(event)
+    return out
 
 
 def depth_payload(*, vehicle: str, t: float, pressure_pa: float, depth_m: float,
@@ -243,6 +267,17 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                          "errors": {"type": "array", "items": {"type": "string"}}},
                         required=())]},
                     "rate_hz": _NUM}, title="seaskin.Status"),
+    "grip": _obj({**_HEAD, "state": {"enum": list(GRASP_STATES)},
+                  "margin": {"oneOf": [{"type": "null"},
+                                       {"type": "number", "minimum": 0, "maximum": 1}]},
+                  "confidence": {"oneOf": [{"type": "null"},
+                                           {"type": "number", "minimum": 0, "maximum": 1}]},
+                  "slip": {"enum": list(SLIP_STATES)}, "mu": _NUM_OR_NULL,
+                  "event": _obj({"kind": {"enum": ["incipient", "slip", "restick",
+                                                   "released", "dropped"]},
+                                 "mode": {"enum": ["linear", "rotational", ""]}})},
+                 required=(*_HEAD, "state", "margin", "confidence", "slip", "mu"),
+                 title="seaskin.Grip"),
     "depth": _obj({"v": _VERSION, "vehicle": _NAME, "t": _NUM, "pressure_pa": _NUM,
                    "depth_m": _NUM, "temperature_c": _NUM,
                    "sensor_fault": {"type": "boolean"}}, title="seaskin.Depth"),
