@@ -24,7 +24,7 @@ from seaskin_host.topside.hub import Limits
 
 VALIDATORS = {t: jsonschema.Draft202012Validator(s) for t, s in PAYLOAD_SCHEMAS.items()}
 NAME = jsonschema.Draft202012Validator(PAYLOAD_SCHEMAS["wrench"]["properties"]["vehicle"])
-FINGER_TOPICS = ("wrench", "taxels", "status")
+FINGER_TOPICS = tuple(t for t, s in PAYLOAD_SCHEMAS.items() if "finger" in s["required"])
 KEY_SUFFIX = {"depth": "depth", "health": "gateway/health", "log": "gateway/log"}
 
 _names = st.sampled_from(["rov1", "rov2", "auv-9", "ü"])
