@@ -58,6 +58,18 @@ def open_bus(interface: str, channel: str, **kwargs: Any) -> Any:
         raise SeaskinError(f"cannot open {interface} bus {channel!r}: {exc}") from None
 
 
+def close_bus(bus: Any, timeout_s: float = 2.0) -> None:
+    """Shut ``bus`` down within ``timeout_s``: python-can-remote's own shutdown reads
+    until the server's CLOSE with no bound (a busy server kept the simulator from
+    exiting on SIGTERM), so a remote bus is closed through the gateway's bounded reader."""
+    from seaskin_gateway import remote_adapter
+
+    if remote_adapter.supports(bus):
+        remote_adapter.RemoteIntake(bus).close(timeout_s)
+    else:
+        bus.shutdown()
+
+
 def _send_block(bus: Any, block: FrameBlock, stats: StreamStats) -> None:
     import can
 

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..faults import FaultSet
-    from ..live import open_bus, replay
+    from ..live import close_bus, open_bus, replay
 
     faults = FaultSet(args.fault, args.fault_seed)
     if not args.log.exists():
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
                        f"seaskin-sim: replaying {args.log} on {args.interface} "
                        f"{args.channel} at {speed}")
     finally:
-        bus.shutdown()
+        close_bus(bus)
     print(json.dumps({"log": str(args.log), **stats.as_dict(), **faults.summary()}),
           flush=True)
     return 0

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..engine import Simulation
     from ..faults import FaultSet
-    from ..live import open_bus, stream
+    from ..live import close_bus, open_bus, stream
     from ..scenarios import build
 
     if not 1 <= args.fingers <= MAX_NODES:
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        bus.shutdown()
+        close_bus(bus)
     summary = {"scenario": args.scenario, "samples_per_node": sim.samples,
                "seq_next": sim.seq, "rate_hz": sim.rate_hz,
                **(stats.as_dict() if stats else {}), **faults.summary()}
