@@ -13,7 +13,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from .core.types import Command, Flag, SkinError
 from .engine import Engine
 from .sinks.base import Alarm, Sink
 from .sinks.logtap import LogTap
+
+if TYPE_CHECKING:
+    from .blueos.vehicle import VehicleDepth
 
 log = logging.getLogger(__name__)
 _SMALL_TURN = 256  # frames: up to this many, assembled one by one rather than in numpy
@@ -99,6 +102,7 @@ class GatewayService:
         self.commands_refused = 0  # requests that did not validate
         self.command_errors = 0  # commands (or a sink's poll) that failed inside
         self.logtap = LogTap.attach(logging.getLogger("seaskin_gateway"))
+        self.vehicle: VehicleDepth | None = None  # [depth] source vehicle/auto (BlueOS)
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
@@ -178,6 +182,8 @@ class GatewayService:
         if statuses:
             eng.pipeline.push_status(statuses)
         depth = eng.assembler.take_depth()
+        if self.vehicle is not None:  # BlueOS: the vehicle's depth where [depth] says
+            depth = self.vehicle.merge(depth, self._bus_offset)
         if depth:
             eng.pipeline.push_depth(depth)
             for s in self.sinks:
@@ -204,6 +210,12 @@ class GatewayService:
                 s.on_alarm(alarm)
 
     def periodic(self, now: float) -> None:
+        if self.vehicle is not None:  # the vehicle's depth also while no frame comes
+            depth = self.vehicle.merge((), self._bus_offset)
+            if depth:
+                self.engine.pipeline.push_depth(depth)
+                for s in self.sinks:
+                    s.on_depth(depth)
         while self._outbox:
             fid, data = self._outbox.popleft()
             self._send(fid, data)
@@ -308,6 +320,8 @@ class GatewayService:
         c["log_dropped"] = self.logtap.dropped
         for s in self.sinks:
             c.update(s.counters())
+        if self.vehicle is not None:
+            c.update(self.vehicle.counters())
         return c
 
     def health(self) -> dict[str, Any]:
@@ -388,6 +402,8 @@ class GatewayService:
         if pending:
             log.info("stopping: %d incomplete samples counted as dropped", pending)
         self.logtap.detach()
+        if self.vehicle is not None:
+            self.vehicle.close()
         for s in self.sinks:
             try:
                 s.close()

@@ -10,14 +10,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
+import socket
+import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from .core.errors import ConfigError
 
 MODES = ("peer", "client", "router")
+AUTO = "auto"  # a client of the router at `connect` if one answers, else a router there
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -28,6 +33,7 @@ class ZenohSettings:
     listen: tuple[str, ...] = ()
     scouting: bool = False
     extra: dict[str, Any] = field(default_factory=dict)  # JSON5 path -> value
+    note: str = ""  # how mode "auto" was decided (empty otherwise)
 
     def to_config(self) -> Any:
         import zenoh
@@ -70,6 +76,26 @@ class ZenohSettings:
             raise ConfigError(self.config_file, None,
                               f"cannot open a Zenoh session ({self.describe()}): {exc}") from None
 
+    def resolve(self, timeout_s: float = 0.5) -> ZenohSettings:
+        """Mode ``auto`` decided: a client of the first ``connect`` endpoint where a router
+        answers (BlueOS 1.4+ runs ``zenohd`` on tcp/127.0.0.1:7447), else a router of our
+        own listening on the ``connect`` endpoints (where a vehicle without one expects
+        it). Any other mode is returned as it is. Logged either way."""
+        if self.mode != AUTO:
+            return self
+        if not self.connect:
+            raise ConfigError(self.config_file, "zenoh.connect",
+                              "mode \"auto\" needs the endpoint(s) to probe for a router")
+        for ep in self.connect:
+            if probe_endpoint(ep, timeout_s):
+                note = f"the router at {ep} answered: a client of it"
+                log.info("zenoh: %s", note)
+                return replace(self, mode="client", connect=(ep,), note=note)
+        note = (f"no router answered at {', '.join(self.connect)} within {timeout_s:g} s: "
+                "our own router, listening there")
+        log.info("zenoh: %s", note)
+        return replace(self, mode="router", listen=self.connect, connect=(), note=note)
+
     def describe(self) -> str:
         parts = [f"mode={self.mode or 'peer'}"]
         if self.connect:
@@ -102,3 +128,24 @@ def settings_from_args(args: argparse.Namespace) -> ZenohSettings:
 def client_settings(endpoints: Sequence[str]) -> ZenohSettings:
     """A client of the router(s) at ``endpoints``, no scouting."""
     return ZenohSettings(mode="client", connect=tuple(endpoints))
+
+
+def probe_endpoint(endpoint: str, timeout_s: float) -> bool:
+    """Whether something accepts a TCP connection at a Zenoh ``tcp/host:port`` endpoint
+    within ``timeout_s`` (bounded; other protocols are never probed: False). Retried
+    until the bound so that a router still starting is found."""
+    proto, _, addr = endpoint.partition("/")
+    host, _, port = addr.rpartition(":")
+    if proto != "tcp" or not port.isdigit():
+        return False
+    host = host.strip("[]")
+    end = time.monotonic() + timeout_s
+    while True:
+        left = end - time.monotonic()
+        try:
+            with socket.create_connection((host, int(port)), timeout=max(0.01, left)):
+                return True
+        except OSError:
+            if time.monotonic() + 0.05 >= end:
+                return False
+            time.sleep(0.05)  # connection refused comes at once: try again shortly

@@ -54,16 +54,31 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     bus = open_bus(cfg)
     sinks: list[Sink] = []
+    zenoh_out = ""
     service = GatewayService(engine, bus, sinks)
     try:
         if cfg.zenoh.enabled:
             from ..sinks.zenoh_sink import ZenohSink
 
-            sinks.append(ZenohSink(cfg, service.handle_command))
+            zsink = ZenohSink(cfg, service.handle_command)
+            sinks.append(zsink)
+            zenoh_out = f"zenoh {zsink.settings.describe()}" + (
+                f" ({zsink.settings.note})" if zsink.settings.note else "")
+            if cfg.depth.source != "bus":  # the vehicle's depth (BlueOS mavlink-server)
+                from ..blueos.vehicle import VehicleDepth
+
+                service.vehicle = VehicleDepth(cfg, zsink.session)
+                zenoh_out += f"; {service.vehicle.describe()}"
         if cfg.mavlink.enabled:
             from ..sinks.mavlink_sink import MavlinkSink
 
             sinks.append(MavlinkSink(cfg, service.handle_command))
+        if cfg.blueos.enabled:  # the extension's page: /register_service, status
+            from ..blueos.page import BlueosPage
+
+            page = BlueosPage(cfg, zenoh_out)
+            sinks.append(page)
+            zenoh_out += f"; {page.describe()}"
         if cfg.divelog.enabled:  # first: health then carries the guard's alarm and counters
             from ..diskguard import GuardedSink
             from ..sinks.divelog import DiveLog
@@ -79,8 +94,7 @@ def run(args: argparse.Namespace) -> int:
 
         sinks.append(Watchdog.from_environment())  # systemd sd_notify; inert outside it
         service.sinks = sinks
-        outs = [f"zenoh {cfg.zenoh.mode} {','.join(cfg.zenoh.connect)}"
-                if cfg.zenoh.enabled else "",
+        outs = [zenoh_out,
                 f"mavlink {cfg.mavlink.url}" if cfg.mavlink.enabled else "",
                 f"divelog {cfg.divelog.folder}" if cfg.divelog.enabled else ""]
         print(f"seaskin-gateway: running: vehicle {cfg.vehicle}, bus {cfg.bus.interface} "

@@ -117,7 +117,9 @@ class FlagsConfig:
 @dataclass(frozen=True)
 class ZenohConfig:
     enabled: bool = True
-    mode: str = setting("client", choices=("client", "peer", "router"))
+    # "auto": a client of the router at `connect` if one answers there (BlueOS's zenohd),
+    # else a router of our own listening on those endpoints (decided once, at start)
+    mode: str = setting("client", choices=("client", "peer", "router", "auto"))
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     listen: tuple[str, ...] = ()
     config_file: Path | None = field(default=None, metadata=limits(must_exist=True))
@@ -126,6 +128,7 @@ class ZenohConfig:
     congestion: str = setting("drop", choices=("drop", "block"))
     health_period_s: float = setting(1.0, min=0.01)
     status_period_s: float = setting(1.0, min=0.01)
+    probe_timeout_s: float = setting(0.5, min=0.01, max=10.0)  # mode "auto": the probe's bound
 
 
 @dataclass(frozen=True)
@@ -148,6 +151,35 @@ class DivelogConfig:
     can_format: str = setting("blf", choices=CAN_LOG_FORMATS)
     max_bytes: int = setting(100_000_000, min=0)
     flush_s: float = setting(1.0, min=0.01, max=1.0)
+
+
+DEPTH_SOURCES = ("bus", "vehicle", "auto")
+VEHICLE_DEPTH_MESSAGES = ("SCALED_PRESSURE2", "SCALED_PRESSURE", "SCALED_PRESSURE3",
+                          "VFR_HUD", "GLOBAL_POSITION_INT")
+
+
+@dataclass(frozen=True)
+class DepthConfig:
+    """Where depth comes from: the skin bus's DEPTH frames, or the vehicle's autopilot
+    (BlueOS mavlink-server's Zenoh keys ``mavlink/<system_id>/<component_id>/<message>``)."""
+
+    # "bus": DEPTH frames only; "vehicle": the vehicle's only; "auto": the vehicle's while
+    # the bus has sent no DEPTH for flags.depth_timeout_s
+    source: str = setting("bus", choices=DEPTH_SOURCES)
+    system_id: int = setting(1, min=1, max=255)  # the autopilot's MAVLink ids
+    component_id: int = setting(1, min=1, max=255)
+    message: str = setting("SCALED_PRESSURE2", choices=VEHICLE_DEPTH_MESSAGES)
+    attitude: bool = True  # also take ATTITUDE (roll, pitch, yaw) from the vehicle
+
+
+@dataclass(frozen=True)
+class BlueosConfig:
+    """The BlueOS extension's page (``/register_service`` and a status page) and log file."""
+
+    enabled: bool = False
+    port: int = setting(9341, min=0, max=65535)  # 0: any free port (tests)
+    host: str = "0.0.0.0"
+    log_folder: Path | None = None  # also write the gateway's log here (rotating)
 
 
 ASSIST_MODES = ("off", "advise", "servo")
@@ -184,6 +216,8 @@ class GatewayConfig:
     mavlink: MavlinkConfig = field(default_factory=MavlinkConfig)
     divelog: DivelogConfig = field(default_factory=DivelogConfig)
     grip: GripConfig = field(default_factory=GripConfig)
+    depth: DepthConfig = field(default_factory=DepthConfig)
+    blueos: BlueosConfig = field(default_factory=BlueosConfig)
     source: Path | None = None
 
     def finger_by_node(self, node: int) -> FingerConfig | None:
@@ -240,6 +274,10 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
     tables_: dict[str, Any] = {name: read_table(sec, name, cls) for name, cls in _TABLES.items()}
     _check_models(sec, tables_["model"])
     _check_grip(sec, tables_["grip"], tables_["limits"])
+    if tables_["depth"].source != "bus" and not tables_["zenoh"].enabled:
+        raise sec.section("depth").error(
+            "source", "the vehicle's depth comes over Zenoh (BlueOS mavlink-server's "
+            "mavlink/… keys): needs zenoh.enabled = true, or source = \"bus\"")
     sec.done()
     return GatewayConfig(vehicle=vehicle, fingers=tuple(fingers), bus=bus, source=sec.path,
                          **tables_)
@@ -270,4 +308,5 @@ _TABLES: dict[str, type] = {
     "model": ModelConfig, "baseline": BaselineConfig, "filter": FilterConfig,
     "limits": LimitsConfig, "flags": FlagsConfig, "zenoh": ZenohConfig,
     "mavlink": MavlinkConfig, "divelog": DivelogConfig, "grip": GripConfig,
+    "depth": DepthConfig, "blueos": BlueosConfig,
 }

@@ -150,10 +150,17 @@ def grip_payload(*, vehicle: str, finger: str, node: int, seq: int, t: float, st
 
 
 def depth_payload(*, vehicle: str, t: float, pressure_pa: float, depth_m: float,
-                  temperature_c: float, sensor_fault: bool) -> dict[str, Any]:
-    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "t": t, "pressure_pa": float(pressure_pa),
-            "depth_m": float(depth_m), "temperature_c": float(temperature_c),
-            "sensor_fault": bool(sensor_fault)}
+                  temperature_c: float, sensor_fault: bool, source: str = "bus",
+                  attitude: Sequence[float] | None = None) -> dict[str, Any]:
+    """``source``: ``bus`` (the skin bus's DEPTH frame) or ``vehicle`` (the autopilot's,
+    through BlueOS mavlink-server); ``attitude``: the vehicle's roll, pitch, yaw (rad)."""
+    out = {"v": SCHEMA_VERSION, "vehicle": vehicle, "t": t, "pressure_pa": float(pressure_pa),
+           "depth_m": float(depth_m), "temperature_c": float(temperature_c),
+           "sensor_fault": bool(sensor_fault), "source": source}
+    if attitude is not None:
+        roll, pitch, yaw = (float(a) for a in attitude)
+        out["attitude"] = {"roll": roll, "pitch": pitch, "yaw": yaw}
+    return out
 
 
 def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int],
@@ -280,7 +287,12 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                  title="seaskin.Grip"),
     "depth": _obj({"v": _VERSION, "vehicle": _NAME, "t": _NUM, "pressure_pa": _NUM,
                    "depth_m": _NUM, "temperature_c": _NUM,
-                   "sensor_fault": {"type": "boolean"}}, title="seaskin.Depth"),
+                   "sensor_fault": {"type": "boolean"},
+                   "source": {"enum": ["bus", "vehicle"]},
+                   "attitude": _obj({"roll": _NUM_OR_NULL, "pitch": _NUM_OR_NULL,
+                                     "yaw": _NUM_OR_NULL})},
+                  required=("v", "vehicle", "t", "pressure_pa", "depth_m", "temperature_c",
+                            "sensor_fault"), title="seaskin.Depth"),
     "health": _obj({"v": _VERSION, "vehicle": _NAME, "uptime_s": _NUM,
                     "counters": {"type": "object", "additionalProperties": {"type": "integer"}},
                     "rates_hz": _MS, "latency_ms": _MS, "bus_lag_ms": _MS, "turns": _MS,

@@ -105,6 +105,8 @@ class DepthReading:
     temperature_c: float
     sensor_fault: bool
     timestamp: float = 0.0
+    source: str = "bus"  # "bus": a DEPTH frame; "vehicle": the autopilot's (BlueOS)
+    attitude: tuple[float, float, float] | None = None  # vehicle roll, pitch, yaw (rad)
 
 
 @dataclass(frozen=True, slots=True)

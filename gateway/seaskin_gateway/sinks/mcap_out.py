@@ -203,7 +203,7 @@ class McapOut(Sink):
             self._add(self._channel(topic), r.timestamp, schema.dumps(schema.depth_payload(
                 vehicle=self.cfg.vehicle, t=r.timestamp, pressure_pa=r.pressure_pa,
                 depth_m=depth_m(r.pressure_pa), temperature_c=r.temperature_c,
-                sensor_fault=r.sensor_fault)))
+                sensor_fault=r.sensor_fault, source=r.source, attitude=r.attitude)))
 
     def on_health(self, health: Mapping[str, Any]) -> None:
         self._add(self._channel(schema.key_health(self.cfg.vehicle)), self.now(),

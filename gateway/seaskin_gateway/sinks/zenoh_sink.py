@@ -44,7 +44,9 @@ class ZenohSink(Sink):
         self.validator = CommandValidator([f.name for f in cfg.fingers])
         self.vehicle = cfg.vehicle
         self.handler = handler
-        self.settings = ZenohSettings(z.config_file, z.mode, z.connect, z.listen)
+        # mode "auto": a client of the vehicle's router if one answers, else our own
+        self.settings = ZenohSettings(z.config_file, z.mode, z.connect,
+                                      z.listen).resolve(z.probe_timeout_s)
         self.session = self.settings.open()
         self._json = zenoh.Encoding.APPLICATION_JSON
         declare = self.session.declare_publisher
@@ -93,7 +95,7 @@ class ZenohSink(Sink):
             self._depth.put(schema.dumps(schema.depth_payload(
                 vehicle=self.vehicle, t=r.timestamp, pressure_pa=r.pressure_pa,
                 depth_m=depth_m(r.pressure_pa), temperature_c=r.temperature_c,
-                sensor_fault=r.sensor_fault)))
+                sensor_fault=r.sensor_fault, source=r.source, attitude=r.attitude)))
 
     def on_status(self, statuses: Sequence[Mapping[str, Any]]) -> None:
         for s in statuses:

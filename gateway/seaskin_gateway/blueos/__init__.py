@@ -1,0 +1,1 @@
+"""BlueOS: the vehicle's Zenoh router and mavlink-server keys, the extension's page."""
