@@ -29,17 +29,20 @@ ENV PYTHONUNBUFFERED=1 OMP_NUM_THREADS=1
 WORKDIR /var/lib/seaskin
 
 LABEL version="0.1.0"
+# the page BlueOS's sidebar opens (GET /register_service on this port; docs/blueos.md)
+EXPOSE 9341
 LABEL permissions='\
 {\
   "NetworkMode": "host",\
   "HostConfig": {\
     "NetworkMode": "host",\
+    "PortBindings": {"9341/tcp": [{"HostPort": "9341"}]},\
     "CapAdd": ["NET_ADMIN"],\
     "RestartPolicy": {"Name": "unless-stopped"},\
     "Memory": 314572800,\
     "NanoCpus": 800000000,\
     "Binds": [\
-      "/root/.config/blueos/extensions/seaskin:/etc/seaskin",\
+      "/usr/blueos/extensions/seaskin:/etc/seaskin",\
       "/usr/blueos/userdata/seaskin:/var/lib/seaskin"\
     ],\
     "LogConfig": {"Type": "json-file", "Config": {"max-size": "10m", "max-file": "3"}}\
@@ -55,11 +58,11 @@ LABEL company='{\
 }'
 LABEL type="device-integration"
 LABEL tags='["gripper", "sensor", "force-torque", "tactile"]'
-LABEL readme="https://raw.githubusercontent.com/seaskin/seaskin/{tag}/docs/reliability.md"
+LABEL readme="https://raw.githubusercontent.com/seaskin/seaskin/{tag}/docs/blueos.md"
 LABEL links='{\
   "source": "https://github.com/seaskin/seaskin",\
   "support": "https://github.com/seaskin/seaskin/issues"\
 }'
-LABEL requirements="core >= 1.1"
+LABEL requirements="core >= 1.4"
 
 ENTRYPOINT ["/usr/local/bin/seaskin-entrypoint"]

@@ -107,3 +107,23 @@ def test_vehicle_leaves_the_bus_depth_out() -> None:
     s.put("mavlink/1/1/SCALED_PRESSURE2", SP2)
     out = v.merge([DepthReading(1, 150_000, 10.0, False, 0.0)], 0.0)
     assert [(r.source, r.pressure_pa) for r in out] == [("vehicle", 201877)]
+
+
+def test_the_extension_config_and_labels() -> None:
+    """deploy/blueos: the seeded config is a valid gateway config with the BlueOS choices,
+    and the permissions bind the persistent folder and the page's port."""
+    import json
+    import re
+    from pathlib import Path
+
+    from seaskin_gateway.config_files import load_gateway_config
+
+    deploy = Path(__file__).resolve().parents[2] / "deploy" / "blueos"
+    cfg = load_gateway_config(deploy / "blueos.toml")
+    assert (cfg.zenoh.mode, cfg.depth.source, cfg.blueos.enabled) == ("auto", "auto", True)
+    text = (deploy / "Dockerfile").read_text()
+    perms = json.loads(re.search(r"LABEL permissions='(.*?)'", text, re.S).group(1)
+                       .replace("\\\n", ""))
+    assert "/usr/blueos/extensions/seaskin:/etc/seaskin" in perms["HostConfig"]["Binds"]
+    assert perms["HostConfig"]["PortBindings"] == {"9341/tcp": [{"HostPort": str(
+        cfg.blueos.port)}]}

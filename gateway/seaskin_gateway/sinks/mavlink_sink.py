@@ -117,13 +117,17 @@ class MavlinkSink(Sink):
         now = time.monotonic()
         nodes = batch.node
         for node, name in self._names.items():
-            if now - self._last_sent.get(node, -math.inf) < self._period:
+            last = self._last_sent.get(node, -math.inf)
+            if now - last < self._period:
                 continue
             idx = (nodes == node).nonzero()[0]
             if idx.size == 0:
                 continue
             i = int(idx[-1])
-            self._last_sent[node] = now
+            # on a fixed grid, so that turns arriving late do not lower the rate below
+            # rate_hz (Cockpit/QGC show rates; a GCS counts them); re-anchored after a gap
+            self._last_sent[node] = last + self._period if now - last < 2 * self._period \
+                else now
             self._send(name, node, batch, i)
 
     def _send(self, name: str, node: int, b: WrenchBatch, i: int) -> None:
