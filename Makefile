@@ -45,7 +45,14 @@ lint: $(VENV)/.installed
 test: $(VENV)/.installed $(VENV)/.debian lint
 	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
-test-slow: $(VENV)/.installed $(VENV)/.debian
+# MAVProxy, a real ground station for tests/interop/test_mavproxy.py, without its GUI
+# dependencies (opencv, vtk: 850 MB the console never imports); pymavlink and numpy are
+# already in the venv
+$(VENV)/.gcs: | $(VENV)/.installed
+	$(BIN)/pip install --quiet --no-deps MAVProxy==1.8.75 pyserial==3.5
+	touch $@
+
+test-slow: $(VENV)/.installed $(VENV)/.debian $(VENV)/.gcs
 	$(BIN)/python -m pytest -m slow $(PYTEST_ARGS)
 
 demo: $(VENV)/.installed
