@@ -74,15 +74,16 @@ def constant(value: list[float] | tuple[float, ...]) -> Track:
 
 
 def names() -> tuple[str, ...]:
-    return ("testbed", "dive", "grasp", "idle")
+    return ("testbed", "dive", "grasp", "idle", "grip")
 
 
 def build(name: str, **options: Any) -> Scenario:
     """A scenario by name with its options (see each module's ``build``)."""
-    from . import dive, grasp, idle, testbed
+    from . import dive, grasp, grip, idle, testbed
 
     table: dict[str, Callable[..., Scenario]] = {
-        "testbed": testbed.build, "dive": dive.build, "grasp": grasp.build, "idle": idle.build}
+        "testbed": testbed.build, "dive": dive.build, "grasp": grasp.build, "idle": idle.build,
+        "grip": grip.build}
     if name not in table:
         raise SeaskinError(f"unknown scenario {name!r}; choose from {', '.join(names())}")
     return table[name](**options)
