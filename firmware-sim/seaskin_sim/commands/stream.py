@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import signal
+from pathlib import Path
 from typing import Any
 
 from ._common import add_fault_options, add_skin_options, check_rate
@@ -21,7 +22,7 @@ HELP = "stream a scenario onto a CAN bus in real time, answering SKIN_CMD"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", choices=("dive", "testbed", "idle", "grasp"),
+    parser.add_argument("--scenario", choices=("dive", "testbed", "idle", "grasp", "grip"),
                         default="grasp", help="what the skins feel (default grasp)")
     parser.add_argument("--interface", default="virtual",
                         help="python-can interface: virtual, remote, socketcan, … "
@@ -37,6 +38,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--descent-m-s", type=float, default=1.0, help="dive speed, m/s")
     parser.add_argument("--wait-start", action="store_true",
                         help="send nothing but status until a START_STREAMING command")
+    parser.add_argument("--grasps", type=int, default=500,
+                        help="grip: grasps before the scenario ends (default 500)")
+    parser.add_argument("--gripper-mavlink", metavar="URL",
+                        help="grip: the gripper's servo on MAVLink, e.g. udpin:127.0.0.1:14660 "
+                             "(DO_SET_SERVO / DO_GRIPPER; HEARTBEAT, SERVO_OUTPUT_RAW)")
+    parser.add_argument("--servo-channel", type=int, default=9,
+                        help="grip: the gripper's servo channel (default 9)")
+    parser.add_argument("--truth", type=Path, metavar="DIR",
+                        help="grip: write slips.csv and grasps.csv to DIR at the end")
     add_skin_options(parser)
     add_fault_options(parser)
 
@@ -61,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
         options.update(loads=200, endless=True)
     elif args.scenario == "dive":
         options.update(depth_m=args.depth_m, descent_m_s=args.descent_m_s)
+    elif args.scenario == "grip":
+        options.update(grasps=args.grasps)
+    if args.scenario != "grip" and (args.gripper_mavlink or args.truth):
+        raise SeaskinError("--gripper-mavlink and --truth need --scenario grip")
     scenario = build(args.scenario, **options)
     faults = FaultSet(args.fault, args.fault_seed)
     sim = Simulation(scenario, check_rate(args.rate), args.seed, args.serial, args.skin,
@@ -68,6 +82,16 @@ def run(args: argparse.Namespace) -> int:
     if args.wait_start:
         sim.streaming = [False] * sim.nodes
     bus = open_bus(args.interface, args.channel)
+    link = None
+    if args.gripper_mavlink:
+        from ..gripper import GripperLink
+
+        try:
+            link = GripperLink(scenario, args.gripper_mavlink,  # type: ignore[arg-type]
+                               args.servo_channel).start()
+        except SeaskinError:
+            close_bus(bus)
+            raise
 
     def _stop(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
@@ -82,8 +106,19 @@ def run(args: argparse.Namespace) -> int:
         pass
     finally:
         close_bus(bus)
+        if link is not None:
+            link.close()
     summary = {"scenario": args.scenario, "samples_per_node": sim.samples,
                "seq_next": sim.seq, "rate_hz": sim.rate_hz,
                **(stats.as_dict() if stats else {}), **faults.summary()}
+    if link is not None:
+        summary["gripper_commands"] = dict(link.commands)
+    if args.truth:
+        from ..scenarios import grip
+
+        grip.write_truth(scenario, args.truth)  # type: ignore[arg-type]
+        summary["truth"] = str(args.truth)
+        rows: list[dict[str, Any]] = getattr(scenario, "slips", [])
+        summary["slips"] = sum(1 for r in rows if r["node"] == 0)
     print(json.dumps(summary), flush=True)
     return 0

@@ -53,8 +53,8 @@ U_INCIPIENT_OFF = 0.75
 SHIFT_BETA = 0.5
 #: Normal force (N, all fingers) below which a loaded object is lost.
 FZ_LOST_N = 0.3
-#: Slip velocity (generalised, m/s) below which a decelerating slip may re-stick.
-V_STICK = 1e-4
+#: A slip that re-sticks and slips again within this (s) is one event (stick-slip).
+MERGE_S = 0.05
 
 # The mode codes of the trace (per grid point / sample).
 NONE, STICK, INCIPIENT, SLIP, GONE = 0, 1, 2, 3, 4
@@ -207,7 +207,7 @@ class ObjectContact:
             if self.mode != SLIP:
                 i = self._stick_run(t, q_ext, fn, held, tg, i, out)
             else:
-                i = self._slip_step(t, q_ext, fn, held, tg, i, out)
+                i = self._slip_run(t, q_ext, fn, held, tg, i, out)
         return out
 
     def _stick_run(self, t: FloatArray, q_ext: FloatArray, fn: FloatArray,
@@ -250,61 +250,98 @@ class ObjectContact:
             kind = "linear" if lin >= abs(qj[2]) else "rotational"
             t_on = float(t[j])
             t_inc = self.incipient_since if self.incipient_since is not None else t_on
-            self.events.append(SlipEvent(kind, t_inc, t_on, fn_onset=float(fn[j])))
+            last = self.events[-1] if self.events else None
+            merged = last is not None and not last.dropped and t_on - last.t_end < MERGE_S
+            if merged and last is not None:
+                last.t_end = math.nan  # stick-slip: the same slip goes on
+            else:
+                self.events.append(SlipEvent(kind, t_inc, t_on, fn_onset=float(fn[j])))
             self.mode = SLIP
             self.v = np.zeros(3)
-            self._ss_t0 = t_on
+            if not merged:
+                self._ss_t0 = t_on
             self.incipient_since = None
         return j
 
-    def _slip_step(self, t: FloatArray, q_ext: FloatArray, fn: FloatArray,
-                   held: npt.NDArray[np.bool_], tg: FloatArray, i: int, out: BlockOut,
-                   ) -> int:
-        """One grid step of gross slip (semi-implicit friction: it never reverses V)."""
+    def _slip_run(self, t: FloatArray, q_ext: FloatArray, fn: FloatArray,
+                  held: npt.NDArray[np.bool_], tg: FloatArray, i: int, out: BlockOut,
+                  ) -> int:
+        """Gross slip from grid point i, one step at a time (plain floats: a few µs a
+        step), until re-stick, drop or the block's end; returns the next point."""
         o = self.obj
         ev = self.events[-1]
-        ti = float(t[i])
-        if not held[i]:
-            self.drop_now(ti)
-            return i
-        q = self._q_applied(q_ext[i], tg[i], self.rot_rad)
-        f_n = float(fn[i])
-        damp = np.array([o.damping, o.damping, o.damping_rot])
-        # friction capped so that it never reverses V; damping implicit (stiff: c·dt/m
-        # may exceed 1)
-        v_trial = self.v + DT / o.mass_kg * q
-        sp = float(np.sqrt(v_trial @ v_trial))
-        fric = o.mu_k * f_n
-        dv_fric = DT / o.mass_kg * fric
-        u_s = float(utilisation(q, o.mu_s, f_n))
-        if sp <= dv_fric and u_s < 1.0:
-            # friction stops it and static friction holds: re-stick
-            self.v = np.zeros(3)
-            self.mode = STICK
-            ev.t_end = ti
-            return i  # this point is re-evaluated as stick
-        if sp > 0.0:
-            vhat = v_trial / sp
-        else:
-            mag = float(np.sqrt(q @ q))
-            vhat = q / mag if mag > 0 else np.array([0.0, 1.0, 0.0])
-        self.v = (v_trial - min(dv_fric, sp) * vhat) / (1.0 + DT * damp / o.mass_kg)
-        self.slide_mm = self.slide_mm + self.v[:2] * DT * 1000.0
-        self.rot_rad += float(self.v[2]) * DT / (TORSION_K * o.a_mm / 1000.0)
-        # micro-vibration of stick-slip along the slip direction, built up in ~5 ms
-        age = ti - self._ss_t0
-        amp = o.ss_gain * (o.mu_s - o.mu_k) * f_n * (1.0 - math.exp(-age / 0.005))
-        wobble = amp * float(stick_slip(np.asarray(2.0 * math.pi * o.ss_hz * age)))
-        out.q[i] = fric * vhat + wobble * vhat
-        out.fn_ripple[i] = 0.3 * wobble
-        out.u[i] = max(u_s, 1.0)
-        out.c_over_a[i] = 0.0
-        out.mode[i] = SLIP
-        out.slide_mm[i] = self.slide_mm
-        out.rot_rad[i] = self.rot_rad
-        ev.peak_slip_mm = max(ev.peak_slip_mm, float(np.hypot(*self.slide_mm)))
-        ev.peak_rot_deg = max(ev.peak_rot_deg, abs(math.degrees(self.rot_rad)))
-        if (np.hypot(*self.slide_mm) >= o.s_drop_mm or abs(self.rot_rad) >= o.phi_drop_rad
-                or f_n < FZ_LOST_N):
-            self.drop_now(ti)
-        return i + 1
+        n = t.shape[0]
+        m = o.mass_kg
+        h = DT / m
+        dl = 1.0 + DT * o.damping / m
+        dr = 1.0 + DT * o.damping_rot / m
+        ka_m = TORSION_K * o.a_mm / 1000.0
+        w_ss = 2.0 * math.pi * o.ss_hz
+        gain = o.ss_gain * (o.mu_s - o.mu_k)
+        vx, vy, vr = (float(x) for x in self.v)
+        sx, sy = float(self.slide_mm[0]), float(self.slide_mm[1])
+        rot = self.rot_rad
+        j = i
+        stop = n
+        rows: list[tuple[float, float, float, float, float, float, float, float]] = []
+        while j < stop:
+            ti = float(t[j])
+            if not held[j]:
+                self.drop_now(ti)
+                break
+            qx, qy, q3 = (float(x) for x in q_ext[j])
+            q3 += float(tg[j]) * math.cos(rot)
+            f_n = float(fn[j])
+            tx, ty, tr = vx + h * qx, vy + h * qy, vr + h * q3
+            sp = math.sqrt(tx * tx + ty * ty + tr * tr)
+            fric = o.mu_k * f_n
+            dv = h * fric
+            qmag = math.sqrt(qx * qx + qy * qy + q3 * q3)
+            cap = o.mu_s * f_n
+            u_s = qmag / cap if cap > 0 else math.inf
+            if sp <= dv and u_s < 1.0:
+                # friction stops it and static friction holds: re-stick
+                vx = vy = vr = 0.0
+                self.mode = STICK
+                ev.t_end = ti
+                break
+            if sp > 0.0:
+                hx, hy, hr = tx / sp, ty / sp, tr / sp
+            elif qmag > 0.0:
+                hx, hy, hr = qx / qmag, qy / qmag, q3 / qmag
+            else:
+                hx, hy, hr = 0.0, 1.0, 0.0
+            cut = min(dv, sp)
+            vx, vy, vr = (tx - cut * hx) / dl, (ty - cut * hy) / dl, (tr - cut * hr) / dr
+            sx += vx * DT * 1000.0
+            sy += vy * DT * 1000.0
+            rot += vr * DT / ka_m
+            # micro-vibration of stick-slip along the slip direction, built up in ~5 ms
+            age = ti - self._ss_t0
+            ph = w_ss * age
+            wob = (gain * f_n * (1.0 - math.exp(-age / 0.005))
+                   * (math.sin(ph) + 0.35 * math.sin(2 * ph) + 0.15 * math.sin(3 * ph)) / 1.2)
+            f = fric + wob
+            rows.append((f * hx, f * hy, f * hr, 0.3 * wob, max(u_s, 1.0), sx, sy, rot))
+            slid = math.hypot(sx, sy)
+            ev.peak_slip_mm = max(ev.peak_slip_mm, slid)
+            ev.peak_rot_deg = max(ev.peak_rot_deg, abs(math.degrees(rot)))
+            j += 1
+            if slid >= o.s_drop_mm or abs(rot) >= o.phi_drop_rad or f_n < FZ_LOST_N:
+                self.slide_mm, self.rot_rad = np.array([sx, sy]), rot
+                self.drop_now(ti)
+                break
+        if rows:
+            a = np.asarray(rows)
+            k = slice(i, i + len(rows))
+            out.q[k] = a[:, 0:3]
+            out.fn_ripple[k] = a[:, 3]
+            out.u[k] = a[:, 4]
+            out.c_over_a[k] = 0.0
+            out.mode[k] = SLIP
+            out.slide_mm[k] = a[:, 5:7]
+            out.rot_rad[k] = a[:, 7]
+        if not self.gone:
+            self.v = np.array([vx, vy, vr]) if self.mode == SLIP else np.zeros(3)
+            self.slide_mm, self.rot_rad = np.array([sx, sy]), rot
+        return i + len(rows)

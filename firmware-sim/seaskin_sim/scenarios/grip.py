@@ -327,8 +327,9 @@ class GripScenario(Scenario):
     def pwm_at(self, t: npt.ArrayLike) -> FloatArray:
         """The PWM in force at times t (the last command, the script's or external)."""
         tt = np.asarray(t, dtype=np.float64)
-        times = np.concatenate([self._script_t, [c[0] for c in self.servo_log]])
-        pwms = np.concatenate([self._script_p, [float(c[1]) for c in self.servo_log]])
+        ext = list(self.servo_log)  # a snapshot: a MAVLink thread may append
+        times = np.concatenate([self._script_t, [c[0] for c in ext]])
+        pwms = np.concatenate([self._script_p, [float(c[1]) for c in ext]])
         order = np.argsort(times, kind="stable")  # a tie: the external command wins
         times, pwms = times[order], pwms[order]
         k = np.searchsorted(times, tt, side="right") - 1
