@@ -133,7 +133,8 @@ class Simulation:
             if not len(t):
                 continue
             resp = skin.respond(t, wrench[node], cond.contact_mm[node], cond.pressure_kpa,
-                                cond.water_c)
+                                cond.water_c,
+                                None if cond.stick is None else cond.stick[node])
             counts, sat = resp.counts, resp.saturated
             self.faults.apply_channels(t, node, counts, sat, self.icd.full_scale_counts)
             if not self.streaming[node]:
@@ -153,7 +154,8 @@ class Simulation:
             frames, self.t0, None if (flush or self.done) else self.t0 + t_end,
             self.t0 + t_end)
         self.frames_out += len(frames)
-        cond = Conditions(cond.t, wrench, cond.contact_mm, cond.pressure_kpa, cond.water_c)
+        cond = Conditions(cond.t, wrench, cond.contact_mm, cond.pressure_kpa, cond.water_c,
+                          cond.stick)
         return Chunk(frames, t, reference, cond)
 
     def status_now(self, node: int, t_rel: float) -> FrameBlock:

@@ -10,7 +10,9 @@ pymavlink takes) and obeys:
   (1900 µs).
 
 Each is answered with ``COMMAND_ACK`` (ACCEPTED, or DENIED for a PWM outside
-500..2500 µs). The link also sends what an autopilot sends: ``HEARTBEAT`` at 1 Hz
+500..2500 µs, or TEMPORARILY_REJECTED while the pilot commands the gripper — the
+scenario's slow opening, ``pilot_active`` —: the command is logged but has no effect,
+counted as ``overridden``). The link also sends what an autopilot sends: ``HEARTBEAT`` at 1 Hz
 (sysid 1, compid 1, MAV_TYPE_SUBMARINE, ArduPilot) and ``SERVO_OUTPUT_RAW`` with the
 channel's PWM at 5 Hz. On ``udpin`` nothing leaves before a peer has sent a packet
 (pymavlink learns the peer's address from it). pymavlink is imported here only.
@@ -158,8 +160,13 @@ class GripperLink:
         if pwm is not None:
             try:
                 t_eff = self.scenario.set_servo(self.scenario.horizon, pwm)
-                self._last_pwm = pwm
-                self.applied.put((t_eff, pwm))
+                pilot = getattr(self.scenario, "pilot_active", None)
+                if pilot is not None and bool(pilot(t_eff)):
+                    self.commands["overridden"] += 1
+                    result = m.MAV_RESULT_TEMPORARILY_REJECTED
+                else:
+                    self._last_pwm = pwm
+                    self.applied.put((t_eff, pwm))
             except SeaskinError as exc:
                 log.warning("gripper: %s", exc)
                 result = m.MAV_RESULT_DENIED

@@ -27,7 +27,9 @@ def run(sc: grip.GripScenario, chunks: tuple[int, ...] = (5000,),
         while cmds and cmds[0][0] <= t[i]:
             sc.set_servo(*cmds.pop(0))
         c = sc.conditions(t[i:i + n])
-        for key, v in {**sc.last_trace, "wrench": c.wrench, "contact": c.contact_mm}.items():
+        assert c.stick is not None
+        more = {"wrench": c.wrench, "contact": c.contact_mm, "stick": c.stick}
+        for key, v in {**sc.last_trace, **more}.items():
             parts.setdefault(key, []).append(v)
         i += n
     out = {key: np.concatenate(v, axis=-1 if v[0].ndim == 1 else 1) for key, v in parts.items()}
@@ -121,7 +123,7 @@ def test_incipient_slip_changes_the_shear_pattern_beyond_the_same_wrench_stuck()
     k_hold = round(r["t_incipient"] * RATE) - 400  # stuck, well inside the cone
     k_inc = round(r["t_onset"] * RATE) - 3  # deep in incipient slip
     w = tr["wrench"][0]
-    real = strain(params, w, tr["contact"][0])[:, shear]
+    real = strain(params, w, tr["contact"][0], tr["stick"][0])[:, shear]
     stuck = strain(params, w, tr["base_contact"][0])[:, shear]
     diff_inc = np.abs(real[k_inc] - stuck[k_inc]).max()
     diff_hold = np.abs(real[k_hold] - stuck[k_hold]).max()
@@ -131,12 +133,47 @@ def test_incipient_slip_changes_the_shear_pattern_beyond_the_same_wrench_stuck()
     assert diff_hold < 0.5 * diff_inc
 
 
+def test_incipient_shear_pattern_is_no_stuck_contact_anywhere() -> None:
+    """Partial slip concentrates the tangential load on the stick zone: the taxels'
+    pattern deep in incipient slip is not that of the same wrench on a stuck contact at
+    any centre (a contact-centre shift alone would be: fitted back to ~0)."""
+    params = nominal_params(load_skin())
+    shear = [i for i, t in enumerate(params.taxels) if t.kind.name == "SHEAR"]
+    sc = grip.build(nodes=1, seed=2, grasps=14, slip_fraction=1.0, rotational_fraction=0.0,
+                    vibration=0.0)
+    tr = run(sc)
+    grid = np.mgrid[-7:7.01:0.1, -7:7.01:0.1].reshape(2, -1).T
+
+    def misfit(k: int, stick: np.ndarray | None) -> float:
+        """Smallest max-abs taxel residual over stuck contacts, / the largest shear."""
+        w = tr["wrench"][0][k:k + 1]
+        seen = strain(params, w, tr["contact"][0][k:k + 1], stick)[0]
+        stuck = strain(params, np.repeat(w, len(grid), 0), grid)
+        return float(np.abs(stuck - seen).max(axis=1).min() / np.abs(seen[shear]).max())
+
+    slow = [r for r in sc.slips if r["driver"] == "pull" and r["t_onset"] - r["t_incipient"]
+            > 0.1]
+    assert len(slow) >= 4
+    inc, hold, shift_only = [], [], []
+    for r in slow:
+        k_inc = round(r["t_onset"] * RATE) - 3
+        k_hold = round(r["t_incipient"] * RATE) - 400
+        assert tr["c_over_a"][k_inc] < 0.3 < 0.7 < tr["c_over_a"][k_hold]
+        inc.append(misfit(k_inc, tr["stick"][0][k_inc:k_inc + 1]))
+        hold.append(misfit(k_hold, tr["stick"][0][k_hold:k_hold + 1]))
+        shift_only.append(misfit(k_inc, None))
+    assert min(inc) > 0.015 and np.median(inc) > 0.02  # ≥ 10 mV on a shear channel
+    assert np.median(inc) > 3.0 * np.median(hold)
+    assert max(shift_only) < 0.01  # the shift alone looks like a stuck contact elsewhere
+
+
 def test_ground_truth_and_tracks_do_not_depend_on_the_chunking() -> None:
     a, b = grip.build(nodes=2, seed=3, grasps=6), grip.build(nodes=2, seed=3, grasps=6)
     ta, tb = run(a, (5000,)), run(b, (7, 13, 1, 50, 333))
     assert a.slips == b.slips and len(a.slips) > 0
     assert np.allclose(ta["wrench"], tb["wrench"], rtol=0, atol=1e-9)
     assert np.allclose(ta["contact"], tb["contact"], rtol=0, atol=1e-9)
+    assert np.allclose(ta["stick"], tb["stick"], rtol=0, atol=1e-9)
     a.finalize()
     b.finalize()
     assert a.loads == b.loads

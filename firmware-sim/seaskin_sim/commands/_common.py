@@ -30,8 +30,8 @@ def add_fault_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault-seed", type=int, default=0, help="seed of the faults (default 0)")
 
 
-def add_file_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", required=True, type=Path, help="output folder")
+def add_file_options(p: argparse.ArgumentParser, out_required: bool = True) -> None:
+    p.add_argument("--out", required=out_required, type=Path, help="output folder")
     p.add_argument("--format", choices=FORMATS, default="blf",
                    help="CAN log format (default blf)")
     p.add_argument("--t0", type=float, default=0.0,

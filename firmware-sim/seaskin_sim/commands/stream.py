@@ -45,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(DO_SET_SERVO / DO_GRIPPER; HEARTBEAT, SERVO_OUTPUT_RAW)")
     parser.add_argument("--servo-channel", type=int, default=9,
                         help="grip: the gripper's servo channel (default 9)")
+    parser.add_argument("--opening-fraction", type=float, default=0.25,
+                        help="grip: share of the linear challenges that are the pilot's "
+                             "slow opening (default 0.25)")
     parser.add_argument("--truth", type=Path, metavar="DIR",
                         help="grip: write slips.csv and grasps.csv to DIR at the end")
     add_skin_options(parser)
@@ -72,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.scenario == "dive":
         options.update(depth_m=args.depth_m, descent_m_s=args.descent_m_s)
     elif args.scenario == "grip":
-        options.update(grasps=args.grasps)
+        options.update(grasps=args.grasps, opening_fraction=args.opening_fraction)
     if args.scenario != "grip" and (args.gripper_mavlink or args.truth):
         raise SeaskinError("--gripper-mavlink and --truth need --scenario grip")
     scenario = build(args.scenario, **options)

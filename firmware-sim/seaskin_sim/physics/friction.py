@@ -101,6 +101,19 @@ def incipient_shift(q: FloatArray, c_over_a: FloatArray, a_mm: float,
     return np.where(mag[:, None] > 0.0, out, 0.0)
 
 
+def stick_zone_offset(q: FloatArray, c_over_a: FloatArray, a_mm: float,
+                      pivot_dir: tuple[float, float]) -> FloatArray:
+    """Where the stick zone's centre sits (T, 2; mm from the patch centre): inside the
+    patch against its trailing edge, a − c from the centre along the direction of
+    :func:`incipient_shift` (0 for a stuck patch, c = a)."""
+    rot = np.abs(q[:, 2])
+    vx = -q[:, 0] + rot * pivot_dir[0]
+    vy = -q[:, 1] + rot * pivot_dir[1]
+    mag = np.hypot(vx, vy)
+    k = np.where(mag > 0.0, a_mm * (1.0 - c_over_a) / np.where(mag > 0.0, mag, 1.0), 0.0)
+    return np.stack([k * vx, k * vy], axis=1)
+
+
 def stick_slip(phase: FloatArray) -> FloatArray:
     """The relaxation oscillation of stick-slip: a sawtooth-like wave of unit amplitude."""
     return (np.sin(phase) + 0.35 * np.sin(2.0 * phase) + 0.15 * np.sin(3.0 * phase)) / 1.2

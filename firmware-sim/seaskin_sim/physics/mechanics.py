@@ -26,6 +26,11 @@ from .params import SkinParams
 
 FloatArray = npt.NDArray[np.float64]
 
+#: Stick-zone concentration of the tangential traction (partial slip, see
+#: :func:`stick_weights`): gain κ and near-field length h (mm, ~ the 4 mm skin).
+STICK_GAIN = 1.5
+STICK_NEAR_MM = 4.0
+
 
 def _softknee(x: FloatArray, knee: float, ratio: float, width: float = 3.0) -> FloatArray:
     """x above ``knee``; below it the slope becomes ``ratio`` (smooth over ``width``)."""
@@ -39,11 +44,40 @@ def _softknee(x: FloatArray, knee: float, ratio: float, width: float = 3.0) -> F
     return x + (1.0 - ratio) * (softplus(knee - x) - softplus(knee))
 
 
+def stick_weights(params: SkinParams, stick: npt.ArrayLike) -> FloatArray:
+    """Per-shear-taxel weights (T, n_taxels; 1 for normal taxels) of the in-plane load
+    under partial slip.
+
+    ``stick`` (T, 3) is (ρ, zx, zy): ρ = 1 − c/a (0 stuck … 1 at the onset of gross
+    slip) and the stick zone's centre z (mm, skin frame). As slip spreads in from the
+    patch edge, the slipping annulus carries only μ·p and the rest of the tangential
+    load concentrates on the shrinking stick zone (Cattaneo–Mindlin); the normal
+    pressure does not change. The shear taxels nearest the stick zone are stretched
+    more, the others less: w_i = 1 + κ·ρ·(P_i − P̄), P_i = 1/(1 + |x_i − z|²/h²) and
+    P̄ its mean over the shear taxels (the weights redistribute, their sum is kept).
+    """
+    st = np.asarray(stick, dtype=np.float64).reshape(-1, 3)
+    out = np.ones((st.shape[0], len(params.taxels)))
+    shear = [i for i, t in enumerate(params.taxels) if t.kind is TaxelKind.SHEAR]
+    if not shear:
+        return out
+    h2 = STICK_NEAR_MM ** 2
+    near = np.empty((st.shape[0], len(shear)))
+    for j, i in enumerate(shear):
+        px, py = params.taxels[i].position_mm
+        near[:, j] = 1.0 / (1.0 + ((px - st[:, 1]) ** 2 + (py - st[:, 2]) ** 2) / h2)
+    rho = np.clip(st[:, 0], 0.0, 1.0)
+    w = 1.0 + STICK_GAIN * rho[:, None] * (near - near.mean(axis=1, keepdims=True))
+    out[:, shear] = w
+    return out
+
+
 def strain(params: SkinParams, wrench: npt.ArrayLike, contact_mm: npt.ArrayLike,
-           ) -> FloatArray:
+           stick: npt.ArrayLike | None = None) -> FloatArray:
     """ΔR/R0 of every taxel (T, n_taxels) for wrenches (T, 4) = (fx, fy, fz N, τz N·mm).
 
-    ``contact_mm`` (T, 2) or (2,) is the contact centre in the skin frame.
+    ``contact_mm`` (T, 2) or (2,) is the contact centre in the skin frame; ``stick``
+    (T, 3), optional, the partial-slip concentration of :func:`stick_weights`.
     """
     w = np.asarray(wrench, dtype=np.float64)
     fx, fy, fz, tz = w[:, 0], w[:, 1], w[:, 2], w[:, 3]
@@ -56,6 +90,7 @@ def strain(params: SkinParams, wrench: npt.ArrayLike, contact_mm: npt.ArrayLike,
     a0 = params.secondary_knee_n
     # The normal load compresses; a pull (fz < 0) only stretches the skin linearly.
     fz_c = np.where(fz > 0.0, f0 * np.log1p(np.maximum(fz, 0.0) / f0), fz)
+    wst = None if stick is None else stick_weights(params, stick)
     for i, t in enumerate(params.taxels):
         dx = t.position_mm[0] - c[:, 0]
         dy = t.position_mm[1] - c[:, 1]
@@ -68,6 +103,8 @@ def strain(params: SkinParams, wrench: npt.ArrayLike, contact_mm: npt.ArrayLike,
             # in-plane deformation: force plus torsion τ (ẑ × d) / R_t², eq. 4.1–4.9
             ux = prox * (fx - tz * dy / rt2)
             uy = prox * (fy + tz * dx / rt2)
+            if wst is not None:
+                ux, uy = ux * wst[:, i], uy * wst[:, i]
             a1 = ux * s1x + uy * s1y
             a2 = ux * s2x + uy * s2y
             a1 = xs * np.tanh(a1 / xs)

@@ -65,15 +65,17 @@ class SkinModel:
         self._creep.rate_hz = self.rate_hz
 
     def respond(self, t: npt.ArrayLike, wrench: npt.ArrayLike, contact_mm: npt.ArrayLike,
-                pressure_kpa: npt.ArrayLike, water_c: npt.ArrayLike) -> SkinResponse:
-        """Counts for sample times ``t`` (T,) under ``wrench`` (T, 4: N, N, N, N·mm)."""
+                pressure_kpa: npt.ArrayLike, water_c: npt.ArrayLike,
+                stick: npt.ArrayLike | None = None) -> SkinResponse:
+        """Counts for sample times ``t`` (T,) under ``wrench`` (T, 4: N, N, N, N·mm);
+        ``stick`` (T, 3), optional: partial slip (:func:`.mechanics.stick_weights`)."""
         tt = np.asarray(t, dtype=np.float64)
         n = tt.shape[0]
         w = np.asarray(wrench, dtype=np.float64).reshape(n, 4)
         p = np.broadcast_to(np.asarray(pressure_kpa, dtype=np.float64), (n,))
         temp = np.broadcast_to(np.asarray(water_c, dtype=np.float64), (n,))
         loaded = self._creep(self._play(w))
-        x_load = strain(self.params, loaded, contact_mm)
+        x_load = strain(self.params, loaded, contact_mm, stick)
         p_eq = self._pressure(tt, np.ascontiguousarray(p))
         x_press = (p - p_eq)[:, None] * self._transient[None, :]
         skin_c = self._thermal(tt, np.ascontiguousarray(temp))

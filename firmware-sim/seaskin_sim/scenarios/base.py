@@ -32,7 +32,9 @@ class Conditions:
     """What every node feels at sample times t (T,).
 
     ``wrench`` (nodes, T, 4): fx, fy, fz in N (fz > 0 presses), τz in N·mm;
-    ``contact_mm`` (nodes, T, 2); ``pressure_kpa`` and ``water_c`` (T,).
+    ``contact_mm`` (nodes, T, 2); ``pressure_kpa`` and ``water_c`` (T,); ``stick``
+    (nodes, T, 3), optional: partial slip at the contact, (1 − c/a, stick-zone centre
+    x, y in mm) — see :func:`seaskin_sim.physics.mechanics.stick_weights`.
     """
 
     t: FloatArray
@@ -40,6 +42,7 @@ class Conditions:
     contact_mm: FloatArray
     pressure_kpa: FloatArray
     water_c: FloatArray
+    stick: FloatArray | None = None
 
 
 @dataclass

@@ -12,7 +12,8 @@ friction cone), then, for a share of the grasps, a *challenge*:
 * ``pull``: a tangential load rising over 1–3 s (a snag, the current), held, let go:
   incipient slip well before gross slip; re-sticks or drops;
 * ``opening``: the pilot opens the gripper slowly (PWM ramp down) below what holds the
-  weight: slides and drops unless the servo squeezes again;
+  weight, holds it there, and closes again: slides and often drops. The pilot is
+  commanding: while it lasts no external servo command acts (an assist must stand down);
 * ``torque``: in-hand torque rising past the torsional limit (2/3)·μs·fz·a: a
   rotational slip (the gravity torque of the off-centre pinch falls as cos φ).
 
@@ -25,8 +26,10 @@ Closed loop: :meth:`GripScenario.set_servo` (t, PWM µs) is the gripper's servo 
 ``max_squeeze_n`` per finger). The gripper's normal force follows the commanded force
 with a 50 ms lag from below and never exceeds it (opening is immediate). The last
 command wins, whether it is the script's pilot (close at the grasp's start, the opening
-ramp, open at release) or an external one; a command for a time already generated
-takes effect at the next generated grid point.
+ramp, open at release) or an external one, except that external commands landing while
+the pilot commands the gripper (:meth:`GripScenario.pilot_active`) have no effect; a
+command for a time already generated takes effect at the next generated grid point.
+``set_servo`` is thread-safe (the MAVLink gripper calls it from its thread).
 
 Ground truth (:func:`write_truth`; times are scenario times, the Simulation's sample
 clock: the bus time is t0 + t):
@@ -38,7 +41,9 @@ clock: the bus time is t0 + t):
   load jumped past μs·Fn within one grid step), ``t_onset`` (u ≥ 1: the object moves),
   ``t_end`` (re-stick, or the drop), ``dropped`` (0/1), ``mu_s, mu_k``, ``driver``
   (pulse | pull | opening | torque | none), ``fz_onset`` (N per finger),
-  ``slip_mm`` and ``rot_deg`` (peak slide and rotation).
+  ``slip_mm`` and ``rot_deg`` (peak slide and rotation), ``pilot`` (1: the onset fell
+  while the pilot commanded the gripper — the slow opening —, so no assist could act:
+  score these apart).
 
 ``grasps.csv`` (also ``scenario.loads`` and the simulator's loads.csv) — one row per
 grasp: ``grasp, t_start, t_contact, t_hold`` (loaded and settled), ``t_stable_end``
@@ -48,7 +53,10 @@ rotational: the challenge's intended kind), ``driver``, ``vibration`` (0/1: thru
 vibration on), ``vib_n`` (its amplitude, N per finger), ``mu_s, mu_k, a_mm, weight_n,
 pwm`` (the pilot's), ``fz_n`` (per finger at that PWM), and after the grasp has been
 simulated ``slips`` (count), ``dropped`` (0/1), ``incipient_s`` (time with u ≥ 0.8
-while sticking), ``u_max`` (highest stick utilisation). False alarms per hour of stable
+while sticking), ``u_max`` (highest stick utilisation), ``pilot`` (1: the pilot commands
+the gripper during the grasp, in [``t_pilot_start``, ``t_pilot_end``): from the opening's
+start until the pilot closes again; external servo commands have no effect then). False
+alarms per hour of stable
 holding: count alarms in [t_hold, t_stable_end] over the sum of those spans (and split
 by ``vibration``).
 """
@@ -58,6 +66,7 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,11 +86,11 @@ SERVO_TAU_S = 0.05
 GRAVITY = 9.81
 
 SLIP_COLUMNS = ("grasp", "node", "kind", "t_incipient", "t_onset", "t_end", "dropped",
-                "mu_s", "mu_k", "driver", "fz_onset", "slip_mm", "rot_deg")
+                "mu_s", "mu_k", "driver", "fz_onset", "slip_mm", "rot_deg", "pilot")
 GRASP_COLUMNS = ("grasp", "t_start", "t_contact", "t_hold", "t_stable_end", "t_challenge",
                  "t_setdown", "t_release", "t_end", "kind", "driver", "vibration", "vib_n",
                  "mu_s", "mu_k", "a_mm", "weight_n", "pwm", "fz_n", "slips", "dropped",
-                 "incipient_s", "u_max")
+                 "incipient_s", "u_max", "pilot", "t_pilot_start", "t_pilot_end")
 
 
 def _smooth(u: FloatArray) -> FloatArray:
@@ -129,6 +138,9 @@ class GraspPlan:
     ramps: list[tuple[float, float, float, float, FloatArray]]  # t0, rise, hold, fall, peak
     commands: list[tuple[float, int]]  # the pilot's PWM commands
     row: dict[str, Any] = field(default_factory=dict)
+    #: [t0, t1) when the pilot commands the gripper (the opening): no external command
+    #: acts then
+    pilot: tuple[float, float] | None = None
 
 
 def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dict[str, Any],
@@ -148,7 +160,10 @@ def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dic
             kind, driver = "rotational", "torque"
         else:
             kind = "linear"
-            driver = str(rng.choice(["pulse", "pull", "opening"], p=[0.35, 0.4, 0.25]))
+            f_open = opts["opening_fraction"]
+            rest = (1.0 - f_open) / 0.75
+            driver = str(rng.choice(["pulse", "pull", "opening"],
+                                    p=[0.35 * rest, 1.0 - 0.35 * rest - f_open, f_open]))
     else:
         kind, driver = "hold", "none"
     u0 = float(rng.uniform(0.15, 0.45))
@@ -204,6 +219,7 @@ def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dic
         start = t_hold + float(rng.uniform(0.0, max(pre - dur, 0.01)))
         bumps.append((start, dur, d * room))
     span = 0.0
+    pilot: tuple[float, float] | None = None
     if driver == "pulse":
         heave = rng.uniform() < 0.4
         d = np.array([0.0, 1.0, 0.0]) if heave else np.array([1.0, 0.0, 0.0])
@@ -231,11 +247,13 @@ def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dic
         pwm_low = math.floor(PWM_OPEN_US + (PWM_CLOSED_US - PWM_OPEN_US) * f_low / f_max)
         t_open, hold = float(rng.uniform(1.5, 3.0)), float(rng.uniform(0.5, 1.5))
         steps = max(1, int(t_open / 0.05))
+        commands.append((t_ch, pwm))  # the pilot takes the gripper
         for k in range(1, steps + 1):
             commands.append((t_ch + k * t_open / steps,
                              round(pwm + (pwm_low - pwm) * k / steps)))
         commands.append((t_ch + t_open + hold, pwm))  # the pilot closes again
         span = t_open + hold
+        pilot = (t_ch, t_ch + t_open + hold)
     t_setdown = (t_ch + span + 1.5) if challenge else (t_hold + pre)
     t_release = t_setdown + 0.4
     t_end = t_release + 0.2
@@ -243,7 +261,7 @@ def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dic
     plan = GraspPlan(index, t0, t_contact, t_lift, t_hold, t_ch, t_setdown, t_release, t_end,
                      kind, driver, obj, pwm, np.array([0.0, weight, 0.0]), tau_g, pivot,
                      contact, vibration, vib_n, vib_f, vib_dir, vib_ph, flow_f, flow_amp,
-                     flow_ph, bumps, ramps, commands)
+                     flow_ph, bumps, ramps, commands, pilot=pilot)
     plan.row = {
         "grasp": index, "t_start": t0, "t_contact": t_contact, "t_hold": t_hold,
         "t_stable_end": t_ch if challenge else t_setdown, "t_challenge": t_ch,
@@ -251,7 +269,9 @@ def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dic
         "driver": driver, "vibration": int(vibration), "vib_n": round(vib_n, 4),
         "mu_s": round(mu_s, 4), "mu_k": round(mu_k, 4), "a_mm": round(a_mm, 3),
         "weight_n": round(weight, 4), "pwm": pwm, "fz_n": round(f0, 4), "slips": 0,
-        "dropped": 0, "incipient_s": 0.0, "u_max": 0.0}
+        "dropped": 0, "incipient_s": 0.0, "u_max": 0.0, "pilot": int(pilot is not None),
+        "t_pilot_start": pilot[0] if pilot else math.nan,
+        "t_pilot_end": pilot[1] if pilot else math.nan}
     return plan
 
 
@@ -298,6 +318,7 @@ class GripScenario(Scenario):
         n = nodes
         self._buf_w = np.zeros((n, 0, 4))
         self._buf_c = np.zeros((n, 0, 2))
+        self._buf_s = np.zeros((n, 0, 3))
         self._buf_tr: dict[str, FloatArray] = {}
         self._fz = 0.0  # per-finger normal force (servo lag state)
         self._contacts: dict[int, fr.ObjectContact] = {}
@@ -305,7 +326,14 @@ class GripScenario(Scenario):
         script = sorted((t, pwm) for p in plans for t, pwm in p.commands)
         self._script_t = np.array([c[0] for c in script])
         self._script_p = np.array([c[1] for c in script], dtype=np.float64)
-        self.servo_log: list[tuple[float, int]] = []  # external commands (t effective, PWM)
+        #: external commands (t effective, PWM), appended under ``_servo_lock`` (the
+        #: MAVLink thread calls set_servo while the simulation reads)
+        self.servo_log: list[tuple[float, int]] = []
+        self._servo_lock = threading.Lock()
+        self._servo_cache: tuple[int, FloatArray, FloatArray] = (-1, np.zeros(0), np.zeros(0))
+        win = sorted(p.pilot for p in plans if p.pilot is not None)
+        self._pilot_t0 = np.array([w[0] for w in win])
+        self._pilot_t1 = np.array([w[1] for w in win])
         self.last_trace: dict[str, FloatArray] = {}
 
     # -- the servo -------------------------------------------------------------------
@@ -316,22 +344,56 @@ class GripScenario(Scenario):
         return self._g_next * fr.DT
 
     def set_servo(self, t: float, pwm_us: int) -> float:
-        """The gripper's servo command at scenario time t; returns when it takes effect."""
+        """The gripper's servo command at scenario time t; returns when it takes effect.
+
+        Thread-safe. A command that lands while the pilot commands the gripper
+        (:meth:`pilot_active`: the slow opening) is logged but has no effect: the pilot
+        wins until the opening is over."""
         pwm = int(pwm_us)
         if not 500 <= pwm <= 2500:
             raise SeaskinError(f"servo PWM {pwm} µs outside 500..2500")
-        t_eff = max(float(t), self.horizon)
-        self.servo_log.append((t_eff, pwm))
+        with self._servo_lock:
+            t_eff = max(float(t), self.horizon)
+            self.servo_log.append((t_eff, pwm))
         return t_eff
 
-    def pwm_at(self, t: npt.ArrayLike) -> FloatArray:
-        """The PWM in force at times t (the last command, the script's or external)."""
+    def pilot_active(self, t: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """Whether the pilot commands the gripper at t (an ``opening`` challenge, from its
+        start until the pilot closes again): external servo commands are overridden."""
         tt = np.asarray(t, dtype=np.float64)
-        ext = list(self.servo_log)  # a snapshot: a MAVLink thread may append
-        times = np.concatenate([self._script_t, [c[0] for c in ext]])
-        pwms = np.concatenate([self._script_p, [float(c[1]) for c in ext]])
+        k = np.searchsorted(self._pilot_t0, tt, side="right") - 1
+        inside = tt < self._pilot_t1[np.clip(k, 0, None)] if len(self._pilot_t1) else False
+        return np.asarray((k >= 0) & inside, dtype=np.bool_)
+
+    @property
+    def servo_overridden(self) -> int:
+        """External commands that landed while the pilot commanded (no effect)."""
+        with self._servo_lock:
+            ext = list(self.servo_log)
+        return int(np.count_nonzero(self.pilot_active([c[0] for c in ext]))) if ext else 0
+
+    def _servo_table(self) -> tuple[FloatArray, FloatArray]:
+        with self._servo_lock:
+            n_ext = len(self.servo_log)
+            if self._servo_cache[0] == n_ext:
+                return self._servo_cache[1], self._servo_cache[2]
+            ext = self.servo_log[:n_ext]
+        et = np.array([c[0] for c in ext], dtype=np.float64)
+        ep = np.array([float(c[1]) for c in ext], dtype=np.float64)
+        keep = ~self.pilot_active(et) if n_ext else np.zeros(0, dtype=np.bool_)
+        times = np.concatenate([self._script_t, et[keep]])
+        pwms = np.concatenate([self._script_p, ep[keep]])
         order = np.argsort(times, kind="stable")  # a tie: the external command wins
-        times, pwms = times[order], pwms[order]
+        table = (times[order], pwms[order])
+        with self._servo_lock:
+            self._servo_cache = (n_ext, *table)
+        return table
+
+    def pwm_at(self, t: npt.ArrayLike) -> FloatArray:
+        """The PWM in force at times t (the last command, the script's or external; none
+        external while the pilot commands)."""
+        tt = np.asarray(t, dtype=np.float64)
+        times, pwms = self._servo_table()
         k = np.searchsorted(times, tt, side="right") - 1
         return np.where(k >= 0, pwms[np.clip(k, 0, None)], float(PWM_OPEN_US))
 
@@ -357,7 +419,8 @@ class GripScenario(Scenario):
                         "mu_k": round(p.obj.mu_k, 4), "driver": p.driver,
                         "fz_onset": round(ev.fn_onset / self.nodes, 4),
                         "slip_mm": round(ev.peak_slip_mm, 3),
-                        "rot_deg": round(ev.peak_rot_deg, 3)})
+                        "rot_deg": round(ev.peak_rot_deg, 3),
+                        "pilot": int(bool(self.pilot_active(ev.t_onset)))})
         return rows
 
     # -- simulation ------------------------------------------------------------------
@@ -368,7 +431,8 @@ class GripScenario(Scenario):
         if not tt.shape[0]:
             self.last_trace = {}
             return Conditions(tt, np.zeros((n, 0, 4)), np.zeros((n, 0, 2)),
-                              self.pressure_kpa(tt)[:, 0], self.water_c(tt)[:, 0])
+                              self.pressure_kpa(tt)[:, 0], self.water_c(tt)[:, 0],
+                              np.zeros((n, 0, 3)))
         idx = np.rint(tt * fr.GRID_HZ).astype(np.int64)
         lo, hi = int(idx.min()), int(idx.max())
         if lo < self._buf_i0:
@@ -380,19 +444,23 @@ class GripScenario(Scenario):
         self.last_trace = {key: v[..., k] if v.ndim == 1 else v[:, k]
                            for key, v in self._buf_tr.items()}
         return Conditions(tt, self._buf_w[:, k], self._buf_c[:, k],
-                          self.pressure_kpa(tt)[:, 0], self.water_c(tt)[:, 0])
+                          self.pressure_kpa(tt)[:, 0], self.water_c(tt)[:, 0],
+                          self._buf_s[:, k])
 
     def _trim(self, lo: int) -> None:
         cut = lo - self._buf_i0
         if cut > 0:
             self._buf_w = self._buf_w[:, cut:]
             self._buf_c = self._buf_c[:, cut:]
+            self._buf_s = self._buf_s[:, cut:]
             self._buf_tr = {k: (v[cut:] if v.ndim == 1 else v[:, cut:])
                             for k, v in self._buf_tr.items()}
             self._buf_i0 = lo
 
     def _generate(self, end: int) -> None:
         """Grid points [g_next, end) into the buffers, split at grasp starts."""
+        ws, cs, ss = [self._buf_w], [self._buf_c], [self._buf_s]
+        trs = [self._buf_tr] if self._buf_tr else []
         while self._g_next < end:
             i0 = self._g_next
             t_i0 = i0 * fr.DT
@@ -400,15 +468,17 @@ class GripScenario(Scenario):
             nxt = (math.ceil(self._starts[g + 1] * fr.GRID_HZ - 1e-9)
                    if g + 1 < len(self.plans) else end)
             i1 = min(end, max(nxt, i0 + 1))
-            w, c, tr = self._block(g, np.arange(i0, i1))
-            self._buf_w = np.concatenate([self._buf_w, w], axis=1)
-            self._buf_c = np.concatenate([self._buf_c, c], axis=1)
-            if not self._buf_tr:
-                self._buf_tr = tr
-            else:
-                self._buf_tr = {k: np.concatenate([self._buf_tr[k], v], axis=-1 if v.ndim == 1
-                                                  else 1) for k, v in tr.items()}
+            w, c, st, tr = self._block(g, np.arange(i0, i1))
+            ws.append(w)
+            cs.append(c)
+            ss.append(st)
+            trs.append(tr)
             self._g_next = i1
+        self._buf_w = np.concatenate(ws, axis=1)
+        self._buf_c = np.concatenate(cs, axis=1)
+        self._buf_s = np.concatenate(ss, axis=1)
+        self._buf_tr = {k: np.concatenate([d[k] for d in trs], axis=-1 if v.ndim == 1 else 1)
+                        for k, v in trs[0].items()}
 
     def _servo_force(self, t: FloatArray, target: FloatArray) -> FloatArray:
         """Per-finger normal force: first-order lag toward target, never above it."""
@@ -426,7 +496,7 @@ class GripScenario(Scenario):
         return out
 
     def _block(self, g: int, idx: npt.NDArray[np.int64],
-               ) -> tuple[FloatArray, FloatArray, dict[str, FloatArray]]:
+               ) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, FloatArray]]:
         n = self.nodes
         t = idx.astype(np.float64) * fr.DT
         T = t.shape[0]
@@ -435,7 +505,7 @@ class GripScenario(Scenario):
             self._fz = 0.0
             tr = self._trace(T, pwm, np.zeros(T), np.zeros(T), np.ones(T),
                              np.zeros(T, np.int8), -1, np.zeros((n, T, 2)))
-            return np.zeros((n, T, 4)), np.zeros((n, T, 2)), tr
+            return np.zeros((n, T, 4)), np.zeros((n, T, 2)), np.zeros((n, T, 3)), tr
         p = self.plans[g]
         contact = self._contacts.get(g)
         if contact is None:
@@ -467,6 +537,12 @@ class GripScenario(Scenario):
         present = held & ~gone
         q = np.where(present[:, None], out.q, 0.0)
         shift = fr.incipient_shift(q, out.c_over_a, p.obj.a_mm, p.pivot)
+        # partial slip: the tangential load concentrates on the stick zone (sticking
+        # only: in gross slip there is no stick zone, the traction follows μk·p)
+        sticking = present & ((out.mode == fr.STICK) | (out.mode == fr.INCIPIENT))
+        rho = np.where(sticking, 1.0 - out.c_over_a, 0.0)
+        zone = fr.stick_zone_offset(q, out.c_over_a, p.obj.a_mm, p.pivot)
+        stick = np.zeros((n, T, 3))
         wrench = np.zeros((n, T, 4))
         cont = np.zeros((n, T, 2))
         base = np.broadcast_to(p.contact_mm[:, None, :], (n, T, 2)).copy()
@@ -483,6 +559,9 @@ class GripScenario(Scenario):
             move = np.where(present[:, None], shift + out.slide_mm, 0.0)
             cont[node, :, 0] = base[node, :, 0] + sign * move[:, 0]
             cont[node, :, 1] = base[node, :, 1] + move[:, 1]
+            stick[node, :, 0] = rho
+            stick[node, :, 1] = base[node, :, 0] + sign * zone[:, 0]
+            stick[node, :, 2] = base[node, :, 1] + zone[:, 1]
         np.clip(cont, -8.0, 8.0, out=cont)
         if t[-1] >= p.t_end - 1e-9 or (g + 1 < len(self.plans)
                                        and idx[-1] + 1 >= round(self._starts[g + 1]
@@ -493,7 +572,7 @@ class GripScenario(Scenario):
         tr["mu_s_fz"] = p.obj.mu_s * fz
         tr["mu_k_fz"] = p.obj.mu_k * fz
         tr["a_mm"] = np.full(T, p.obj.a_mm)
-        return wrench, cont, tr
+        return wrench, cont, stick, tr
 
     def _trace(self, T: int, pwm: FloatArray, fz: FloatArray, u: FloatArray,
                ca: FloatArray, mode: npt.NDArray[np.int8], g: int, base: FloatArray,
@@ -527,6 +606,7 @@ class GripScenario(Scenario):
 def build(nodes: int = 2, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
           vibration: float = 1.0, vibration_fraction: float = 0.6,
           slip_fraction: float = 0.5, rotational_fraction: float = 0.3,
+          opening_fraction: float = 0.25,
           hold_s: tuple[float, float] = (6.0, 20.0), squeeze_n: tuple[float, float] = (4.0, 10.0),
           max_squeeze_n: float = 20.0, jitter_mm: float = 1.0,
           pressure_kpa: float = 101.325, temperature_c: float = 20.0,
@@ -535,7 +615,9 @@ def build(nodes: int = 2, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
 
     ``vibration`` scales thruster vibration and flow noise (0: none), on
     ``vibration_fraction`` of the grasps; ``slip_fraction`` of the grasps get a
-    challenge, ``rotational_fraction`` of those a torque; ``hold_s`` (min, max) is how
+    challenge, ``rotational_fraction`` of those a torque, ``opening_fraction`` of the
+    linear ones the pilot's slow opening (the rest: pulse and pull, 35:40); ``hold_s``
+    (min, max) is how
     long a hold grasp holds; ``squeeze_n`` (min, max) the pilot's squeeze per finger;
     ``max_squeeze_n`` the force at 1900 µs.
     """
@@ -545,7 +627,8 @@ def build(nodes: int = 2, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
         raise SeaskinError(f"grip: --grasps {grasps}: need at least one grasp")
     for name, v in (("slip_fraction", slip_fraction), ("rotational_fraction",
                                                        rotational_fraction),
-                    ("vibration_fraction", vibration_fraction)):
+                    ("vibration_fraction", vibration_fraction),
+                    ("opening_fraction", opening_fraction)):
         if not 0.0 <= v <= 1.0:
             raise SeaskinError(f"grip: {name} {v:g} outside 0..1")
     if vibration < 0:
@@ -553,6 +636,7 @@ def build(nodes: int = 2, seed: int = 0, grasps: int = 20, rest_s: float = 1.0,
     opts = {"vibration": float(vibration), "vibration_fraction": float(vibration_fraction),
             "slip_fraction": float(slip_fraction),
             "rotational_fraction": float(rotational_fraction),
+            "opening_fraction": float(opening_fraction),
             "hold_s": tuple(hold_s), "squeeze_n": tuple(squeeze_n),
             "max_squeeze_n": float(max_squeeze_n), "jitter_mm": float(jitter_mm),
             "grasps": grasps, "rest_s": rest_s, "seed": seed}
@@ -598,7 +682,7 @@ def read_slips(path: str | Path) -> list[dict[str, Any]]:
         for r in csv.DictReader(f):
             row: dict[str, Any] = {}
             for k, v in r.items():
-                if k in ("grasp", "node", "dropped"):
+                if k in ("grasp", "node", "dropped", "pilot"):
                     row[k] = int(v)
                 elif k in ("kind", "driver"):
                     row[k] = v
