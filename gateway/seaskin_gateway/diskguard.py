@@ -134,6 +134,9 @@ class GuardedSink(Sink):
         if not self._call("on_wrenches", batch):
             self.lost_samples += len(batch)
 
+    def on_grip(self, events: Sequence[Any], mu: Sequence[float]) -> None:
+        self._call("on_grip", events, mu)
+
     def on_depth(self, readings: Sequence[Any]) -> None:
         self._call("on_depth", readings)
 

@@ -26,6 +26,7 @@ from .core.types import Command, Flag, SkinError
 from .engine import Engine
 from .sinks.base import Alarm, Sink
 from .sinks.logtap import LogTap
+from .sinks.records import grip_mu
 
 if TYPE_CHECKING:
     from .blueos.vehicle import VehicleDepth
@@ -80,7 +81,8 @@ class GatewayService:
         self.bus = bus
         self.sinks = list(sinks)
         self.lock = threading.RLock()
-        self.alarms = AlarmEdges({f.node: f.name for f in self.cfg.fingers})
+        self.alarms = AlarmEdges({f.node: f.name for f in self.cfg.fingers},
+                                 [f.name for f in self.cfg.fingers])
         self.started = time.monotonic()
         self._outbox: deque[tuple[int, bytes]] = deque()
         self._latency: list[float] = []
@@ -193,6 +195,11 @@ class GatewayService:
         if len(samples) == 0:
             return
         batch = eng.pipeline.process(samples)
+        grip_events = eng.pipeline.grip_events
+        if batch.grip is not None:  # the call's grip events and μ, before its batch
+            mu = grip_mu(eng.pipeline.grip, len(eng.pipeline.fingers))
+            for s in self.sinks:
+                s.on_grip(grip_events, mu)
         for s in self.sinks:
             s.on_wrenches(batch)
         self.published += len(batch)
@@ -200,7 +207,7 @@ class GatewayService:
         self._latency.extend((now - batch.t).tolist())
         for node in batch.node.tolist():
             self._period_samples[node] = self._period_samples.get(node, 0) + 1
-        alarms = self.alarms.update(batch)
+        alarms = self.alarms.update(batch, grip_events)
         if (batch.flags & _NO_MODEL_BIT).any():
             alarms += eng.models.alarms(batch)
         for kind, finger, text in alarms:

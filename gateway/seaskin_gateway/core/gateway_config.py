@@ -124,6 +124,7 @@ class ZenohConfig:
     listen: tuple[str, ...] = ()
     config_file: Path | None = field(default=None, metadata=limits(must_exist=True))
     publish_taxels: bool = True
+    publish_grip: bool = True  # …/grip at full rate (when the grip stage runs)
     # full-rate streams: "drop" for a slow subscriber, or "block"
     congestion: str = setting("drop", choices=("drop", "block"))
     health_period_s: float = setting(1.0, min=0.01)

@@ -202,12 +202,18 @@ def command_reply(*, ok: bool, result: str, reason: str = "", code: str = "",
 def wrench_row(*, t: float, node: int, finger: str | None, seq: int, raw_v: Sequence[float],
                taxel_v: Sequence[float], baseline_v: Sequence[float],
                wrench: Sequence[float], wrench_filtered: Sequence[float], depth_pa: float,
-               flags: Sequence[str], contact: bool) -> dict[str, Any]:
-    """One completed sample as the replay's ``.jsonl`` keeps it (volts, N, N·m, Pa)."""
-    return {"t": t, "node": node, "finger": finger, "seq": seq, "raw_v": raw_v,
-            "taxel_v": taxel_v, "baseline_v": baseline_v, "wrench": _w(wrench),
-            "wrench_filtered": _w(wrench_filtered), "depth_pa": depth_pa,
-            "flags": flags, "contact": contact}
+               flags: Sequence[str], contact: bool,
+               grip: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """One completed sample as the replay's ``.jsonl`` keeps it (volts, N, N·m, Pa), with
+    its ``grip`` ({"state", "margin", "confidence", "slip"}, as in the grip payload) when
+    the grip stage runs."""
+    out = {"t": t, "node": node, "finger": finger, "seq": seq, "raw_v": raw_v,
+           "taxel_v": taxel_v, "baseline_v": baseline_v, "wrench": _w(wrench),
+           "wrench_filtered": _w(wrench_filtered), "depth_pa": depth_pa,
+           "flags": flags, "contact": contact}
+    if grip is not None:
+        out["grip"] = dict(grip)
+    return out
 
 
 def log_payload(*, t: float, level: int, message: str, name: str) -> dict[str, Any]:
@@ -257,6 +263,10 @@ _HEAD = {"v": _VERSION, "vehicle": _NAME, "finger": _NAME, "node": _UINT, "seq":
 _MS = {"type": "object", "additionalProperties": _NUM}
 _VOLTS = {"type": "array", "items": _NUM_OR_NULL}
 
+_UNIT_OR_NULL = {"oneOf": [{"type": "null"}, {"type": "number", "minimum": 0, "maximum": 1}]}
+_GRIP_STATE = {"state": {"enum": list(GRASP_STATES)}, "margin": _UNIT_OR_NULL,
+               "confidence": _UNIT_OR_NULL, "slip": {"enum": list(SLIP_STATES)}}
+
 PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
     "wrench": _obj({**_HEAD, "t_pub": _NUM, "frame_id": {"type": "string"},
                     "raw": _AXES, "filtered": _AXES, "flags": _FLAGS,
@@ -274,12 +284,7 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                          "errors": {"type": "array", "items": {"type": "string"}}},
                         required=())]},
                     "rate_hz": _NUM}, title="seaskin.Status"),
-    "grip": _obj({**_HEAD, "state": {"enum": list(GRASP_STATES)},
-                  "margin": {"oneOf": [{"type": "null"},
-                                       {"type": "number", "minimum": 0, "maximum": 1}]},
-                  "confidence": {"oneOf": [{"type": "null"},
-                                           {"type": "number", "minimum": 0, "maximum": 1}]},
-                  "slip": {"enum": list(SLIP_STATES)}, "mu": _NUM_OR_NULL,
+    "grip": _obj({**_HEAD, **_GRIP_STATE, "mu": _NUM_OR_NULL,
                   "event": _obj({"kind": {"enum": ["incipient", "slip", "restick",
                                                    "released", "dropped"]},
                                  "mode": {"enum": ["linear", "rotational", ""]}})},
@@ -316,7 +321,10 @@ OTHER_SCHEMAS: dict[str, dict[str, Any]] = {
                         "seq": _UINT, "raw_v": _VOLTS, "taxel_v": _VOLTS,
                         "baseline_v": _VOLTS, "wrench": _AXES, "wrench_filtered": _AXES,
                         "depth_pa": _NUM_OR_NULL, "flags": _FLAGS,
-                        "contact": {"type": "boolean"}}, title="seaskin.WrenchRow"),
+                        "contact": {"type": "boolean"}, "grip": _obj(_GRIP_STATE)},
+                       required=("t", "node", "finger", "seq", "raw_v", "taxel_v",
+                                 "baseline_v", "wrench", "wrench_filtered", "depth_pa",
+                                 "flags", "contact"), title="seaskin.WrenchRow"),
 }
 """The payloads that are not published on a topic: ``command``, the command queryable's
 reply (``command_reply``), and ``wrench_row``, a line of the replay's ``.jsonl``."""

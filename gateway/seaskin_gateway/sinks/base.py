@@ -6,6 +6,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ..core.grip import GripEvent
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 
@@ -32,6 +33,11 @@ class Sink:
 
     def on_wrenches(self, batch: WrenchBatch) -> None:
         """Every processed sample (full rate)."""
+
+    def on_grip(self, events: Sequence[GripEvent], mu: Sequence[float]) -> None:
+        """The grip events (``Pipeline.grip_events``) of the batch ``on_wrenches`` gets
+        next, and each finger's friction estimate μ (indexed as the config's fingers).
+        Called only when the grip stage runs, right before that ``on_wrenches``."""
 
     def on_depth(self, readings: Sequence[DepthReading]) -> None:
         """Every DEPTH reading."""

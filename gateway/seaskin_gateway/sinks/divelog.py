@@ -17,6 +17,7 @@ from typing import Any
 
 from ..core.errors import ConfigError
 from ..core.gateway_config import GatewayConfig
+from ..core.grip import GripEvent
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from .base import Sink
@@ -60,6 +61,9 @@ class DiveLog(Sink):
 
     def on_wrenches(self, batch: WrenchBatch) -> None:
         self._mcap.on_wrenches(batch)
+
+    def on_grip(self, events: Sequence[GripEvent], mu: Sequence[float]) -> None:
+        self._mcap.on_grip(events, mu)
 
     def on_depth(self, readings: Sequence[DepthReading]) -> None:
         self._mcap.on_depth(readings)

@@ -6,9 +6,12 @@ seaskin dialect, everything), STATUSTEXT alarms (rate-limited), COMMAND_LONG tar
   MAV_AUTOPILOT_INVALID, state ACTIVE; system/component ids from ``[mavlink]``.
 * Per finger at most ``rate_hz`` (default 10 Hz), the newest sample: DEBUG_VECT
   ``<finger>_F`` (x, y, z = filtered fx, fy, fz in N), NAMED_VALUE_FLOAT ``<finger>_tz``
-  (filtered τz in N·m), GRIP_WRENCH (raw and filtered, flags, depth).
+  (filtered τz in N·m), GRIP_WRENCH (raw and filtered, flags, depth) and, when the
+  grip stage runs, NAMED_VALUE_FLOAT ``<finger>_gm``: the grip margin 0..1 (1: far from
+  slip, 0: at the friction limit), NaN while there is no grasp.
 * STATUSTEXT per alarm, at most one per (kind, finger) every ``alarm_interval_s``;
-  overload and sensor faults are MAV_SEVERITY_WARNING, slip MAV_SEVERITY_NOTICE. A text
+  overload and sensor faults are MAV_SEVERITY_WARNING, slip MAV_SEVERITY_NOTICE (a slip
+  alarm comes at each slip onset and drop: ``seaskin: f0 SLIP linear margin 0.00``). A text
   longer than 50 bytes goes out in MAVLink 2 chunks (same ``id``, ``chunk_seq`` 0, 1, …;
   the last chunk shorter than 50 bytes, empty if need be).
 * COMMAND_LONG MAV_CMD_USER_1 (31010) addressed to our ids (or broadcast): tare;
@@ -141,6 +144,10 @@ class MavlinkSink(Sink):
                              w[0], w[1], w[2], w[3], wf[0], wf[1], wf[2], wf[3],
                              float(b.depth_pa[i]))
         self.sent += 3
+        if b.grip is not None:  # the grip margin 0..1; NaN (MAVLink's unknown): no grasp
+            mav.named_value_float_send(self._boot_ms(), grip_margin_name(name),
+                                       float(b.grip.margin[i]))
+            self.sent += 1
 
     def on_alarm(self, alarm: Alarm) -> None:
         now = time.monotonic()
@@ -209,6 +216,12 @@ class MavlinkSink(Sink):
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self.conn.close()
+
+
+def grip_margin_name(finger: str) -> bytes:
+    """NAMED_VALUE_FLOAT name of a finger's grip margin: ``<finger>_gm`` in ≤ 10 bytes
+    (the finger's name cut to 7)."""
+    return f"{finger[:7]}_gm".encode()[:10]
 
 
 def statustext_chunks(text: str) -> list[bytes]:

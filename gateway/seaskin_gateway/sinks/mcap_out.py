@@ -6,6 +6,8 @@ Topics (``<v>`` the vehicle, ``<f>`` a finger; the same names as the Zenoh keys)
     seaskin/<v>/depth                every DEPTH reading (JSON, the Zenoh payload)
     seaskin/<v>/gateway/health       1 Hz (JSON)
     seaskin/<v>/gripper/<f>/status   1 Hz and on change (JSON)
+    seaskin/<v>/gripper/<f>/grip     every sample, the live dive log only (JSON, the
+                                     Zenoh grip payload, PAYLOAD_SCHEMAS["grip"])
     seaskin/<v>/gateway/log          the gateway's warnings and errors (live, JSON)
 
 Every JSON channel carries its payload's JSON Schema (``core.schema.PAYLOAD_SCHEMAS``); a
@@ -41,11 +43,12 @@ from ..core import schema
 from ..core.depth import depth_m
 from ..core.errors import DataError
 from ..core.gateway_config import GatewayConfig
+from ..core.grip import GripEvent
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from .base import Sink
 from .mcap_bulk import bulk_writer
-from .records import PayloadFormatter
+from .records import GripFormatter, PayloadFormatter
 
 GRIP_WRENCH_NAME = "seaskin_msgs/msg/GripWrench"
 GRIP_WRENCH_MSG = """\
@@ -119,6 +122,12 @@ class McapOut(Sink):
         self._fmt = PayloadFormatter(cfg.vehicle, {f.node: (f.name, f.frame_id)
                                                    for f in cfg.fingers}, None)
         self._ch: dict[str, int] = {}
+        self._grip_topic = {f.node: schema.key_grip(cfg.vehicle, f.name) for f in cfg.fingers}
+        self._ch_grip: dict[int, int] = {}  # node → channel (the live log's JSON only)
+        self._grip_fmt = GripFormatter(cfg.vehicle, {f.node: f.name for f in cfg.fingers},
+                                       [f.node for f in cfg.fingers])
+        self._grip_events: Sequence[GripEvent] = ()
+        self._mu: Sequence[float] = ()
         self._bulk = None if self._json else bulk_writer(self._w, CDR_DTYPE.itemsize)
         self._seq = 0
         self.messages = 0
@@ -178,10 +187,12 @@ class McapOut(Sink):
         times = (batch.t * 1e9).astype(np.int64)
         if self._json:
             rows = self._fmt.rows(batch, time.time())
-            for (node, payload, _), ns in zip(rows, times.tolist(), strict=True):
+            ns_list = times.tolist()
+            for (node, payload, _), ns in zip(rows, ns_list, strict=True):
                 self._seq += 1
                 self._w.add_message(self._ch_wrench[node], ns, payload, ns, self._seq)
             self.messages += n
+            self._grip_rows(batch, ns_list)
             self._seen(float(batch.t[-1]))
             return
         channels = np.array([self._ch_wrench[int(x)] for x in batch.node.tolist()]
@@ -196,6 +207,24 @@ class McapOut(Sink):
         self._seq += n
         self.messages += n
         self._seen(float(batch.t[-1]))
+
+    def on_grip(self, events: Sequence[GripEvent], mu: Sequence[float]) -> None:
+        self._grip_events = events
+        self._mu = mu
+
+    def _grip_rows(self, batch: WrenchBatch, ns_list: list[int]) -> None:
+        """The live log's ``…/grip`` stream: the Zenoh grip payloads, one per sample (the
+        event on its sample), on a channel per finger with PAYLOAD_SCHEMAS["grip"]."""
+        rows = self._grip_fmt.rows(batch, self._grip_events, self._mu)
+        self._grip_events = ()
+        add = self._w.add_message
+        for (node, payload), ns in zip(rows, ns_list, strict=False):  # none: no grip
+            ch = self._ch_grip.get(node)
+            if ch is None:
+                ch = self._ch_grip[node] = self._channel(self._grip_topic[node])
+            self._seq += 1
+            add(ch, ns, payload, ns, self._seq)
+        self.messages += len(rows)
 
     def on_depth(self, readings: Sequence[DepthReading]) -> None:
         topic = schema.key_depth(self.cfg.vehicle)

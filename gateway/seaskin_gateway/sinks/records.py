@@ -3,7 +3,10 @@ builder and encoded by ``schema.dumps`` (orjson; NaN and ±inf become null).
 
 * :class:`PayloadFormatter`: the Zenoh (and dive-log MCAP) ``wrench`` and ``taxels``
   payloads (``schema.wrench_payload`` / ``schema.taxels_payload``);
-* :func:`wrench_rows`: the replay's ``.jsonl`` lines (``schema.wrench_row``).
+* :class:`GripFormatter`: the ``grip`` payloads (``schema.grip_payload``), every sample,
+  the grip event on the sample where it happened;
+* :func:`wrench_rows`: the replay's ``.jsonl`` lines (``schema.wrench_row``, with the
+  sample's grip state when the grip stage runs).
 
 Numbers are written exactly (shortest round-trip): a reader gets the gateway's doubles.
 A large batch's rows are encoded in one ``dumps`` call and cut apart (:func:`dump_rows`):
@@ -14,12 +17,19 @@ are the same either way).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+import numpy as np
 
 from ..core import schema
 from ..core.flags import names
+from ..core.grip import GripEvent
 from ..core.pipeline import WrenchBatch
+
+_STATES = schema.GRASP_STATES
+_SLIPS = schema.SLIP_STATES
 
 _FLAG_NAMES: dict[int, list[str]] = {}
 
@@ -86,6 +96,61 @@ class PayloadFormatter:
         return list(zip(node, wp, tp, strict=True))
 
 
+def grip_mu(stage: Any, n_fingers: int) -> list[float]:
+    """Each finger's friction estimate μ from the grip stage (``Pipeline.grip``), indexed
+    as the config's fingers: the stage's ``mu``, one float for every finger (the fixed-μ
+    rule) or one per finger (a sequence or array; a method is called); NaN without one."""
+    mu = getattr(stage, "mu", math.nan) if stage is not None else math.nan
+    if callable(mu):
+        mu = mu()
+    a = np.asarray(mu, dtype=np.float64).reshape(-1)
+    if a.size == 1:
+        return [float(a[0])] * n_fingers
+    if a.size != n_fingers:
+        raise ValueError(f"the grip stage gives {a.size} μ values for {n_fingers} fingers")
+    return [float(x) for x in a.tolist()]
+
+
+class GripFormatter:
+    """Zenoh (and dive-log MCAP) ``grip`` payloads of a batch, one per row.
+
+    ``fingers``: node → name; ``order``: the nodes in config order (a grip event's
+    ``finger`` and the μ list are indexed by it). The call's events (``on_grip``) go on the
+    row of their finger whose bus time is the event's."""
+
+    def __init__(self, vehicle: str, fingers: Mapping[int, str], order: Sequence[int]) -> None:
+        self.vehicle = vehicle
+        self.fingers = dict(fingers)
+        self.order = list(order)
+
+    def rows(self, batch: WrenchBatch, events: Sequence[GripEvent] = (),
+             mu: Sequence[float] = ()) -> list[tuple[int, bytes]]:
+        """(node, grip payload) per row; nothing when the batch has no grip columns."""
+        g = batch.grip
+        if g is None or len(batch) == 0:
+            return []
+        grip, vehicle, fingers = schema.grip_payload, self.vehicle, self.fingers
+        node = batch.node.tolist()
+        seq = batch.seq.tolist()
+        t = batch.t.tolist()
+        state = g.state.tolist()
+        margin = g.margin.tolist()
+        conf = g.confidence.tolist()
+        slip = g.slip.tolist()
+        mu_of = {n: float(mu[k]) for k, n in enumerate(self.order) if k < len(mu)}
+        mus = [mu_of.get(n, math.nan) for n in node]
+        at: dict[tuple[int, float], dict[str, str]] = {}
+        for e in events:
+            if 0 <= e.finger < len(self.order):
+                at.setdefault((self.order[e.finger], e.t), {"kind": e.kind, "mode": e.mode})
+        out = [grip(vehicle=vehicle, finger=fingers[n], node=n, seq=seq[i], t=t[i],
+                    state=_STATES[state[i]], margin=margin[i], confidence=conf[i],
+                    slip=_SLIPS[slip[i]], mu=mus[i],
+                    event=at.pop((n, t[i]), None) if at else None)
+               for i, n in enumerate(node)]
+        return list(zip(node, dump_rows(out, "v"), strict=True))
+
+
 def zenoh_payloads(batch: WrenchBatch, vehicle: str, fingers: Mapping[int, tuple[str, str]],
                    taxel_names: Mapping[int, list[str]] | None, t_pub: float,
                    ) -> list[tuple[int, bytes, bytes | None]]:
@@ -107,8 +172,15 @@ def wrench_rows(batch: WrenchBatch, finger_names: Mapping[int, str]) -> list[byt
     depth = batch.depth_pa.tolist()
     flags = batch.flags.tolist()
     contact = batch.contact.tolist()
-    return dump_rows([row(t=t[i], node=n, finger=finger_names.get(n), seq=seq[i],
-                          raw_v=raw[i], taxel_v=tax[i], baseline_v=base[i], wrench=w[i],
-                          wrench_filtered=wf[i], depth_pa=depth[i],
-                          flags=flag_names(flags[i]), contact=contact[i])
-                      for i, n in enumerate(node)], "t")
+    rows = [row(t=t[i], node=n, finger=finger_names.get(n), seq=seq[i],
+                raw_v=raw[i], taxel_v=tax[i], baseline_v=base[i], wrench=w[i],
+                wrench_filtered=wf[i], depth_pa=depth[i],
+                flags=flag_names(flags[i]), contact=contact[i])
+            for i, n in enumerate(node)]
+    g = batch.grip
+    if g is not None:
+        for r, st, m, c, sl in zip(rows, g.state.tolist(), g.margin.tolist(),
+                                   g.confidence.tolist(), g.slip.tolist(), strict=True):
+            r["grip"] = {"state": _STATES[st], "margin": m, "confidence": c,
+                         "slip": _SLIPS[sl]}
+    return dump_rows(rows, "t")

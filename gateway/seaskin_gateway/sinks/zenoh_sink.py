@@ -1,5 +1,5 @@
-"""Zenoh: every wrench and taxel vector at full rate, status, depth and health, and the
-command queryable. Keys and payloads are :mod:`seaskin_gateway.core.schema`'s.
+"""Zenoh: every wrench, taxel vector and grip state at full rate, status, depth and
+health, and the command queryable. Keys and payloads are :mod:`seaskin_gateway.core.schema`'s.
 
 Every put and reply carries the encoding ``application/json``. ``…/gateway/log`` carries
 the gateway's warnings and errors (``on_log``: Foxglove Log shape, rate-limited by the
@@ -23,11 +23,12 @@ from ..core import schema
 from ..core.command import CommandRequest, CommandValidator, Refusal
 from ..core.depth import depth_m
 from ..core.gateway_config import GatewayConfig
+from ..core.grip import GripEvent
 from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from ..zenoh_conf import ZenohSettings
 from .base import Sink
-from .records import PayloadFormatter
+from .records import GripFormatter, PayloadFormatter
 
 log = logging.getLogger(__name__)
 CommandHandler = Callable[[CommandRequest | Refusal], dict[str, Any]]
@@ -67,6 +68,14 @@ class ZenohSink(Sink):
         self._taxels = ({f.node: dec(schema.key_taxels(cfg.vehicle, f.name), express=False,
                                      congestion_control=cc) for f in cfg.fingers}
                         if z.publish_taxels else {})
+        # …/grip: every sample, as the wrench (same options: it is the same stream's rows)
+        self._grip = ({f.node: dec(schema.key_grip(cfg.vehicle, f.name), express=False,
+                                   congestion_control=cc) for f in cfg.fingers}
+                      if z.publish_grip and cfg.grip.enabled else {})
+        self._grip_fmt = GripFormatter(cfg.vehicle, {f.node: f.name for f in cfg.fingers},
+                                       [f.node for f in cfg.fingers])
+        self._grip_events: Sequence[GripEvent] = ()
+        self._mu: Sequence[float] = ()
         self._status = {f.name: dec(schema.key_status(cfg.vehicle, f.name))
                         for f in cfg.fingers}
         self._depth = dec(schema.key_depth(cfg.vehicle))
@@ -88,7 +97,15 @@ class ZenohSink(Sink):
             self._wrench[node].put(wrench)
             if taxels is not None:
                 self._taxels[node].put(taxels)
+        if self._grip:
+            for node, grip in self._grip_fmt.rows(batch, self._grip_events, self._mu):
+                self._grip[node].put(grip)
+            self._grip_events = ()
         self.published += len(rows)
+
+    def on_grip(self, events: Sequence[GripEvent], mu: Sequence[float]) -> None:
+        self._grip_events = events
+        self._mu = mu
 
     def on_depth(self, readings: Sequence[DepthReading]) -> None:
         for r in readings:
