@@ -45,6 +45,7 @@ class CommandResult:
 
 # Everything but the taxels (the heaviest stream), for views that show no heatmap.
 WITHOUT_TAXELS = (f"{ROOT}/*/gripper/*/wrench", f"{ROOT}/*/gripper/*/status",
+                  f"{ROOT}/*/gripper/*/grip",
                   f"{ROOT}/*/depth", f"{ROOT}/*/gateway/health", f"{ROOT}/*/gateway/log")
 
 

@@ -17,7 +17,9 @@ since the last :meth:`drain`. Wrenches are also kept as a *series*, one per
 ``1/series_hz`` of sample time (the payload's ``t``), so a plot stays evenly sampled
 even when the gateway publishes in bursts. Decimation never hides an alarm: a wrench
 whose flags or contact state differ from the previous one is an *event*, delivered in
-order, as are every status, health and log message and every series point. Events
+order, as are every status, health and log message and every series point; so is a
+grip payload whose grasp state or slip differs from the previous one, or that carries a
+grip event (the page marks slips on its plots). Events
 beyond ``max_events`` (or ``max_event_bytes``) between two drains are counted
 (``events_dropped``), never dropped silently.
 """
@@ -103,6 +105,11 @@ def wrench_signature(payload: dict[str, Any]) -> tuple[bool, tuple[str, ...]]:
     return bool(payload.get("contact")), tuple(sorted(_flags(payload)))
 
 
+def grip_signature(payload: dict[str, Any]) -> tuple[str, str]:
+    """What of a grip payload must never be decimated away: grasp state and slip."""
+    return str(payload.get("state")), str(payload.get("slip"))
+
+
 def _flags(payload: dict[str, Any]) -> list[str]:
     flags = payload.get("flags")
     return [f for f in flags if isinstance(f, str)] if isinstance(flags, list) else []
@@ -138,6 +145,7 @@ class Hub:
         self._latest: dict[Key, Message] = {}
         self._fingers: dict[str, set[str]] = {}  # vehicle -> its fingers
         self._signature: dict[tuple[str, str], tuple[bool, tuple[str, ...]]] = {}
+        self._grip_sig: dict[tuple[str, str], tuple[str, str]] = {}
         self._pending = _Pending()
         self._expired: list[tuple[str, str | None]] = []  # (vehicle, None) for a vehicle
         self._next_expiry = clock() + 1.0
@@ -228,6 +236,13 @@ class Hub:
                 if event or last is None or not 0 <= t - last < self._series_period:
                     self._series_t[(vehicle, finger)] = t
                     event = True
+            elif topic == "grip" and finger is not None:
+                # a change of grasp state or slip, or a grip event (a slip marker on the
+                # plots), is never decimated away; margins follow as the latest
+                gsig = grip_signature(payload)
+                if "event" in payload or self._grip_sig.get((vehicle, finger)) != gsig:
+                    self._grip_sig[(vehicle, finger)] = gsig
+                    event = changed = True
             pending = self._pending
             if event:
                 pending.events.append((msg, size))
@@ -265,6 +280,7 @@ class Hub:
                 self._expired.extend((vehicle, f) for f in sorted(gone))
             for f in gone:
                 self._signature.pop((vehicle, f), None)
+                self._grip_sig.pop((vehicle, f), None)
                 self._series_t.pop((vehicle, f), None)
 
     def drain(self) -> list[Message]:

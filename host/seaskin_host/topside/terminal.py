@@ -25,6 +25,23 @@ def _alarms(alarms: Sequence[str]) -> Text:
     return Text(", ".join(alarms), style="bold white on red" if severe else "bold yellow")
 
 
+_GRASP_STYLE = {"holding": "bold green", "slipping": "bold white on red",
+                "dropped": "bold white on red", "contact": "blue", "released": "dim"}
+
+
+def _grasp(state: str) -> Text:
+    return Text(state or "–", style=_GRASP_STYLE.get(state, ""))
+
+
+def _margin(m: float | None) -> Text:
+    """The grip margin as a number and a 10-cell bar (red below 0.2, amber below 0.5)."""
+    if m is None:
+        return Text("–")
+    cells = round(max(0.0, min(1.0, m)) * 10)
+    style = "red" if m < 0.2 else "yellow" if m < 0.5 else "green"
+    return Text(f"{m:.2f} ") + Text("█" * cells + "·" * (10 - cells), style=style)
+
+
 def _uptime(s: float | None) -> str:
     if s is None:
         return "–"
@@ -48,12 +65,14 @@ def vehicle_table(v: VehicleView) -> Group:
         t.add_column(name, justify="right")
     t.add_column("τz N·m", justify="right")
     t.add_column("contact")
+    t.add_column("grasp")
+    t.add_column("margin", justify="right")
     t.add_column("alarms")
     t.add_column("age s", justify="right")
     for f in v.fingers:
         t.add_row(f.finger, _f(f.fx, 2), _f(f.fy, 2), _f(f.fz, 2), _f(f.tz, 4),
                   Text("contact", style="bold blue") if f.contact else Text("free"),
-                  _alarms(f.alarms), _f(f.age_s, 1))
+                  _grasp(f.grasp), _margin(f.margin), _alarms(f.alarms), _f(f.age_s, 1))
     if v.alarms:
         t.caption = f"vehicle alarms: {', '.join(v.alarms)}"
     return Group(Text.from_markup(vehicle_title(v)), t)

@@ -29,11 +29,15 @@ class FingerView:
     alarms: tuple[str, ...]
     baseline: str
     age_s: float | None
+    grasp: str = ""  # the grip payload's state ('' before any)
+    margin: float | None = None  # 0..1, None without a grasp
+    slip: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return {"vehicle": self.vehicle, "finger": self.finger, "fx": self.fx, "fy": self.fy,
                 "fz": self.fz, "tz": self.tz, "contact": self.contact,
-                "alarms": list(self.alarms), "baseline": self.baseline, "age_s": self.age_s}
+                "alarms": list(self.alarms), "baseline": self.baseline, "age_s": self.age_s,
+                "grasp": self.grasp, "margin": self.margin, "slip": self.slip}
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,7 +99,7 @@ def model_label(model: Any) -> str:
 
 
 def finger_view(vehicle: str, finger: str, wrench: Message | None, status: Message | None,
-                now: float, stale_after: float) -> FingerView:
+                now: float, stale_after: float, grip: Message | None = None) -> FingerView:
     w = wrench.payload.get("filtered") if wrench is not None else None
     # The wrench's flags are the current ones; the 1 Hz status only stands in before
     # the first wrench (e.g. a finger not streaming).
@@ -112,8 +116,14 @@ def finger_view(vehicle: str, finger: str, wrench: Message | None, status: Messa
     baseline = status.payload.get("baseline", "") if status is not None else ""
     if not isinstance(baseline, str):
         baseline = ""
+    g = grip.payload if grip is not None else {}
+    grasp, slip = g.get("state", ""), g.get("slip", "")
+    if grasp == "slipping":
+        alarms.add("slip")
     return FingerView(vehicle, finger, _num(w, "fx"), _num(w, "fy"), _num(w, "fz"),
-                      _num(w, "tz"), contact, tuple(sorted(alarms)), baseline, age)
+                      _num(w, "tz"), contact, tuple(sorted(alarms)), baseline, age,
+                      grasp if isinstance(grasp, str) else "", _num(g, "margin"),
+                      slip if isinstance(slip, str) else "")
 
 
 def build_view(messages: Iterable[Message], now: float, *, stale_after: float = 1.0,
@@ -131,7 +141,8 @@ def build_view(messages: Iterable[Message], now: float, *, stale_after: float = 
         latest = by_vehicle[v]
         fingers = sorted({f for f, _ in latest if f is not None})
         fviews = tuple(finger_view(v, f, latest.get((f, "wrench")), latest.get((f, "status")),
-                                   now, stale_after) for f in fingers)
+                                   now, stale_after, latest.get((f, "grip")))
+                       for f in fingers)
         depth = latest.get((None, "depth"))
         health = latest.get((None, "health"))
         dp = depth.payload if depth is not None else {}

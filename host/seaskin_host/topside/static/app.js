@@ -52,6 +52,7 @@ function finger(v, name) {
   const after = [...box.children].find((c) => c.dataset.finger > name);
   box.insertBefore(el, after || null);
   f = { name, vehicle: v.name, el, history: [], lastRx: null, wrench: null, status: null,
+        grip: null, markers: [], slips: 0,
         lastAlarm: null, alarms: [], taxelScale: 0.001, heat: buildHeatmap(field(el, "heatmap")),
         dirty: true };
   el.querySelector('[data-action="tare"]').addEventListener("click", () => tare(f));
@@ -75,6 +76,49 @@ function onItem(item) {
   if (item.topic === "wrench") onWrench(f, d);
   else if (item.topic === "taxels") onTaxels(f, d);
   else if (item.topic === "status") { f.status = d; renderFinger(f); }
+  else if (item.topic === "grip") onGrip(f, d);
+}
+
+// Grip events seen (slip onsets, drops, …) with the sample's bus time: the plots mark
+// them with vertical lines; tests read them here. Newest last, bounded.
+window.seaskinGripEvents = [];
+const MARKER_COLOURS = { slip: "#ff3b30", incipient: "#ffb020", dropped: "#ff2d95",
+                         restick: "#34c759", released: "#7d8b99" };
+
+function onGrip(f, d) {
+  f.grip = d;
+  const ev = obj(d.event);
+  if (typeof ev.kind === "string" && typeof d.t === "number") {
+    f.markers.push({ t: d.t, kind: ev.kind, mode: typeof ev.mode === "string" ? ev.mode : "" });
+    if (ev.kind === "slip") f.slips += 1;
+    if (f.markers.length > 200) f.markers.splice(0, 50);
+    window.seaskinGripEvents.push({ vehicle: f.vehicle, finger: f.name, kind: ev.kind,
+                                    mode: ev.mode, sample_t: d.t, shown_at: Date.now() / 1000 });
+    if (window.seaskinGripEvents.length > MAX_ONSETS) window.seaskinGripEvents.splice(0, 50);
+    f.dirty = true;
+  }
+  renderFinger(f);
+}
+
+function renderGrip(f) {
+  const el = f.el, g = f.grip;
+  const state = g && typeof g.state === "string" ? g.state : "–";
+  const grasp = field(el, "grasp");
+  setText(el, "grasp", state);
+  if (grasp) grasp.className = `grasp ${state}`;
+  el.dataset.grasp = state;
+  const m = g && typeof g.margin === "number" && isFinite(g.margin) ? Math.min(1, Math.max(0, g.margin)) : null;
+  setText(el, "margin", m === null ? "–" : m.toFixed(2));
+  const gauge = field(el, "margin_gauge");
+  if (gauge) {
+    gauge.querySelector(".fill").style.width = m === null ? "0" : `${(m * 100).toFixed(1)}%`;
+    gauge.className = `gauge ${m === null ? "none" : m < 0.2 ? "critical" : m < 0.5 ? "low" : "ok"}`;
+    gauge.dataset.value = m === null ? "" : m.toFixed(3);
+    gauge.setAttribute("aria-valuenow", m === null ? "" : m.toFixed(3));
+  }
+  setText(el, "mu", fmt(g && g.mu, 2));
+  setText(el, "slip", g && typeof g.slip === "string" ? g.slip : "–");
+  setText(el, "slips", String(f.slips));
 }
 
 // Alarm onsets seen live (the finger's previous wrench did not have the flag), with the
@@ -116,6 +160,7 @@ function alarmsOf(f) {
   const set = new Set();
   const src = f.wrench || f.status;
   for (const flag of flagsOf(src)) if (flag !== "contact") set.add(flag);
+  if (f.grip && f.grip.state === "slipping") set.add("slip");
   if (f.lastRx === null || nowS() - f.lastRx > display.stale_after_s) set.add("stale");
   return [...set].sort();
 }
@@ -139,6 +184,7 @@ function renderFinger(f) {
   el.classList.toggle("alarm", alarms.some((a) => SEVERE.has(a)));
   el.classList.toggle("warn", alarms.length > 0);
   el.classList.toggle("stale", alarms.includes("stale"));
+  renderGrip(f);
   if (f.status) setText(el, "baseline", String(f.status.baseline ?? "–"));
   // sample on the bus -> on this screen (both clocks are wall clocks; across machines
   // the difference includes their offset)
@@ -262,7 +308,7 @@ function onTaxels(f, d) {
 
 // ---- plots ----------------------------------------------------------------------------
 
-function drawPlot(canvas, history, comps, minSpan, unit) {
+function drawPlot(canvas, history, comps, minSpan, unit, markers) {
   // Draw in CSS pixels at the screen's resolution (the canvas is as wide as its panel).
   const dpr = window.devicePixelRatio || 1;
   const W = canvas.clientWidth, H = canvas.clientHeight, L = 44, R = 6, T = 6, B = 14;
@@ -295,6 +341,19 @@ function drawPlot(canvas, history, comps, minSpan, unit) {
   ctx.fillText(unit, 2, (H - B + T) / 2 + 3);
   ctx.fillText(`-${display.window_s} s`, L, H - 2);
   ctx.fillText("now", W - R - 20, H - 2);
+  // grip events (slip onsets, drops, …) as vertical lines at their sample time
+  canvas.dataset.markers = "0";
+  let shown = 0;
+  for (const mk of markers || []) {
+    if (mk.t < tStart || mk.t > tEnd) continue;
+    ctx.strokeStyle = MARKER_COLOURS[mk.kind] || "#ffffff"; ctx.lineWidth = mk.kind === "slip" ? 2 : 1;
+    ctx.setLineDash(mk.kind === "incipient" || mk.kind === "restick" ? [3, 3] : []);
+    ctx.beginPath(); ctx.moveTo(X(mk.t), T); ctx.lineTo(X(mk.t), H - B); ctx.stroke();
+    ctx.fillStyle = ctx.strokeStyle; ctx.fillText(mk.kind, X(mk.t) + 2, H - B - 2);
+    shown++;
+  }
+  ctx.setLineDash([]);
+  canvas.dataset.markers = String(shown);
   for (const [key, width, alpha] of [["raw", 1, 0.45], ["filt", 2, 1]]) {
     for (const c of comps) {
       ctx.strokeStyle = COLOURS[c]; ctx.globalAlpha = alpha; ctx.lineWidth = width;
@@ -326,8 +385,8 @@ function drawDirty() {
     if (!f.dirty) continue;
     f.dirty = false;
     try {
-      drawPlot(f.el.querySelector('[data-plot="force"]'), f.history, ["fx", "fy", "fz"], 0.5, "N");
-      drawPlot(f.el.querySelector('[data-plot="torque"]'), f.history, ["tz"], 0.005, "N·m");
+      drawPlot(f.el.querySelector('[data-plot="force"]'), f.history, ["fx", "fy", "fz"], 0.5, "N", f.markers);
+      drawPlot(f.el.querySelector('[data-plot="torque"]'), f.history, ["tz"], 0.005, "N·m", f.markers);
     } catch (e) {
       pageError(e);
     }
