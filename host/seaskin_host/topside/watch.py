@@ -57,7 +57,10 @@ def watch_live(settings: ZenohSettings, rate_hz: float, stale_after: float,
         signal.signal(sig, lambda *_: stop.set())
     end = time.monotonic() + duration if duration > 0 else None
     try:
-        with Live(render([]), refresh_per_second=rate_hz, screen=False) as live:
+        # a terminal's own width; piped, as wide as --once's table (no column cut short)
+        console = Console(soft_wrap=False, width=None if sys.stdout.isatty() else 160)
+        with Live(render([]), console=console, refresh_per_second=rate_hz,
+                  screen=False) as live:
             while not stop.wait(1.0 / rate_hz):  # the redraw clock
                 views = build_view(hub.snapshot(), hub.now(), stale_after=stale_after)
                 live.update(render(views, _header(settings, hub)))
