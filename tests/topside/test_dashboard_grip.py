@@ -37,9 +37,10 @@ from .procs import Proc
 
 VEHICLE = "rovgrip"
 FINGERS = ("f0", "f1")
-# a grasp every 2 s for 16 s, so a page that opens late still sees several
-GRASPS = tuple(Grasp(400 + 1000 * k, 700 + 1000 * k, 950 + 1000 * k) for k in range(8))
-N = 8300
+# a grasp every 2 s for 40 s (the feed stops when the test ends), so a page that opens
+# late on a loaded machine still sees several
+GRASPS = tuple(Grasp(400 + 1000 * k, 700 + 1000 * k, 950 + 1000 * k) for k in range(20))
+N = 20300
 HOLD_MARGIN = 1 - 0.1 / MU
 
 
@@ -101,35 +102,46 @@ def feed(tmp_path_factory: pytest.TempPathFactory, router: str, monitor: str,
 
 
 @pytest.mark.browser
+@pytest.mark.slow  # 50–70 s on this loaded VM: 40 s of grasps generated, a real page
 def test_gauge_state_and_slip_markers_from_real_grip_payloads(
         monitor: str, feed: Feed, artifacts: Path) -> None:
     with dashboard(monitor, len(FINGERS)) as page:
         for f in FINGERS:
             # holding: the gauge at the fixed-μ margin, green
             wait_field(page, VEHICLE, f, "grasp", "t === 'holding'", timeout_ms=8000)
-            gauge = f'{panel(VEHICLE, f)} [data-field="margin_gauge"]'
+            # read at one instant (the page moves on as the grasp does): the gauge's
+            # value, its fill and its colour agree with the margin of the hold
+            p = panel(VEHICLE, f)
             page.wait_for_function(
-                f"""() => {{ const g = document.querySelector('{gauge}');
-                    return g && Math.abs(parseFloat(g.dataset.value) - {HOLD_MARGIN}) < 0.01; }}""",
-                timeout=4000)
-            assert "ok" in page.get_attribute(gauge, "class").split()
-            width = page.eval_on_selector(f"{gauge} .fill", "e => e.style.width")
-            assert abs(float(width.rstrip("%")) - 100 * HOLD_MARGIN) < 1.0
+                f"""() => {{ const g = document.querySelector('{p} [data-field="margin_gauge"]');
+                    if (!g) return false;
+                    const m = parseFloat(g.dataset.value);
+                    const w = parseFloat(g.querySelector('.fill').style.width);
+                    const text = document.querySelector('{p} [data-field="margin"]').textContent;
+                    return Math.abs(m - {HOLD_MARGIN}) < 0.01 && Math.abs(w - 100 * m) < 0.2
+                        && Math.abs(parseFloat(text) - m) <= 0.0051
+                        && g.classList.contains('ok'); }}""",
+                timeout=6000)
             assert field_text(page, VEHICLE, f, "mu") == f"{MU:.2f}"
-        # the slip: state, the gauge empty and red, the panel's alarm
-        wait_field(page, VEHICLE, "f0", "grasp", "t === 'slipping'", timeout_ms=4000)
-        assert field_text(page, VEHICLE, "f0", "margin") == "0.00"
-        gauge0 = f'{panel(VEHICLE, "f0")} [data-field="margin_gauge"]'
-        assert "critical" in page.get_attribute(gauge0, "class").split()
-        assert "slip" in page.get_attribute(panel(VEHICLE, "f0"), "data-alarms").split(",")
+        # the slip: state, the gauge empty and red, the panel's alarm, at one instant
+        p0 = panel(VEHICLE, "f0")
+        page.wait_for_function(
+            f"""() => {{ const q = (n) => document.querySelector('{p0} [data-field="' + n + '"]');
+                const panel = document.querySelector('{p0}');
+                return q('grasp').textContent === 'slipping' && q('margin').textContent === '0.00'
+                    && q('margin_gauge').classList.contains('critical')
+                    && parseFloat(q('margin_gauge').querySelector('.fill').style.width) === 0
+                    && panel.dataset.alarms.split(',').includes('slip')
+                    && panel.classList.contains('alarm'); }}""", timeout=6000)
         # the drop, then slip and drop markers on both plots
         page.wait_for_function(
             """() => window.seaskinGripEvents.filter(e => e.finger === 'f0')
                        .map(e => e.kind).join(',').includes('slip,dropped')""", timeout=4000)
-        force = f'{panel(VEHICLE, "f0")} [data-plot="force"]'
-        page.wait_for_function(
-            f"() => parseInt(document.querySelector('{force}').dataset.markers) >= 2",
-            timeout=4000)
+        for plot in ("force", "torque"):
+            sel = f'{p0} [data-plot="{plot}"]'
+            page.wait_for_function(
+                f"() => parseInt(document.querySelector('{sel}').dataset.markers) >= 2",
+                timeout=4000)
         events = page.evaluate("window.seaskinGripEvents")
         slip_t = [e["sample_t"] for e in events if e["finger"] == "f0" and e["kind"] == "slip"]
         assert slip_t and all(isinstance(t, float) for t in slip_t)
