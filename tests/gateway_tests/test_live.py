@@ -190,7 +190,8 @@ def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_r
     hb = gcs.of("HEARTBEAT")
     assert hb and hb[0].get_srcSystem() == 7 and hb[0].get_srcComponent() == 158
     assert {m.name for m in gcs.of("DEBUG_VECT")} == {"f0_F", "f1_F"}
-    assert {m.name for m in gcs.of("NAMED_VALUE_FLOAT")} == {"f0_tz", "f1_tz"}
+    assert {m.name for m in gcs.of("NAMED_VALUE_FLOAT")} == {"f0_tz", "f1_tz",
+                                                             "f0_gm", "f1_gm"}  # grip margin
     grip = gcs.of("GRIP_WRENCH")
     assert {m.finger for m in grip} == {0, 1}
     assert any(m.flags & 2 for m in grip if m.finger == 0)  # overload bit
