@@ -146,6 +146,7 @@ def run(tmp_path_factory: pytest.TempPathFactory, router: str) -> Iterator[Run]:
 [zenoh]
 connect = ["{router}"]
 congestion = "block"  # this test checks every sample: lossless
+grip_rate_hz = 0  # and unthinned (test_grip_thinner checks the thinning)
 [mavlink]
 url = "udpout:127.0.0.1:{slow_port}"
 rate_hz = 20.0

@@ -124,7 +124,10 @@ class ZenohConfig:
     listen: tuple[str, ...] = ()
     config_file: Path | None = field(default=None, metadata=limits(must_exist=True))
     publish_taxels: bool = True
-    publish_grip: bool = True  # …/grip at full rate (when the grip stage runs)
+    publish_grip: bool = True  # …/grip (when the grip stage runs)
+    # …/grip samples a second per finger at most (0: every sample); a sample with an
+    # event or a new grasp state or slip is always published
+    grip_rate_hz: float = setting(100.0, min=0.0)
     # full-rate streams: "drop" for a slow subscriber, or "block"
     congestion: str = setting("drop", choices=("drop", "block"))
     health_period_s: float = setting(1.0, min=0.01)

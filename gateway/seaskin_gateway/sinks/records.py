@@ -111,6 +111,42 @@ def grip_mu(stage: Any, n_fingers: int) -> list[float]:
     return [float(x) for x in a.tolist()]
 
 
+class GripThinner:
+    """The rows of a batch worth a ``…/grip`` put: per finger at most ``rate_hz`` a second
+    on a time grid, plus every row that carries an event (``GripEvent.t`` on the
+    finger's row) or whose grasp or slip state differs from the finger's previous row's.
+    State carries across calls (a cut stream thins the same); 0 Hz keeps every row."""
+
+    def __init__(self, rate_hz: float, order: Sequence[int]) -> None:
+        self.period = 1.0 / rate_hz if rate_hz > 0 else 0.0
+        self.order = list(order)
+        self._due: dict[int, float] = {}
+        self._last: dict[int, tuple[int, int]] = {}
+
+    def select(self, batch: WrenchBatch, events: Sequence[GripEvent] = ()) -> WrenchBatch:
+        g = batch.grip
+        if g is None or self.period == 0.0 or len(batch) == 0:
+            return batch
+        marked = {(self.order[e.finger], e.t) for e in events
+                  if 0 <= e.finger < len(self.order)}
+        keep: list[int] = []
+        due, last, period = self._due, self._last, self.period
+        for i, (n, t, st, sl) in enumerate(zip(batch.node.tolist(), batch.t.tolist(),
+                                               g.state.tolist(), g.slip.tolist(),
+                                               strict=True)):
+            now = (st, sl)
+            d = due.get(n)
+            if d is None or t >= d or last.get(n) != now or (n, t) in marked:
+                keep.append(i)
+                if d is None or t >= d:
+                    d = (d if d is not None else t) + period
+                    due[n] = d if d > t else t + period
+            last[n] = now
+        if len(keep) == len(batch):
+            return batch
+        return batch.select(np.asarray(keep, np.intp))
+
+
 class GripFormatter:
     """Zenoh (and dive-log MCAP) ``grip`` payloads of a batch, one per row.
 

@@ -28,7 +28,7 @@ from ..core.pipeline import WrenchBatch
 from ..core.types import DepthReading
 from ..zenoh_conf import ZenohSettings
 from .base import Sink
-from .records import GripFormatter, PayloadFormatter
+from .records import GripFormatter, GripThinner, PayloadFormatter
 
 log = logging.getLogger(__name__)
 CommandHandler = Callable[[CommandRequest | Refusal], dict[str, Any]]
@@ -68,13 +68,14 @@ class ZenohSink(Sink):
         self._taxels = ({f.node: dec(schema.key_taxels(cfg.vehicle, f.name), express=False,
                                      congestion_control=cc) for f in cfg.fingers}
                         if z.publish_taxels else {})
-        # …/grip: every sample, as the wrench (same options: it is the same stream's rows)
+        # …/grip: as the wrench (same options: the same stream's rows), thinned (GripThinner)
         self._grip = ({f.node: dec(schema.key_grip(cfg.vehicle, f.name), express=False,
                                    congestion_control=cc) for f in cfg.fingers}
                       if z.publish_grip and cfg.grip.enabled else {})
         self._grip_fmt = GripFormatter(cfg.vehicle, {f.node: f.name for f in cfg.fingers},
                                        [f.node for f in cfg.fingers])
         self._grip_events: Sequence[GripEvent] = ()
+        self._grip_thin = GripThinner(z.grip_rate_hz, [f.node for f in cfg.fingers])
         self._mu: Sequence[float] = ()
         self._status = {f.name: dec(schema.key_status(cfg.vehicle, f.name))
                         for f in cfg.fingers}
@@ -98,7 +99,8 @@ class ZenohSink(Sink):
             if taxels is not None:
                 self._taxels[node].put(taxels)
         if self._grip:
-            for node, grip in self._grip_fmt.rows(batch, self._grip_events, self._mu):
+            kept = self._grip_thin.select(batch, self._grip_events)
+            for node, grip in self._grip_fmt.rows(kept, self._grip_events, self._mu):
                 self._grip[node].put(grip)
             self._grip_events = ()
         self.published += len(rows)
