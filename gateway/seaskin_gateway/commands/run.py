@@ -79,6 +79,11 @@ def run(args: argparse.Namespace) -> int:
             page = BlueosPage(cfg, zenoh_out)
             sinks.append(page)
             zenoh_out += f"; {page.describe()}"
+        if cfg.ros2.enabled:  # first in the list: closed before a shared session is
+            from ..sinks.ros2_sink import Ros2Sink
+
+            zenoh_sink = next((s for s in sinks if s.name == "zenoh"), None)
+            sinks.insert(0, Ros2Sink(cfg, getattr(zenoh_sink, "session", None)))
         if cfg.divelog.enabled:  # first: health then carries the guard's alarm and counters
             from ..diskguard import GuardedSink
             from ..sinks.divelog import DiveLog
@@ -96,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
         service.sinks = sinks
         outs = [zenoh_out,
                 f"mavlink {cfg.mavlink.url}" if cfg.mavlink.enabled else "",
-                f"divelog {cfg.divelog.folder}" if cfg.divelog.enabled else ""]
+                f"divelog {cfg.divelog.folder}" if cfg.divelog.enabled else "",
+                f"ros2 {cfg.ros2.mode} domain {cfg.ros2.domain_id}" if cfg.ros2.enabled else ""]
         print(f"seaskin-gateway: running: vehicle {cfg.vehicle}, bus {cfg.bus.interface} "
               f"{cfg.bus.channel}, {len(cfg.fingers)} fingers, "
               f"{models_summary(engine.models)}; "

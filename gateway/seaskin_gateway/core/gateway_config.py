@@ -9,6 +9,7 @@ example. Relative paths are relative to the config file's folder.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -206,6 +207,50 @@ class GripConfig:
     force_ceiling_n: float = setting(12.0, min=POSITIVE)  # |fz| the assist never squeezes past
 
 
+ROS2_MODES = ("rmw_zenoh", "ros2dds")
+_ROS_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def ros_token(kind: str, value: str) -> str:
+    """A ROS name token (a node name, one part of a topic): a letter, then letters, digits
+    and single underscores, no trailing underscore (the rules of ``rcl``'s validators)."""
+    if not _ROS_TOKEN.fullmatch(value) or "__" in value or value.endswith("_"):
+        raise ValueError(f"{kind} {value!r} is not a ROS name token (a letter, then letters, "
+                         "digits and single underscores)")
+    return value
+
+
+def ros_namespace(value: str) -> str:
+    """A ROS namespace: ``/`` or ``/a/b`` of ROS name tokens."""
+    if value == "/":
+        return value
+    if not value.startswith("/") or value.endswith("/"):
+        raise ValueError(f"namespace {value!r} must be '/' or start with '/' and not end "
+                         "with one")
+    for part in value[1:].split("/"):
+        ros_token("a namespace part", part)
+    return value
+
+
+@dataclass(frozen=True)
+class Ros2Config:
+    """ROS 2 over Zenoh (``sinks.ros2_sink``): rmw_zenoh's keys, CDR, attachment and
+    liveliness tokens, or zenoh-plugin-ros2dds's plain keys."""
+
+    enabled: bool = False
+    domain_id: int = setting(0, min=0, max=232)  # ROS_DOMAIN_ID
+    mode: str = setting("rmw_zenoh", choices=ROS2_MODES)
+    node: str = setting("seaskin_gateway", check=lambda v: ros_token("node name", v))
+    namespace: str = setting("/", check=ros_namespace)  # the node's (topics are absolute)
+    topic_root: str = setting("/seaskin", check=ros_namespace)  # <root>/<vehicle>/gripper/…
+    publish_wrench: bool = True  # /seaskin/<vehicle>/gripper/<finger>/wrench WrenchStamped
+    publish_wrench_filtered: bool = False  # …/wrench_filtered: the filtered wrench
+    publish_depth: bool = True  # /seaskin/<vehicle>/depth FluidPressure
+    publish_taxels: bool = False  # /seaskin/<vehicle>/gripper/<finger>/taxels Float32MultiArray
+    depth_variance: float = setting(0.0, min=0.0)  # Pa², FluidPressure.variance (0: unknown)
+    depth_frame_id: str = "depth"  # FluidPressure header.frame_id
+
+
 @dataclass(frozen=True)
 class GatewayConfig:
     vehicle: str = setting("rov1", check=_name("vehicle"))  # in table [gateway]
@@ -222,6 +267,7 @@ class GatewayConfig:
     grip: GripConfig = field(default_factory=GripConfig)
     depth: DepthConfig = field(default_factory=DepthConfig)
     blueos: BlueosConfig = field(default_factory=BlueosConfig)
+    ros2: Ros2Config = field(default_factory=Ros2Config)
     source: Path | None = None
 
     def finger_by_node(self, node: int) -> FingerConfig | None:
@@ -282,6 +328,7 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
         raise sec.section("depth").error(
             "source", "the vehicle's depth comes over Zenoh (BlueOS mavlink-server's "
             "mavlink/… keys): needs zenoh.enabled = true, or source = \"bus\"")
+    _check_ros2(sec, tables_["ros2"], tables_["zenoh"], vehicle, fingers)
     sec.done()
     return GatewayConfig(vehicle=vehicle, fingers=tuple(fingers), bus=bus, source=sec.path,
                          **tables_)
@@ -308,9 +355,30 @@ def _check_grip(sec: Section, grip: GripConfig, lim: LimitsConfig) -> None:
             "pwm_closed_us", "must differ from pwm_open_us (the servo's closing direction)")
 
 
+def _check_ros2(sec: Section, ros2: Ros2Config, zenoh: ZenohConfig, vehicle: str,
+                fingers: list[FingerConfig]) -> None:
+    """With [ros2] on, the vehicle and finger names are parts of ROS topic names."""
+    if not ros2.enabled:
+        return
+    if (ros2.mode == "ros2dds" and zenoh.enabled
+            and ros2.topic_root.strip("/").split("/")[0] == "seaskin"):
+        raise sec.section("ros2").error(
+            "topic_root", f"with mode = \"ros2dds\" the keys are the topic names without "
+            f"the leading '/': {ros2.topic_root!r} would put raw CDR on the gateway's own "
+            "JSON keys (seaskin/<vehicle>/…); choose another root, e.g. \"/ros2/seaskin\"")
+    names = [("gateway", "vehicle", vehicle), *(("finger", "name", f.name) for f in fingers)]
+    for table, key, value in names:
+        try:
+            ros_token(f"{table}.{key}", value)
+        except ValueError as exc:
+            raise sec.section("ros2").error(
+                "enabled", f"{exc}: it is part of the ROS 2 topic names") from None
+
+
 _TABLES: dict[str, type] = {
     "model": ModelConfig, "baseline": BaselineConfig, "filter": FilterConfig,
     "limits": LimitsConfig, "flags": FlagsConfig, "zenoh": ZenohConfig,
     "mavlink": MavlinkConfig, "divelog": DivelogConfig, "grip": GripConfig,
     "depth": DepthConfig, "blueos": BlueosConfig,
+    "ros2": Ros2Config,
 }

@@ -224,6 +224,13 @@ def run_demo(opts: DemoOptions) -> int:
                                         r"seaskin-gateway: running"))
         _await(probe.health, gateway, "gateway health on Zenoh", GATEWAY_READY_S)
         say(f"gateway {vehicle!r} up (pid {gateway.popen.pid}); MAVLink to {opts.mavlink}")
+        ros2 = config.get("ros2", {})
+        if ros2.get("enabled"):
+            from seaskin_gateway.ros2.topics import summary
+
+            say(summary(vehicle, [str(f["name"]) for f in config.get("finger", [])],
+                        mode=ros2.get("mode", "rmw_zenoh"), domain_id=ros2.get("domain_id", 0),
+                        router=router))
         monitor = sup.start(ChildSpec("monitor", (
             tool("seaskin-host"), "monitor", "--mode", "client", "--connect", router,
             "--port", str(dashboard_port)), r"dashboard: (http://\S+)"))
