@@ -51,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-offline", action="store_true")
     parser.add_argument("--skip-turn", action="store_true",
                         help="skip the pipeline-turn figures")
+    parser.add_argument("--skip-ros2", action="store_true",
+                        help="skip the ROS 2 publisher's cost")
 
 
 def _say(text: str) -> None:
@@ -121,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.skip_turn:
         assert model is not None
         _turns(model, core)
+    if not args.skip_ros2:
+        assert model is not None
+        _ros2(model, core)
     if not args.skip_live:
         assert model is not None
         _live(model, args, core)
@@ -190,3 +195,18 @@ def _live(model: Path, args: argparse.Namespace, core: int) -> None:
              f"to end p50 {g.e2e_p50_ms:.2f} / p99 {g.e2e_p99_ms:.2f} ms")
         rss, peak = max(rss, g.rss_mb), max(peak, g.peak_rss_mb)
     _say(f"  gateway resident memory {rss:.0f} MB, peak {peak:.0f} MB (target < 150 MB)")
+
+
+def _ros2(model: Path, core: int) -> None:
+    from ..bench.ros2 import ros2_cost
+
+    saved = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {core})
+    try:
+        c = ros2_cost(model)
+    finally:
+        os.sched_setaffinity(0, saved)
+    _say(f"the ROS 2 publisher (rmw_zenoh, WrenchStamped + attachment a sample): a live turn "
+         f"of {c.samples} samples, pipeline + Zenoh sink {c.off_us:,.0f} µs of CPU, with the "
+         f"ROS 2 sink {c.on_us:,.0f} µs: +{100 * c.added:.1f} % (target ≤ 10 %), one core, "
+         "best of 3 × 1500")
