@@ -62,10 +62,10 @@ def close_bus(bus: Any, timeout_s: float = 2.0) -> None:
     """Shut ``bus`` down within ``timeout_s``: python-can-remote's own shutdown reads
     until the server's CLOSE with no bound (a busy server kept the simulator from
     exiting on SIGTERM), so a remote bus is closed through the gateway's bounded reader."""
-    from seaskin_gateway import remote_adapter
+    from seaskin_gateway.remote_adapter import RemoteIntake, supports
 
-    if remote_adapter.supports(bus):
-        remote_adapter.RemoteIntake(bus).close(timeout_s)
+    if supports(bus):
+        RemoteIntake(bus).close(timeout_s)
     else:
         bus.shutdown()
 
