@@ -105,6 +105,7 @@ class GatewayService:
         self.command_errors = 0  # commands (or a sink's poll) that failed inside
         self.logtap = LogTap.attach(logging.getLogger("seaskin_gateway"))
         self.vehicle: VehicleDepth | None = None  # [depth] source vehicle/auto (BlueOS)
+        self.assist: Any = None  # the grip assist (.assist.AssistLink) with [grip] assist
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
@@ -202,6 +203,8 @@ class GatewayService:
                 s.on_grip(grip_events, mu)
         for s in self.sinks:
             s.on_wrenches(batch)
+        if self.assist is not None:
+            self.assist.on_batch(batch, eng.pipeline.grip_events)
         self.published += len(batch)
         now = time.time() + self._bus_offset
         self._latency.extend((now - batch.t).tolist())
@@ -250,6 +253,8 @@ class GatewayService:
             except Exception:
                 self.command_errors += 1
                 log.exception("%s: poll failed", s.name)
+        if self.assist is not None:
+            self.assist.tick()
 
     def _status_signature(self) -> tuple[Any, ...]:
         """What makes a status change worth sending at once (cheap: no payloads)."""
@@ -329,6 +334,8 @@ class GatewayService:
             c.update(s.counters())
         if self.vehicle is not None:
             c.update(self.vehicle.counters())
+        if self.assist is not None:
+            c.update(self.assist.counters())
         return c
 
     def health(self) -> dict[str, Any]:
@@ -337,7 +344,8 @@ class GatewayService:
             counters=self.counters(), rates_hz=self._rates, latency_ms=self._latency_ms(),
             bus_lag_ms=self._bus_lag_ms(), turns=self._turn_figures(),
             model=self.engine.models.health(),
-            alarms=[*self.alarms.current(), *self.engine.models.current_alarms()])
+            alarms=[*self.alarms.current(), *self.engine.models.current_alarms()],
+            assist=None if self.assist is None else self.assist.status())
 
     def statuses(self) -> list[dict[str, Any]]:
         return finger_statuses(self.engine, time.time() + self._bus_offset, self._rates)

@@ -73,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
             from ..sinks.mavlink_sink import MavlinkSink
 
             sinks.append(MavlinkSink(cfg, service.handle_command))
+            if cfg.grip.enabled and cfg.grip.assist != "off":
+                from ..assist import AssistLink
+
+                service.assist = AssistLink(cfg, sinks[-1])
         if cfg.blueos.enabled:  # the extension's page: /register_service, status
             from ..blueos.page import BlueosPage
 

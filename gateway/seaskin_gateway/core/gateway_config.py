@@ -205,6 +205,12 @@ class GripConfig:
     pwm_step_us: int = setting(25, min=1, max=500)  # the most one assist command moves
     rate_hz: float = setting(10.0, min=0.1, max=50.0)  # assist commands per second, at most
     force_ceiling_n: float = setting(12.0, min=POSITIVE)  # |fz| the assist never squeezes past
+    low_margin: float = setting(0.2, min=0.0, max=1.0)  # the assist acts below this margin
+    advice_interval_s: float = setting(2.0, min=0.0)  # advise: one text per finger this often
+    autopilot_system_id: int = setting(1, min=1, max=255)  # servo commands go to it
+    autopilot_component_id: int = setting(1, min=0, max=255)  # (its HEARTBEAT: the link)
+    link_timeout_s: float = setting(3.0, min=POSITIVE)  # no autopilot HEARTBEAT: stand down
+    settle_s: float = setting(1.0, min=0.0)  # the pilot's commands this quiet before re-arming
 
 
 ROS2_MODES = ("rmw_zenoh", "ros2dds")
@@ -329,6 +335,10 @@ def config_from_section(sec: Section, read_skin: SkinReader) -> GatewayConfig:
             "source", "the vehicle's depth comes over Zenoh (BlueOS mavlink-server's "
             "mavlink/… keys): needs zenoh.enabled = true, or source = \"bus\"")
     _check_ros2(sec, tables_["ros2"], tables_["zenoh"], vehicle, fingers)
+    if tables_["grip"].assist != "off" and not tables_["mavlink"].enabled:
+        raise sec.section("grip").error(
+            "assist", f"{tables_['grip'].assist!r} speaks to the gripper over MAVLink: set "
+            "[mavlink] enabled = true, or assist = \"off\"")
     sec.done()
     return GatewayConfig(vehicle=vehicle, fingers=tuple(fingers), bus=bus, source=sec.path,
                          **tables_)

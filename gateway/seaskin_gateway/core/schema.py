@@ -167,19 +167,25 @@ def health_payload(*, vehicle: str, uptime_s: float, counters: Mapping[str, int]
                    rates_hz: Mapping[str, float], latency_ms: Mapping[str, float],
                    model: Mapping[str, Any], alarms: Iterable[str] = (),
                    bus_lag_ms: Mapping[str, float] | None = None,
-                   turns: Mapping[str, float] | None = None) -> dict[str, Any]:
+                   turns: Mapping[str, float] | None = None,
+                   assist: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """``counters``: frames, samples, dropped, duplicates, unknown_ids, bad_frames, …;
     ``latency_ms``: a sample's bus time → its publication; ``bus_lag_ms``: how old the
     newest frame of a turn was when the loop took it (wall clock − its bus time: the
     backlog in front of the gateway, where the bus stamps with the wall clock); ``turns``:
     the live loop's turns (``per_s``, ``frames_p50``/``_p99`` per turn, ``coalesce_ms_p50``
     /``_p99``/``_max``: how long a turn waited for frames to gather, ``cost_ms_p50``/``_p99``:
-    a turn's wall time, ``busy``: the share of turns that found a backlog)."""
-    return {"v": SCHEMA_VERSION, "vehicle": vehicle, "uptime_s": float(uptime_s),
-            "counters": dict(counters), "rates_hz": dict(rates_hz),
-            "latency_ms": dict(latency_ms), "bus_lag_ms": dict(bus_lag_ms or {}),
-            "turns": dict(turns or {}),
-            "model": dict(model), "alarms": sorted(alarms)}
+    a turn's wall time, ``busy``: the share of turns that found a backlog); ``assist``:
+    the grip assist's state (``mode``, ``state`` off|armed|active|stood_down, ``reason``,
+    ``pwm_us``…; only when ``[grip] assist`` is not off)."""
+    out = {"v": SCHEMA_VERSION, "vehicle": vehicle, "uptime_s": float(uptime_s),
+           "counters": dict(counters), "rates_hz": dict(rates_hz),
+           "latency_ms": dict(latency_ms), "bus_lag_ms": dict(bus_lag_ms or {}),
+           "turns": dict(turns or {}),
+           "model": dict(model), "alarms": sorted(alarms)}
+    if assist is not None:
+        out["assist"] = dict(assist)
+    return out
 
 
 def command_request(command: str, finger: str | None = None, **args: Any) -> dict[str, Any]:
@@ -302,7 +308,13 @@ PAYLOAD_SCHEMAS: dict[str, dict[str, Any]] = {
                     "counters": {"type": "object", "additionalProperties": {"type": "integer"}},
                     "rates_hz": _MS, "latency_ms": _MS, "bus_lag_ms": _MS, "turns": _MS,
                     "model": {"type": "object"},
-                    "alarms": {"type": "array", "items": {"type": "string"}}},
+                    "alarms": {"type": "array", "items": {"type": "string"}},
+                    "assist": _obj({"mode": {"enum": ["off", "advise", "servo"]},
+                                    "state": {"enum": ["off", "armed", "active",
+                                                       "stood_down"]},
+                                    "reason": {"type": "string"},
+                                    "pwm_us": {"type": ["integer", "null"]}},
+                                   required=("mode", "state", "reason"))},
                    required=("v", "vehicle", "uptime_s", "counters"), title="seaskin.Health"),
     "log": _obj({"v": _VERSION, "timestamp": _obj({"sec": _UINT, "nsec": _UINT}),
                  "level": {"type": "integer", "minimum": 0, "maximum": 5},

@@ -29,9 +29,10 @@ from types import ModuleType
 from ..core.errors import SeaskinError
 
 XML_NAME = "seaskin.xml"
-GENERATOR_VERSION = "2"  # part of the cache key: bump when _trimmed/_generate change
+GENERATOR_VERSION = "3"  # part of the cache key: bump when _trimmed/_generate change
 COMMON_MESSAGES = ("HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK", "DEBUG_VECT",
-                   "NAMED_VALUE_FLOAT")
+                   "NAMED_VALUE_FLOAT",
+                   "SERVO_OUTPUT_RAW")  # the grip assist reads the gripper servo's output
 COMMON_ENUMS = ("MAV_TYPE", "MAV_AUTOPILOT", "MAV_STATE", "MAV_MODE_FLAG", "MAV_RESULT",
                 "MAV_SEVERITY", "MAV_CMD", "MAV_COMPONENT")
 

@@ -90,6 +90,8 @@ class MavlinkSink(Sink):
         self._names = {f.node: f.name for f in cfg.fingers}
         self._nodes = {f.name: f.node for f in cfg.fingers}
         self.sent = 0
+        # every received message also goes here (the grip assist: ..assist.AssistLink)
+        self.on_message: Callable[[Any], None] | None = None
 
     def _signing(self, cfg: GatewayConfig) -> Any:
         from ..core.errors import ConfigError
@@ -157,6 +159,10 @@ class MavlinkSink(Sink):
         self._last_alarm[key] = now
         self._statustext(alarm.severity, alarm.text)
 
+    def send_text(self, severity: int, text: str) -> None:
+        """A STATUSTEXT ``seaskin: <text>`` now (chunked as needed; not rate-limited)."""
+        self._statustext(severity, text)
+
     def _statustext(self, severity: int, text: str) -> None:
         chunks = statustext_chunks(f"seaskin: {text}")
         if len(chunks) == 1:
@@ -179,6 +185,8 @@ class MavlinkSink(Sink):
                 return
             if msg is None:
                 return
+            if self.on_message is not None:
+                self.on_message(msg)
             if msg.get_type() == "COMMAND_LONG":
                 self._command(msg)
 

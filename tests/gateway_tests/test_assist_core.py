@@ -1,0 +1,189 @@
+"""core/assist.py with plain inputs: times given, grip columns built by hand."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+
+import numpy as np
+from seaskin_gateway.core.assist import Advice, GripAssist, ServoCommand
+from seaskin_gateway.core.flags import BIT
+from seaskin_gateway.core.gateway_config import GripConfig
+from seaskin_gateway.core.grip import GraspState, GripColumns, GripEvent, SlipKind
+from seaskin_gateway.core.types import Flag
+
+SERVO = GripConfig(assist="servo", servo_channel=9, pwm_open_us=1100, pwm_closed_us=1900,
+                   pwm_step_us=25, rate_hz=10.0, force_ceiling_n=12.0, low_margin=0.2,
+                   link_timeout_s=3.0, settle_s=1.0)
+
+
+def rows(states, margins, slips=None, fz=None, flags=0):
+    """One row per finger (finger k = row k)."""
+    n = len(states)
+    slips = slips or [SlipKind.NONE] * n
+    fz = fz or [5.0] * n
+    grip = GripColumns(np.array(states, np.int8), np.array(margins, float),
+                       np.zeros(n), np.array(slips, np.int8))
+    w = np.zeros((n, 4))
+    w[:, 2] = -np.asarray(fz, float)  # the sign does not matter: |fz|
+    return np.arange(n, dtype=np.int64), w, np.full(n, flags, np.int64), grip
+
+
+def armed(cfg=SERVO, pwm=1500, t=0.0):
+    a = GripAssist(cfg, ["f0", "f1"], stale_s=0.1)
+    a.heartbeat(t)
+    a.servo_output(t, pwm)
+    a.step(t, *rows([GraspState.FREE] * 2, [np.nan] * 2))
+    assert a.status.state == "armed", a.status
+    return a
+
+
+def servo_cmds(actions):
+    return [x for x in actions if isinstance(x, ServoCommand)]
+
+
+HOLD, SLIP = GraspState.HOLDING, GraspState.SLIPPING
+
+
+def test_waits_for_the_heartbeat_and_the_servo_position() -> None:
+    a = GripAssist(SERVO, ["f0", "f1"])
+    assert a.status.state == "stood_down" and "heartbeat" in a.status.reason
+    assert servo_cmds(a.step(0.0, *rows([SLIP, HOLD], [0.0, 0.9]))) == []
+    a.heartbeat(0.1)
+    assert servo_cmds(a.step(0.1, *rows([SLIP, HOLD], [0.0, 0.9]))) == []  # pwm unknown
+    assert "unknown" in a.status.reason
+    a.servo_output(0.15, 1400)
+    (cmd,) = servo_cmds(a.step(0.2, *rows([SLIP, HOLD], [0.0, 0.9])))
+    assert (cmd.channel, cmd.pwm_us) == (9, 1425) and "f0 slipping" in cmd.reason
+
+
+def test_steps_bounded_rate_limited_and_only_while_slipping_or_low() -> None:
+    a = armed(pwm=1300)
+    got = []
+    for i in range(40):  # 2 s of turns every 50 ms, slipping all along
+        t = 1.0 + 0.05 * i
+        got += servo_cmds(a.step(t, *rows([SLIP, HOLD], [0.0, 0.9], fz=[4.0, 4.0])))
+    assert len(got) == 20  # 10 a second at most
+    pwms = [1300] + [c.pwm_us for c in got]
+    assert all(0 < b - p <= 25 for p, b in itertools.pairwise(pwms))
+    assert all(b.t - p.t >= 0.1 - 1e-9 for p, b in itertools.pairwise(got))
+    assert a.status.state == "active"
+    # holding with a good margin: no more commands; a low margin: commands again
+    a.heartbeat(3.9)
+    assert servo_cmds(a.step(4.0, *rows([HOLD, HOLD], [0.8, 0.9]))) == []
+    (c,) = servo_cmds(a.step(4.2, *rows([HOLD, HOLD], [0.8, 0.1])))
+    assert "f1 grip margin 0.10" in c.reason
+    # an incipient slip event counts too
+    (c,) = servo_cmds(a.step(4.4, *rows([HOLD, HOLD], [0.8, 0.9]),
+                             events=[GripEvent(0, 4.39, "incipient")]))
+    assert c.reason == "f0 incipient slip"
+    # toward closed only up to pwm_closed_us
+    b = armed(pwm=1890)
+    (c,) = servo_cmds(b.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9])))
+    assert c.pwm_us == 1900
+    assert servo_cmds(b.step(2.0, *rows([SLIP, HOLD], [0.0, 0.9]))) == []
+
+
+def test_closing_toward_a_lower_pwm() -> None:
+    a = armed(replace(SERVO, pwm_open_us=1900, pwm_closed_us=1100), pwm=1500)
+    (c,) = servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9])))
+    assert c.pwm_us == 1475
+
+
+def test_the_ceiling_stops_squeezing_and_backs_off() -> None:
+    a = armed()
+    (c,) = servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], fz=[8.0, 5.0])))
+    assert c.pwm_us == 1525
+    assert servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9], fz=[8.0, 12.0]))) == []
+    (c,) = servo_cmds(a.step(1.4, *rows([SLIP, HOLD], [0.0, 0.9], fz=[8.0, 12.5])))
+    assert c.pwm_us == 1500 and "back off" in c.reason
+    # never below where it took over
+    assert servo_cmds(a.step(1.6, *rows([SLIP, HOLD], [0.0, 0.9], fz=[8.0, 12.5]))) == []
+
+
+def test_the_step_is_cut_so_as_not_to_pass_the_ceiling() -> None:
+    a = armed()
+    (c1,) = servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], fz=[8.0, 5.0])))
+    # the first step raised fz by 2.5 N: 0.1 N/µs; 1.5 N of headroom left → 15 µs
+    (c2,) = servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9], fz=[10.5, 5.0])))
+    assert (c1.pwm_us, c2.pwm_us) == (1525, 1540)
+
+
+def test_a_pilot_command_stands_it_down_until_the_grasp_ends_and_settles() -> None:
+    a = armed()
+    assert servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9])))
+    acts = a.pilot(1.05, "DO_SET_SERVO from 255/190")
+    assert a.status.state == "stood_down" and "pilot" in a.status.reason
+    assert any(isinstance(x, Advice) and "stood down" in x.text for x in acts)
+    for i in range(40):  # still slipping, the link fine: nothing
+        a.heartbeat(1.1 + 0.05 * i)
+        assert servo_cmds(a.step(1.1 + 0.05 * i, *rows([SLIP, HOLD], [0.0, 0.9]))) == []
+    # the grasp ends, but the pilot's last command is recent: still down
+    a.pilot(3.2, "DO_SET_SERVO from 255/190")
+    a.step(3.3, *rows([GraspState.RELEASED, GraspState.FREE], [np.nan] * 2))
+    a.step(3.35, *rows([GraspState.FREE] * 2, [np.nan] * 2))
+    assert a.status.state == "stood_down"
+    a.heartbeat(4.3)
+    a.step(4.3, *rows([GraspState.FREE] * 2, [np.nan] * 2))
+    assert a.status.state == "armed"
+
+
+def test_a_pilot_command_while_idle_needs_only_to_settle() -> None:
+    a = armed()
+    a.pilot(1.0, "DO_GRIPPER from 255/190")
+    a.step(1.5, *rows([HOLD, HOLD], [0.9, 0.9]))
+    assert a.status.state == "stood_down"
+    a.step(2.1, *rows([HOLD, HOLD], [0.9, 0.9]))
+    assert a.status.state == "armed"
+
+
+def test_servo_output_it_did_not_command_is_the_pilot() -> None:
+    a = armed()
+    (c,) = servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9])))
+    assert a.servo_output(1.01, 1500) == []  # the old value, still in flight
+    assert a.servo_output(1.05, c.pwm_us) == []  # ours
+    a.servo_output(1.08, 1300)
+    assert a.status.state == "stood_down" and "1300" in a.status.reason
+    assert servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9]))) == []
+
+
+def test_fault_stale_and_lost_link_stand_it_down() -> None:
+    for flag in (Flag.SENSOR_FAULT, Flag.STALE, Flag.NO_MODEL):
+        a = armed()
+        assert servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], flags=BIT[flag]))) == []
+        assert a.status.state == "stood_down", flag
+        # clear flags, but the grasp is still on: stays down until it ends
+        assert servo_cmds(a.step(1.5, *rows([SLIP, HOLD], [0.0, 0.9]))) == []
+        a.heartbeat(2.0)
+        a.step(2.0, *rows([GraspState.FREE] * 2, [np.nan] * 2))
+        assert a.status.state == "armed", flag
+    a = armed()
+    assert a.tick(0.05) == [] and a.status.state == "armed"
+    a.tick(0.2)  # no samples for > stale_s
+    assert a.status.state == "stood_down" and "stale" in a.status.reason
+    a = armed()
+    for i in range(70):  # samples keep coming, the heartbeat stops at t = 0
+        a.step(0.05 * i, *rows([HOLD, HOLD], [0.9, 0.9]))
+    assert a.status.state == "stood_down" and "lost link" in a.status.reason
+
+
+def test_advise_texts_rate_limited_per_finger() -> None:
+    cfg = replace(SERVO, assist="advise", advice_interval_s=2.0)
+    a = GripAssist(cfg, ["f0", "f1"])
+    texts = []
+    for i in range(60):  # 3 s
+        t = 0.05 * i
+        acts = a.step(t, *rows([SLIP, HOLD], [0.0, 0.9],
+                               slips=[SlipKind.GROSS, SlipKind.INCIPIENT]))
+        assert servo_cmds(acts) == []
+        texts += [(x.t, x.text) for x in acts]
+    assert texts == [(0.0, "f0 slipping: tighten"), (0.0, "f1 incipient slip: tighten"),
+                     (2.0, "f0 slipping: tighten"), (2.0, "f1 incipient slip: tighten")]
+
+
+def test_off_does_nothing() -> None:
+    a = GripAssist(replace(SERVO, assist="off"), ["f0", "f1"])
+    a.heartbeat(0.0)
+    a.servo_output(0.0, 1500)
+    assert a.step(1.0, *rows([SLIP, SLIP], [0.0, 0.0])) == []
+    assert a.status.state == "off"
