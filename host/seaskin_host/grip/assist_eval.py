@@ -1,0 +1,255 @@
+"""Drops with the grip assist off and on: held-out simulated grasps, closed loop.
+
+    seaskin-host assist-eval [--grasps 100] [--per-scenario 20] [--seed 200000]
+
+Each scenario is the simulator's ``grip`` scenario (``seaskin_sim.scenarios.grip``,
+three fingers on skins SK-0001, .1, .2) run in this process, turn by turn (``turn_s``,
+10 ms: the live loop's order of magnitude), closed loop::
+
+    Simulation.step → Assembler → Pipeline (a model per skin serial, the shipped models/)
+      → core.assist.GripAssist → scenario.set_servo(t, PWM)
+
+The assist sees the link as the gateway would: a HEARTBEAT every turn (the link is
+fine), the servo's PWM as an autopilot's SERVO_OUTPUT_RAW at 10 Hz (``pwm_at``: the
+script's pilot commands show there, and an assist in ``servo`` stands down on them as it
+does live: the scenario's ``opening`` grasps, where the pilot opens the gripper, are
+the pilot's to lose). The same seeds run with ``assist = "off"`` and ``"servo"``; a drop
+is the scenario's ground truth (``grasps`` rows, ``dropped``). The grip force checked
+against ``force_ceiling_n`` is the simulator's true normal force per finger
+(``last_trace["fz"]``) and the gateway's estimate (|filtered fz|, the most of any finger).
+Evaluation seeds start at :data:`EVAL_SEED0`, apart from every tuning seed (1..99).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RATE_HZ = 500.0
+NODES = 3
+SERIAL = "SK-0001"
+EVAL_SEED0 = 200_000
+TURN_S = 0.01
+SERVO_OUTPUT_S = 0.1  # an autopilot's SERVO_OUTPUT_RAW period
+MODES = ("off", "servo")
+Progress = Callable[[str], None]
+
+
+@dataclass
+class ModeFigures:
+    mode: str
+    grasps: int = 0
+    drops: int = 0
+    drops_by_driver: Counter[str] = field(default_factory=Counter)
+    grasps_by_driver: Counter[str] = field(default_factory=Counter)
+    slips: int = 0
+    max_fz_true_n: float = 0.0  # the simulator's normal force, the most on any finger
+    max_fz_est_n: float = 0.0  # the gateway's |filtered fz|, the most on any finger
+    over_ceiling_s: float = 0.0  # simulated time with the true fz above the ceiling
+    commands: int = 0
+    stand_downs: int = 0
+    sim_s: float = 0.0
+    wall_s: float = 0.0
+
+    def add(self, o: ModeFigures) -> None:
+        for f in dataclasses.fields(self):
+            a, b = getattr(self, f.name), getattr(o, f.name)
+            if f.name == "mode":
+                continue
+            if isinstance(a, Counter):
+                a.update(b)
+            elif f.name.startswith("max_"):
+                setattr(self, f.name, max(a, b))
+            else:
+                setattr(self, f.name, a + b)
+
+
+def gateway_config(mode: str, models: Path) -> Any:
+    """The demo's gateway config (three fingers, nodes 0..2) with the assist ``mode``."""
+    from seaskin_gateway.config_files import load_gateway_config
+
+    cfg = load_gateway_config().with_models(models)
+    return dataclasses.replace(cfg, grip=dataclasses.replace(cfg.grip, enabled=True,
+                                                             assist=mode))
+
+
+def finger_models(cfg: Any, models: Path, serials: Sequence[str]) -> dict[str, Any]:
+    """Each finger's model as the gateway's library picks it (by its skin's serial)."""
+    from seaskin_gateway.core.errors import ModelError
+    from seaskin_gateway.core.flags import OodCheck
+    from seaskin_gateway.core.pipeline import FingerModel
+    from seaskin_gateway.model_library import ModelLibrary
+    from seaskin_gateway.onnx_session import open_estimator
+
+    lib = ModelLibrary.scan(models, verify=False)
+    out: dict[str, Any] = {}
+    opened: dict[Path, Any] = {}
+    for f in cfg.fingers:
+        serial = serials[f.node]
+        entry = lib.for_serial(serial)
+        if entry is None:
+            raise ModelError(f"{models}: no model for skin {serial} (finger {f.name})")
+        if entry.folder not in opened:
+            est = open_estimator(entry.folder, [f.skin], batch=4096, verify=False)
+            opened[entry.folder] = FingerModel(est.run, OodCheck.from_stats(
+                est.card.input_stats, len(f.skin.taxels), str(entry.folder)),
+                est.card.name, est.sha256)
+        out[f.name] = opened[entry.folder]
+    return out
+
+
+def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
+                    turn_s: float = TURN_S, cfg: Any = None,
+                    model_set: dict[str, Any] | None = None) -> ModeFigures:
+    """One scenario (``seed``, ``grasps`` grasps) with the assist in ``mode``."""
+    from seaskin_gateway.core.assemble import Assembler
+    from seaskin_gateway.core.assist import GripAssist, ServoCommand
+    from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
+    from seaskin_gateway.core.icd import load_icd
+    from seaskin_gateway.core.pipeline import Pipeline
+    from seaskin_sim.engine import Simulation
+    from seaskin_sim.scenarios import grip
+
+    t_wall = time.perf_counter()
+    cfg = cfg if cfg is not None else gateway_config(mode, models)
+    sc = grip.build(nodes=NODES, seed=seed, grasps=grasps)
+    icd = load_icd()
+    sim = Simulation(sc, rate_hz=RATE_HZ, seed=seed, serial=SERIAL, icd=icd)
+    if model_set is None:
+        model_set = finger_models(cfg, models, sim.serials)
+    pipe = Pipeline(cfg, model_set, icd=icd)
+    asm = Assembler(icd, window=cfg.bus.window)
+    dec = BatchDecoder(icd)
+    of = np.full(max(f.node for f in cfg.fingers) + 1, -1, np.int64)
+    for k, f in enumerate(cfg.fingers):
+        of[f.node] = k
+    assist = GripAssist(cfg.grip, [f.name for f in cfg.fingers], stale_s=cfg.flags.stale_s)
+    ceiling = cfg.grip.force_ceiling_n
+    fig = ModeFigures(mode)
+    step = max(1, round(turn_s * RATE_HZ))
+    total = round(float(sc.duration) * RATE_HZ) + 1
+    done = 0
+    next_output = 0.0
+    while done < total:
+        n = min(step, total - done)
+        done += n
+        chunk = sim.step(n, flush=done >= total)
+        now = sim.t
+        fz_true = sc.last_trace.get("fz")
+        if fz_true is not None and len(fz_true):
+            fz_true = np.asarray(fz_true, float)
+            fig.max_fz_true_n = max(fig.max_fz_true_n, float(np.max(fz_true)))
+            fig.over_ceiling_s += float((fz_true > ceiling).sum()) / RATE_HZ
+        fb = chunk.frames
+        if len(fb) == 0:
+            continue
+        frames = FrameBatch(fb.ids.astype(np.int64), fb.data.copy().view("<u8").reshape(-1),
+                            fb.dlc.astype(np.int64), fb.ts.astype(np.float64),
+                            np.ones(len(fb), bool))
+        asm.push_batch(frames, dec)
+        pipe.push_status(asm.take_status())
+        pipe.push_depth(asm.take_depth())
+        batch = pipe.process(asm.take_arrays())
+        if len(batch):
+            fz = np.abs(batch.wrench_filtered[:, 2])
+            fz = fz[np.isfinite(fz)]
+            if fz.size:
+                fig.max_fz_est_n = max(fig.max_fz_est_n, float(fz.max()))
+        if mode == "off":
+            continue
+        assist.heartbeat(now)
+        if now >= next_output:
+            assist.servo_output(now, int(sc.pwm_at([now])[0]))
+            next_output = now + SERVO_OUTPUT_S
+        fi = of[batch.node] if len(batch) else np.zeros(0, np.int64)
+        for a in assist.step(now, fi, batch.wrench_filtered, batch.flags, batch.grip,
+                             pipe.grip_events):
+            if isinstance(a, ServoCommand):
+                sc.set_servo(a.t, a.pwm_us)
+    sc.finalize()
+    for row in sc.loads:
+        fig.grasps += 1
+        fig.grasps_by_driver[str(row["driver"])] += 1
+        fig.slips += int(row.get("slips", 0))
+        if int(row.get("dropped", 0)):
+            fig.drops += 1
+            fig.drops_by_driver[str(row["driver"])] += 1
+    fig.commands = assist.status.commands
+    fig.stand_downs = assist.status.stand_downs
+    fig.sim_s = float(sc.duration)
+    fig.wall_s = time.perf_counter() - t_wall
+    return fig
+
+
+def evaluate(grasps: int, *, models: Path, seed0: int = EVAL_SEED0, per_scenario: int = 20,
+             turn_s: float = TURN_S, progress: Progress | None = None,
+             ) -> dict[str, ModeFigures]:
+    """``grasps`` held-out grasps (scenarios of ``per_scenario``), each mode on the same
+    seeds."""
+    out = {m: ModeFigures(m) for m in MODES}
+    cfgs = {m: gateway_config(m, models) for m in MODES}
+    model_set: dict[str, Any] | None = None
+    left, seed = grasps, seed0
+    while left > 0:
+        n = min(per_scenario, left)
+        for m in MODES:
+            if model_set is None:
+                from seaskin_sim.engine import node_serial
+
+                model_set = finger_models(cfgs[m], models,
+                                          [node_serial(SERIAL, k) for k in range(NODES)])
+            f = run_closed_loop(m, seed, n, models=models, turn_s=turn_s, cfg=cfgs[m],
+                                model_set=model_set)
+            out[m].add(f)
+            if progress is not None:
+                progress(f"seed {seed}: {m}: {f.drops}/{f.grasps} dropped, max fz "
+                         f"{f.max_fz_true_n:.2f} N ({f.wall_s:.0f} s)")
+        left -= n
+        seed += 1
+    return out
+
+
+def reduction(figs: dict[str, ModeFigures]) -> float:
+    """The share of assist-off drops the servo assist saved (NaN with none off)."""
+    off, on = figs["off"].drops, figs["servo"].drops
+    return math.nan if off == 0 else 1.0 - on / off
+
+
+def table(figs: dict[str, ModeFigures], ceiling_n: float) -> list[str]:
+    """The drops table (lines), off beside servo."""
+    off, on = figs["off"], figs["servo"]
+    drivers = sorted(set(off.grasps_by_driver) | set(on.grasps_by_driver))
+    lines = [f"{'':28}{'assist off':>12}{'servo':>12}",
+             f"{'grasps':28}{off.grasps:>12}{on.grasps:>12}",
+             f"{'dropped':28}{off.drops:>12}{on.drops:>12}"]
+    for d in drivers:
+        lines.append(f"{'  dropped, ' + d:28}"
+                     f"{off.drops_by_driver[d]:>7}/{off.grasps_by_driver[d]:<4}"
+                     f"{on.drops_by_driver[d]:>7}/{on.grasps_by_driver[d]:<4}")
+    lines += [f"{'gross slips':28}{off.slips:>12}{on.slips:>12}",
+              f"{'max fz, true (N)':28}{off.max_fz_true_n:>12.2f}{on.max_fz_true_n:>12.2f}",
+              f"{'max |fz|, estimated (N)':28}{off.max_fz_est_n:>12.2f}{on.max_fz_est_n:>12.2f}",
+              f"{'s with true fz > ceiling':28}{off.over_ceiling_s:>12.3f}"
+              f"{on.over_ceiling_s:>12.3f}",
+              f"{'servo commands':28}{off.commands:>12}{on.commands:>12}",
+              f"{'stand-downs':28}{off.stand_downs:>12}{on.stand_downs:>12}"]
+    r = reduction(figs)
+    no_open = ({k: v for k, v in off.drops_by_driver.items() if k != "opening"},
+               {k: v for k, v in on.drops_by_driver.items() if k != "opening"})
+    n_off, n_on = sum(no_open[0].values()), sum(no_open[1].values())
+    lines.append(f"drops cut by {100 * r:.0f} % with servo (target ≥ 80 %)" if math.isfinite(r)
+                 else "no drops with the assist off: nothing to cut")
+    if n_off:
+        lines.append(f"  without the pilot's own openings: {n_off} → {n_on} "
+                     f"({100 * (1 - n_on / n_off):.0f} %)")
+    lines.append(f"force ceiling {ceiling_n:g} N: true fz max {on.max_fz_true_n:.2f} N with "
+                 f"servo ({'never above' if on.over_ceiling_s == 0 else 'ABOVE'})")
+    return lines
