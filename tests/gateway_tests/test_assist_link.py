@@ -78,7 +78,7 @@ def test_servo_commands_go_to_the_autopilot_and_a_pilot_command_stands_it_down()
         link.mav.srcSystem, link.mav.srcComponent = 255, 190
         link.mav.command_long_send(1, 1, MAV_CMD_DO_SET_SERVO, 0, 9, 1200, 0, 0, 0, 0, 0)
         text = _pump(sink, link, lambda m: m.get_type() == "STATUSTEXT")
-        assert text is not None and "stood down: pilot commanded" in text.text
+        assert text is not None and text.text == "seaskin: assist stood down (pilot)"
         assert assist.status()["state"] == "stood_down"
         after = assist.sent_commands
         for _ in range(20):

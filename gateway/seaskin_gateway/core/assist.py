@@ -12,8 +12,12 @@ sends them over MAVLink; ``host/grip/assist_eval.py`` sets the simulated servo).
 * ``servo``: a PWM target for the gripper's servo, one bounded step (≤ ``pwm_step_us``)
   from the current PWM toward ``pwm_closed_us``, at most ``rate_hz`` commands a second,
   only while a grasp slips (incipient or gross) or its margin is below ``low_margin``,
-  never once any finger's |fz| is at or above ``force_ceiling_n`` (above it: one step
-  back toward open, never past the PWM the assist took the grasp over at).
+  never once any finger's |fz| is at or above ``force_ceiling_n`` less
+  ``ceiling_margin`` (room for the estimate's error and the servo's lag; above the
+  ceiling itself: one step back toward open, never past the PWM the assist took the
+  grasp over at). A step is cut so that neither the force rise the last steps showed
+  nor the line through the pilot's squeeze (force ∝ travel from ``pwm_open_us``)
+  carries |fz| past that.
 
 The servo assist **stands down at once** — no further command — when the pilot commands
 the gripper (:meth:`GripAssist.pilot`: the wiring calls it for a DO_SET_SERVO on the
@@ -125,6 +129,8 @@ class GripAssist:
         self._gain = 0.0  # N per µs toward closed, the most seen (the ceiling's headroom)
         self._fz_at_cmd: float | None = None  # |fz| when the last squeeze was commanded
         self._step_at_cmd = 0  # and its step (µs)
+        self._k_open = 0.0  # N per µs of travel from open, from the pilot's squeeze (this grasp)
+        self._free_since: float | None = None  # every finger free since then
         self.status = AssistStatus(self.mode, "off" if self.mode == "off" else "stood_down",
                                    "" if self.mode == "off" else
                                    "waiting for the autopilot's heartbeat")
@@ -194,6 +200,11 @@ class GripAssist:
             vals = vals[np.isfinite(vals)]
             if vals.size:
                 fz_max = max(fz_max, float(vals.max()))
+        grasping = self._grasping()
+        if grasping:
+            self._free_since = None
+        elif self._free_since is None:
+            self._free_since = now
         bad = int(np.bitwise_or.reduce(flags)) if len(flags) else 0
         self._bad_now = bool(bad & (_FAULT_BITS | _STALE_BIT))
         self._fz = fz_max
@@ -230,6 +241,7 @@ class GripAssist:
             self.status.reason = "grasp ended"
             self._takeover_pwm = None
             self._fz_at_cmd = None
+            self._k_open = 0.0
         return out
 
     # -- inside ---------------------------------------------------------------------------
@@ -273,7 +285,9 @@ class GripAssist:
                 return [self._command(now, back, f"|fz| {fz_max:.2f} N above the ceiling "
                                                  f"{ceiling:g} N: back off")]
             return []
-        if fz_max >= ceiling:
+        limit = ceiling * (1.0 - cfg.ceiling_margin)  # room for the estimate's error and lag
+        if fz_max >= limit:
+            st.reason = f"at the ceiling ({fz_max:.2f} of {ceiling:g} N)"
             return []
         if self._fz_at_cmd is not None and st.state == "active":
             rise = (fz_max - self._fz_at_cmd) / max(1, self._step_at_cmd)
@@ -285,7 +299,13 @@ class GripAssist:
             return []
         step = cfg.pwm_step_us
         if self._gain > 0:  # no step that would carry |fz| past the ceiling
-            step = min(step, int((ceiling - fz_max) / self._gain))
+            step = min(step, int((limit - fz_max) / self._gain + 1e-9))
+        if st.state != "active" and fz_max >= cfg.min_fz:  # the squeeze the pilot set:
+            travel = self._dir * (self._pwm - cfg.pwm_open_us)  # force ∝ travel from open
+            self._k_open = fz_max / travel if travel > 0 else 0.0
+        if self._k_open > 0:  # the same line, carried on: never aim past the ceiling
+            room = limit / self._k_open - self._dir * (self._pwm - cfg.pwm_open_us)
+            step = min(step, int(room + 1e-9))
         if step < 1:
             st.reason = f"at the ceiling ({fz_max:.2f} of {ceiling:g} N)"
             return []
@@ -325,10 +345,13 @@ class GripAssist:
         st.reason = why
         self._takeover_pwm = None
         self._fz_at_cmd = None
+        self._k_open = 0.0
         if was == "stood_down":
             return []
         st.stand_downs += 1
-        return [Advice(now, "", f"assist stood down: {why}", 4)] if notify else []
+        word = {"pilot": "pilot", "fault": "sensor fault", "stale": "stale data",
+                "link": "lost link"}[cause]  # one STATUSTEXT chunk; health has ``why``
+        return [Advice(now, "", f"assist stood down ({word})", 4)] if notify else []
 
     def _rearm(self, now: float) -> None:
         cfg = self.cfg
@@ -341,8 +364,8 @@ class GripAssist:
             return
         if now - self._last_pilot < cfg.settle_s:
             return
-        if self._needs_release:
-            if self._grasping():
+        if self._needs_release:  # the grasp must have ended: every finger free a while
+            if self._free_since is None or now - self._free_since < cfg.settle_s:
                 return
             self._needs_release = False
         self.status.state = "armed"

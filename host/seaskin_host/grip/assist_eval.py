@@ -135,7 +135,7 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
     ceiling = cfg.grip.force_ceiling_n
     fig = ModeFigures(mode)
     step = max(1, round(turn_s * RATE_HZ))
-    total = round(float(sc.duration) * RATE_HZ) + 1
+    total = round(float(sc.duration or 0.0) * RATE_HZ) + 1
     done = 0
     next_output = 0.0
     while done < total:
@@ -184,7 +184,7 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
             fig.drops_by_driver[str(row["driver"])] += 1
     fig.commands = assist.status.commands
     fig.stand_downs = assist.status.stand_downs
-    fig.sim_s = float(sc.duration)
+    fig.sim_s = float(sc.duration or 0.0)
     fig.wall_s = time.perf_counter() - t_wall
     return fig
 
