@@ -105,8 +105,9 @@ class AssistLink:
             elif isinstance(a, Advice):
                 self.sink.send_text(a.severity, a.text)
                 self.sent_texts += 1
-                if a.finger == "":
-                    log.warning("%s", a.text)
+                if a.finger == "":  # the pilot taking the gripper is routine
+                    log.log(logging.INFO if "(pilot)" in a.text else logging.WARNING, "%s",
+                            a.text)
 
     def status(self) -> dict[str, Any]:
         return {**self.core.status.as_dict(), "sent_commands": self.sent_commands,

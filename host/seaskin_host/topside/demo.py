@@ -55,6 +55,7 @@ class DemoOptions:
     model: Path | None = None
     workdir: Path | None = None
     extra_sim_args: tuple[str, ...] = field(default_factory=tuple)
+    servo_channel: int = 9  # grip: the simulated gripper's servo (the assist drives it)
 
 
 class _Interrupted(Exception):
@@ -75,6 +76,12 @@ def free_port(preferred: int = 0) -> int:
             s.bind(("127.0.0.1", preferred))
         except OSError:
             s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
@@ -198,6 +205,15 @@ def run_demo(opts: DemoOptions) -> int:
     config, vehicle = gateway_config(opts.config or demo_config_path(),
                                      can_channel=can_channel, router=router,
                                      mavlink=opts.mavlink, model=opts.model, workdir=workdir)
+    relay = None
+    gripper_port = 0
+    if opts.scenario == "grip":  # the gripper answers the servo: the assist closes the loop
+        from .mavrelay import MavRelay, udp_address
+
+        gripper_port = free_udp_port()
+        relay = MavRelay(gripper_port, udp_address(opts.mavlink))
+        config.setdefault("mavlink", {})["url"] = f"udpout:127.0.0.1:{relay.port}"
+        config.setdefault("grip", {}).update(assist="servo", servo_channel=opts.servo_channel)
     config_path = workdir / "gateway.toml"
     config_path.write_text(toml_out.dumps(config), encoding="utf-8")
 
@@ -243,6 +259,11 @@ def run_demo(opts: DemoOptions) -> int:
         if opts.scenario == "dive":
             sim_argv += ["--depth-m", f"{opts.depth_m:g}",
                          "--descent-m-s", f"{opts.descent_m_s:g}"]
+        if relay is not None:
+            sim_argv += ["--gripper-mavlink", f"udpin:127.0.0.1:{gripper_port}",
+                         "--servo-channel", str(opts.servo_channel)]
+            say(f"simulated gripper on MAVLink (servo {opts.servo_channel}); the gateway's "
+                f"grip assist drives it, {opts.mavlink} sees both")
         for fault in opts.faults:
             sim_argv += ["--fault", fault]
         sim = sup.start(ChildSpec("sim", (*sim_argv, *opts.extra_sim_args), r"streaming"))
@@ -277,6 +298,8 @@ def run_demo(opts: DemoOptions) -> int:
         if probe is not None:
             probe.close()
         codes = sup.stop_all()
+        if relay is not None:
+            relay.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
     say("stopped " + ", ".join(f"{k} ({v})" for k, v in codes.items()))
