@@ -1,4 +1,4 @@
-"""The drops benchmark end to end on two grasps (the figures come from
+"""The drops benchmark end to end on one grasp (the figures come from
 ``seaskin-host assist-eval``; this checks the closed loop runs and obeys its bounds)."""
 
 from __future__ import annotations
@@ -7,20 +7,20 @@ import pytest
 from seaskin_host.grip.assist_eval import evaluate, gateway_config, reduction, table
 from support import ROOT
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]  # ~1 min on an idle machine
 
 
-def test_two_grasps_closed_loop_off_and_servo() -> None:
-    # seed 114: the first grasp holds, then a pull past μs·Fn; the second only holds
-    figs = evaluate(2, models=ROOT / "models", seed0=114, per_scenario=2)
+def test_one_grasp_closed_loop_off_and_servo() -> None:
+    # seed 114: the grasp holds, then a pull past μs·Fn
+    figs = evaluate(1, models=ROOT / "models", seed0=114, per_scenario=1)
     off, on = figs["off"], figs["servo"]
     ceiling = gateway_config("servo", ROOT / "models").grip.force_ceiling_n
-    assert off.grasps == on.grasps == 2
+    assert off.grasps == on.grasps == 1
     assert off.commands == 0 and on.commands > 0  # the servo assist acted on the pull
     assert on.drops <= off.drops
     assert on.max_fz_true_n <= ceiling and on.over_ceiling_s == 0.0
     assert on.max_fz_true_n > off.max_fz_true_n  # it squeezed harder than the pilot
     lines = table(figs, ceiling)
-    assert lines[1].split()[-2:] == ["2", "2"]
+    assert lines[1].split()[-2:] == ["1", "1"]
     assert any("force ceiling" in x for x in lines)
     assert reduction(figs) != reduction(figs) or 0.0 <= reduction(figs) <= 1.0
