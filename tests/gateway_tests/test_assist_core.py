@@ -104,22 +104,22 @@ def test_the_ceiling_stops_squeezing_and_backs_off() -> None:
 def test_the_step_is_cut_so_as_not_to_pass_the_ceiling() -> None:
     a = armed()
     (c1,) = servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], fz=[8.0, 5.0])))
-    # the first step raised fz by 2.5 N: 0.1 N/µs; up to 95 % of the ceiling (11.4 N)
-    # 0.9 N are left → 9 µs
+    # the first step raised fz by 2.5 N: 0.1 N/µs; up to 90 % of the ceiling (10.8 N)
+    # 0.3 N are left → 3 µs
     (c2,) = servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9], fz=[10.5, 5.0])))
-    assert (c1.pwm_us, c2.pwm_us) == (1525, 1534)
+    assert (c1.pwm_us, c2.pwm_us) == (1525, 1528)
 
 
 def test_the_pilots_squeeze_gives_the_line_the_assist_never_aims_past() -> None:
     # 9.75 N at 1490 µs: 0.025 N per µs from open (1100); an estimate that lags (it
-    # stays at 9.75 N) must not let the assist squeeze on: 11.4 N is 1556 µs
+    # stays at 9.75 N) must not let the assist squeeze on: 10.8 N is 1532 µs
     a = armed(pwm=1490)
     got = []
     for i in range(30):
         got += servo_cmds(a.step(1.0 + 0.1 * i, *rows([SLIP, HOLD], [0.0, 0.9],
                                                        fz=[9.75, 9.0])))
-    assert max(c.pwm_us for c in got) == 1556
-    assert 0.025 * (1556 - 1100) <= 12.0
+    assert max(c.pwm_us for c in got) == 1532
+    assert 0.025 * (1532 - 1100) <= 12.0
 
 
 def test_a_pilot_command_stands_it_down_until_the_grasp_ends_and_settles() -> None:

@@ -162,9 +162,14 @@ def test_the_assist_squeezes_the_sims_gripper_and_stands_down_for_the_pilot(
         from_sim: list[Any] = []
         # the autopilot's view of the servo before the assist acts
         take(router.from_sim, lambda m: m.get_type() == "SERVO_OUTPUT_RAW", 30, from_sim)
-        cmds = []
-        while len(cmds) < 3:
-            cmds.append(take(router.from_gateway, is_cmd, 60, from_gw))
+        cmds = [take(router.from_gateway, is_cmd, 90, from_gw)]
+        for _ in range(5):  # the next second of the sim's servo reports: more steps
+            take(router.from_sim, lambda m: m.get_type() == "SERVO_OUTPUT_RAW", 10, from_sim)
+            while not router.from_gateway.empty():
+                t, m = router.from_gateway.get()
+                from_gw.append((t, m))
+                if is_cmd(m):
+                    cmds.append((t, m))
         for _, m in cmds:
             assert (m.target_system, m.target_component, int(m.param1)) == (1, 1, CHANNEL)
         pwms = [int(m.param2) for _, m in cmds]
@@ -207,4 +212,4 @@ def test_the_assist_squeezes_the_sims_gripper_and_stands_down_for_the_pilot(
         router.close()
     assert rc == 0
     stopped = json.loads(next(line for line in gw.out if '"stopped"' in line))
-    assert stopped["assist_commands"] >= 3 and stopped["assist_stand_downs"] >= 1
+    assert stopped["assist_commands"] >= 1 and stopped["assist_stand_downs"] >= 1

@@ -206,7 +206,7 @@ class GripConfig:
     rate_hz: float = setting(10.0, min=0.1, max=50.0)  # assist commands per second, at most
     force_ceiling_n: float = setting(12.0, min=POSITIVE)  # |fz| the assist never squeezes past
     low_margin: float = setting(0.2, min=0.0, max=1.0)  # the assist acts below this margin
-    ceiling_margin: float = setting(0.05, min=0.0, max=0.5)  # the assist stops this share below
+    ceiling_margin: float = setting(0.1, min=0.0, max=0.5)  # the assist stops this share below
     advice_interval_s: float = setting(2.0, min=0.0)  # advise: one text per finger this often
     autopilot_system_id: int = setting(1, min=1, max=255)  # servo commands go to it
     autopilot_component_id: int = setting(1, min=0, max=255)  # (its HEARTBEAT: the link)
