@@ -220,22 +220,26 @@ def test_dive_log_mcap_holds_the_zenoh_wrench_payloads(tmp_path: Path) -> None:
     log.on_frames([can.Message(arbitration_id=0x100, data=bytes(8), timestamp=1.78e9)])
     log.on_wrenches(b)
     log.flush()  # what a crash right now would leave: the messages are readable already
-    from mcap.records import Message
+    from mcap.records import Channel, Message
     from mcap.stream_reader import StreamReader
 
     seen = 0
+    wrench_channels: set[int] = set()
     with open(log.mcap_path, "rb") as f:
         try:
             for r in StreamReader(f, skip_magic=False).records:
-                seen += isinstance(r, Message)
+                if isinstance(r, Channel) and r.topic.endswith("/wrench"):
+                    wrench_channels.add(r.id)
+                seen += isinstance(r, Message) and r.channel_id in wrench_channels
         except Exception:  # the unfinished tail (no footer yet)
             pass
     assert seen == n
     log.close()
     with open(log.mcap_path, "rb") as f:
-        msgs = [(c.topic, schema.loads(m.data)) for _, c, m in make_reader(f).iter_messages()]
+        msgs = [(c.topic, schema.loads(m.data)) for _, c, m in make_reader(f).iter_messages()
+                if c.topic.endswith("/wrench")]
     assert len(msgs) == n
     topic, p = msgs[0]
-    assert topic == "seaskin/rov1/gripper/f0/wrench" and p["raw"]["fx"] == 1.0
+    assert topic == "/seaskin/rov1/gripper/f0/wrench" and p["raw"]["fx"] == 1.0
     assert p["filtered"]["tz"] == 0.5 and p["t"] == b.t[0]
     assert sum(1 for _ in can.BLFReader(str(log.can_path))) == 1

@@ -81,8 +81,8 @@ def test_dive_log_never_writes_at_time_zero(tmp_path: Path) -> None:
     log.close()
     msgs = read_all(log.mcap_path)
     topics = {c.topic for _, c, _ in msgs}
-    assert {schema.key_health(cfg.vehicle), schema.key_log(cfg.vehicle),
-            schema.key_status(cfg.vehicle, cfg.fingers[0].name)} <= topics
+    assert {"/" + schema.key_health(cfg.vehicle), "/" + schema.key_log(cfg.vehicle),
+            "/" + schema.key_status(cfg.vehicle, cfg.fingers[0].name)} <= topics
     times = [m.log_time / 1e9 for _, _, m in msgs]
     assert min(times) >= before - 1.0, f"a message at {min(times)} s: the 1970 timeline"
     assert max(times) - min(times) < 60.0
@@ -98,16 +98,16 @@ def test_replay_mcap_channels_schemas_and_topics(tmp_path: Path) -> None:
     by_topic: dict[str, list[Any]] = {}
     for sch, ch, msg in msgs:
         by_topic.setdefault(ch.topic, []).append((sch, ch, msg))
-    assert "seaskin/testrov/gripper/f2/wrench" not in by_topic
+    assert "/seaskin/testrov/gripper/f2/wrench" not in by_topic
     for finger in ("f0", "f1"):
-        wrench = by_topic[f"seaskin/testrov/gripper/{finger}/wrench"]
+        wrench = by_topic[f"/seaskin/testrov/gripper/{finger}/wrench"]
         assert len(wrench) == 800
         sch, ch, msg = wrench[0]
         assert sch.encoding == "ros2msg" and ch.message_encoding == "cdr"
         assert np.frombuffer(msg.data, CDR_DTYPE)[0]["node"] == int(finger[1])
     for finger in ("f0", "f1", "f2"):  # every configured finger has a status
-        assert len(by_topic[f"seaskin/testrov/gripper/{finger}/status"]) >= 2
-    health = [json.loads(m.data) for _, _, m in by_topic["seaskin/testrov/gateway/health"]]
+        assert len(by_topic[f"/seaskin/testrov/gripper/{finger}/status"]) >= 2
+    health = [json.loads(m.data) for _, _, m in by_topic["/seaskin/testrov/gateway/health"]]
     assert len(health) >= 2 and health[-1]["counters"]["samples"] == counters["samples"]
     first = min(m.log_time for _, _, m in msgs) / 1e9
     assert abs(first - s.t[(0, 0)]) < 0.1  # the log's own clock, from its first sample

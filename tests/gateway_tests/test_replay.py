@@ -127,9 +127,9 @@ def test_replay_mcap_has_every_sample(tmp_path: Path) -> None:
                 assert np.allclose(row["wf"], [ref["wrench_filtered"][k]
                                                for k in ["fx", "fy", "fz", "tz"]])
                 assert bool(row["contact"]) == ref["contact"]
-    assert topics["seaskin/testrov/gripper/f0/wrench"] == 300
-    assert topics["seaskin/testrov/gripper/f1/wrench"] == 300
-    assert topics["seaskin/testrov/depth"] == 12
+    assert topics["/seaskin/testrov/gripper/f0/wrench"] == 300
+    assert topics["/seaskin/testrov/gripper/f1/wrench"] == 300
+    assert topics["/seaskin/testrov/depth"] == 12
     assert counters["samples"] == 600
 
 

@@ -1,16 +1,23 @@
-"""MCAP output (Foxglove opens it): wrench, depth, health, status and log streams.
+"""MCAP output (Foxglove opens it): wrench, taxels, depth, health, status and log streams.
 
-Topics (``<v>`` the vehicle, ``<f>`` a finger; the same names as the Zenoh keys)::
+Topics (``<v>`` the vehicle, ``<f>`` a finger): the Zenoh keys with a leading ``/``,
+each channel's topic, encoding and schema from ``core.channels.channel_for_key``, the
+same as the live Foxglove server's (``seaskin-host foxglove``), so a layout made live
+opens a recorded dive::
 
-    seaskin/<v>/gripper/<f>/wrench   every sample: CDR, ros2msg seaskin_msgs/msg/GripWrench
-    seaskin/<v>/depth                every DEPTH reading (JSON, the Zenoh payload)
-    seaskin/<v>/gateway/health       1 Hz (JSON)
-    seaskin/<v>/gripper/<f>/status   1 Hz and on change (JSON)
-    seaskin/<v>/gripper/<f>/grip     every sample, the live dive log only (JSON, the
-                                     Zenoh grip payload, PAYLOAD_SCHEMAS["grip"])
-    seaskin/<v>/gateway/log          the gateway's warnings and errors (live, JSON)
+    /seaskin/<v>/gripper/<f>/wrench   every sample: JSON (live dive log) or CDR (replay)
+    /seaskin/<v>/gripper/<f>/taxels   every sample (live dive log only; JSON)
+    /seaskin/<v>/gripper/<f>/grip     every sample, the live dive log only (JSON, the
+                                      Zenoh grip payload, PAYLOAD_SCHEMAS["grip"])
+    /seaskin/<v>/depth                every DEPTH reading (JSON, the Zenoh payload)
+    /seaskin/<v>/gateway/health       1 Hz (JSON)
+    /seaskin/<v>/gripper/<f>/status   1 Hz and on change (JSON)
+    /seaskin/<v>/gateway/log          the gateway's warnings and errors (foxglove.Log, JSON)
+    /seaskin/<v>/gripper/wrench_arrows  foxglove.SceneUpdate, 30 Hz (live dive log only)
+    /seaskin/<v>/gripper/tf           foxglove.FrameTransforms, 1 Hz (live dive log only)
 
-Every JSON channel carries its payload's JSON Schema (``core.schema.PAYLOAD_SCHEMAS``); a
+Every JSON channel carries its payload's JSON Schema (``core.schema.PAYLOAD_SCHEMAS``,
+Foxglove's for Log, SceneUpdate, FrameTransforms: ``core.channels``); a
 channel is registered with its first message, so a finger that never sent has none.
 Messages without a bus time of their own (health, status) are stamped with the bus clock
 (the wall clock moved by the latest sample's offset), never with 0.
@@ -31,7 +38,6 @@ supported.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -39,7 +45,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from ..core import schema
+from ..core import channels, schema
 from ..core.depth import depth_m
 from ..core.errors import DataError
 from ..core.gateway_config import GatewayConfig
@@ -119,8 +125,15 @@ class McapOut(Sink):
         self._wrench_topic = {f.node: schema.key_wrench(cfg.vehicle, f.name)
                               for f in cfg.fingers}
         self._ch_wrench: dict[int, int] = {}  # node → channel, registered at its first sample
+        # the live dive log keeps the taxels too: the same channels as the live
+        # Foxglove server (core.channels); the replay leaves them to the BLF
         self._fmt = PayloadFormatter(cfg.vehicle, {f.node: (f.name, f.frame_id)
-                                                   for f in cfg.fingers}, None)
+                                                   for f in cfg.fingers},
+                                     {f.node: list(f.skin.taxel_names) for f in cfg.fingers}
+                                     if self._json else None)
+        self._taxels_topic = {f.node: schema.key_taxels(cfg.vehicle, f.name)
+                              for f in cfg.fingers}
+        self._scene = _Scene(cfg) if self._json else None
         self._ch: dict[str, int] = {}
         self._grip_topic = {f.node: schema.key_grip(cfg.vehicle, f.name) for f in cfg.fingers}
         self._ch_grip: dict[int, int] = {}  # node → channel (the live log's JSON only)
@@ -133,29 +146,32 @@ class McapOut(Sink):
         self.messages = 0
         self._offset: float | None = None  # bus clock − wall clock, from the latest sample
 
-    def _schema(self, topic: str) -> int:
-        """The schema id of a JSON topic (``core.schema.PAYLOAD_SCHEMAS``), or of the CDR
-        GripWrench definition."""
-        sid = self._schemas.get(topic)
+    def _schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = self._schemas.get(name)
         if sid is None:
-            if topic == "wrench" and not self._json:
-                sid = self._w.register_schema(GRIP_WRENCH_NAME, "ros2msg",
-                                              GRIP_WRENCH_MSG.encode())
-            else:
-                js = schema.PAYLOAD_SCHEMAS[topic]
-                sid = self._w.register_schema(str(js["title"]), "jsonschema",
-                                              json.dumps(js).encode())
-            self._schemas[topic] = sid
+            sid = self._schemas[name] = self._w.register_schema(name, encoding, data)
         return sid
 
     def _channel(self, key: str) -> int:
+        """The channel of a Zenoh key: topic, encoding and schema from
+        ``core.channels.channel_for_key`` (the live Foxglove server's), or the CDR
+        GripWrench definition for the replay's wrench stream."""
         ch = self._ch.get(key)
         if ch is None:
-            parsed = schema.parse_key(key)
-            topic = parsed[2] if parsed is not None else "health"
-            encoding = "cdr" if topic == "wrench" and not self._json else "json"
-            ch = self._ch[key] = self._w.register_channel(key, encoding, self._schema(topic))
+            spec = channels.channel_for_key(key)
+            if spec is None:
+                raise ValueError(f"no MCAP channel for key {key!r}")
+            if spec.topic.endswith("/wrench") and not self._json:
+                sid = self._schema(GRIP_WRENCH_NAME, "ros2msg", GRIP_WRENCH_MSG.encode())
+                ch = self._w.register_channel(spec.topic, "cdr", sid)
+            else:
+                ch = self._register(spec)
+            self._ch[key] = ch
         return ch
+
+    def _register(self, spec: channels.ChannelSpec) -> int:
+        sid = self._schema(spec.schema_name, spec.schema_encoding, spec.schema_data)
+        return self._w.register_channel(spec.topic, spec.message_encoding, sid)
 
     def _wrench_channel(self, node: int) -> int:
         ch = self._ch_wrench.get(node)
@@ -188,12 +204,23 @@ class McapOut(Sink):
         if self._json:
             rows = self._fmt.rows(batch, time.time())
             ns_list = times.tolist()
-            for (node, payload, _), ns in zip(rows, ns_list, strict=True):
+            add = self._w.add_message
+            for (node, payload, taxels), ns in zip(rows, ns_list, strict=True):
                 self._seq += 1
-                self._w.add_message(self._ch_wrench[node], ns, payload, ns, self._seq)
+                add(self._ch_wrench[node], ns, payload, ns, self._seq)
+                if taxels is not None:
+                    self._seq += 1
+                    add(self._channel(self._taxels_topic[node]), ns, taxels, ns, self._seq)
+                    self.messages += 1
             self.messages += n
             self._grip_rows(batch, ns_list)
             self._seen(float(batch.t[-1]))
+            if self._scene is not None:
+                for spec, t, message in self._scene.update(batch, rows):
+                    ch = self._ch.get(spec.topic)
+                    if ch is None:
+                        ch = self._ch[spec.topic] = self._register(spec)
+                    self._add(ch, t, schema.dumps(message))
             return
         channels = np.array([self._ch_wrench[int(x)] for x in batch.node.tolist()]
                             if n < 64 else _lookup(self._ch_wrench, batch.node))
@@ -247,7 +274,8 @@ class McapOut(Sink):
     def on_log(self, record: Mapping[str, Any]) -> None:
         ts = record["timestamp"]
         t = ts["sec"] + ts["nsec"] / 1e9 + (self._offset or 0.0)
-        self._add(self._channel(schema.key_log(self.cfg.vehicle)), t, schema.dumps(record))
+        self._add(self._channel(schema.key_log(self.cfg.vehicle)), t,
+                  schema.dumps(channels.log_message(record)))
 
     def flush(self) -> None:
         self._w.flush()
@@ -256,3 +284,33 @@ class McapOut(Sink):
         if not self._file.closed:
             self._w.finish()
             self._file.close()
+
+
+class _Scene:
+    """The dive log's wrench arrows and finger frames (``core.channels``): the latest
+    filtered wrench of each finger every 1/SCENE_HZ s of bus time, the frames every
+    TF_PERIOD_S, as the live Foxglove server sends them."""
+
+    def __init__(self, cfg: GatewayConfig) -> None:
+        self.vehicle = cfg.vehicle
+        self.frames = [f.frame_id or f"{f.name}_skin" for f in cfg.fingers]
+        self.scene = channels.scene_channel(cfg.vehicle)
+        self.tf = channels.tf_channel(cfg.vehicle)
+        self.clock = channels.SceneClock()
+        self.latest: dict[int, Any] = {}
+
+    def update(self, batch: WrenchBatch, rows: list[tuple[int, bytes, bytes | None]]
+               ) -> list[tuple[channels.ChannelSpec, float, dict[str, Any]]]:
+        t = float(batch.t[-1])
+        out: list[tuple[channels.ChannelSpec, float, dict[str, Any]]] = []
+        if self.clock.tf_due(t):
+            out.append((self.tf, t, channels.frame_transforms(self.vehicle, self.frames, t)))
+        if self.clock.scene_due(t):
+            last: dict[int, bytes] = {}
+            for node, payload, _ in rows:
+                last[node] = payload
+            for node, payload in last.items():
+                self.latest[node] = schema.loads(payload)
+            out.append((self.scene, t, channels.scene_update(
+                self.latest[k] for k in sorted(self.latest))))
+        return out
