@@ -1,0 +1,345 @@
+"""The live Foxglove server: every seaskin Zenoh sample to a Foxglove WebSocket channel.
+
+A Zenoh client of the router (like the dashboard) subscribes to ``seaskin/**``; each
+sample's key names its channel (``core.channels.channel_for_key``: the key with a
+leading ``/``, JSON, the payload's JSON Schema; the gateway log as ``foxglove.Log``), the
+same channels the dive log's MCAP has. The wrench also goes as arrows
+(``foxglove.SceneUpdate``, one per finger in the finger's frame, :data:`SCENE_HZ` per
+vehicle) with the finger frames (``foxglove.FrameTransforms``, every second).
+
+Every payload is checked before it goes out: strict JSON (orjson: no ``NaN``), valid
+against its topic's schema (the dashboard's compiled checks, ``topside.checks``), its
+``vehicle``/``finger`` those of its key; refused ones are counted, never forwarded. The
+payload bytes themselves are forwarded unchanged (no re-encoding). Nothing is parsed
+for a channel no client subscribes to (Foxglove's ``has_sinks``), except the wrenches
+the arrows need while someone watches them. At most :data:`MAX_CHANNELS` channels
+(keys from a hostile publisher are counted, not advertised).
+
+Message times are the sample's bus time (``t``) where the payload has one, else the
+wall clock: as in the dive log.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import orjson
+from seaskin_gateway.core import channels, schema
+from seaskin_gateway.core.errors import ConfigError
+from seaskin_gateway.zenoh_conf import ZenohSettings
+
+from ..topside.checks import CHECKS
+
+log = logging.getLogger(__name__)
+
+MAX_CHANNELS = 1024
+MAX_PAYLOAD_BYTES = 16 * 1024
+SCENE_HZ = channels.SCENE_HZ
+RETRY_S = 2.0
+
+
+@dataclass
+class _Finger:
+    vehicle: str
+    finger: str
+    frame_id: str
+    latest: dict[str, Any] | None = None
+    fresh: bool = False
+
+
+class FoxgloveBridge:
+    """Zenoh samples → Foxglove channels of one ``foxglove.Context``."""
+
+    def __init__(self, context: Any, *, scene_hz: float = SCENE_HZ) -> None:
+        self.context = context
+        self.scene_hz = scene_hz
+        self._channels: dict[str, Any] = {}  # topic → foxglove.Channel
+        self._fingers: dict[tuple[str, str], _Finger] = {}
+        self._lock = threading.Lock()
+        self.counts: Counter[str] = Counter()
+        self.refused_by_topic: Counter[str] = Counter()
+        self.last_refusal = ""
+        self._closed = False
+
+    # -- channels -----------------------------------------------------------------------
+    def channel(self, spec: channels.ChannelSpec) -> Any:
+        ch = self._channels.get(spec.topic)
+        if ch is None:
+            import foxglove
+
+            with self._lock:
+                ch = self._channels.get(spec.topic)
+                if ch is None:
+                    if len(self._channels) >= MAX_CHANNELS:
+                        return None
+                    ch = foxglove.Channel(spec.topic, message_encoding=spec.message_encoding,
+                                          schema=foxglove.Schema(
+                                              name=spec.schema_name,
+                                              encoding=spec.schema_encoding,
+                                              data=spec.schema_data),
+                                          context=self.context)
+                    self._channels[spec.topic] = ch
+        return ch
+
+    def topics(self) -> list[str]:
+        return sorted(self._channels)
+
+    def _refuse(self, topic: str, reason: str) -> None:
+        self.counts["refused"] += 1
+        self.refused_by_topic[topic] += 1
+        self.last_refusal = f"{topic}: {reason}"[:200]
+
+    # -- samples ------------------------------------------------------------------------
+    def ingest(self, key: str, data: bytes, now: float | None = None) -> bool:
+        """One Zenoh sample; True when it went out on its channel (or was checked and
+        kept for the arrows)."""
+        if self._closed:
+            return False
+        spec = channels.channel_for_key(key)
+        if spec is None:
+            self.counts["foreign"] += 1
+            return False
+        parsed = schema.parse_key(key)
+        assert parsed is not None
+        vehicle, finger, topic = parsed
+        ch = self.channel(spec)
+        if ch is None:
+            self.counts["channels_refused"] += 1
+            return False
+        scene = topic == "wrench" and self._scene_watched(vehicle)
+        if not scene and not ch.has_sinks():
+            self.counts["unwatched"] += 1
+            return False
+        if len(data) > MAX_PAYLOAD_BYTES:
+            self._refuse(topic, f"{len(data)} bytes")
+            return False
+        try:
+            payload = orjson.loads(data)
+        except orjson.JSONDecodeError as exc:
+            self._refuse(topic, f"not strict JSON: {str(exc)[:80]}")
+            return False
+        err = CHECKS[topic](payload) if isinstance(payload, dict) else "not an object"
+        if err is None and payload.get("vehicle", vehicle) != vehicle:
+            err = f"vehicle {payload.get('vehicle')!r} on {vehicle!r}'s key"
+        if err is None and finger is not None and payload.get("finger") != finger:
+            err = f"finger {payload.get('finger')!r} on {finger!r}'s key"
+        if err is not None:
+            self._refuse(topic, err)
+            return False
+        t = payload.get("t")
+        when = float(t) if isinstance(t, int | float) and t > 0 else (now or time.time())
+        if topic == "log":
+            ts = payload["timestamp"]
+            when = ts["sec"] + ts["nsec"] / 1e9
+            data = orjson.dumps(channels.log_message(payload))
+        if finger is not None and topic == "wrench":
+            self._keep_wrench(vehicle, finger, payload)
+        ch.log(data, log_time=int(when * 1e9))
+        self.counts["forwarded"] += 1
+        return True
+
+    def _keep_wrench(self, vehicle: str, finger: str, payload: dict[str, Any]) -> None:
+        f = self._fingers.get((vehicle, finger))
+        if f is None:
+            with self._lock:
+                if len(self._fingers) >= MAX_CHANNELS:
+                    return
+                f = self._fingers.setdefault((vehicle, finger), _Finger(
+                    vehicle, finger, str(payload.get("frame_id") or f"{finger}_skin")))
+        f.latest = payload
+        f.fresh = True
+
+    def _scene_watched(self, vehicle: str) -> bool:
+        ch = self._channels.get(channels.scene_channel(vehicle).topic)
+        return ch is None or ch.has_sinks()  # not yet made: make it at the next tick
+
+    # -- arrows and frames --------------------------------------------------------------
+    def tick(self, now: float, send_tf: bool) -> int:
+        """Publish each vehicle's arrows (fingers with a new wrench since the last tick)
+        and, with ``send_tf``, its finger frames; returns how many messages went out."""
+        by_vehicle: dict[str, list[_Finger]] = {}
+        for f in list(self._fingers.values()):
+            by_vehicle.setdefault(f.vehicle, []).append(f)
+        sent = 0
+        for vehicle, fingers in by_vehicle.items():
+            fingers.sort(key=lambda f: f.finger)
+            if send_tf:
+                msg = channels.frame_transforms(vehicle, [f.frame_id for f in fingers], now)
+                tf = self.channel(channels.tf_channel(vehicle))
+                if tf is not None:
+                    tf.log(orjson.dumps(msg), log_time=int(now * 1e9))
+                    sent += 1
+            fresh = [f for f in fingers if f.fresh and f.latest is not None]
+            if not fresh:
+                continue
+            for f in fresh:
+                f.fresh = False
+            msg = channels.scene_update(f.latest for f in fresh if f.latest is not None)
+            sc = self.channel(channels.scene_channel(vehicle))
+            if sc is not None:
+                t = max(float(f.latest["t"]) for f in fresh if f.latest is not None)
+                sc.log(orjson.dumps(msg), log_time=int(t * 1e9))
+                sent += 1
+        return sent
+
+    def close(self) -> None:
+        self._closed = True
+
+
+class SceneTicker:
+    """A thread calling :meth:`FoxgloveBridge.tick` ``scene_hz`` times a second."""
+
+    def __init__(self, bridge: FoxgloveBridge, tf_period_s: float = channels.TF_PERIOD_S):
+        self.bridge = bridge
+        self.tf_period_s = tf_period_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="foxglove-scene", daemon=True)
+
+    def start(self) -> SceneTicker:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        dt = 1.0 / self.bridge.scene_hz
+        next_tf = 0.0
+        while not self._stop.wait(dt):
+            now = time.time()
+            send_tf = now >= next_tf
+            if send_tf:
+                next_tf = now + self.tf_period_s
+            try:
+                self.bridge.tick(now, send_tf)
+            except Exception:  # never end the ticker on one bad message
+                log.exception("foxglove: scene tick failed")
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+
+
+class ZenohFeed:
+    """A Zenoh session (opened in the background, retried every ``retry_s`` until the
+    router answers) whose ``seaskin/**`` samples go to ``ingest``."""
+
+    def __init__(self, settings: ZenohSettings, ingest: Callable[[str, bytes], Any],
+                 retry_s: float = RETRY_S) -> None:
+        settings.to_config()  # a bad file or value is an error now, before anything starts
+        self.settings = settings
+        self.ingest = ingest
+        self.retry_s = retry_s
+        self.state = f"connecting ({settings.describe()})"
+        self._session: Any = None
+        self._subscriber: Any = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._connect, name="zenoh-feed", daemon=True)
+
+    def start(self) -> ZenohFeed:
+        self._thread.start()
+        return self
+
+    def _connect(self) -> None:
+        attempts = 0
+        while not self._stop.is_set():
+            attempts += 1
+            try:
+                session = self.settings.open()
+            except ConfigError as exc:
+                self.state = f"connecting ({self.settings.describe()}): {exc.reason}"
+                if attempts == 1:
+                    log.warning("zenoh: %s; retrying every %g s", exc.reason, self.retry_s)
+                self._stop.wait(self.retry_s)
+                continue
+            on_sample = self._on_sample
+            with self._lock:
+                if self._stop.is_set():
+                    session.close()
+                    return
+                self._session = session
+                self._subscriber = session.declare_subscriber(schema.all_vehicles(),
+                                                              on_sample)
+                self.state = "connected"
+            log.info("zenoh: connected (%s)", self.settings.describe())
+            return
+
+    def _on_sample(self, sample: Any) -> None:
+        self.ingest(str(sample.key_expr), sample.payload.to_bytes())
+
+    def wait_connected(self, timeout_s: float) -> bool:
+        self._thread.join(timeout_s)
+        return self._session is not None
+
+    def close(self, timeout_s: float = 2.0) -> bool:
+        """Undeclare and close in a daemon thread, waited for at most ``timeout_s``."""
+        self._stop.set()
+
+        def close() -> None:
+            with self._lock:
+                sub, self._subscriber = self._subscriber, None
+                session, self._session = self._session, None
+            if sub is not None:
+                sub.undeclare()
+            if session is not None:
+                session.close()
+
+        t = threading.Thread(target=close, name="zenoh-close", daemon=True)
+        t.start()
+        t.join(timeout_s)
+        return not t.is_alive()
+
+
+def app_url(ws_url: str) -> str:
+    """The Foxglove web app's link that opens ``ws_url`` as a data source."""
+    from urllib.parse import quote
+
+    return ("https://app.foxglove.dev/?ds=foxglove-websocket&ds.url="
+            + quote(ws_url, safe=""))
+
+
+@dataclass
+class LiveServer:
+    """The running pieces: the Foxglove server, the bridge, the scene ticker, the feed."""
+
+    server: Any
+    bridge: FoxgloveBridge
+    ticker: SceneTicker
+    feed: ZenohFeed
+    host: str
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"ws://{host}:{self.server.port}"
+
+    def stop(self) -> None:
+        self.bridge.close()
+        self.ticker.stop()
+        self.feed.close()
+        self.server.stop()
+
+
+def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 8765,
+               scene_hz: float = SCENE_HZ) -> LiveServer:
+    """Start the Foxglove server on ``host:port`` (0: any free port), then the Zenoh
+    feed; ConfigError for a bad Zenoh config or a port that cannot be bound."""
+    import foxglove
+
+    feed_settings = settings
+    feed_settings.to_config()
+    context = foxglove.Context()
+    try:
+        server = foxglove.start_server(name="seaskin", host=host, port=port,
+                                       context=context)
+    except Exception as exc:  # the SDK raises a RuntimeError-like error on bind
+        raise ConfigError(None, "--host/--port", f"cannot serve on {host}:{port}: "
+                                                 f"{exc}") from None
+    bridge = FoxgloveBridge(context, scene_hz=scene_hz)
+    ticker = SceneTicker(bridge).start()
+    feed = ZenohFeed(feed_settings, bridge.ingest).start()
+    return LiveServer(server, bridge, ticker, feed, host)
