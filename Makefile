@@ -9,7 +9,7 @@ BIN     := $(VENV)/bin
 DURATION ?= 0
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-slow lint bench model model-generic bench-dive venv debian clean help
+.PHONY: demo test test-slow lint bench bench-foxglove model model-generic bench-dive venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s]  run the simulated gripper, gateway and dashboard"
@@ -17,6 +17,7 @@ help:
 	@echo "make test-slow          the slow suites (soak, full-size training)"
 	@echo "make lint               ruff + mypy"
 	@echo "make bench              gateway benchmarks (figures printed)"
+	@echo "make bench-foxglove     the live Foxglove server at 3 fingers x 500 Hz (CPU, kept up)"
 	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
 	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
 	@echo "make bench-dive         the dive accuracy benchmark (3 skins, each its own model)"
@@ -60,6 +61,11 @@ demo: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(BIN)/seaskin-gateway bench $(BENCH_ARGS)
+
+# seaskin-host foxglove under 3 fingers x 500 Hz (wrench+taxels+grip) with a client
+# subscribed to every channel: its CPU per wall second, and what the client received
+bench-foxglove: $(VENV)/.installed
+	$(BIN)/python -m seaskin_host.foxglove.bench $(BENCH_ARGS)
 
 # The shipped models, reproduced: one per simulated skin the demo streams (finger n of
 # `seaskin-sim --serial SK-0001` is skin SK-0001, SK-0001.1, SK-0001.2), each from 1000

@@ -92,9 +92,16 @@ class ChannelSpec:
         return dict(json.loads(self.schema_data))
 
 
+_SCHEMA_TEXT: dict[str, bytes] = {}  # schema title → its text, made once
+
+
 def _spec(topic: str, js: Mapping[str, Any]) -> ChannelSpec:
-    return ChannelSpec(topic, "json", str(js["title"]), "jsonschema",
-                       json.dumps(js, sort_keys=True, separators=(",", ":")).encode())
+    name = str(js["title"])
+    data = _SCHEMA_TEXT.get(name)
+    if data is None:
+        data = _SCHEMA_TEXT[name] = json.dumps(js, sort_keys=True,
+                                               separators=(",", ":")).encode()
+    return ChannelSpec(topic, "json", name, "jsonschema", data)
 
 
 def topic_of(key: str) -> str:

@@ -24,6 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="port to serve on (default 8765, Foxglove's; 0: any)")
     parser.add_argument("--scene-rate", type=float, default=30.0, metavar="HZ",
                         help="wrench arrows per second per vehicle (default 30)")
+    parser.add_argument("--check", choices=("all", "slow"), default="all",
+                        help="all (default): every payload is checked against its schema "
+                             "before it goes out; slow: only status, depth, health and log "
+                             "are, the per-sample wrench, taxels and grip go out as the "
+                             "router delivers them (behind Zenoh access control only)")
     parser.add_argument("--duration", type=float, default=0.0,
                         help="stop after this many seconds (0: run until signalled)")
 
@@ -41,4 +46,4 @@ def run(args: argparse.Namespace) -> int:
     if args.duration < 0:
         raise ConfigError(None, "--duration", "must not be negative")
     return serve_foxglove(topside_settings(args), args.host, args.port, args.scene_rate,
-                          args.duration)
+                          args.duration, check_samples=args.check == "all")

@@ -41,25 +41,51 @@ log = logging.getLogger(__name__)
 MAX_CHANNELS = 1024
 MAX_PAYLOAD_BYTES = 16 * 1024
 SCENE_HZ = channels.SCENE_HZ
+SAMPLE_TOPICS = frozenset({"wrench", "taxels", "grip"})  # every sample: the bulk of the load
 RETRY_S = 2.0
+FIFO_SAMPLES = 16384  # Zenoh's queue in front of the bridge (a few seconds of a vehicle)
 
 
 @dataclass
 class _Finger:
     vehicle: str
     finger: str
-    frame_id: str
-    latest: dict[str, Any] | None = None
+    latest: dict[str, Any] | None = None  # the latest wrench, checked and parsed
+    raw: bytes | None = None  # or, unchecked, its bytes (parsed at the next tick)
     fresh: bool = False
+
+    def wrench(self) -> dict[str, Any] | None:
+        """The latest wrench (an unchecked one parsed and checked now, at most once)."""
+        if self.latest is None and self.raw is not None:
+            raw, self.raw = self.raw, None
+            try:
+                p = orjson.loads(raw)
+            except orjson.JSONDecodeError:
+                return None
+            if (isinstance(p, dict) and CHECKS["wrench"](p) is None
+                    and p.get("finger") == self.finger):
+                self.latest = p
+        return self.latest
+
+    @property
+    def frame_id(self) -> str:
+        w = self.wrench()
+        return str((w or {}).get("frame_id") or f"{self.finger}_skin")
 
 
 class FoxgloveBridge:
     """Zenoh samples → Foxglove channels of one ``foxglove.Context``."""
 
-    def __init__(self, context: Any, *, scene_hz: float = SCENE_HZ) -> None:
+    def __init__(self, context: Any, *, scene_hz: float = SCENE_HZ,
+                 check_samples: bool = True) -> None:
         self.context = context
         self.scene_hz = scene_hz
+        self.check_samples = check_samples
+        self.forwarded = 0
+        self.unwatched = 0
         self._channels: dict[str, Any] = {}  # topic → foxglove.Channel
+        self._routes: dict[str, tuple[Any, str, str | None, str]] = {}  # key → its route
+        self._scene_ch: dict[str, Any] = {}  # vehicle → its arrows' channel
         self._fingers: dict[tuple[str, str], _Finger] = {}
         self._lock = threading.Lock()
         self.counts: Counter[str] = Counter()
@@ -90,6 +116,21 @@ class FoxgloveBridge:
     def topics(self) -> list[str]:
         return sorted(self._channels)
 
+    def _route(self, key: str) -> tuple[Any, str, str | None, str] | None:
+        """(channel, vehicle, finger, topic) of a key, kept (at most MAX_CHANNELS)."""
+        spec = channels.channel_for_key(key)
+        parsed = schema.parse_key(key)
+        if spec is None or parsed is None:
+            self.counts["foreign"] += 1
+            return None
+        ch = self.channel(spec)
+        if ch is None:
+            self.counts["channels_refused"] += 1
+            return None
+        route = (ch, *parsed)
+        self._routes[key] = route
+        return route
+
     def _refuse(self, topic: str, reason: str) -> None:
         self.counts["refused"] += 1
         self.refused_by_topic[topic] += 1
@@ -97,28 +138,37 @@ class FoxgloveBridge:
 
     # -- samples ------------------------------------------------------------------------
     def ingest(self, key: str, data: bytes, now: float | None = None) -> bool:
-        """One Zenoh sample; True when it went out on its channel (or was checked and
-        kept for the arrows)."""
+        """One Zenoh sample; True when it went out on its channel."""
         if self._closed:
             return False
-        spec = channels.channel_for_key(key)
-        if spec is None:
-            self.counts["foreign"] += 1
-            return False
-        parsed = schema.parse_key(key)
-        assert parsed is not None
-        vehicle, finger, topic = parsed
-        ch = self.channel(spec)
-        if ch is None:
-            self.counts["channels_refused"] += 1
-            return False
-        scene = topic == "wrench" and self._scene_watched(vehicle)
-        if not scene and not ch.has_sinks():
-            self.counts["unwatched"] += 1
+        route = self._routes.get(key)
+        if route is None:
+            route = self._route(key)
+            if route is None:
+                return False
+        ch, vehicle, finger, topic = route
+        base = ch.base
+        if topic == "wrench":
+            f = self._fingers.get((vehicle, finger)) if finger is not None else None
+            scene = self._scene_watched(vehicle)
+            if not scene and not base.has_sinks():
+                self.unwatched += 1
+                return False
+        elif not base.has_sinks():
+            self.unwatched += 1
             return False
         if len(data) > MAX_PAYLOAD_BYTES:
             self._refuse(topic, f"{len(data)} bytes")
             return False
+        if topic in SAMPLE_TOPICS and not self.check_samples:
+            if topic == "wrench" and finger is not None:
+                if f is None:
+                    f = self._finger(vehicle, finger)
+                if f is not None:
+                    f.raw, f.latest, f.fresh = data, None, True
+            base.log(data, time.time_ns() if now is None else int(now * 1e9), None)
+            self.forwarded += 1
+            return True
         try:
             payload = orjson.loads(data)
         except orjson.JSONDecodeError as exc:
@@ -133,31 +183,33 @@ class FoxgloveBridge:
             self._refuse(topic, err)
             return False
         t = payload.get("t")
-        when = float(t) if isinstance(t, int | float) and t > 0 else (now or time.time())
         if topic == "log":
             ts = payload["timestamp"]
             when = ts["sec"] + ts["nsec"] / 1e9
             data = orjson.dumps(channels.log_message(payload))
-        if finger is not None and topic == "wrench":
-            self._keep_wrench(vehicle, finger, payload)
-        ch.log(data, log_time=int(when * 1e9))
-        self.counts["forwarded"] += 1
+        elif type(t) is float and t > 0:
+            when = t
+        else:
+            when = time.time() if now is None else now
+        if topic == "wrench" and finger is not None:
+            if f is None:
+                f = self._finger(vehicle, finger)
+            if f is not None:
+                f.raw, f.latest, f.fresh = None, payload, True
+        base.log(data, int(when * 1e9), None)
+        self.forwarded += 1
         return True
 
-    def _keep_wrench(self, vehicle: str, finger: str, payload: dict[str, Any]) -> None:
-        f = self._fingers.get((vehicle, finger))
-        if f is None:
-            with self._lock:
-                if len(self._fingers) >= MAX_CHANNELS:
-                    return
-                f = self._fingers.setdefault((vehicle, finger), _Finger(
-                    vehicle, finger, str(payload.get("frame_id") or f"{finger}_skin")))
-        f.latest = payload
-        f.fresh = True
+    def _finger(self, vehicle: str, finger: str) -> _Finger | None:
+        with self._lock:
+            f = self._fingers.get((vehicle, finger))
+            if f is None and len(self._fingers) < MAX_CHANNELS:
+                f = self._fingers[vehicle, finger] = _Finger(vehicle, finger)
+        return f
 
     def _scene_watched(self, vehicle: str) -> bool:
-        ch = self._channels.get(channels.scene_channel(vehicle).topic)
-        return ch is None or ch.has_sinks()  # not yet made: make it at the next tick
+        ch = self._scene_ch.get(vehicle)
+        return ch is None or ch.has_sinks()  # not yet made: made at the next tick
 
     # -- arrows and frames --------------------------------------------------------------
     def tick(self, now: float, send_tf: bool) -> int:
@@ -175,16 +227,17 @@ class FoxgloveBridge:
                 if tf is not None:
                     tf.log(orjson.dumps(msg), log_time=int(now * 1e9))
                     sent += 1
-            fresh = [f for f in fingers if f.fresh and f.latest is not None]
-            if not fresh:
-                continue
+            fresh = [f for f in fingers if f.fresh]
             for f in fresh:
                 f.fresh = False
-            msg = channels.scene_update(f.latest for f in fresh if f.latest is not None)
-            sc = self.channel(channels.scene_channel(vehicle))
+            latest = [w for w in (f.wrench() for f in fresh) if w is not None]
+            if not latest:
+                continue
+            sc = self._scene_ch.get(vehicle) or self.channel(channels.scene_channel(vehicle))
             if sc is not None:
-                t = max(float(f.latest["t"]) for f in fresh if f.latest is not None)
-                sc.log(orjson.dumps(msg), log_time=int(t * 1e9))
+                self._scene_ch[vehicle] = sc
+                t = max(float(w["t"]) for w in latest)
+                sc.log(orjson.dumps(channels.scene_update(latest)), log_time=int(t * 1e9))
                 sent += 1
         return sent
 
@@ -256,20 +309,33 @@ class ZenohFeed:
                     log.warning("zenoh: %s; retrying every %g s", exc.reason, self.retry_s)
                 self._stop.wait(self.retry_s)
                 continue
-            on_sample = self._on_sample
+            import zenoh
+
             with self._lock:
                 if self._stop.is_set():
                     session.close()
                     return
                 self._session = session
-                self._subscriber = session.declare_subscriber(schema.all_vehicles(),
-                                                              on_sample)
+                self._subscriber = session.declare_subscriber(
+                    schema.all_vehicles(), zenoh.handlers.FifoChannel(FIFO_SAMPLES))
                 self.state = "connected"
             log.info("zenoh: connected (%s)", self.settings.describe())
+            self._drain(self._subscriber)
             return
 
-    def _on_sample(self, sample: Any) -> None:
-        self.ingest(str(sample.key_expr), sample.payload.to_bytes())
+    def _drain(self, subscriber: Any) -> None:
+        """Take the samples off Zenoh's FIFO (this thread, not Zenoh's: a slow moment
+        here never stalls Zenoh's receive path) until the subscription ends."""
+        ingest = self.ingest
+        while not self._stop.is_set():
+            try:
+                sample = subscriber.recv()
+            except Exception:  # the subscriber was undeclared: the end
+                return
+            try:
+                ingest(str(sample.key_expr), sample.payload.to_bytes())
+            except Exception:
+                log.exception("foxglove: a sample failed")
 
     def wait_connected(self, timeout_s: float) -> bool:
         self._thread.join(timeout_s)
@@ -325,7 +391,7 @@ class LiveServer:
 
 
 def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 8765,
-               scene_hz: float = SCENE_HZ) -> LiveServer:
+               scene_hz: float = SCENE_HZ, *, check_samples: bool = True) -> LiveServer:
     """Start the Foxglove server on ``host:port`` (0: any free port), then the Zenoh
     feed; ConfigError for a bad Zenoh config or a port that cannot be bound."""
     import foxglove
@@ -339,7 +405,7 @@ def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 876
     except Exception as exc:  # the SDK raises a RuntimeError-like error on bind
         raise ConfigError(None, "--host/--port", f"cannot serve on {host}:{port}: "
                                                  f"{exc}") from None
-    bridge = FoxgloveBridge(context, scene_hz=scene_hz)
+    bridge = FoxgloveBridge(context, scene_hz=scene_hz, check_samples=check_samples)
     ticker = SceneTicker(bridge).start()
     feed = ZenohFeed(feed_settings, bridge.ingest).start()
     return LiveServer(server, bridge, ticker, feed, host)

@@ -22,8 +22,8 @@ def say(text: str) -> None:
 
 
 def serve_foxglove(settings: ZenohSettings, host: str, port: int, scene_hz: float,
-                   duration: float) -> int:
-    live = start_live(settings, host, port, scene_hz)
+                   duration: float, check_samples: bool = True) -> int:
+    live = start_live(settings, host, port, scene_hz, check_samples=check_samples)
     stop = threading.Event()
 
     def on_signal(_sig: int, _frame: Any) -> None:
@@ -34,13 +34,15 @@ def serve_foxglove(settings: ZenohSettings, host: str, port: int, scene_hz: floa
     log.info("zenoh: %s", settings.describe())
     if host not in ("127.0.0.1", "::1", "localhost"):
         say(f"listening beyond loopback ({host}): whoever reaches the port can watch")
+    if not check_samples:
+        say("--check slow: wrench, taxels and grip payloads go out unchecked")
     say(f"{live.url} (in Foxglove: Open connection → Foxglove WebSocket)")
     say(f"open {app_url(live.url)}")
     stop.wait(duration if duration > 0 else None)
     arm_shutdown_deadline()
     live.stop()
-    c = live.bridge.counts
-    say(f"stopped: {c['forwarded']} messages forwarded on {len(live.bridge.topics())} "
-        f"channels, {c['refused']} refused"
-        + (f" (last: {live.bridge.last_refusal})" if c["refused"] else ""))
+    b = live.bridge
+    say(f"stopped: {b.forwarded} messages forwarded on {len(b.topics())} channels, "
+        f"{b.counts['refused']} refused"
+        + (f" (last: {b.last_refusal})" if b.counts["refused"] else ""))
     return 0
