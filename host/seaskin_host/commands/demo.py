@@ -24,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--router-port", type=int,
                         help="Zenoh router port (default 7447, or any free one if taken; "
                              "0: any)")
+    parser.add_argument("--foxglove-port", type=int,
+                        help="Foxglove WebSocket server port (default 8765, or any free one "
+                             "if taken; 0: any; -1: no Foxglove server)")
     parser.add_argument("--can-port", type=int, default=0,
                         help="python-can remote server port (0: any free port)")
     parser.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL",
@@ -58,4 +61,4 @@ def run(args: argparse.Namespace) -> int:
         can_port=args.can_port, mavlink=args.mavlink, scenario=args.scenario,
         depth_m=args.depth_m, descent_m_s=args.descent_m_s,
         fingers=args.fingers, faults=tuple(args.fault), config=args.config,
-        model=args.model, workdir=args.workdir))
+        model=args.model, workdir=args.workdir, foxglove_port=args.foxglove_port))

@@ -55,6 +55,7 @@ class DemoOptions:
     model: Path | None = None
     workdir: Path | None = None
     extra_sim_args: tuple[str, ...] = field(default_factory=tuple)
+    foxglove_port: int | None = None  # None: 8765 if free, else any; 0: any; -1: none
 
 
 class _Interrupted(Exception):
@@ -63,6 +64,7 @@ class _Interrupted(Exception):
 
 DEFAULT_DASHBOARD_PORT = 8080
 DEFAULT_ROUTER_PORT = 7447
+DEFAULT_FOXGLOVE_PORT = 8765  # Foxglove's default
 
 
 def free_port(preferred: int = 0) -> int:
@@ -185,6 +187,24 @@ def plain_router_notice(router: str) -> list[str]:
             "(`seaskin-gateway keys generate`, docs/reliability.md, 'Security setup')"]
 
 
+def _start_foxglove(sup: Supervisor, router: str, asked: int | None) -> list[str]:
+    """``seaskin-host foxglove`` on 8765 (Foxglove's default; any free port if taken);
+    the lines that say where (the WebSocket URL and the app's link)."""
+    if asked == -1:
+        return []
+    port = choose_port(asked, DEFAULT_FOXGLOVE_PORT, "Foxglove server")
+    fox = sup.start(ChildSpec("foxglove", (tool("seaskin-host"), "foxglove", "--connect",
+                                           router, "--port", str(port)),
+                              r"foxglove: (ws://\S+)"))
+    assert fox.match is not None
+    from ..foxglove.live import app_url
+
+    ws = fox.match.group(1)
+    say(f"foxglove server up at {ws}")
+    return [f"foxglove {ws} (layout: deploy/foxglove/seaskin-layout.json)",
+            f"foxglove app {app_url(ws)}"]
+
+
 def run_demo(opts: DemoOptions) -> int:
     from seaskin_gateway.config_files import demo_config_path
 
@@ -237,6 +257,7 @@ def run_demo(opts: DemoOptions) -> int:
         assert monitor.match is not None
         url = monitor.match.group(1)
         say(f"dashboard up at {url}")
+        foxglove = _start_foxglove(sup, router, opts.foxglove_port)
         sim_argv = [tool("seaskin-sim"), "stream", "--scenario", opts.scenario,
                     "--interface", "remote", "--channel", can_channel,
                     "--fingers", str(opts.fingers)]
@@ -251,6 +272,8 @@ def run_demo(opts: DemoOptions) -> int:
         _await(probe.wrench, gateway, "wrench on Zenoh", GATEWAY_READY_S)
         say(f"process groups {' '.join(str(p) for p in sup.pgids())}")
         say(f"dashboard {url}")
+        for line in foxglove:
+            say(line)
         say(f"terminal view: seaskin-host watch --connect {router}")
         say("running " + (f"for {opts.duration_s:g} s" if opts.duration_s > 0
                           else "until Ctrl-C"))
