@@ -325,3 +325,24 @@ def test_only_the_old_subprotocol_name_is_refused(server: Any) -> None:
                 return exc.status
 
     assert asyncio.run(connect()) == 400
+
+
+def test_user_mistakes_are_one_line_errors(router: str) -> None:
+    import socket
+    import subprocess
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        cases = {f"cannot serve on 127.0.0.1:{port}": ["--port", str(port)],
+                 "Zenoh config file not found": ["--zenoh", "/nonexistent/z.json5"],
+                 "--scene-rate": ["--scene-rate", "0"]}
+        for text, argv in cases.items():
+            r = subprocess.run([script("seaskin-host"), "foxglove", "--connect", router,
+                                "--duration", "1", *argv], capture_output=True, text=True,
+                               timeout=60)
+            assert r.returncode == 2, (argv, r.stdout, r.stderr)
+            lines = [x for x in r.stderr.splitlines() if x.startswith("seaskin-host")]
+            assert len(lines) == 1 and text in lines[0], r.stderr
+            assert "Traceback" not in r.stderr

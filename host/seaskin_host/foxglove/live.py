@@ -8,7 +8,8 @@ same channels the dive log's MCAP has. The wrench also goes as arrows
 vehicle) with the finger frames (``foxglove.FrameTransforms``, every second).
 
 Every payload is checked before it goes out: strict JSON (orjson: no ``NaN``), valid
-against its topic's schema (the dashboard's compiled checks, ``topside.checks``), its
+against its topic's schema (:mod:`.fastcheck`, generated from the same schemas; the
+reason for a refusal from the dashboard's ``topside.checks``), its
 ``vehicle``/``finger`` those of its key; refused ones are counted, never forwarded. The
 payload bytes themselves are forwarded unchanged (no re-encoding). Nothing is parsed
 for a channel no client subscribes to (Foxglove's ``has_sinks``), except the wrenches
@@ -35,6 +36,7 @@ from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
 from ..topside.checks import CHECKS
+from .fastcheck import FAST_CHECKS
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +64,7 @@ class _Finger:
                 p = orjson.loads(raw)
             except orjson.JSONDecodeError:
                 return None
-            if (isinstance(p, dict) and CHECKS["wrench"](p) is None
+            if (isinstance(p, dict) and FAST_CHECKS["wrench"](p)
                     and p.get("finger") == self.finger):
                 self.latest = p
         return self.latest
@@ -174,7 +176,12 @@ class FoxgloveBridge:
         except orjson.JSONDecodeError as exc:
             self._refuse(topic, f"not strict JSON: {str(exc)[:80]}")
             return False
-        err = CHECKS[topic](payload) if isinstance(payload, dict) else "not an object"
+        if type(payload) is not dict:
+            err: str | None = "not an object"
+        elif FAST_CHECKS[topic](payload):
+            err = None
+        else:  # the verdict was no: ask the dashboard's checks what is wrong
+            err = CHECKS[topic](payload) or "invalid"
         if err is None and payload.get("vehicle", vehicle) != vehicle:
             err = f"vehicle {payload.get('vehicle')!r} on {vehicle!r}'s key"
         if err is None and finger is not None and payload.get("finger") != finger:
