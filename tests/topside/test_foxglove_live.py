@@ -18,6 +18,7 @@ aiohttp's client (``websockets`` is not installed):
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import math
 import struct
@@ -346,3 +347,57 @@ def test_user_mistakes_are_one_line_errors(router: str) -> None:
             lines = [x for x in r.stderr.splitlines() if x.startswith("seaskin-host")]
             assert len(lines) == 1 and text in lines[0], r.stderr
             assert "Traceback" not in r.stderr
+
+
+def test_check_slow_forwards_samples_unparsed_and_still_checks_the_rest() -> None:
+    """``--check slow`` (behind Zenoh access control): a wrench, taxels or grip payload
+    goes out as it came, even a broken one; health is still checked. In-process: the
+    bridge fed directly, a real Foxglove server, the client above."""
+    import foxglove
+    from seaskin_host.foxglove.live import FoxgloveBridge
+
+    ctx = foxglove.Context()
+    srv = foxglove.start_server(name="seaskin", host="127.0.0.1", port=0, context=ctx)
+    bridge = FoxgloveBridge(ctx, check_samples=False)
+    wkey, hkey = schema.key_wrench(VEHICLE, "f0"), schema.key_health(VEHICLE)
+    broken = b'{"v":1,"finger":"f9","t":NaN}'
+    bad_health = schema.dumps({"v": 1, "vehicle": VEHICLE, "uptime_s": "x", "counters": {}})
+    good_health = schema.dumps(schema.health_payload(
+        vehicle=VEHICLE, uptime_s=1.0, counters={}, rates_hz={}, latency_ms={}, model={}))
+    bridge.ingest(wkey, broken)  # advertises both channels
+    bridge.ingest(hkey, good_health)
+
+    async def run() -> FoxgloveClient:
+        async with aiohttp.ClientSession() as http, http.ws_connect(
+                f"ws://127.0.0.1:{srv.port}", protocols=PROTOCOLS) as ws:
+            c = FoxgloveClient(ws)
+            await c.until(lambda: {"/" + wkey, "/" + hkey} <= set(c.by_topic()), 10,
+                          "advertisements")
+            await c.subscribe(sorted(c.channels))
+            want = {c.by_topic()["/" + wkey]["id"]: 1, c.by_topic()["/" + hkey]["id"]: 1}
+
+            def done() -> bool:
+                got = {cid: len(c.messages[s]) for s, cid in c.subs.items()}
+                return all(got.get(cid, 0) >= n for cid, n in want.items())
+
+            # subscriptions take effect asynchronously: feed until the server has them
+            deadline = time.monotonic() + 10
+            while not done() and time.monotonic() < deadline:
+                bridge.ingest(wkey, broken)
+                bridge.ingest(hkey, bad_health)
+                bridge.ingest(hkey, good_health)
+                with contextlib.suppress(TimeoutError):
+                    await c.read_one(0.05)
+            await c.until(done, 5, "a wrench and a health message")
+            return c
+
+    try:
+        c = asyncio.run(run())
+    finally:
+        srv.stop()
+    by_id = {cid: c.messages[s] for s, cid in c.subs.items()}
+    wrenches = by_id[c.by_topic()["/" + wkey]["id"]]
+    healths = by_id[c.by_topic()["/" + hkey]["id"]]
+    assert all(data == broken for _, data in wrenches)  # unparsed, unchanged
+    assert all(json.loads(data)["uptime_s"] == 1.0 for _, data in healths)  # checked
+    assert bridge.counts["refused"] >= 1 and bridge.refused_by_topic["health"] >= 1
