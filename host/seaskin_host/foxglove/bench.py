@@ -249,6 +249,12 @@ def main(argv: list[str] | None = None) -> int:
               f"channel, {r['wall_s']:.1f} s, load {r['load'][0]:.1f}")
         print(f"[bench]   {r['publisher'] or 'publisher: no summary'}")
         print(f"[bench]   server CPU {r['cpu_pct']:.1f} % of a core (target <= 15 %)")
+        total = sum(got.values())
+        if total > 0:  # per message: what full rate costs when the machine starves it
+            per = r["cpu_pct"] / 100 / total
+            full = per * (r["target_per_s"] + total - r["high_rate_per_s"])
+            print(f"[bench]   {per * 1e6:.1f} us of server CPU per message received: "
+                  f"{100 * full:.1f} % of a core at the full {r['target_per_s']:.0f}/s")
         print(f"[bench]   client received {r['high_rate_per_s']:.0f} high-rate messages/s "
               f"of {r['target_per_s']:.0f}/s published "
               f"({100 * r['high_rate_per_s'] / r['target_per_s']:.1f} %): "
