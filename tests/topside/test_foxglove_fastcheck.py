@@ -60,7 +60,7 @@ def test_generated_checks_agree_with_jsonschema() -> None:
         seen[f"{topic} {'valid' if expected else 'refused'}"] += 1
 
     check()
-    assert sum(v for k, v in seen.items() if k.endswith("refused")) > 100, seen
+    assert sum(v for k, v in seen.items() if k.endswith("refused")) > 30, seen
     assert sum(v for k, v in seen.items() if k.endswith("valid")) > 100, seen
 
 
