@@ -342,21 +342,21 @@ def test_dive_log_has_a_valid_grip_channel_per_finger(run: Run) -> None:
     validators: dict[int, Any] = {}
     with open(run.mcap, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
-        grip_topics = [schema.key_grip(VEHICLE, f) for f in FINGERS]
+        grip_topics = ["/" + schema.key_grip(VEHICLE, f) for f in FINGERS]  # Foxglove's
         for sch, ch, msg in reader.iter_messages(topics=grip_topics):
             assert ch.message_encoding == "json" and sch.encoding == "jsonschema"
             v = validators.get(sch.id)
             if v is None:  # the channel's own schema, compiled once
                 js = json.loads(sch.data)
-                assert js == GRIP and sch.name == GRIP["title"]
+                assert js == GRIP and sch.name == GRIP["title"], sch.name
                 v = validators[sch.id] = jsonschema.Draft202012Validator(js)
             data = json.loads(msg.data)
             v.validate(data)
             assert msg.log_time == int(data["t"] * 1e9)
             per_topic.setdefault(ch.topic, []).append(data)
-    assert sorted(per_topic) == sorted(schema.key_grip(VEHICLE, f) for f in FINGERS)
+    assert sorted(per_topic) == sorted("/" + schema.key_grip(VEHICLE, f) for f in FINGERS)
     for f in FINGERS:
-        rows = per_topic[schema.key_grip(VEHICLE, f)]
+        rows = per_topic["/" + schema.key_grip(VEHICLE, f)]
         zenoh = run.grip[f]
         assert len(rows) == N_SAMPLES
         assert rows == zenoh  # the same payloads as live

@@ -7,7 +7,7 @@
   message path names a field of that channel's schema;
 * the dive log's MCAP, read by the ``mcap`` reader with CRC checks: every message valid
   (``jsonschema``) against the JSON Schema its own channel carries, the channel set that
-  of ``core.channels`` for the config (grip aside until the dive log writes it), and the
+  of ``core.channels`` for the config (the live server's), and the
   layout's paths present in the recorded messages.
 """
 
@@ -24,6 +24,7 @@ import numpy as np
 from mcap.reader import make_reader
 from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core import channels, schema
+from seaskin_gateway.core.grip import GripColumns
 from seaskin_gateway.core.pipeline import WrenchBatch
 from seaskin_gateway.core.types import DepthReading
 from seaskin_gateway.sinks.divelog import DiveLog
@@ -108,6 +109,7 @@ def _dive(tmp_path: Path) -> Path:
     log = DiveLog(cfg, tmp_path)
     t0 = time.time()
     log.on_frames([can.Message(arbitration_id=0x100, data=bytes(8), timestamp=t0)])
+    log.on_grip((), [0.5] * len(cfg.fingers))
     n = 600  # 0.4 s at 3 × 500 Hz: arrows about every 1/30 s of bus time
     for start in range(0, n, 30):
         k = np.arange(start, start + 30)
@@ -115,7 +117,9 @@ def _dive(tmp_path: Path) -> Path:
         log.on_wrenches(WrenchBatch(
             k % 3, k // 3, t0 + k / 1500, np.zeros((30, 8)), np.full((30, 7), 0.01),
             np.zeros((30, 7)), w, w / 2, np.full(30, 2e5), np.where(k % 97 == 0, 1, 0),
-            np.ones(30, bool), np.zeros((30, 7), bool)))
+            np.ones(30, bool), np.zeros((30, 7), bool),
+            grip=GripColumns(np.ones(30, np.int8), 0.5 + k % 5 / 10, np.full(30, 0.9),
+                             np.zeros(30, np.int8))))
     log.on_status([schema.status_payload(vehicle=VEHICLE, finger=f.name, node=f.node,
                                          contact=True, baseline="settled", flags=["contact"],
                                          skin=None, rate_hz=500.0) for f in cfg.fingers])
@@ -151,8 +155,7 @@ def test_every_dive_log_message_validates_against_its_channel(tmp_path: Path) ->
             assert (sch.name, sch.data) == (spec.schema_name, spec.schema_data), ch.topic
             by_topic.setdefault(ch.topic, []).append(payload)
     expected = channels.expected_topics(VEHICLE, FINGERS)
-    assert expected - set(by_topic) <= {t for t in expected if t.endswith("/grip")}
-    assert set(by_topic) <= expected
+    assert set(by_topic) == expected
     assert len(by_topic["/" + schema.key_wrench(VEHICLE, "f0")]) == 200
     assert len(by_topic["/" + schema.key_taxels(VEHICLE, "f2")]) == 200
     scenes = by_topic[channels.scene_channel(VEHICLE).topic]

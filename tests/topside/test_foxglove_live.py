@@ -37,6 +37,7 @@ import pytest
 from mcap.reader import make_reader
 from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core import channels, schema
+from seaskin_gateway.core.grip import GripColumns
 from seaskin_gateway.core.pipeline import WrenchBatch
 from seaskin_gateway.sinks.divelog import DiveLog
 from seaskin_gateway.zenoh_conf import client_settings
@@ -265,9 +266,7 @@ def test_foxglove_client_receives_schema_valid_messages(router: str, server: Any
     for topic, (enc, name, sch) in mcap.items():
         live = by_topic[topic]
         assert (enc, name, sch) == (live["encoding"], live["schemaName"], live["schema"]), topic
-    missing = topics - set(mcap)
-    # the dive log's grip channel is another branch's (grip-out): allowed missing until then
-    assert all(t.endswith("/grip") for t in missing), missing
+    assert set(mcap) == topics  # the very same channel set
 
 
 def _rotate_x(q: tuple[float, float, float, float]) -> np.ndarray:
@@ -278,7 +277,7 @@ def _rotate_x(q: tuple[float, float, float, float]) -> np.ndarray:
 
 def _dive_log_channels(_bin: Path, c: FoxgloveClient) -> dict[str, tuple[str, str, str]]:
     """The channels of a dive log's MCAP (the default config: rov1, f0..f2) fed every
-    stream once (and a grip stream where the dive log has one)."""
+    stream once."""
     import tempfile
 
     cfg = load_gateway_config()
@@ -287,11 +286,14 @@ def _dive_log_channels(_bin: Path, c: FoxgloveClient) -> dict[str, tuple[str, st
         log = DiveLog(cfg, Path(tmp))
         t0 = time.time()
         n = 30
+        log.on_grip((), [0.5] * len(cfg.fingers))
         log.on_frames([can.Message(arbitration_id=0x100, data=bytes(8), timestamp=t0)])
         log.on_wrenches(WrenchBatch(
             np.arange(n) % 3, np.arange(n), t0 + np.arange(n) / 500, np.zeros((n, 8)),
             np.zeros((n, 7)), np.zeros((n, 7)), np.ones((n, 4)), np.ones((n, 4)) / 2,
-            np.full(n, 2e5), np.zeros(n, np.int64), np.zeros(n, bool), np.zeros((n, 7), bool)))
+            np.full(n, 2e5), np.zeros(n, np.int64), np.zeros(n, bool), np.zeros((n, 7), bool),
+            grip=GripColumns(np.ones(n, np.int8), np.full(n, 0.5), np.full(n, 0.9),
+                             np.zeros(n, np.int8))))
         log.on_status([schema.status_payload(vehicle=VEHICLE, finger=f.name, node=f.node,
                                              contact=False, baseline="none", flags=[],
                                              skin=None, rate_hz=0.0) for f in cfg.fingers])
