@@ -7,12 +7,15 @@ PYTHON  ?= python3.11
 VENV    ?= .venv
 BIN     := $(VENV)/bin
 DURATION ?= 0
+# grip: grasps that slip, with the gateway's assist squeezing the simulated gripper;
+# dive: a whole dive (descent, grasps at depth, ascent)
+SCENARIO ?= grip
 PYTEST_ARGS ?=
 
 .PHONY: demo test test-slow lint bench bench-foxglove model model-generic bench-dive venv debian clean help
 
 help:
-	@echo "make demo [DURATION=s]  run the simulated gripper, gateway and dashboard"
+	@echo "make demo [DURATION=s] [SCENARIO=grip|dive]  simulated gripper, gateway, dashboard"
 	@echo "make test               lint, then the test suite (not the slow one)"
 	@echo "make test-slow          the slow suites (soak, full-size training)"
 	@echo "make lint               ruff + mypy"
@@ -57,7 +60,7 @@ test-slow: $(VENV)/.installed $(VENV)/.debian $(VENV)/.gcs
 	$(BIN)/python -m pytest -m slow $(PYTEST_ARGS)
 
 demo: $(VENV)/.installed
-	$(BIN)/seaskin-host demo --duration $(DURATION)
+	$(BIN)/seaskin-host demo --duration $(DURATION) --scenario $(SCENARIO)
 
 bench: $(VENV)/.installed
 	$(BIN)/seaskin-gateway bench $(BENCH_ARGS)

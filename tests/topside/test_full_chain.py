@@ -177,7 +177,7 @@ def run_demo_for(seconds: float, workdir: Path) -> None:
     assert seconds - 0.5 < ran < seconds + 15, ran
     assert "scenario 'dive' with 3 fingers" in out
     assert re.search(r"demo: stopped router \(0\), can \(-?\d+\), gateway \(0\), "
-                     r"monitor \(0\), sim \(0\)", out), out
+                     r"monitor \(0\), foxglove \(0\), sim \(0\)", out), out
     assert all(group_members(p) == [] for p in pgids), out
 
 
