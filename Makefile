@@ -9,7 +9,7 @@ BIN     := $(VENV)/bin
 DURATION ?= 0
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-slow lint bench model model-generic bench-dive venv debian clean help
+.PHONY: demo test test-slow lint bench model model-generic bench-dive bench-grip venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s]  run the simulated gripper, gateway and dashboard"
@@ -20,6 +20,7 @@ help:
 	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
 	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
 	@echo "make bench-dive         the dive accuracy benchmark (3 skins, each its own model)"
+	@echo "make bench-grip         the slip detector on 300 held-out simulated grasps vs the fixed-μ cone"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -129,6 +130,14 @@ bench-dive: $(VENV)/.installed
 	  nice $(BIN)/seaskin-host train --data $$d/ds --out $(DIVE_WORK)/models/$$s \
 	    --no-baselines; done
 	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
+
+# The slip detector's benchmark (issue 18): 300 held-out grasps of the simulator's grip
+# scenario (seeds from 100000; 1..99 tuned it) through the gateway's Pipeline with the
+# shipped models, beside the fixed-μ friction cone; figures printed, JSON/CSV written.
+GRIP_GRASPS ?= 300
+bench-grip: $(VENV)/.installed
+	$(BIN)/seaskin-host grip evaluate --grasps $(GRIP_GRASPS) --out build/grip-eval \
+	  --plot docs/img/grip_slip.png
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -123,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.skip_turn:
         assert model is not None
         _turns(model, core)
+    if not args.skip_turn:
+        assert model is not None
+        _grip_turns(model, core)
     if not args.skip_ros2:
         assert model is not None
         _ros2(model, core)
@@ -156,6 +159,21 @@ def _turns(model: Path, core: int) -> None:
         cells = "  ".join(f"{c.samples:>2} ({c.fingers}f) {c.pipeline_us:>6,.0f} µs"
                           + (f" ({c.models_us:,.0f})" if c.models_us else "") for c in row)
         _say(f"  {name:<20} {cells}")
+
+
+def _grip_turns(model: Path, core: int) -> None:
+    from ..bench.grip import grip_costs
+
+    saved = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {core})
+    try:
+        costs = grip_costs(model)
+    finally:
+        os.sched_setaffinity(0, saved)
+    _say("the grip stage: CPU a Pipeline.process call with grip on (the slip detector) vs "
+         "off, fingers in contact, one model, one core, best of 5 × 200 (target ≤ 1.10×)")
+    _say("  " + "  ".join(f"{c.samples:>2} ({c.fingers}f) {c.off_us:,.0f} → {c.on_us:,.0f} µs "
+                          f"= {c.ratio:.2f}×" for c in costs))
 
 
 def _live(model: Path, args: argparse.Namespace, core: int) -> None:

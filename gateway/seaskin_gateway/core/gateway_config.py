@@ -188,6 +188,7 @@ class BlueosConfig:
 
 
 ASSIST_MODES = ("off", "advise", "servo")
+GRIP_DETECTORS = ("slip", "cone")
 
 
 @dataclass(frozen=True)
@@ -213,6 +214,32 @@ class GripConfig:
     link_timeout_s: float = setting(3.0, min=POSITIVE)  # no autopilot HEARTBEAT: stand down
     settle_s: float = setting(1.0, min=0.0)  # the pilot's commands this quiet before re-arming
 
+    # -- the slip detector (core.grip.SlipDetector; "cone": the fixed-μ rule alone) ----
+    detector: str = setting("slip", choices=GRIP_DETECTORS)
+    patch_radius_mm: float = setting(6.0, min=POSITIVE)  # contact patch: torsional limit
+    mu_min: float = setting(0.05, min=POSITIVE)  # bounds of the online μ estimate
+    mu_max: float = setting(2.5, min=POSITIVE)
+    mu_gain: float = setting(0.5, min=0.0, max=1.0)  # least weight of one slip's μ
+    confidence_slips: float = setting(2.0, min=POSITIVE)  # slips for confidence 0.5
+    hf_tau_s: float = setting(0.006, min=POSITIVE)  # taxel band energy smoothing
+    quiet_tau_s: float = setting(2.0, min=POSITIVE)  # the finger's quiet band level
+    hf_floor_v: float = setting(2e-4, min=POSITIVE)  # V rms, the least quiet level
+    hf_on: float = setting(6.0, min=1.0)  # band energy ÷ quiet level: gross slip
+    hf_off: float = setting(2.5, min=1.0)  # … below this for restick_s: re-stuck
+    slip_margin: float = setting(0.5, min=0.0, max=1.0)  # vibration counts below this
+    restick_s: float = setting(0.04, min=0.0)
+    drop_s: float = setting(0.02, min=0.0)  # the kinetic drop: |f_t|/fz now vs this long ago
+    drop_frac: float = setting(0.07, min=0.0, max=1.0)  # … fell by this share
+    drop_min: float = setting(0.04, min=0.0)  # … and by this much (|f_t|/fz, or torsional)
+    max_slip_s: float = setting(1.0, min=POSITIVE)  # a "slip" this long, still held: vibration
+    pattern_settle_s: float = setting(0.15, min=0.0)  # the shear reference learnt fast
+    min_hold_s: float = setting(0.3, min=0.0)  # no slip sooner; the quiet level learns
+    pattern_scale: float = setting(0.5, min=POSITIVE)  # shear-pattern change at margin 0
+    pattern_min_v: float = setting(0.002, min=0.0)  # least shear-taxel |V| for a pattern
+    pattern_tau_s: float = setting(0.01, min=POSITIVE)  # pattern change smoothing
+    pattern_ref_tau_s: float = setting(2.0, min=POSITIVE)  # the settled pattern follows
+    incipient_margin: float = setting(0.3, min=0.0, max=1.0)  # margin below: incipient
+    drop_window_s: float = setting(0.3, min=0.0)  # contact lost this soon after slip: dropped
 
 ROS2_MODES = ("rmw_zenoh", "ros2dds")
 _ROS_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")

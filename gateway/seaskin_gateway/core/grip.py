@@ -19,16 +19,22 @@ of the margin rests on measurement rather than on the prior μ.
 
 :class:`FrictionCone` is today's rule (a fixed μ, ``core.alarms``) written as a margin:
 1 − |f_t| / (μ·|fz|). It is the baseline a slip detector is judged against.
+:class:`SlipDetector` is the skin's slip detector (``[grip] detector = "slip"``, the
+default; docs/grip.md); :func:`make_grip` builds the one the config names.
 """
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 import numpy.typing as npt
+
+from .gateway_config import GripConfig
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -115,7 +121,10 @@ class FrictionCone:
         self._prev_slip = np.zeros(n_fingers, bool)
 
     def update(self, t: FloatArray, fi: IntArray, wrench: FloatArray,
-               contact: npt.NDArray[np.bool_]) -> tuple[GripColumns, list[GripEvent]]:
+               contact: npt.NDArray[np.bool_], taxel_v: FloatArray | None = None,
+               ) -> tuple[GripColumns, list[GripEvent]]:
+        """``taxel_v`` is accepted (and unused) so the rule and the detector are called
+        alike."""
         fz = np.abs(wrench[:, 2])
         shear = np.hypot(wrench[:, 0], wrench[:, 1])
         grasp = contact & (fz >= self.min_fz)
@@ -145,3 +154,325 @@ class FrictionCone:
         events.sort(key=lambda e: e.t)
         return GripColumns(state, margin, conf, np.where(slipping, SlipKind.GROSS,
                                                          SlipKind.NONE).astype(np.int8)), events
+
+
+LEARN_TAU_S = 0.05  # the quiet level while a grasp begins (its first min_hold_s)
+PEAK_TAU_S = 0.1  # the recent peak friction ratio (μ at a slip's onset) decays so
+TORSION_SHAPE = 2.0 / 3.0  # a uniform circular patch of radius a: τ_max = ⅔·μ·fz·a
+_FREE, _CONTACT, _HOLDING, _SLIPPING, _RELEASED, _DROPPED = (int(s) for s in GraspState)
+_NONE, _INCIPIENT, _GROSS = (int(s) for s in SlipKind)
+
+
+class SlipDetector:
+    """Per finger: a slip detector and the grasp state machine (see docs/grip.md).
+
+    What it uses, per sample of a finger in contact (all from the skin):
+
+    * **friction margin** 1 − |f_t| / (μ̂·|fz|), μ̂ the finger's friction estimate: it
+      starts at ``mu``; at each gross slip it moves toward the peak |f_t|/|fz| just
+      before the onset (decaying, 0.1 s: the static limit; weight 1/(slips + 2), at
+      least ``mu_gain``), clipped to ``mu_min``..``mu_max``; a load held beyond it
+      without slipping raises it (μ is at least that) and flags incipient slip;
+    * **rotational margin** 1 − |τz| / (⅔·μ̂·|fz|·a), a = ``patch_radius_mm``;
+    * **band energy**: Σ over taxels of the slope's reversal max(0, −ΔV[n]·ΔV[n−1]) of
+      the baseline-subtracted volts (ramps and servo PWM steps give none), smoothed with
+      ``hf_tau_s``, against the finger's quiet level (a slow mean of its logarithm while
+      holding without slip, ``quiet_tau_s``, each step at most ``hf_on`` × the level;
+      learnt in the first ``min_hold_s`` of a grasp; at least what white noise of
+      ``hf_floor_v`` rms on every taxel gives): the micro-vibration of gross slip;
+    * **shear pattern change**: the shear taxels' volts ÷ |all taxels' volts|, its
+      distance from the settled pattern (learnt in the first ``pattern_settle_s`` of holding,
+      then following with ``pattern_ref_tau_s``), smoothed with ``pattern_tau_s``:
+      partial slip at the patch edge redistributes the shear;
+    * **kinetic drop**: |f_t|/|fz| (or the torsional ratio) fallen by ``drop_frac`` and
+      ``drop_min`` within ``drop_s``, the squeeze not firmer: static friction let go.
+
+    The margin is the least of the friction, rotational and pattern margins
+    (1 − change / ``pattern_scale``), 0..1. **Incipient** slip: margin ≤
+    ``incipient_margin`` while holding. **Gross** slip (onset event ``slip``), after
+    ``min_hold_s`` of holding: band energy ≥ ``hf_on`` × quiet with the margin ≤
+    ``slip_margin``, or the kinetic drop with incipient slip flagged; it ends
+    (``restick``) after ``restick_s`` below ``hf_off`` × quiet, or after ``max_slip_s``
+    still held (vibration, not slip: the quiet level is set to it).
+    Contact lost while slipping or within ``drop_window_s`` after it is ``dropped``,
+    otherwise ``released``. ``confidence`` = slips / (slips + ``confidence_slips``).
+
+    The state per finger is a handful of floats; the decision runs over each finger's
+    rows in order (plain floats), the features over the whole call (numpy), so any
+    cutting of the stream gives the same bits.
+    """
+
+    def __init__(self, n_fingers: int, cfg: GripConfig, *, shear: Sequence[int],
+                 n_taxels: int, rate_hz: float = 500.0) -> None:
+        self.cfg = cfg
+        self.n_fingers = n_fingers
+        self.shear = np.asarray(list(shear), dtype=np.intp)
+        self.n_taxels = int(n_taxels)
+        dt = 1.0 / float(rate_hz)
+        self._a_hf = 1.0 - math.exp(-dt / cfg.hf_tau_s)
+        self._a_q = 1.0 - math.exp(-dt / cfg.quiet_tau_s)
+        self._a_pat = 1.0 - math.exp(-dt / cfg.pattern_tau_s)
+        self._a_learn = 1.0 - math.exp(-dt / LEARN_TAU_S)
+        self._a_ref = 1.0 - math.exp(-dt / cfg.pattern_ref_tau_s)
+        # white noise of hf_floor_v rms on every taxel: E max(0, −Δv[n]·Δv[n−1]) is
+        # σ²·(1 + 2/π)/2 ≈ 0.82 σ² a taxel (Δv of white noise: variance 2σ², ρ = −½)
+        self._floor = math.log(0.82 * self.n_taxels * cfg.hf_floor_v ** 2)
+        self._log_on = math.log(cfg.hf_on)
+        self._log_off = math.log(cfg.hf_off)
+        self._torsion = TORSION_SHAPE * cfg.patch_radius_mm * 1e-3
+        f = n_fingers
+        # the taxel rows before each finger's next (for the second difference)
+        self._prev = np.zeros((f, 2, self.n_taxels))
+        self._n_prev = [0] * f  # rows seen, up to 2
+        self._primed = False  # every finger has two rows before
+        self.mu = [float(cfg.mu)] * f  # the friction estimate per finger
+        self.slips = [0] * f  # gross slips seen (the μ estimate's evidence)
+        self._state = [_FREE] * f
+        self._ef = [0.0] * f  # smoothed band energy (V²)
+        self._quiet = [self._floor] * f  # log quiet level
+        self._pat = [0.0] * f  # smoothed pattern change
+        self._ref: list[list[float] | None] = [None] * f  # the settled shear pattern
+        self._t_hold = [math.nan] * f  # when holding began (NaN: not holding)
+        self._t_calm = [math.nan] * f  # slipping: when the band energy fell below hf_off
+        self._t_slip = [-math.inf] * f  # when the last gross slip ended (or now, if on)
+        self._t_slip_on = [-math.inf] * f  # when the last gross slip began
+        self._hist: list[deque[tuple[float, float, float]]] = [deque() for _ in range(f)]
+        self._drop_n = max(1, round(cfg.drop_s * rate_hz))
+        self._incipient = [False] * f
+        self._peak = [0.0] * f  # recent peak |f_t|/|fz| (decays with PEAK_TAU_S)
+        self._peak_rot = [0.0] * f  # recent peak |τz|/(|fz|·⅔a)
+        self._decay = math.exp(-dt / PEAK_TAU_S)
+
+    # -- features over a call ---------------------------------------------------------
+    def _band_energy(self, v: FloatArray, fl: list[int]) -> FloatArray:
+        """The band energy of each row of ``v``: Σ over taxels of the slope's reversal,
+        max(0, −Δv[n]·Δv[n−1]), with its finger's two rows before (0 for a finger's
+        first two rows ever). Vibration reverses the slope every half period; a load
+        ramp, or the steps of a servo's PWM, does not."""
+        f = self.n_fingers
+        # rows of x: each finger's two rows before this call (2k: older, 2k + 1), then v
+        last2 = list(range(0, 2 * f, 2))
+        last = list(range(1, 2 * f, 2))
+        i1 = []
+        i2 = []
+        for j, k in enumerate(fl):
+            i1.append(last[k])
+            i2.append(last2[k])
+            last2[k] = last[k]
+            last[k] = 2 * f + j
+        x = np.concatenate((self._prev.reshape(2 * f, -1), v))
+        p1 = x[i1]
+        # the slope turning: −Δv[n]·Δv[n−1] where it is > 0 (steps and ramps give none)
+        turn = (v - p1) * (x[i2] - p1)
+        e = np.maximum(turn, 0.0).sum(axis=1)  # each row's own taxels, in one order
+        if not self._primed:
+            seen = self._n_prev
+            early = []
+            for j, k in enumerate(fl):
+                if seen[k] < 2:
+                    early.append(j)
+                    seen[k] += 1
+            e[early] = 0.0
+            self._primed = min(seen) >= 2
+        self._prev = x[[i for pair in zip(last2, last, strict=True) for i in pair]] \
+            .reshape(f, 2, -1)
+        return np.asarray(e)
+
+    def _pattern(self, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(shear pattern [N, s]: the shear taxels' volts ÷ |all taxels' volts|, that
+        norm [N]) of rows ``v``."""
+        norm = np.sqrt(np.square(v).sum(axis=1))
+        safe = np.where(norm > 0.0, norm, 1.0)
+        return v[:, self.shear] / safe[:, None], norm
+
+    # -- the work ---------------------------------------------------------------------
+    def update(self, t: FloatArray, fi: IntArray, wrench: FloatArray,
+               contact: npt.NDArray[np.bool_], taxel_v: FloatArray | None = None,
+               ) -> tuple[GripColumns, list[GripEvent]]:
+        """One call's rows (bus times ``t``, finger index ``fi``, filtered wrenches
+        [N, 4], contact, baseline-subtracted taxel volts [N, n]) → columns and events."""
+        n = t.shape[0]
+        events: list[GripEvent] = []
+        if n == 0:
+            return GripColumns.empty(0), events
+        if taxel_v is None:
+            taxel_v = np.zeros((n, self.n_taxels))
+        v = np.ascontiguousarray(taxel_v, dtype=np.float64)
+        w = np.asarray(wrench, dtype=np.float64)
+        fl = fi.tolist()
+        e = self._band_energy(v, fl)
+        pattern, norm = self._pattern(v)
+        out = self._run(t.tolist(), fl, contact.tolist(), np.abs(w[:, 2]).tolist(),
+                        np.hypot(w[:, 0], w[:, 1]).tolist(), np.abs(w[:, 3]).tolist(),
+                        e.tolist(), norm.tolist(), pattern.tolist(), events)
+        state, margin, conf, slip = out
+        return GripColumns(np.asarray(state, np.int8), np.asarray(margin, np.float64),
+                           np.asarray(conf, np.float64), np.asarray(slip, np.int8)), events
+
+    def _run(self, t: list[float], fl: list[int], contact: list[bool], fz: list[float],
+             ft: list[float], tz: list[float], e: list[float], sn: list[float],
+             pattern: list[list[float]], events: list[GripEvent],
+             ) -> tuple[list[int], list[float], list[float], list[int]]:
+        cfg = self.cfg
+        min_fz, settle, min_hold = cfg.min_fz, cfg.pattern_settle_s, cfg.min_hold_s
+        inc_m, slip_m, restick, drop_w = (cfg.incipient_margin, cfg.slip_margin,
+                                          cfg.restick_s, cfg.drop_window_s)
+        pat_scale, pat_min, conf_k = cfg.pattern_scale, cfg.pattern_min_v, cfg.confidence_slips
+        mu_min, mu_max, mu_gain = cfg.mu_min, cfg.mu_max, cfg.mu_gain
+        a_hf, a_q, a_pat, floor = self._a_hf, self._a_q, self._a_pat, self._floor
+        a_learn, max_slip = self._a_learn, cfg.max_slip_s
+        log_on, log_off, tors, decay = self._log_on, self._log_off, self._torsion, self._decay
+        S, EF, Q, PAT = self._state, self._ef, self._quiet, self._pat
+        MU, SLIPS, REF = self.mu, self.slips, self._ref
+        a_ref, a_ref_learn = self._a_ref, self._a_learn
+        THOLD, TCALM, TSLIP, INC = self._t_hold, self._t_calm, self._t_slip, self._incipient
+        PK, PKR, TSTART, HIST = self._peak, self._peak_rot, self._t_slip_on, self._hist
+        drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
+        m = len(t)
+        st_l = [0] * m
+        mg_l = [math.nan] * m
+        cf_l = [math.nan] * m
+        sl_l = [0] * m
+        log, sqrt, nan = math.log, math.sqrt, math.nan
+        for j in range(m):
+            k = fl[j]
+            ti = t[j]
+            st = S[k]
+            ef = EF[k] + a_hf * (e[j] - EF[k])
+            EF[k] = ef
+            q = Q[k]
+            lr = (log(ef) if ef > 0.0 else -math.inf) - (q if q > floor else floor)
+            if not contact[j]:
+                if st in (_CONTACT, _HOLDING, _SLIPPING):
+                    dropped = st == _SLIPPING or ti - TSLIP[k] < drop_w
+                    st = _DROPPED if dropped else _RELEASED
+                    events.append(GripEvent(k, ti, "dropped" if dropped else "released"))
+                else:
+                    st = _FREE
+                S[k], INC[k], PAT[k], THOLD[k], REF[k] = st, False, 0.0, nan, None
+                st_l[j] = st
+                continue
+            f_z = fz[j]
+            grasp = f_z >= min_fz
+            mu = MU[k]
+            if grasp:
+                r_lin = ft[j] / f_z
+                r_rot = tz[j] / (f_z * tors)
+                pk = PK[k] * decay
+                PK[k] = pk = r_lin if r_lin > pk else pk
+                pkr = PKR[k] * decay
+                PKR[k] = pkr = r_rot if r_rot > pkr else pkr
+                hist = HIST[k]  # the ratios drop_n samples ago: the kinetic drop
+                hist.append((r_lin, r_rot, f_z))
+                if len(hist) > drop_n:
+                    old_lin, old_rot, old_fz = hist.popleft()
+                else:
+                    old_lin, old_rot, old_fz = r_lin, r_rot, f_z
+                fall = old_lin - r_lin
+                fall_r = old_rot - r_rot
+                # not a firmer squeeze (that lowers the ratios too)
+                kinetic = f_z <= 1.02 * old_fz and (
+                    (fall >= drop_min and fall >= drop_frac * old_lin)
+                    or (fall_r >= drop_min and fall_r >= drop_frac * old_rot))
+                m_lin = 1.0 - r_lin / mu
+                m_rot = 1.0 - r_rot / mu
+            else:
+                r_lin = r_rot = 0.0
+                m_lin = m_rot = 1.0
+                kinetic = False
+                if HIST[k]:
+                    HIST[k].clear()
+            pat = PAT[k]
+            ref = REF[k]
+            if ref is not None and sn[j] >= pat_min:  # the shear pattern against its own
+                d = 0.0
+                for pi, ri in zip(pattern[j], ref, strict=True):
+                    d += (pi - ri) * (pi - ri)
+                pat += a_pat * (sqrt(d) - pat)
+                PAT[k] = pat
+            m_pat = 1.0 - pat / pat_scale
+            mg = m_lin if m_lin < m_rot else m_rot
+            mg = m_pat if m_pat < mg else mg
+            mg = 0.0 if mg < 0.0 else (1.0 if mg > 1.0 else mg)
+            inc = INC[k]
+            if st == _SLIPPING:
+                TSLIP[k] = ti
+                if ti - TSTART[k] >= max_slip:  # still held: not slip but vibration
+                    Q[k] = log(ef) if ef > 0.0 else q
+                    st, THOLD[k], PAT[k], inc = (_HOLDING if grasp else _CONTACT), ti, 0.0, False
+                    REF[k] = None
+                    events.append(GripEvent(k, ti, "restick", "", mg))
+                elif lr < log_off and m_lin > 0.0 and m_rot > 0.0:
+                    if TCALM[k] != TCALM[k]:  # NaN: calm starts now
+                        TCALM[k] = ti
+                    if ti - TCALM[k] >= restick:
+                        st = _HOLDING if grasp else _CONTACT
+                        THOLD[k] = ti if grasp else nan
+                        PAT[k], inc, REF[k] = 0.0, False, None
+                        events.append(GripEvent(k, ti, "restick", "", mg))
+                else:
+                    TCALM[k] = nan
+            elif grasp:
+                if st != _HOLDING:
+                    st, THOLD[k], PAT[k], inc, REF[k] = _HOLDING, ti, 0.0, False, None
+                held = ti - THOLD[k]
+                if sn[j] >= pat_min:  # the reference: the settled pattern
+                    ref = REF[k]
+                    if ref is None:
+                        REF[k] = list(pattern[j])
+                    else:
+                        a = a_ref_learn if held < settle else a_ref
+                        REF[k] = [ri + a * (pi - ri) for pi, ri in zip(pattern[j], ref,
+                                                                        strict=True)]
+                if held >= min_hold and ((lr >= log_on and mg <= slip_m)
+                                         or (inc and kinetic)):
+                    rot = m_rot < m_lin
+                    st, TCALM[k], TSLIP[k], inc = _SLIPPING, nan, ti, False
+                    TSTART[k] = ti
+                    events.append(GripEvent(k, ti, "slip", "rotational" if rot else "linear",
+                                            mg))
+                    seen = PKR[k] if rot else PK[k]  # the static limit: the peak just before
+                    n_s = SLIPS[k]
+                    gain = 1.0 / (n_s + 2.0)
+                    gain = mu_gain if gain < mu_gain else gain
+                    mu = mu + gain * (seen - mu)
+                    MU[k] = mu_max if mu > mu_max else (mu_min if mu < mu_min else mu)
+                    SLIPS[k] = n_s + 1
+                elif held >= min_hold and (m_lin <= 0.0 or m_rot <= 0.0) and mu < mu_max:
+                    # beyond the estimated limit, yet no slip: μ is at least this much
+                    mu = r_lin if r_lin > r_rot else r_rot
+                    MU[k] = mu_max if mu > mu_max else mu
+                    if not inc:
+                        inc = True
+                        events.append(GripEvent(k, ti, "incipient", "rotational"
+                                                if r_rot > r_lin else "linear", 0.0))
+                elif not inc and mg <= inc_m and held >= min_hold:
+                    inc = True
+                    events.append(GripEvent(k, ti, "incipient",
+                                            "rotational" if m_rot < min(m_lin, m_pat)
+                                            else "linear", mg))
+                elif inc and mg > inc_m + 0.1:
+                    inc = False
+            elif st != _CONTACT:
+                st, THOLD[k], PAT[k], inc, REF[k] = _CONTACT, nan, 0.0, False, None
+            if st == _HOLDING and not inc and ef > 0.0:
+                x = log(ef)
+                if ti - THOLD[k] < min_hold:  # the grasp's first: learn its vibration
+                    Q[k] = q + a_learn * (x - q)
+                else:  # holding, nothing slipping (a burst moves it little)
+                    Q[k] = q + a_q * ((x if x < q + log_on else q + log_on) - q)
+            S[k], INC[k] = st, inc
+            st_l[j] = st
+            mg_l[j] = 0.0 if st == _SLIPPING else mg
+            n_s = SLIPS[k]
+            cf_l[j] = n_s / (n_s + conf_k)
+            sl_l[j] = _GROSS if st == _SLIPPING else (_INCIPIENT if inc else _NONE)
+        return st_l, mg_l, cf_l, sl_l
+
+
+def make_grip(cfg: GripConfig, n_fingers: int, *, shear: Sequence[int], n_taxels: int,
+              rate_hz: float = 500.0) -> FrictionCone | SlipDetector:
+    """The grip stage ``cfg.detector`` names: the slip detector or the fixed-μ rule."""
+    if cfg.detector == "cone":
+        return FrictionCone(n_fingers, mu=cfg.mu, min_fz=cfg.min_fz)
+    return SlipDetector(n_fingers, cfg, shear=shear, n_taxels=n_taxels, rate_hz=rate_hz)

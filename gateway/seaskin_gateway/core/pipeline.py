@@ -33,7 +33,7 @@ from .features import FeatureMap
 from .filter import WrenchFilter, make_filter
 from .flags import BIT, OodCheck
 from .gateway_config import FingerConfig, GatewayConfig
-from .grip import GRIP_FIELDS, FrictionCone, GripColumns, GripEvent
+from .grip import GRIP_FIELDS, FrictionCone, GripColumns, GripEvent, SlipDetector, make_grip
 from .icd import Icd, load_icd
 from .types import MAX_NODES, DepthReading, Flag, SkinStatus
 
@@ -184,8 +184,11 @@ class Pipeline:
             for f in self.fingers:
                 f.model = shared
         g = cfg.grip
-        self.grip = FrictionCone(len(self.fingers), mu=g.mu, min_fz=g.min_fz) if g.enabled \
-            else None
+        shear = [i for i, tx in enumerate(cfg.fingers[0].skin.taxels) if tx.kind == "shear"] \
+            if cfg.fingers else []
+        self.grip: FrictionCone | SlipDetector | None = make_grip(
+            g, len(self.fingers), shear=shear, n_taxels=self.baselines.n,
+            rate_hz=cfg.filter.rate_hz) if g.enabled else None
         self.grip_events: list[GripEvent] = []  # the last process() call's, in time order
         self.unconfigured = 0
         self._model_list: list[tuple[FingerModel, int | None]] | None = None
@@ -282,7 +285,7 @@ class Pipeline:
         grip = None
         self.grip_events = []
         if self.grip is not None:
-            grip, self.grip_events = self.grip.update(t, fi, wf, b.contact)
+            grip, self.grip_events = self.grip.update(t, fi, wf, b.contact, b.taxel_v)
         counts = np.bincount(fi, minlength=len(fingers)).tolist() if len(last) > 1 else None
         for k, i in last.items():
             f = fingers[k]
