@@ -429,7 +429,7 @@ def sections() -> list[SectionFn]:
     off and on)."""
     out: list[SectionFn] = [detection_section]
     try:
-        from . import assist_eval  # type: ignore[attr-defined]
+        from . import assist_eval
     except ImportError:
         return out
     fn = getattr(assist_eval, "assist_section", None)
