@@ -12,7 +12,7 @@ DURATION ?= 0
 SCENARIO ?= grip
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-slow lint bench bench-foxglove model model-generic bench-dive venv debian clean help
+.PHONY: demo test test-slow lint bench bench-foxglove bench-grip model model-generic bench-dive venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s] [SCENARIO=grip|dive]  simulated gripper, gateway, dashboard"
@@ -24,6 +24,7 @@ help:
 	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
 	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
 	@echo "make bench-dive         the dive accuracy benchmark (3 skins, each its own model)"
+	@echo "make bench-grip         the slip detector on 300 held-out simulated grasps vs the fixed-μ cone"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -138,6 +139,14 @@ bench-dive: $(VENV)/.installed
 	  nice $(BIN)/seaskin-host train --data $$d/ds --out $(DIVE_WORK)/models/$$s \
 	    --no-baselines; done
 	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
+
+# The slip detector's benchmark (issue 18): 300 held-out grasps of the simulator's grip
+# scenario (seeds from 100000; 1..99 tuned it) through the gateway's Pipeline with the
+# shipped models, beside the fixed-μ friction cone; figures printed, JSON/CSV written.
+GRIP_GRASPS ?= 300
+bench-grip: $(VENV)/.installed
+	$(BIN)/seaskin-host grip evaluate --grasps $(GRIP_GRASPS) --out build/grip-eval \
+	  --plot docs/img/grip_slip.png
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
