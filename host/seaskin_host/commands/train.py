@@ -9,12 +9,18 @@ validation trials).
 Several --data (e.g. testbeds of many skins) train one model on all of them; --generic
 marks it as meant for any skin of the layout. --init MODEL starts from a trained model
 (usually a generic one) and fits it to this skin's few loads (--adapt).
+--refit-ood fits only the card's OOD detector again on the model's own dataset (the
+detector's statistics do not depend on the weights): no torch, the weights kept.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from seaskin_host.dataset.store import Dataset
 
 NAME = "train"
 HELP = "train the CNN and baselines on a dataset; write model.onnx + card.json"
@@ -53,6 +59,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ood-rate", type=float, default=0.01,
                    help="out-of-distribution false-alarm rate on held-out in-distribution "
                         "samples; the threshold is set for it (default %(default)s)")
+    p.add_argument("--refit-ood", action="store_true",
+                   help="only fit the card's OOD detector again (--out: an existing model "
+                        "trained on --data), keeping its weights; no torch")
     add_fit_arguments(p)
 
 
@@ -72,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
     if args.skin_maps and (len(args.data) < 2 or args.init):
         raise SeaskinError("--skin-maps needs several --data (one per skin) and no --init")
+    if args.refit_ood:
+        return _refit_ood(args, ds)
     if args.init is not None:
         from seaskin_gateway.modelfiles import load_card
 
@@ -102,4 +113,24 @@ def run(args: argparse.Namespace) -> int:
           f"(threshold set for {args.ood_rate:.2%} on loads it did not see, cross-fitted)")
     print(f"wrote {out / report.card.model_file}, card.json and weights.pt "
           f"(sha256 {report.card.sha256[:12]}…) in {report.seconds:.1f} s")
+    return 0
+
+
+def _refit_ood(args: argparse.Namespace, ds: Dataset) -> int:
+    """The card's ``input_stats`` (the OOD detector) fitted again; weights untouched."""
+    from dataclasses import replace
+
+    from seaskin_gateway.modelfiles import load_card, save_card
+
+    from seaskin_host.training.ood import conditions_of, refit_card_stats
+
+    _, card = load_card(args.out)
+    parts = ds.summary.get("parts")
+    old = conditions_of(parts if isinstance(parts, list)
+                        else [{"conditions": ds.summary.get("conditions", {})}])
+    stats, on_test = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old)
+    metrics = {**card.metrics, "ood_rate_on_test": on_test}
+    save_card(replace(card, input_stats=stats, metrics=metrics), args.out)
+    print(f"{args.out}: OOD detector refitted ({stats['ood']['detector']}; rate "
+          f"{args.ood_rate:g}); {on_test:.2%} of the test samples flagged; weights kept")
     return 0

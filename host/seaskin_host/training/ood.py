@@ -140,3 +140,29 @@ def conditions_of(summaries: list[dict[str, Any]]) -> dict[str, list[float]]:
         if vals:
             out[key] = [round(min(vals) - margin, 3), round(max(vals) + margin, 3)]
     return out
+
+
+def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_RATE,
+                     conditions: dict[str, list[float]] | None = None,
+                     ) -> tuple[dict[str, Any], float]:
+    """A card's ``input_stats`` fitted again from the dataset it was trained on (the
+    card's split re-made from its seed: the detector sees the train + validation rows,
+    as :func:`~seaskin_host.training.pipeline.train_all` does); returns them and the
+    rate flagged on the test trials. The network's weights do not enter the detector,
+    so a card refitted this way is what a retraining would have written."""
+    from .split import held_out_of, split_by_trial
+
+    try:
+        held_out_of(ds, card_split)  # the same dataset (rows) and a recorded split
+    except DataError as exc:
+        raise DataError(f"refitting the OOD detector: {str(exc).split(': --held-out')[0]}; "
+                        "give the dataset the model was trained on") from None
+    sp = split_by_trial(ds, float(card_split["test_fraction"]),
+                        float(card_split["val_fraction"]), int(card_split["seed"]))
+    fitted = [d for d in (sp.train, sp.val) if len(d)]
+    stats = fit_ood(np.concatenate([d.taxel_v for d in fitted]),
+                    np.concatenate([d.wrench for d in fitted]),
+                    np.concatenate([d.trial for d in fitted]), rate, conditions)
+    check = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
+    on_test = float((check.distance(sp.test.taxel_v) > check.threshold).mean())
+    return stats, on_test

@@ -1,0 +1,130 @@
+"""Issue 14's OOD targets on simulated testbeds (seeded, held out), and the detector's
+refit on an existing card (``train --refit-ood``: the weights untouched).
+
+The targets that the v2 detector misses today (docs/host-tools.md says why) are
+``xfail(strict=True)``: they fail loudly once a detector meets them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from seaskin_gateway.core.flags import OodCheck
+from seaskin_gateway.modelfiles import file_sha256, load_card
+from seaskin_host.cli import main as host
+from seaskin_host.dataset.store import Dataset, load_dataset, save_dataset
+from seaskin_host.dataset.synthetic import synthetic_dataset
+from seaskin_host.evaluation.novelty import beyond_rows
+from seaskin_host.training.ood import fit_ood
+from seaskin_host.training.split import split_by_trial
+from seaskin_sim.cli import main as sim
+
+RATE = 0.01
+TOLERANCE = 0.005  # of the held-out false-alarm rate: 60 trials, 40 samples each
+
+
+@pytest.mark.slow  # a training (1 epoch) and a refit: ~15 s idle, 55 s on a loaded machine
+def test_refit_ood_is_what_training_wrote_and_keeps_the_weights(tmp_path, capsys) -> None:
+    save_dataset(synthetic_dataset(loads=30, per_load=8, seed=4), tmp_path / "d")
+    save_dataset(synthetic_dataset(loads=25, per_load=8, seed=5), tmp_path / "e")
+    assert host(["train", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "m"),
+                 "--epochs", "1", "--no-progress", "--no-baselines"]) == 0
+    card_path = tmp_path / "m" / "card.json"
+    card = json.loads(card_path.read_text())
+    trained = card["input_stats"]
+    card["input_stats"] = {k: v for k, v in trained.items() if k != "ood"}  # an old card
+    card_path.write_text(json.dumps(card))
+    onnx = file_sha256(tmp_path / "m" / "model.onnx")
+    weights = (tmp_path / "m" / "weights.pt").read_bytes()
+    capsys.readouterr()
+    assert host(["train", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "m"),
+                 "--refit-ood"]) == 0
+    assert "weights kept" in capsys.readouterr().out
+    _, refit = load_card(tmp_path / "m")  # sha256 of model.onnx still checks
+    assert file_sha256(tmp_path / "m" / "model.onnx") == onnx == refit.sha256
+    assert (tmp_path / "m" / "weights.pt").read_bytes() == weights
+    # the detector does not depend on the weights: the refit is what training wrote
+    assert json.loads(json.dumps(refit.input_stats)) == trained
+    assert refit.metrics["ood_rate_on_test"] == card["metrics"]["ood_rate_on_test"]
+    check = OodCheck.from_stats(refit.input_stats, 7, "refit")
+    assert type(check).__name__ == "NoveltyCheck"
+    # another dataset than the model's: one line, no traceback
+    assert host(["train", "--data", str(tmp_path / "e"), "--out", str(tmp_path / "m"),
+                 "--refit-ood"]) != 0
+    err = capsys.readouterr().err
+    assert "trained on 240 rows, this dataset has 200" in err and "Traceback" not in err
+
+
+# -- on the simulator's testbeds (slow: four testbed runs and their datasets) ----------
+
+def _testbed(tmp, name: str, *args: str) -> Dataset:
+    out = tmp / name
+    assert sim(["testbed", "--out", str(out / "tb"), "--no-progress", *args]) == 0
+    assert host(["dataset", "build", "--taxels", str(out / "tb" / "taxels.blf"),
+                 "--reference", str(out / "tb" / "reference.csv"), "--out",
+                 str(out / "ds")]) == 0
+    return load_dataset(out / "ds")
+
+
+@pytest.fixture(scope="module")
+def sets(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("ood")
+    own = _testbed(tmp, "own", "--loads", "200", "--seed", "31", "--serial", "OT-0001")
+    sp = split_by_trial(own, 0.3, 0.1, 7)
+    fitted = [sp.train, sp.val]
+    stats = fit_ood(np.concatenate([d.taxel_v for d in fitted]),
+                    np.concatenate([d.wrench for d in fitted]),
+                    np.concatenate([d.trial for d in fitted]), RATE)
+    check = OodCheck.from_stats(stats, 7, "test")
+    return {"check": check, "held": sp.test.taxel_v, "train_w": own.wrench,
+            "other": _testbed(tmp, "other", "--loads", "40", "--seed", "32",
+                              "--serial", "OT-0002"),
+            "offset": _testbed(tmp, "offset", "--loads", "40", "--seed", "33",
+                               "--serial", "OT-0001", "--offset-mm", "3"),
+            "beyond": _testbed(tmp, "beyond", "--loads", "40", "--seed", "34",
+                               "--serial", "OT-0001", "--load-scale", "2")}
+
+
+def _rate(check, v) -> float:
+    return float((check.distance(v) > check.threshold).mean())
+
+
+@pytest.mark.slow
+def test_false_alarms_on_held_out_trials_within_the_rate(sets) -> None:
+    assert _rate(sets["check"], sets["held"]) <= RATE + TOLERANCE
+
+
+@pytest.mark.slow
+def test_another_skin_is_detected(sets) -> None:
+    assert _rate(sets["check"], sets["other"].taxel_v) >= 0.90
+
+
+@pytest.mark.slow
+def test_loads_beyond_the_training_ranges_are_detected(sets) -> None:
+    b = sets["beyond"]
+    assert _rate(sets["check"], b.taxel_v[beyond_rows(b, sets["train_w"])]) >= 0.90
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="v2 detector: ~80-84 % (docs/host-tools.md)")
+def test_contact_3_mm_off_is_detected(sets) -> None:
+    assert _rate(sets["check"], sets["offset"].taxel_v) >= 0.90
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="v2 detector: a dead D taxel hides without fy")
+def test_a_dead_taxel_is_detected(sets) -> None:
+    v = sets["held"]
+    per = [_rate(sets["check"], np.where(np.arange(v.shape[1]) == k, 0.0, v))
+           for k in range(v.shape[1])]
+    assert float(np.mean(per)) >= 0.90
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="v2 detector: ±30 mV is inside the residual spread")
+def test_a_drifting_taxel_is_detected(sets) -> None:
+    v = sets["held"]
+    per = [_rate(sets["check"], v + s * 0.03 * (np.arange(v.shape[1]) == k))
+           for k in range(v.shape[1]) for s in (1.0, -1.0)]
+    assert float(np.mean(per)) >= 0.90
