@@ -11,7 +11,15 @@ false alarms):
   surface, and another skin, a dead or drifting taxel or a contact elsewhere leaves it;
 * ``load_range``: max over fx, fy, fz, τz of |ŵ − centre| / half-range of the training
   loads (loads beyond the calibrated ranges);
-* ``taxel_range``: the same per taxel, on Ṽ against the training volts' range.
+* ``taxel_range``: the same per taxel, on Ṽ against the training volts' range;
+* ``contact`` (cards fitted with a contact-spread run, ``ood.contact``): where the
+  contact centre is. A contact c (mm, x and y) off the calibrated centre adds about
+  (c_x·Gₓ + c_y·G_y)·u to Ṽ, u = ŵ / half-range (proportional to the load): ĉ is its
+  maximum a posteriori estimate per sample (the residual's covariance, a prior of
+  ``prior_mm`` 1 σ: at light loads ĉ shrinks to 0, where the offset changes nothing),
+  removed from the residual above, and its radius over ``limit_mm`` is the score. So a
+  regrasp a millimetre or two off is no novelty, and a contact beyond the limit is one,
+  whatever the load.
 
 The card's plain Mahalanobis gate (``ood_cov_inv``, ``ood_threshold``) is not part of
 it: loads at the corners of the calibrated ranges are far in that metric yet ordinary,
@@ -32,7 +40,9 @@ from .flags import OodCheck
 
 FloatArray = npt.NDArray[np.float64]
 COMPONENTS = ("residual", "load_range", "taxel_range")
+CONTACT = "contact"
 DETECTOR = "max of scaled residual, load_range, taxel_range (v2)"
+DETECTOR_CONTACT = "max of scaled residual, load_range, taxel_range, contact (v3)"
 
 
 def poly_terms(w: FloatArray, degree: int) -> FloatArray:
@@ -66,7 +76,11 @@ class NoveltyCheck(OodCheck):
         self.resid_cov_inv = np.asarray(spec["resid_cov_inv"], f)
         self.taxel_centre = np.asarray(spec["taxel_centre"], f)
         self.taxel_half = np.asarray(spec["taxel_half"], f)
-        self.scales = np.asarray([spec["scales"][c] for c in COMPONENTS], f)
+        cm = spec.get(CONTACT)
+        self.components_names = COMPONENTS + ((CONTACT,) if cm else ())
+        self.scales = np.asarray([spec["scales"][c] for c in self.components_names], f)
+        self.contact_gain = np.asarray(cm["gain"], f) if cm else None  # (2, 4, n)
+        self.contact_precision = 1.0 / float(cm["prior_mm"]) ** 2 if cm else 0.0
         self.rate = float(spec.get("rate", float("nan")))
         cond = spec.get("conditions") or {}
         self.pressure_kpa = tuple(cond["pressure_kpa"]) if "pressure_kpa" in cond else None
@@ -78,20 +92,52 @@ class NoveltyCheck(OodCheck):
                   "resid_cov_inv": (self.resid_cov_inv.shape, (n, n)),
                   "taxel_half": (self.taxel_half.shape, (n,)),
                   "load_half": (self.load_half.shape, (4,))}
+        if self.contact_gain is not None:
+            shapes["contact.gain"] = (self.contact_gain.shape, (2, 4, n))
         for key, (got, want) in shapes.items():
             if got != want:
                 raise ValueError(f"ood.{key} has shape {list(got)}, expected {list(want)}")
 
     def components(self, taxel_v: FloatArray) -> FloatArray:
-        """(N, 3) scores in :data:`COMPONENTS` order, each divided by its scale."""
+        """(N, k) scores in :attr:`components_names` order, each divided by its scale."""
         v = np.asarray(taxel_v, dtype=np.float64)
-        w = (v @ self.calib.T + self.calib_offset - self.load_centre) / self.load_half
+        lin = v @ self.calib.T + self.calib_offset
+        w = (lin - self.load_centre) / self.load_half
         resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
+        cols = []
+        if self.contact_gain is not None:
+            c, resid = self._contact(lin / self.load_half, resid)
+            cols.append(np.hypot(c[:, 0], c[:, 1]))
         return np.column_stack([
             _mahalanobis(resid, self.resid_cov_inv),
             np.abs(w).max(axis=1),
             (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),
+            *cols,
         ]) / self.scales
+
+    def _contact(self, u: FloatArray, resid: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """ĉ (N, 2) mm, and the residual without its contact part (a 2×2 solve a row)."""
+        assert self.contact_gain is not None
+        bx, by = u @ self.contact_gain[0], u @ self.contact_gain[1]  # (N, n) per mm
+        sx, sy = bx @ self.resid_cov_inv, by @ self.resid_cov_inv
+        p = self.contact_precision
+        a = np.einsum("ij,ij->i", sx, bx) + p
+        b = np.einsum("ij,ij->i", sx, by)
+        d = np.einsum("ij,ij->i", sy, by) + p
+        gx, gy = np.einsum("ij,ij->i", sx, resid), np.einsum("ij,ij->i", sy, resid)
+        det = a * d - b * b  # ≥ p² > 0
+        cx, cy = (d * gx - b * gy) / det, (a * gy - b * gx) / det
+        return np.column_stack([cx, cy]), resid - cx[:, None] * bx - cy[:, None] * by
+
+    def contact_mm(self, taxel_v: FloatArray) -> FloatArray:
+        """ĉ (N, 2): the contact centre's estimated offset, mm (cards with ``contact``)."""
+        if self.contact_gain is None:
+            raise ValueError("this card's detector has no contact model")
+        v = np.asarray(taxel_v, dtype=np.float64)
+        lin = v @ self.calib.T + self.calib_offset
+        w = (lin - self.load_centre) / self.load_half
+        resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
+        return self._contact(lin / self.load_half, resid)[0]
 
     def distance(self, taxel_v: FloatArray) -> FloatArray:
         return np.asarray(self.components(taxel_v).max(axis=1))

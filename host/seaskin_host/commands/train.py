@@ -59,6 +59,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ood-rate", type=float, default=0.01,
                    help="out-of-distribution false-alarm rate on held-out in-distribution "
                         "samples; the threshold is set for it (default %(default)s)")
+    p.add_argument("--ood-spread", action="append", default=[], metavar="DS",
+                   help="a testbed dataset of this skin over the gripper's contact spread "
+                        "(e.g. seaskin-sim testbed --jitter-mm 1; its loads.csv gives the "
+                        "contact centres): the OOD detector gets a contact model "
+                        "(repeatable)")
     p.add_argument("--refit-ood", action="store_true",
                    help="only fit the card's OOD detector again (--out: an existing model "
                         "trained on --data), keeping its weights; no torch")
@@ -81,8 +86,14 @@ def run(args: argparse.Namespace) -> int:
         raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
     if args.skin_maps and (len(args.data) < 2 or args.init):
         raise SeaskinError("--skin-maps needs several --data (one per skin) and no --init")
+    spreads = tuple(load_dataset(d) for d in args.ood_spread)
+    if spreads:
+        from seaskin_host.training.ood import contacts_of
+
+        for d in (ds, *spreads):
+            contacts_of(d)  # their contact centres, before any training
     if args.refit_ood:
-        return _refit_ood(args, ds)
+        return _refit_ood(args, ds, spreads)
     if args.init is not None:
         from seaskin_gateway.modelfiles import load_card
 
@@ -93,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_host.training.metrics import format_scores
     from seaskin_host.training.pipeline import train_all
 
-    opts = replace(opts, ood_rate=args.ood_rate, generic=args.generic, init=args.init,
+    opts = replace(opts, ood_rate=args.ood_rate, ood_spread=spreads, generic=args.generic,
+                   init=args.init,
                    skin_maps=args.skin_maps,
                    adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs,
                                      args.adapt_lr))
@@ -116,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _refit_ood(args: argparse.Namespace, ds: Dataset) -> int:
+def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ...]) -> int:
     """The card's ``input_stats`` (the OOD detector) fitted again; weights untouched."""
     from dataclasses import replace
 
@@ -128,9 +140,15 @@ def _refit_ood(args: argparse.Namespace, ds: Dataset) -> int:
     parts = ds.summary.get("parts")
     old = conditions_of(parts if isinstance(parts, list)
                         else [{"conditions": ds.summary.get("conditions", {})}])
-    stats, on_test = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old)
-    metrics = {**card.metrics, "ood_rate_on_test": on_test}
-    save_card(replace(card, input_stats=stats, metrics=metrics), args.out)
+    stats, rates = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old,
+                                    list(spreads))
+    metrics = {k: v for k, v in card.metrics.items() if k != "ood_rate_on_spread_test"}
+    training = {**card.training, "ood_spread": [d.summary.get("source", {}) for d in spreads]}
+    save_card(replace(card, input_stats=stats, metrics={**metrics, **rates},
+                      training=training), args.out)
+    spread = (f", {rates['ood_rate_on_spread_test']:.2%} of the contact spread's"
+              if "ood_rate_on_spread_test" in rates else "")
     print(f"{args.out}: OOD detector refitted ({stats['ood']['detector']}; rate "
-          f"{args.ood_rate:g}); {on_test:.2%} of the test samples flagged; weights kept")
+          f"{args.ood_rate:g}); {rates['ood_rate_on_test']:.2%} of the test samples "
+          f"flagged{spread}; weights kept")
     return 0

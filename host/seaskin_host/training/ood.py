@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.errors import DataError
-from seaskin_gateway.core.novelty import COMPONENTS, DETECTOR, NoveltyCheck, poly_terms
+from seaskin_gateway.core.novelty import (
+    COMPONENTS,
+    CONTACT,
+    DETECTOR,
+    DETECTOR_CONTACT,
+    NoveltyCheck,
+    poly_terms,
+)
 
 from .linear import fit_linear
 
@@ -27,6 +34,10 @@ DEGREE = 2
 FOLDS = 5
 RANGE_FLOOR = 1.1
 RIDGE = 0.0  # of the reconstruction, relative to its regressors' mean energy
+#: The contact model's prior (1 σ, mm) and the offset beyond which a contact is novel:
+#: the simulated gripper regrasps within 1 mm (1 σ); issue 14 calls 3 mm off a novelty.
+CONTACT_PRIOR_MM = 1.0
+CONTACT_LIMIT_MM = 2.0
 
 
 def _inv(cov: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -41,42 +52,59 @@ def _ranges(x: npt.NDArray[np.float64]) -> tuple[list[float], list[float]]:
 
 
 def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: int,
-              ridge: float) -> dict[str, Any]:
-    """The detector's statistics from rows (v, y), scales 1 and threshold 1."""
+              ridge: float, contact: npt.NDArray[np.float64] | None = None,
+              prior_mm: float = CONTACT_PRIOR_MM, limit_mm: float = CONTACT_LIMIT_MM,
+              ) -> dict[str, Any]:
+    """The detector's statistics from rows (v, y), scales 1 and threshold 1; with
+    ``contact`` (N, 2 mm: each row's contact centre off the calibrated one) the
+    reconstruction also has the contact's terms c·u, u = ŵ / half-range, and the card a
+    contact model (:class:`~seaskin_gateway.core.novelty.NoveltyCheck`)."""
     lin = fit_linear(v, y)
     w_hat = lin.predict(v)
     load_centre, load_half = _ranges(w_hat)
     wn = (w_hat - np.asarray(load_centre)) / np.asarray(load_half)
     phi = np.hstack([poly_terms(wn, degree), np.ones((len(v), 1))])
+    n_phi = phi.shape[1]
+    if contact is not None:
+        u = w_hat / np.asarray(load_half)
+        phi = np.hstack([phi, contact[:, :1] * u, contact[:, 1:2] * u])
     if ridge > 0:
         gram = phi.T @ phi
         reg = np.eye(len(gram)) * ridge * float(np.trace(gram)) / len(gram)
-        reg[-1, -1] = 0.0  # the constant is not shrunk
+        reg[n_phi - 1, n_phi - 1] = 0.0  # the constant is not shrunk
         coef = np.linalg.solve(gram + reg, phi.T @ v)
     else:  # least squares (minimum norm when a few loads leave terms undetermined)
         coef = np.linalg.lstsq(phi, v, rcond=None)[0]
     resid = v - phi @ coef
     taxel_centre, taxel_half = _ranges(v)
-    return {"detector": DETECTOR, "threshold": 1.0, "degree": degree,
-            "calib": lin.matrix.tolist(), "calib_offset": lin.offset.tolist(),
-            "load_centre": load_centre, "load_half": load_half,
-            "recon": coef[:-1].tolist(), "recon_offset": coef[-1].tolist(),
-            "resid_cov_inv": _inv(np.cov(resid, rowvar=False)).tolist(),
-            "taxel_centre": taxel_centre, "taxel_half": taxel_half,
-            "scales": dict.fromkeys(COMPONENTS, 1.0)}
+    spec: dict[str, Any] = {
+        "detector": DETECTOR if contact is None else DETECTOR_CONTACT, "threshold": 1.0,
+        "degree": degree, "calib": lin.matrix.tolist(), "calib_offset": lin.offset.tolist(),
+        "load_centre": load_centre, "load_half": load_half,
+        "recon": coef[:n_phi - 1].tolist(), "recon_offset": coef[n_phi - 1].tolist(),
+        "resid_cov_inv": _inv(np.cov(resid, rowvar=False)).tolist(),
+        "taxel_centre": taxel_centre, "taxel_half": taxel_half,
+        "scales": dict.fromkeys(COMPONENTS, 1.0)}
+    if contact is not None:
+        gain = coef[n_phi:].reshape(2, 4, v.shape[1])
+        spec[CONTACT] = {"gain": gain.tolist(), "prior_mm": prior_mm, "limit_mm": limit_mm}
+        spec["scales"][CONTACT] = 1.0
+    return spec
 
 
 def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
                     trial: npt.NDArray[np.int64], folds: int, degree: int, ridge: float,
-                    seed: int = 7) -> npt.NDArray[np.float64]:
+                    seed: int = 7, contact: npt.NDArray[np.float64] | None = None,
+                    ) -> npt.NDArray[np.float64]:
     """(N, components) raw scores of every row from a detector fitted without its trial's
     fold (cross-fitting by trial): what the detector gives on loads it never saw."""
     ids = np.random.default_rng(seed).permutation(np.unique(trial))
-    out = np.zeros((len(v), len(COMPONENTS)))
+    out = np.zeros((len(v), len(COMPONENTS) + (contact is not None)))
     mean, cov_inv = v.mean(axis=0), _inv(np.cov(v, rowvar=False))
     for k in range(folds):
         held = np.isin(trial, ids[k::folds])
-        spec = _detector(v[~held], y[~held], degree, ridge)
+        spec = _detector(v[~held], y[~held], degree, ridge,
+                         None if contact is None else contact[~held])
         out[held] = NoveltyCheck(spec, mean, cov_inv).components(v[held])
     return out
 
@@ -84,34 +112,46 @@ def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
 def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
             rate: float = DEFAULT_RATE, conditions: dict[str, list[float]] | None = None,
             degree: int = DEGREE, ridge: float = RIDGE, folds: int = FOLDS,
+            contact: npt.ArrayLike | None = None, contact_limit_mm: float = CONTACT_LIMIT_MM,
             ) -> dict[str, Any]:
     """``input_stats`` for a card from the rows a model was fitted and validated on
     (``trial``: their load ids): per-taxel statistics, the Mahalanobis gate and the
     combined detector (``ood``), both with thresholds for ``rate`` of false alarms on
-    loads not seen (cross-fitted by trial in ``folds`` folds)."""
+    loads not seen (cross-fitted by trial in ``folds`` folds). ``contact`` (N, 2 mm):
+    each row's contact centre, from runs that include the gripper's contact spread
+    (the detector then has a contact model, its score the radius over
+    ``contact_limit_mm``)."""
     if not 0 < rate < 0.5:
         raise DataError(f"OOD rate {rate:g}: must be in (0, 0.5)")
     v = np.asarray(v_fit, dtype=np.float64)
     y = np.asarray(y_fit, dtype=np.float64)
     trial = np.asarray(trial, dtype=np.int64)
+    c = None if contact is None else np.asarray(contact, dtype=np.float64)
+    if c is not None and c.shape != (len(v), 2):
+        raise DataError(f"contact centres: {c.shape}, expected ({len(v)}, 2)")
     loads = len(np.unique(trial))
     if loads < 2 or len(v) < v.shape[1] + 2:
         raise DataError(f"too few loads ({loads}) to set the OOD threshold: record more")
     folds = max(2, min(folds, loads))  # a few loads: fewer folds, a rougher threshold
     mean = v.mean(axis=0)
     cov_inv = _inv(np.cov(v, rowvar=False))
-    spec = {"rate": rate, **_detector(v, y, degree, ridge), "cross_fitted_folds": folds}
-    raw = held_out_scores(v, y, trial, folds, degree, ridge)
-    # each score scaled by its own tail on unseen loads (a 1 − rate/3 quantile), so that
-    # every one trips at a comparable false-alarm rate
-    q = 1.0 - rate / len(COMPONENTS)
+    spec = {"rate": rate, **_detector(v, y, degree, ridge, c, limit_mm=contact_limit_mm),
+            "cross_fitted_folds": folds}
+    raw = held_out_scores(v, y, trial, folds, degree, ridge, contact=c)
+    names = [*COMPONENTS, *([CONTACT] if c is not None else [])]
+    # each score scaled by its own tail on unseen loads (a 1 − rate/k quantile), so that
+    # every one trips at a comparable false-alarm rate; the contact's by its limit (a
+    # statement about the gripper, not a quantile)
+    q = 1.0 - rate / len(names)
     scales = np.maximum(np.quantile(raw, q, axis=0), 1e-12)
+    if c is not None:
+        scales[names.index(CONTACT)] = contact_limit_mm
     # a range trips no closer than RANGE_FLOOR × its half-width: new loads at the corners
     # of the calibrated box fall a little outside the training rows' hull
     ranged = [COMPONENTS.index("load_range"), COMPONENTS.index("taxel_range")]
     scales[ranged] = np.maximum(scales[ranged], RANGE_FLOOR)
-    spec["scales"] = {c: float(x) for c, x in zip(COMPONENTS, scales, strict=True)}
-    # threshold 1: each score has rate/3 of the budget, so together at most ``rate``
+    spec["scales"] = {k: float(x) for k, x in zip(names, scales, strict=True)}
+    # threshold 1: each score has rate/k of the budget, so together at most ``rate``
     spec["threshold"] = 1.0
     spec["cross_fitted_rate"] = float(((raw / scales).max(axis=1) > 1.0).mean())
     if conditions:
@@ -144,12 +184,15 @@ def conditions_of(summaries: list[dict[str, Any]]) -> dict[str, list[float]]:
 
 def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_RATE,
                      conditions: dict[str, list[float]] | None = None,
-                     ) -> tuple[dict[str, Any], float]:
+                     spreads: list[Any] | None = None,
+                     ) -> tuple[dict[str, Any], dict[str, float]]:
     """A card's ``input_stats`` fitted again from the dataset it was trained on (the
     card's split re-made from its seed: the detector sees the train + validation rows,
-    as :func:`~seaskin_host.training.pipeline.train_all` does); returns them and the
-    rate flagged on the test trials. The network's weights do not enter the detector,
-    so a card refitted this way is what a retraining would have written."""
+    as :func:`~seaskin_host.training.pipeline.train_all` does) and the contact-spread
+    datasets ``spreads``; returns them and the rates flagged on the test trials
+    (``ood_rate_on_test``, and ``ood_rate_on_spread_test``). The network's weights do
+    not enter the detector, so a card refitted this way is what a retraining would
+    have written."""
     from .split import held_out_of, split_by_trial
 
     try:
@@ -160,9 +203,77 @@ def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_
     sp = split_by_trial(ds, float(card_split["test_fraction"]),
                         float(card_split["val_fraction"]), int(card_split["seed"]))
     fitted = [d for d in (sp.train, sp.val) if len(d)]
-    stats = fit_ood(np.concatenate([d.taxel_v for d in fitted]),
-                    np.concatenate([d.wrench for d in fitted]),
-                    np.concatenate([d.trial for d in fitted]), rate, conditions)
+    stats, rates = detector_for(fitted, sp.test, list(spreads or []), card_split, rate,
+                                conditions)
+    return stats, rates
+
+
+def detector_for(fitted: list[Any], test: Any, spreads: list[Any], split: dict[str, Any],
+                 rate: float, conditions: dict[str, list[float]] | None,
+                 ) -> tuple[dict[str, Any], dict[str, float]]:
+    """``input_stats`` from the model's fitted parts and the contact spreads, and the
+    rates flagged on the test trials of each (metrics for the card)."""
+    v, y, tr, c, spread_tests = detector_rows(fitted, spreads, split)
+    stats = fit_ood(v, y, tr, rate, conditions, contact=c)
     check = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
-    on_test = float((check.distance(sp.test.taxel_v) > check.threshold).mean())
-    return stats, on_test
+    rates = {"ood_rate_on_test": float((check.distance(test.taxel_v) > 1.0).mean())}
+    if spread_tests:
+        vs = np.concatenate([t.taxel_v for t in spread_tests])
+        rates["ood_rate_on_spread_test"] = float((check.distance(vs) > 1.0).mean())
+    return stats, rates
+
+
+def contacts_of(ds: Any) -> npt.NDArray[np.float64]:
+    """Each row's contact centre (mm, x and y) off the calibrated one, from the testbed's
+    ``loads.csv`` beside the dataset's reference (``seaskin-sim testbed`` writes it; a
+    real rig logs where it pressed), by the row's trial (its load's index)."""
+    import csv
+    from pathlib import Path
+
+    ref = (ds.summary.get("source") or {}).get("reference")
+    path = Path(str(ref)).parent / "loads.csv" if ref else None
+    if path is None or not path.exists():
+        raise DataError(f"{path or 'a dataset without a source'}: no loads.csv with the "
+                        "contact centres (contact_x_mm, contact_y_mm) beside the reference")
+    with open(path, encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    try:
+        c = np.array([[float(r["contact_x_mm"]), float(r["contact_y_mm"])] for r in rows])
+    except (KeyError, ValueError) as exc:
+        raise DataError(f"{path}: no contact centres ({exc})") from None
+    if len(ds.trial) and int(ds.trial.max()) >= len(c):
+        raise DataError(f"{path}: {len(c)} loads, the dataset has trial {int(ds.trial.max())}")
+    return np.asarray(c[ds.trial])
+
+
+def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
+                  ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                             npt.NDArray[np.int64], npt.NDArray[np.float64] | None,
+                             list[Any]]:
+    """The rows the detector is fitted on: ``fitted`` (the model's train + validation
+    parts) and, from each contact-spread dataset, its train + validation trials (split
+    as the model's, by ``split`` seed and fractions; trial ids kept apart), with every
+    row's contact centre when there are spreads. Also returns the spreads' test parts."""
+    from .split import split_by_trial
+
+    v = [d.taxel_v for d in fitted]
+    y = [d.wrench for d in fitted]
+    tr = [d.trial for d in fitted]
+    if not spreads:
+        return np.concatenate(v), np.concatenate(y), np.concatenate(tr), None, []
+    c = [contacts_of(d) for d in fitted]
+    tests = []
+    for k, ds in enumerate(spreads):
+        cs = contacts_of(ds)
+        sp = split_by_trial(ds, float(split.get("test_fraction", 0.2)),
+                            float(split.get("val_fraction", 0.1)), int(split.get("seed", 7)))
+        for part in (sp.train, sp.val):
+            if len(part):
+                keep = np.isin(ds.trial, np.unique(part.trial))
+                v.append(ds.taxel_v[keep])
+                y.append(ds.wrench[keep])
+                tr.append(ds.trial[keep] + (k + 1) * 1_000_000)
+                c.append(cs[keep])
+        tests.append(sp.test)
+    return (np.concatenate(v), np.concatenate(y), np.concatenate(tr), np.concatenate(c),
+            tests)

@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.features import FeatureMap
-from seaskin_gateway.core.flags import OodCheck
 from seaskin_gateway.core.modelcard import ModelCard
 from seaskin_gateway.modelfiles import load_card
 from torch import nn
@@ -26,7 +25,7 @@ from .joint import SkinMaps, skin_index, taxel_cells, with_skin
 from .linear import fit_linear
 from .metrics import Scores, score
 from .nets import CnnShape, tactile_cnn, taxel_mlp
-from .ood import DEFAULT_RATE, conditions_of, fit_ood
+from .ood import DEFAULT_RATE, conditions_of, detector_for
 from .split import Split, split_by_trial
 
 log = logging.getLogger(__name__)
@@ -45,6 +44,7 @@ class TrainOptions:
     init: str | Path | None = None  # a model folder to start from (a short per-skin fit)
     skin_maps: bool = False  # across skins: an input map per dataset, one skin frame
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
+    ood_spread: tuple[Dataset, ...] = ()  # testbed runs over the gripper's contact spread
 
 
 @dataclass(frozen=True)
@@ -162,9 +162,9 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     blob = onnx_bytes(cnn.model, x_test)
     diff = check_ort_matches_torch(blob, cnn.model, x_test)
     fitted = [d for d in (split.train, split.val) if len(d)]
-    stats = fit_ood(np.concatenate([d.taxel_v for d in fitted]),
-                    np.concatenate([d.wrench for d in fitted]),
-                    np.concatenate([d.trial for d in fitted]), opts.ood_rate, conditions)
+    stats, ood_rates = detector_for(fitted, split.test, list(opts.ood_spread),
+                                    {"seed": opts.split_seed, "test_fraction": opts.test,
+                                     "val_fraction": opts.val}, opts.ood_rate, conditions)
     seconds = time.perf_counter() - start
     datasets = _datasets_json(ds)
     training: dict[str, Any] = {
@@ -186,10 +186,10 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     }
     if init_json is not None:
         training["init"] = init_json
+    if opts.ood_spread:
+        training["ood_spread"] = [d.summary.get("source", {}) for d in opts.ood_spread]
     metrics: dict[str, Any] = {"held_out": "test trials (never seen in training)",
-                               **cnn.scores.to_json(),
-                               "ood_rate_on_test": float(np.mean(
-                                   _ood_flags(stats, split.test.taxel_v)))}
+                               **cnn.scores.to_json(), **ood_rates}
     if opts.baselines:
         metrics["baselines"] = {k: v.to_json() for k, v in scores.items()
                                 if k not in ("cnn", "init")}
@@ -202,10 +202,3 @@ def _load_ranges(wrench: npt.NDArray[np.float64]) -> dict[str, list[float]]:
     """Per axis [min, max] of the loads a model was fitted on (N, N·m)."""
     return {a: [float(wrench[:, i].min()), float(wrench[:, i].max())]
             for i, a in enumerate(("fx", "fy", "fz", "tz"))}
-
-
-def _ood_flags(stats: dict[str, Any], taxel_v: npt.NDArray[np.float64],
-               ) -> npt.NDArray[np.bool_]:
-    check = OodCheck.from_stats(stats, taxel_v.shape[1], "the new card")
-    assert check is not None
-    return np.asarray(check.distance(taxel_v) > check.threshold)
