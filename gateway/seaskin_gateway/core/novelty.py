@@ -56,8 +56,10 @@ def poly_terms(w: FloatArray, degree: int) -> FloatArray:
     return np.hstack(cols)
 
 
-def _mahalanobis(d: FloatArray, inv: FloatArray) -> FloatArray:
-    return np.asarray(np.sqrt(np.maximum(np.einsum("ij,ij->i", d @ inv, d), 0.0)))
+def _pairs(k: int) -> tuple[list[int], list[int]]:
+    """The column pairs (i ≤ j) of the degree-2 monomials, in :func:`poly_terms` order."""
+    pairs = [(i, j) for i in range(k) for j in range(i, k)]
+    return [i for i, _ in pairs], [j for _, j in pairs]
 
 
 class NoveltyCheck(OodCheck):
@@ -97,47 +99,66 @@ class NoveltyCheck(OodCheck):
         for key, (got, want) in shapes.items():
             if got != want:
                 raise ValueError(f"ood.{key} has shape {list(got)}, expected {list(want)}")
+        # the per-call work, folded once: calibration in normalised loads, the monomials'
+        # column pairs, the residual whitened (Σ⁻¹ = L·Lᵀ: Mahalanobis is |r·L|)
+        self._w_mat = self.calib.T / self.load_half
+        self._w_off = (self.calib_offset - self.load_centre) / self.load_half
+        self._u_off = self.calib_offset / self.load_half  # u = ŵ / half = w + centre / half
+        self._pairs = (_pairs(4) if self.degree == 2 else None)
+        try:
+            self._white = np.linalg.cholesky(self.resid_cov_inv)
+        except np.linalg.LinAlgError:
+            raise ValueError("ood.resid_cov_inv is not positive definite") from None
+        self._recon_w = self.recon @ self._white
+        self._recon_off_w = self.recon_offset @ self._white
+        if self.contact_gain is not None:
+            self._gain_w = self.contact_gain @ self._white  # (2, 4, n) whitened
 
     def components(self, taxel_v: FloatArray) -> FloatArray:
         """(N, k) scores in :attr:`components_names` order, each divided by its scale."""
         v = np.asarray(taxel_v, dtype=np.float64)
-        lin = v @ self.calib.T + self.calib_offset
-        w = (lin - self.load_centre) / self.load_half
-        resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
-        cols = []
+        w = v @ self._w_mat + self._w_off  # (ŵ − centre) / half
+        phi = self._phi(w)
+        # the residual, whitened: (v − R·φ − r₀)·L
+        z = v @ self._white - phi @ self._recon_w - self._recon_off_w
+        cols: list[FloatArray] = []
         if self.contact_gain is not None:
-            c, resid = self._contact(lin / self.load_half, resid)
-            cols.append(np.hypot(c[:, 0], c[:, 1]))
+            c, z = self._contact(w + (self._u_off - self._w_off), z)
+            cols = [np.sqrt(np.einsum("ij,ij->i", c, c))]
         return np.column_stack([
-            _mahalanobis(resid, self.resid_cov_inv),
+            np.sqrt(np.einsum("ij,ij->i", z, z)),
             np.abs(w).max(axis=1),
             (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),
             *cols,
         ]) / self.scales
 
-    def _contact(self, u: FloatArray, resid: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """ĉ (N, 2) mm, and the residual without its contact part (a 2×2 solve a row)."""
-        assert self.contact_gain is not None
-        bx, by = u @ self.contact_gain[0], u @ self.contact_gain[1]  # (N, n) per mm
-        sx, sy = bx @ self.resid_cov_inv, by @ self.resid_cov_inv
+    def _phi(self, w: FloatArray) -> FloatArray:
+        if self._pairs is None:
+            return poly_terms(w, self.degree)
+        a, b = self._pairs
+        return np.hstack([w, w[:, a] * w[:, b]])
+
+    def _contact(self, u: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """ĉ (N, 2) mm, and the whitened residual ``z`` without its contact part (the
+        weighted least squares with the prior: a 2×2 solve a row)."""
+        bx, by = u @ self._gain_w[0], u @ self._gain_w[1]  # (N, n) per mm, whitened
         p = self.contact_precision
-        a = np.einsum("ij,ij->i", sx, bx) + p
-        b = np.einsum("ij,ij->i", sx, by)
-        d = np.einsum("ij,ij->i", sy, by) + p
-        gx, gy = np.einsum("ij,ij->i", sx, resid), np.einsum("ij,ij->i", sy, resid)
+        a = np.einsum("ij,ij->i", bx, bx) + p
+        b = np.einsum("ij,ij->i", bx, by)
+        d = np.einsum("ij,ij->i", by, by) + p
+        gx, gy = np.einsum("ij,ij->i", bx, z), np.einsum("ij,ij->i", by, z)
         det = a * d - b * b  # ≥ p² > 0
         cx, cy = (d * gx - b * gy) / det, (a * gy - b * gx) / det
-        return np.column_stack([cx, cy]), resid - cx[:, None] * bx - cy[:, None] * by
+        return np.column_stack([cx, cy]), z - cx[:, None] * bx - cy[:, None] * by
 
     def contact_mm(self, taxel_v: FloatArray) -> FloatArray:
         """ĉ (N, 2): the contact centre's estimated offset, mm (cards with ``contact``)."""
         if self.contact_gain is None:
             raise ValueError("this card's detector has no contact model")
         v = np.asarray(taxel_v, dtype=np.float64)
-        lin = v @ self.calib.T + self.calib_offset
-        w = (lin - self.load_centre) / self.load_half
-        resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
-        return self._contact(lin / self.load_half, resid)[0]
+        w = v @ self._w_mat + self._w_off
+        z = v @ self._white - self._phi(w) @ self._recon_w - self._recon_off_w
+        return self._contact(w + (self._u_off - self._w_off), z)[0]
 
     def distance(self, taxel_v: FloatArray) -> FloatArray:
         return np.asarray(self.components(taxel_v).max(axis=1))

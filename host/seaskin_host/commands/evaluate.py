@@ -42,6 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     n.add_argument("--beyond", metavar="DS", help="a testbed dataset with wider load ranges")
     n.add_argument("--conditions", metavar="DS",
                    help="a testbed dataset at a pressure/temperature beyond the training's")
+    n.add_argument("--spread", metavar="DS",
+                   help="the held-out trials of a contact-spread run (--jitter-mm 1): "
+                        "false alarms on regrasps (split as the model's)")
+    n.add_argument("--cost", metavar="LOG",
+                   help="also time the gateway's pipeline on this log without and with "
+                        "the detector (one run) and print the ratio")
     s = p.add_argument_group("skins: a generic model on unseen skins")
     s.add_argument("--skins", nargs="+", metavar="DS",
                    help="datasets of skins the --model (generic) never saw")
@@ -135,12 +141,23 @@ def _novelty(args: argparse.Namespace) -> int:
     def maybe(path: str | None) -> Dataset | None:
         return load_dataset(path) if path else None
 
+    spread = maybe(args.spread)
+    if spread is not None:
+        from seaskin_host.training.split import split_by_trial
+
+        sp = card.training.get("split", {})
+        spread = split_by_trial(spread, float(sp.get("test_fraction", 0.2)),
+                                float(sp.get("val_fraction", 0.1)), int(sp.get("seed", 7))).test
     rows = novelty_table(args.model, held, train.wrench, others, maybe(args.offset),
-                         maybe(args.beyond), maybe(args.conditions))
+                         maybe(args.beyond), maybe(args.conditions), spread=spread)
     rate = card.input_stats.get("ood_rate", "not stated")
     print(f"model {card.name}: OOD threshold {check.threshold:.3g} "
           f"({type(check).__name__}; set for a false-alarm rate of {rate})")
     print(format_table(rows))
+    if args.cost:
+        from seaskin_host.evaluation.novelty import pipeline_cost
+
+        print(pipeline_cost(args.model, args.cost).line())
     return 0 if all(r.ok for r in rows) else 1
 
 

@@ -35,6 +35,7 @@ from ..dataset.store import Dataset
 RANGE_MARGIN = 0.1  # of each axis' half-range
 FALSE_ALARM_TARGET = 0.01
 DETECTION_TARGET = 0.90
+SPREAD_TARGET = 0.02  # issue 14: ≤ 2 % on the dive's ordinary grasps
 
 
 @dataclass(frozen=True)
@@ -73,13 +74,20 @@ def beyond_rows(ds: Dataset, train_wrench: npt.NDArray[np.float64]) -> npt.NDArr
 def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArray[np.float64],
                   others: Sequence[tuple[str, Dataset]] = (), offset: Dataset | None = None,
                   beyond: Dataset | None = None, conditions: Dataset | None = None,
-                  drifts: Sequence[float] = (0.03, 0.1)) -> list[NoveltyRow]:
-    """The table: false alarms on ``held_out``, then detection of each novelty given."""
+                  drifts: Sequence[float] = (0.03, 0.1), spread: Dataset | None = None,
+                  ) -> list[NoveltyRow]:
+    """The table: false alarms on ``held_out`` (and on ``spread``, a run over the
+    gripper's contact spread the detector did not see), then detection of each novelty."""
     _, check = load_check(model)
     v = held_out.taxel_v
     fa = float(flagged(check, v).mean())
     rows = [NoveltyRow("held-out in-distribution (false alarms)", len(v), fa,
                        f"≤ {FALSE_ALARM_TARGET:.0%}", fa <= FALSE_ALARM_TARGET)]
+    if spread is not None:
+        fs = float(flagged(check, spread.taxel_v).mean())
+        rows.append(NoveltyRow("contact spread, unseen loads (false alarms)", len(spread), fs,
+                               f"≤ {SPREAD_TARGET:.0%}", fs <= SPREAD_TARGET,
+                               "regrasps 1 mm (1 σ) off"))
     for name, ds in others:
         rows.append(_detect(f"another skin ({name})", len(ds),
                             float(flagged(check, ds.taxel_v).mean())))
@@ -135,3 +143,55 @@ def format_table(rows: Sequence[NoveltyRow]) -> str:
         lines.append(f"{r.novelty:<48}{r.rows:>9}{r.flagged:>9.1%}{r.target:>8}  "
                      f"{'pass' if r.ok else 'FAIL'}" + (f"  ({r.note})" if r.note else ""))
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class DetectorCost:
+    samples: int
+    chunk: int
+    us_without: float  # pipeline µs a sample, flags.ood off
+    us_with: float  # … on (the card's detector)
+
+    @property
+    def ratio(self) -> float:
+        return self.us_with / self.us_without
+
+    def line(self) -> str:
+        return (f"pipeline cost ({self.samples} samples of node 0 in calls of {self.chunk}, "
+                f"one run, interleaved): {self.us_without:.1f} µs a sample without the "
+                f"detector, {self.us_with:.1f} with it: ×{self.ratio:.3f}")
+
+
+def pipeline_cost(model: str | Path, log: str | Path, samples: int = 20000, chunk: int = 16,
+                  repeats: int = 3) -> DetectorCost:
+    """The gateway's pipeline over ``samples`` of a log's node 0, in live-sized calls of
+    ``chunk``, with the model and without and with its OOD detector: alternating runs,
+    the best of ``repeats`` each (the machine's other load falls on both alike)."""
+    import time
+    from dataclasses import replace
+
+    from seaskin_gateway.config_files import load_gateway_config
+    from seaskin_gateway.core.pipeline import FingerModel, Pipeline
+    from seaskin_gateway.logs import read_samples
+    from seaskin_gateway.onnx_session import open_estimator
+
+    cfg = load_gateway_config(None)
+    finger = cfg.fingers[0]
+    cfg = replace(cfg, fingers=(finger,))
+    _, check = load_check(model)
+    est = open_estimator(model, [finger.skin], batch=4096)
+    got = read_samples(log).samples
+    s = got.select(got.node == finger.node)
+    s = s.select(np.arange(len(s)) < samples)
+    cuts = [s.select(slice(i, i + chunk)) for i in range(0, len(s), chunk)]
+    best = {False: np.inf, True: np.inf}
+    for _ in range(repeats):
+        for on in (False, True):
+            c = replace(cfg, flags=replace(cfg.flags, ood=on))
+            pipe = Pipeline(c, FingerModel(est.run, check))
+            t0 = time.perf_counter()
+            for part in cuts:
+                pipe.process(part)
+            best[on] = min(best[on], time.perf_counter() - t0)
+    n = max(len(s), 1)
+    return DetectorCost(len(s), chunk, best[False] / n * 1e6, best[True] / n * 1e6)

@@ -54,14 +54,17 @@ def _ranges(x: npt.NDArray[np.float64]) -> tuple[list[float], list[float]]:
 def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: int,
               ridge: float, contact: npt.NDArray[np.float64] | None = None,
               prior_mm: float = CONTACT_PRIOR_MM, limit_mm: float = CONTACT_LIMIT_MM,
-              ) -> dict[str, Any]:
+              ranged: npt.NDArray[np.bool_] | None = None) -> dict[str, Any]:
     """The detector's statistics from rows (v, y), scales 1 and threshold 1; with
     ``contact`` (N, 2 mm: each row's contact centre off the calibrated one) the
     reconstruction also has the contact's terms c·u, u = ŵ / half-range, and the card a
-    contact model (:class:`~seaskin_gateway.core.novelty.NoveltyCheck`)."""
+    contact model (:class:`~seaskin_gateway.core.novelty.NoveltyCheck`). The load and
+    taxel ranges come from the ``ranged`` rows (all when None): a spread run's ŵ are
+    skewed by its contacts and would widen them."""
+    keep = slice(None) if ranged is None or not ranged.any() else ranged
     lin = fit_linear(v, y)
     w_hat = lin.predict(v)
-    load_centre, load_half = _ranges(w_hat)
+    load_centre, load_half = _ranges(w_hat[keep])
     wn = (w_hat - np.asarray(load_centre)) / np.asarray(load_half)
     phi = np.hstack([poly_terms(wn, degree), np.ones((len(v), 1))])
     n_phi = phi.shape[1]
@@ -76,7 +79,7 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
     else:  # least squares (minimum norm when a few loads leave terms undetermined)
         coef = np.linalg.lstsq(phi, v, rcond=None)[0]
     resid = v - phi @ coef
-    taxel_centre, taxel_half = _ranges(v)
+    taxel_centre, taxel_half = _ranges(v[keep])
     spec: dict[str, Any] = {
         "detector": DETECTOR if contact is None else DETECTOR_CONTACT, "threshold": 1.0,
         "degree": degree, "calib": lin.matrix.tolist(), "calib_offset": lin.offset.tolist(),
@@ -95,6 +98,7 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
 def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
                     trial: npt.NDArray[np.int64], folds: int, degree: int, ridge: float,
                     seed: int = 7, contact: npt.NDArray[np.float64] | None = None,
+                    ranged: npt.NDArray[np.bool_] | None = None,
                     ) -> npt.NDArray[np.float64]:
     """(N, components) raw scores of every row from a detector fitted without its trial's
     fold (cross-fitting by trial): what the detector gives on loads it never saw."""
@@ -104,7 +108,8 @@ def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
     for k in range(folds):
         held = np.isin(trial, ids[k::folds])
         spec = _detector(v[~held], y[~held], degree, ridge,
-                         None if contact is None else contact[~held])
+                         None if contact is None else contact[~held],
+                         ranged=None if ranged is None else ranged[~held])
         out[held] = NoveltyCheck(spec, mean, cov_inv).components(v[held])
     return out
 
@@ -113,14 +118,15 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
             rate: float = DEFAULT_RATE, conditions: dict[str, list[float]] | None = None,
             degree: int = DEGREE, ridge: float = RIDGE, folds: int = FOLDS,
             contact: npt.ArrayLike | None = None, contact_limit_mm: float = CONTACT_LIMIT_MM,
-            ) -> dict[str, Any]:
+            ranged: npt.ArrayLike | None = None) -> dict[str, Any]:
     """``input_stats`` for a card from the rows a model was fitted and validated on
     (``trial``: their load ids): per-taxel statistics, the Mahalanobis gate and the
     combined detector (``ood``), both with thresholds for ``rate`` of false alarms on
     loads not seen (cross-fitted by trial in ``folds`` folds). ``contact`` (N, 2 mm):
     each row's contact centre, from runs that include the gripper's contact spread
     (the detector then has a contact model, its score the radius over
-    ``contact_limit_mm``)."""
+    ``contact_limit_mm``); ``ranged``: the rows whose loads and volts set the ranges
+    (the calibration's, not the spread's)."""
     if not 0 < rate < 0.5:
         raise DataError(f"OOD rate {rate:g}: must be in (0, 0.5)")
     v = np.asarray(v_fit, dtype=np.float64)
@@ -135,9 +141,10 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     folds = max(2, min(folds, loads))  # a few loads: fewer folds, a rougher threshold
     mean = v.mean(axis=0)
     cov_inv = _inv(np.cov(v, rowvar=False))
-    spec = {"rate": rate, **_detector(v, y, degree, ridge, c, limit_mm=contact_limit_mm),
-            "cross_fitted_folds": folds}
-    raw = held_out_scores(v, y, trial, folds, degree, ridge, contact=c)
+    rg = None if ranged is None else np.asarray(ranged, dtype=bool)
+    spec = {"rate": rate, **_detector(v, y, degree, ridge, c, limit_mm=contact_limit_mm,
+                                      ranged=rg), "cross_fitted_folds": folds}
+    raw = held_out_scores(v, y, trial, folds, degree, ridge, contact=c, ranged=rg)
     names = [*COMPONENTS, *([CONTACT] if c is not None else [])]
     # each score scaled by its own tail on unseen loads (a 1 − rate/k quantile), so that
     # every one trips at a comparable false-alarm rate; the contact's by its limit (a
@@ -213,8 +220,8 @@ def detector_for(fitted: list[Any], test: Any, spreads: list[Any], split: dict[s
                  ) -> tuple[dict[str, Any], dict[str, float]]:
     """``input_stats`` from the model's fitted parts and the contact spreads, and the
     rates flagged on the test trials of each (metrics for the card)."""
-    v, y, tr, c, spread_tests = detector_rows(fitted, spreads, split)
-    stats = fit_ood(v, y, tr, rate, conditions, contact=c)
+    v, y, tr, c, spread_tests, own = detector_rows(fitted, spreads, split)
+    stats = fit_ood(v, y, tr, rate, conditions, contact=c, ranged=own)
     check = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
     rates = {"ood_rate_on_test": float((check.distance(test.taxel_v) > 1.0).mean())}
     if spread_tests:
@@ -249,18 +256,21 @@ def contacts_of(ds: Any) -> npt.NDArray[np.float64]:
 def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
                   ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
                              npt.NDArray[np.int64], npt.NDArray[np.float64] | None,
-                             list[Any]]:
+                             list[Any], npt.NDArray[np.bool_]]:
     """The rows the detector is fitted on: ``fitted`` (the model's train + validation
     parts) and, from each contact-spread dataset, its train + validation trials (split
     as the model's, by ``split`` seed and fractions; trial ids kept apart), with every
-    row's contact centre when there are spreads. Also returns the spreads' test parts."""
+    row's contact centre when there are spreads. Also returns the spreads' test parts
+    and which rows are the model's own (they set the ranges)."""
     from .split import split_by_trial
 
     v = [d.taxel_v for d in fitted]
     y = [d.wrench for d in fitted]
     tr = [d.trial for d in fitted]
+    own = sum(len(d) for d in fitted)
     if not spreads:
-        return np.concatenate(v), np.concatenate(y), np.concatenate(tr), None, []
+        return (np.concatenate(v), np.concatenate(y), np.concatenate(tr), None, [],
+                np.ones(own, bool))
     c = [contacts_of(d) for d in fitted]
     tests = []
     for k, ds in enumerate(spreads):
@@ -275,5 +285,6 @@ def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
                 tr.append(ds.trial[keep] + (k + 1) * 1_000_000)
                 c.append(cs[keep])
         tests.append(sp.test)
-    return (np.concatenate(v), np.concatenate(y), np.concatenate(tr), np.concatenate(c),
-            tests)
+    vv = np.concatenate(v)
+    return (vv, np.concatenate(y), np.concatenate(tr), np.concatenate(c), tests,
+            np.arange(len(vv)) < own)
