@@ -12,7 +12,7 @@ DURATION ?= 0
 SCENARIO ?= grip
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-slow lint bench bench-foxglove bench-grip model model-generic bench-dive venv debian clean help
+.PHONY: demo test test-slow lint bench bench-foxglove bench-grip model model-ood spread-run model-generic bench-dive venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s] [SCENARIO=grip|dive]  simulated gripper, gateway, dashboard"
@@ -22,6 +22,7 @@ help:
 	@echo "make bench              gateway benchmarks (figures printed)"
 	@echo "make bench-foxglove     the live Foxglove server at 3 fingers x 500 Hz (CPU, kept up)"
 	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
+	@echo "make model-ood          refit only the shipped cards' OOD detectors (the model's dataset, no torch)"
 	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
 	@echo "make bench-dive         the dive accuracy benchmark (3 skins, each its own model)"
 	@echo "make bench-grip         the slip detector on 300 held-out simulated grasps vs the fixed-μ cone"
@@ -88,9 +89,37 @@ model: $(VENV)/.installed
 	        --serial $$serial --no-progress; \
 	    $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
 	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot; \
-	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --name $$name; \
+	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work; \
+	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --name $$name \
+	        --ood-spread $$work/spread/ds; \
 	    $(BIN)/seaskin-host evaluate --model $(MODEL_DIR)/$$name --data $$work/dataset \
 	        --plots $$work/eval; \
+	done
+	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
+
+# A skin's contact-spread run for its OOD detector: SPREAD_LOADS testbed loads with the
+# contact moved about as the gripper regrasps (1 mm, 1 σ; loads.csv has the centres).
+SPREAD_LOADS ?= 300
+spread-run:
+	@[ -f $(WORK)/spread/ds/dataset.npz ] || { \
+	  $(BIN)/seaskin-sim testbed --out $(WORK)/spread/tb --loads $(SPREAD_LOADS) --seed 21 \
+	      --jitter-mm 1 --serial $(SERIAL) --no-progress && \
+	  $(BIN)/seaskin-host dataset build --taxels $(WORK)/spread/tb/taxels.blf \
+	      --reference $(WORK)/spread/tb/reference.csv --out $(WORK)/spread/ds; }
+
+# The shipped cards' OOD detectors fitted again on each model's own dataset (as `make
+# model` builds it; built here when missing), the weights kept: no torch.
+model-ood: $(VENV)/.installed
+	@set -e; for pair in $(MODEL_SKINS); do \
+	    serial=$${pair%%:*}; name=$${pair#*:}; work=build/model-$$serial; \
+	    if [ ! -f $$work/dataset/dataset.npz ]; then \
+	      $(BIN)/seaskin-sim testbed --out $$work/testbed --loads $(MODEL_LOADS) --seed 7 \
+	          --serial $$serial --no-progress; \
+	      $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
+	          --reference $$work/testbed/reference.csv --out $$work/dataset; fi; \
+	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work; \
+	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --refit-ood \
+	        --ood-spread $$work/spread/ds; \
 	done
 	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
 
@@ -136,8 +165,9 @@ bench-dive: $(VENV)/.installed
 	    --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; \
+	  $(MAKE) --no-print-directory spread-run SERIAL=$$s WORK=$$d; \
 	  nice $(BIN)/seaskin-host train --data $$d/ds --out $(DIVE_WORK)/models/$$s \
-	    --no-baselines; done
+	    --no-baselines --ood-spread $$d/spread/ds; done
 	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
 
 # The slip detector's benchmark (issue 18): 300 held-out grasps of the simulator's grip
