@@ -1,7 +1,7 @@
 """Issue 14's OOD targets on simulated testbeds (seeded, held out), and the detector's
 refit on an existing card (``train --refit-ood``: the weights untouched).
 
-The targets that the v2 detector misses today (docs/host-tools.md says why) are
+The targets that the detector misses today (docs/host-tools.md says why) are
 ``xfail(strict=True)``: they fail loudly once a detector meets them."""
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ from seaskin_host.cli import main as host
 from seaskin_host.dataset.store import Dataset, load_dataset, save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
 from seaskin_host.evaluation.novelty import beyond_rows
-from seaskin_host.training.ood import fit_ood
 from seaskin_host.training.split import split_by_trial
 from seaskin_sim.cli import main as sim
 
@@ -70,14 +69,16 @@ def _testbed(tmp, name: str, *args: str) -> Dataset:
 @pytest.fixture(scope="module")
 def sets(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ood")
+    from seaskin_host.training.ood import detector_for
+
     own = _testbed(tmp, "own", "--loads", "200", "--seed", "31", "--serial", "OT-0001")
+    spread = _testbed(tmp, "spread", "--loads", "200", "--seed", "35", "--serial", "OT-0001",
+                      "--jitter-mm", "1")
+    split = {"seed": 7, "test_fraction": 0.3, "val_fraction": 0.1}
     sp = split_by_trial(own, 0.3, 0.1, 7)
-    fitted = [sp.train, sp.val]
-    stats = fit_ood(np.concatenate([d.taxel_v for d in fitted]),
-                    np.concatenate([d.wrench for d in fitted]),
-                    np.concatenate([d.trial for d in fitted]), RATE)
+    stats, rates = detector_for([sp.train, sp.val], sp.test, [spread], split, RATE, None)
     check = OodCheck.from_stats(stats, 7, "test")
-    return {"check": check, "held": sp.test.taxel_v, "train_w": own.wrench,
+    return {"check": check, "held": sp.test.taxel_v, "train_w": own.wrench, "rates": rates,
             "other": _testbed(tmp, "other", "--loads", "40", "--seed", "32",
                               "--serial", "OT-0002"),
             "offset": _testbed(tmp, "offset", "--loads", "40", "--seed", "33",
@@ -96,6 +97,11 @@ def test_false_alarms_on_held_out_trials_within_the_rate(sets) -> None:
 
 
 @pytest.mark.slow
+def test_regrasps_within_the_contact_spread_are_seldom_flagged(sets) -> None:
+    assert sets["rates"]["ood_rate_on_spread_test"] <= 0.02
+
+
+@pytest.mark.slow
 def test_another_skin_is_detected(sets) -> None:
     assert _rate(sets["check"], sets["other"].taxel_v) >= 0.90
 
@@ -107,13 +113,13 @@ def test_loads_beyond_the_training_ranges_are_detected(sets) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="v2 detector: ~80-84 % (docs/host-tools.md)")
+@pytest.mark.xfail(strict=True, reason="v3: ~84 %, light loads hide it (docs/host-tools.md)")
 def test_contact_3_mm_off_is_detected(sets) -> None:
     assert _rate(sets["check"], sets["offset"].taxel_v) >= 0.90
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="v2 detector: a dead D taxel hides without fy")
+@pytest.mark.xfail(strict=True, reason="a dead D taxel hides without fy")
 def test_a_dead_taxel_is_detected(sets) -> None:
     v = sets["held"]
     per = [_rate(sets["check"], np.where(np.arange(v.shape[1]) == k, 0.0, v))
@@ -122,9 +128,65 @@ def test_a_dead_taxel_is_detected(sets) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="v2 detector: ±30 mV is inside the residual spread")
+@pytest.mark.xfail(strict=True, reason="±30 mV is inside the residual spread")
 def test_a_drifting_taxel_is_detected(sets) -> None:
     v = sets["held"]
     per = [_rate(sets["check"], v + s * 0.03 * (np.arange(v.shape[1]) == k))
            for k in range(v.shape[1]) for s in (1.0, -1.0)]
     assert float(np.mean(per)) >= 0.90
+
+
+# -- a short seeded dive: its ordinary grasps with the skin's own v3 detector ----------
+
+def _dive_taxels(folder) -> tuple[np.ndarray, np.ndarray]:
+    """Ṽ of node 0 through the gateway's pipeline (its baseline, contact, depth), and the
+    reference wrench at each sample."""
+    from seaskin_gateway.config_files import load_gateway_config
+    from seaskin_gateway.core.assemble import Assembler
+    from seaskin_gateway.core.framebatch import BatchDecoder
+    from seaskin_gateway.core.icd import load_icd
+    from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
+    from seaskin_gateway.logs import CanLog
+    from seaskin_host.evaluation.dive import read_reference
+
+    cfg = load_gateway_config(None)
+    icd = load_icd()
+    pipe = Pipeline(cfg, FingerModel(lambda im: np.zeros((im.shape[0], 4))), icd=icd)
+    asm, dec = Assembler(icd, window=cfg.bus.window, gap_s=cfg.bus.gap_s), BatchDecoder(icd)
+    parts = []
+    for b in CanLog(folder / "taxels.blf").batches(16384):
+        asm.push_batch(b, dec)
+        pipe.push_status(asm.take_status())
+        pipe.push_depth(asm.take_depth())
+        parts.append(pipe.process(asm.take_arrays()))
+    asm.flush()
+    parts.append(pipe.process(asm.take_arrays()))
+    wb = WrenchBatch.concat([p for p in parts if len(p)])
+    rows = wb.node == 0
+    (rt, rw), = [v for k, v in read_reference(folder)[0].items() if k == 0]
+    t = wb.t[rows]
+    return wb.taxel_v[rows], np.column_stack([np.interp(t, rt, rw[:, i]) for i in range(4)])
+
+
+@pytest.mark.slow
+def test_ordinary_dive_grasps_are_seldom_flagged(tmp_path) -> None:
+    from seaskin_host.training.ood import detector_for
+
+    dive = tmp_path / "dive"
+    assert sim(["dive", "--out", str(dive), "--fingers", "1", "--depth-m", "40",
+                "--grasps", "9", "--serial", "OD-0400", "--seed", "41", "--no-progress"]) == 0
+    own = _testbed(tmp_path, "own", "--loads", "300", "--seed", "42", "--serial", "OD-0400")
+    spread = _testbed(tmp_path, "spread", "--loads", "300", "--seed", "43", "--serial",
+                      "OD-0400", "--jitter-mm", "1")
+    sp = split_by_trial(own, 0.2, 0.1, 7)
+    stats, rates = detector_for([sp.train, sp.val], sp.test, [spread],
+                                {"seed": 7, "test_fraction": 0.2, "val_fraction": 0.1},
+                                RATE, None)
+    assert rates["ood_rate_on_test"] <= RATE + TOLERANCE
+    check = OodCheck.from_stats(stats, 7, "OD-0400")
+    v, ref = _dive_taxels(dive)
+    ordinary = ref[:, 2] > 2.0
+    for i in range(4):
+        ordinary &= (ref[:, i] >= own.wrench[:, i].min()) & (ref[:, i] <= own.wrench[:, i].max())
+    assert ordinary.sum() > 1000
+    assert _rate(check, v[ordinary]) <= 0.02
