@@ -64,6 +64,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(e.g. seaskin-sim testbed --jitter-mm 1; its loads.csv gives the "
                         "contact centres): the OOD detector gets a contact model "
                         "(repeatable)")
+    p.add_argument("--ood-contact-mm", type=float, default=2.0, metavar="MM",
+                   help="with --ood-spread: a contact centre further off than this is out "
+                        "of distribution (default %(default)s)")
     p.add_argument("--refit-ood", action="store_true",
                    help="only fit the card's OOD detector again (--out: an existing model "
                         "trained on --data), keeping its weights; no torch")
@@ -92,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
         for d in (ds, *spreads):
             contacts_of(d)  # their contact centres, before any training
+    if not args.ood_contact_mm > 0:
+        raise SeaskinError(f"--ood-contact-mm {args.ood_contact_mm:g}: must be > 0")
     if args.refit_ood:
         return _refit_ood(args, ds, spreads)
     if args.init is not None:
@@ -104,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_host.training.metrics import format_scores
     from seaskin_host.training.pipeline import train_all
 
-    opts = replace(opts, ood_rate=args.ood_rate, ood_spread=spreads, generic=args.generic,
+    opts = replace(opts, ood_rate=args.ood_rate, ood_spread=spreads,
+                   ood_contact_mm=args.ood_contact_mm, generic=args.generic,
                    init=args.init,
                    skin_maps=args.skin_maps,
                    adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs,
@@ -141,7 +147,7 @@ def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ..
     old = conditions_of(parts if isinstance(parts, list)
                         else [{"conditions": ds.summary.get("conditions", {})}])
     stats, rates = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old,
-                                    list(spreads))
+                                    list(spreads), args.ood_contact_mm)
     metrics = {k: v for k, v in card.metrics.items() if k != "ood_rate_on_spread_test"}
     training = {**card.training, "ood_spread": [d.summary.get("source", {}) for d in spreads]}
     save_card(replace(card, input_stats=stats, metrics={**metrics, **rates},

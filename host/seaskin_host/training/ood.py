@@ -192,6 +192,7 @@ def conditions_of(summaries: list[dict[str, Any]]) -> dict[str, list[float]]:
 def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_RATE,
                      conditions: dict[str, list[float]] | None = None,
                      spreads: list[Any] | None = None,
+                     contact_limit_mm: float = CONTACT_LIMIT_MM,
                      ) -> tuple[dict[str, Any], dict[str, float]]:
     """A card's ``input_stats`` fitted again from the dataset it was trained on (the
     card's split re-made from its seed: the detector sees the train + validation rows,
@@ -211,17 +212,19 @@ def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_
                         float(card_split["val_fraction"]), int(card_split["seed"]))
     fitted = [d for d in (sp.train, sp.val) if len(d)]
     stats, rates = detector_for(fitted, sp.test, list(spreads or []), card_split, rate,
-                                conditions)
+                                conditions, contact_limit_mm)
     return stats, rates
 
 
 def detector_for(fitted: list[Any], test: Any, spreads: list[Any], split: dict[str, Any],
                  rate: float, conditions: dict[str, list[float]] | None,
+                 contact_limit_mm: float = CONTACT_LIMIT_MM,
                  ) -> tuple[dict[str, Any], dict[str, float]]:
     """``input_stats`` from the model's fitted parts and the contact spreads, and the
     rates flagged on the test trials of each (metrics for the card)."""
     v, y, tr, c, spread_tests, own = detector_rows(fitted, spreads, split)
-    stats = fit_ood(v, y, tr, rate, conditions, contact=c, ranged=own)
+    stats = fit_ood(v, y, tr, rate, conditions, contact=c, ranged=own,
+                    contact_limit_mm=contact_limit_mm)
     check = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
     rates = {"ood_rate_on_test": float((check.distance(test.taxel_v) > 1.0).mean())}
     if spread_tests:

@@ -45,6 +45,7 @@ class TrainOptions:
     skin_maps: bool = False  # across skins: an input map per dataset, one skin frame
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
     ood_spread: tuple[Dataset, ...] = ()  # testbed runs over the gripper's contact spread
+    ood_contact_mm: float = 2.0  # with them: a contact further off is out of distribution
 
 
 @dataclass(frozen=True)
@@ -164,7 +165,8 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     fitted = [d for d in (split.train, split.val) if len(d)]
     stats, ood_rates = detector_for(fitted, split.test, list(opts.ood_spread),
                                     {"seed": opts.split_seed, "test_fraction": opts.test,
-                                     "val_fraction": opts.val}, opts.ood_rate, conditions)
+                                     "val_fraction": opts.val}, opts.ood_rate, conditions,
+                                    opts.ood_contact_mm)
     seconds = time.perf_counter() - start
     datasets = _datasets_json(ds)
     training: dict[str, Any] = {
