@@ -11,7 +11,15 @@ false alarms):
   surface, and another skin, a dead or drifting taxel or a contact elsewhere leaves it;
 * ``load_range``: max over fx, fy, fz, τz of |ŵ − centre| / half-range of the training
   loads (loads beyond the calibrated ranges);
-* ``taxel_range``: the same per taxel, on Ṽ against the training volts' range.
+* ``taxel_range``: the same per taxel, on Ṽ against the training volts' range;
+* ``contact`` (cards fitted with a contact-spread run, ``ood.contact``): where the
+  contact centre is. A contact c (mm, x and y) off the calibrated centre adds about
+  (c_x·Gₓ + c_y·G_y)·u to Ṽ, u = ŵ / half-range (proportional to the load): ĉ is its
+  maximum a posteriori estimate per sample (the residual's covariance, a prior of
+  ``prior_mm`` 1 σ: at light loads ĉ shrinks to 0, where the offset changes nothing),
+  removed from the residual above, and its radius over ``limit_mm`` is the score. So a
+  regrasp a millimetre or two off is no novelty, and a contact beyond the limit is one,
+  whatever the load.
 
 The card's plain Mahalanobis gate (``ood_cov_inv``, ``ood_threshold``) is not part of
 it: loads at the corners of the calibrated ranges are far in that metric yet ordinary,
@@ -32,7 +40,9 @@ from .flags import OodCheck
 
 FloatArray = npt.NDArray[np.float64]
 COMPONENTS = ("residual", "load_range", "taxel_range")
+CONTACT = "contact"
 DETECTOR = "max of scaled residual, load_range, taxel_range (v2)"
+DETECTOR_CONTACT = "max of scaled residual, load_range, taxel_range, contact (v3)"
 
 
 def poly_terms(w: FloatArray, degree: int) -> FloatArray:
@@ -46,8 +56,10 @@ def poly_terms(w: FloatArray, degree: int) -> FloatArray:
     return np.hstack(cols)
 
 
-def _mahalanobis(d: FloatArray, inv: FloatArray) -> FloatArray:
-    return np.asarray(np.sqrt(np.maximum(np.einsum("ij,ij->i", d @ inv, d), 0.0)))
+def _pairs(k: int) -> tuple[list[int], list[int]]:
+    """The column pairs (i ≤ j) of the degree-2 monomials, in :func:`poly_terms` order."""
+    pairs = [(i, j) for i in range(k) for j in range(i, k)]
+    return [i for i, _ in pairs], [j for _, j in pairs]
 
 
 class NoveltyCheck(OodCheck):
@@ -66,7 +78,11 @@ class NoveltyCheck(OodCheck):
         self.resid_cov_inv = np.asarray(spec["resid_cov_inv"], f)
         self.taxel_centre = np.asarray(spec["taxel_centre"], f)
         self.taxel_half = np.asarray(spec["taxel_half"], f)
-        self.scales = np.asarray([spec["scales"][c] for c in COMPONENTS], f)
+        cm = spec.get(CONTACT)
+        self.components_names = COMPONENTS + ((CONTACT,) if cm else ())
+        self.scales = np.asarray([spec["scales"][c] for c in self.components_names], f)
+        self.contact_gain = np.asarray(cm["gain"], f) if cm else None  # (2, 4, n)
+        self.contact_precision = 1.0 / float(cm["prior_mm"]) ** 2 if cm else 0.0
         self.rate = float(spec.get("rate", float("nan")))
         cond = spec.get("conditions") or {}
         self.pressure_kpa = tuple(cond["pressure_kpa"]) if "pressure_kpa" in cond else None
@@ -78,20 +94,71 @@ class NoveltyCheck(OodCheck):
                   "resid_cov_inv": (self.resid_cov_inv.shape, (n, n)),
                   "taxel_half": (self.taxel_half.shape, (n,)),
                   "load_half": (self.load_half.shape, (4,))}
+        if self.contact_gain is not None:
+            shapes["contact.gain"] = (self.contact_gain.shape, (2, 4, n))
         for key, (got, want) in shapes.items():
             if got != want:
                 raise ValueError(f"ood.{key} has shape {list(got)}, expected {list(want)}")
+        # the per-call work, folded once: calibration in normalised loads, the monomials'
+        # column pairs, the residual whitened (Σ⁻¹ = L·Lᵀ: Mahalanobis is |r·L|)
+        self._w_mat = self.calib.T / self.load_half
+        self._w_off = (self.calib_offset - self.load_centre) / self.load_half
+        self._u_off = self.calib_offset / self.load_half  # u = ŵ / half = w + centre / half
+        self._pairs = (_pairs(4) if self.degree == 2 else None)
+        try:
+            self._white = np.linalg.cholesky(self.resid_cov_inv)
+        except np.linalg.LinAlgError:
+            raise ValueError("ood.resid_cov_inv is not positive definite") from None
+        self._recon_w = self.recon @ self._white
+        self._recon_off_w = self.recon_offset @ self._white
+        if self.contact_gain is not None:
+            self._gain_w = self.contact_gain @ self._white  # (2, 4, n) whitened
 
     def components(self, taxel_v: FloatArray) -> FloatArray:
-        """(N, 3) scores in :data:`COMPONENTS` order, each divided by its scale."""
+        """(N, k) scores in :attr:`components_names` order, each divided by its scale."""
         v = np.asarray(taxel_v, dtype=np.float64)
-        w = (v @ self.calib.T + self.calib_offset - self.load_centre) / self.load_half
-        resid = v - poly_terms(w, self.degree) @ self.recon - self.recon_offset
+        w = v @ self._w_mat + self._w_off  # (ŵ − centre) / half
+        phi = self._phi(w)
+        # the residual, whitened: (v − R·φ − r₀)·L
+        z = v @ self._white - phi @ self._recon_w - self._recon_off_w
+        cols: list[FloatArray] = []
+        if self.contact_gain is not None:
+            c, z = self._contact(w + (self._u_off - self._w_off), z)
+            cols = [np.sqrt(np.einsum("ij,ij->i", c, c))]
         return np.column_stack([
-            _mahalanobis(resid, self.resid_cov_inv),
+            np.sqrt(np.einsum("ij,ij->i", z, z)),
             np.abs(w).max(axis=1),
             (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),
+            *cols,
         ]) / self.scales
+
+    def _phi(self, w: FloatArray) -> FloatArray:
+        if self._pairs is None:
+            return poly_terms(w, self.degree)
+        a, b = self._pairs
+        return np.hstack([w, w[:, a] * w[:, b]])
+
+    def _contact(self, u: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """ĉ (N, 2) mm, and the whitened residual ``z`` without its contact part (the
+        weighted least squares with the prior: a 2×2 solve a row)."""
+        bx, by = u @ self._gain_w[0], u @ self._gain_w[1]  # (N, n) per mm, whitened
+        p = self.contact_precision
+        a = np.einsum("ij,ij->i", bx, bx) + p
+        b = np.einsum("ij,ij->i", bx, by)
+        d = np.einsum("ij,ij->i", by, by) + p
+        gx, gy = np.einsum("ij,ij->i", bx, z), np.einsum("ij,ij->i", by, z)
+        det = a * d - b * b  # ≥ p² > 0
+        cx, cy = (d * gx - b * gy) / det, (a * gy - b * gx) / det
+        return np.column_stack([cx, cy]), z - cx[:, None] * bx - cy[:, None] * by
+
+    def contact_mm(self, taxel_v: FloatArray) -> FloatArray:
+        """ĉ (N, 2): the contact centre's estimated offset, mm (cards with ``contact``)."""
+        if self.contact_gain is None:
+            raise ValueError("this card's detector has no contact model")
+        v = np.asarray(taxel_v, dtype=np.float64)
+        w = v @ self._w_mat + self._w_off
+        z = v @ self._white - self._phi(w) @ self._recon_w - self._recon_off_w
+        return self._contact(w + (self._u_off - self._w_off), z)[0]
 
     def distance(self, taxel_v: FloatArray) -> FloatArray:
         return np.asarray(self.components(taxel_v).max(axis=1))

@@ -9,12 +9,18 @@ validation trials).
 Several --data (e.g. testbeds of many skins) train one model on all of them; --generic
 marks it as meant for any skin of the layout. --init MODEL starts from a trained model
 (usually a generic one) and fits it to this skin's few loads (--adapt).
+--refit-ood fits only the card's OOD detector again on the model's own dataset (the
+detector's statistics do not depend on the weights): no torch, the weights kept.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from seaskin_host.dataset.store import Dataset
 
 NAME = "train"
 HELP = "train the CNN and baselines on a dataset; write model.onnx + card.json"
@@ -53,6 +59,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ood-rate", type=float, default=0.01,
                    help="out-of-distribution false-alarm rate on held-out in-distribution "
                         "samples; the threshold is set for it (default %(default)s)")
+    p.add_argument("--ood-spread", action="append", default=[], metavar="DS",
+                   help="a testbed dataset of this skin over the gripper's contact spread "
+                        "(e.g. seaskin-sim testbed --jitter-mm 1; its loads.csv gives the "
+                        "contact centres): the OOD detector gets a contact model "
+                        "(repeatable)")
+    p.add_argument("--ood-contact-mm", type=float, default=2.0, metavar="MM",
+                   help="with --ood-spread: a contact centre further off than this is out "
+                        "of distribution (default %(default)s)")
+    p.add_argument("--refit-ood", action="store_true",
+                   help="only fit the card's OOD detector again (--out: an existing model "
+                        "trained on --data), keeping its weights; no torch")
     add_fit_arguments(p)
 
 
@@ -72,6 +89,16 @@ def run(args: argparse.Namespace) -> int:
         raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
     if args.skin_maps and (len(args.data) < 2 or args.init):
         raise SeaskinError("--skin-maps needs several --data (one per skin) and no --init")
+    spreads = tuple(load_dataset(d) for d in args.ood_spread)
+    if spreads:
+        from seaskin_host.training.ood import contacts_of
+
+        for d in (ds, *spreads):
+            contacts_of(d)  # their contact centres, before any training
+    if not args.ood_contact_mm > 0:
+        raise SeaskinError(f"--ood-contact-mm {args.ood_contact_mm:g}: must be > 0")
+    if args.refit_ood:
+        return _refit_ood(args, ds, spreads)
     if args.init is not None:
         from seaskin_gateway.modelfiles import load_card
 
@@ -82,7 +109,9 @@ def run(args: argparse.Namespace) -> int:
     from seaskin_host.training.metrics import format_scores
     from seaskin_host.training.pipeline import train_all
 
-    opts = replace(opts, ood_rate=args.ood_rate, generic=args.generic, init=args.init,
+    opts = replace(opts, ood_rate=args.ood_rate, ood_spread=spreads,
+                   ood_contact_mm=args.ood_contact_mm, generic=args.generic,
+                   init=args.init,
                    skin_maps=args.skin_maps,
                    adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs,
                                      args.adapt_lr))
@@ -102,4 +131,30 @@ def run(args: argparse.Namespace) -> int:
           f"(threshold set for {args.ood_rate:.2%} on loads it did not see, cross-fitted)")
     print(f"wrote {out / report.card.model_file}, card.json and weights.pt "
           f"(sha256 {report.card.sha256[:12]}…) in {report.seconds:.1f} s")
+    return 0
+
+
+def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ...]) -> int:
+    """The card's ``input_stats`` (the OOD detector) fitted again; weights untouched."""
+    from dataclasses import replace
+
+    from seaskin_gateway.modelfiles import load_card, save_card
+
+    from seaskin_host.training.ood import conditions_of, refit_card_stats
+
+    _, card = load_card(args.out)
+    parts = ds.summary.get("parts")
+    old = conditions_of(parts if isinstance(parts, list)
+                        else [{"conditions": ds.summary.get("conditions", {})}])
+    stats, rates = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old,
+                                    list(spreads), args.ood_contact_mm)
+    metrics = {k: v for k, v in card.metrics.items() if k != "ood_rate_on_spread_test"}
+    training = {**card.training, "ood_spread": [d.summary.get("source", {}) for d in spreads]}
+    save_card(replace(card, input_stats=stats, metrics={**metrics, **rates},
+                      training=training), args.out)
+    spread = (f", {rates['ood_rate_on_spread_test']:.2%} of the contact spread's"
+              if "ood_rate_on_spread_test" in rates else "")
+    print(f"{args.out}: OOD detector refitted ({stats['ood']['detector']}; rate "
+          f"{args.ood_rate:g}); {rates['ood_rate_on_test']:.2%} of the test samples "
+          f"flagged{spread}; weights kept")
     return 0
