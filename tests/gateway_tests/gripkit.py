@@ -122,7 +122,9 @@ def grasp_frames(nodes: Sequence[int] = (0,), grasps: Sequence[Grasp] = GRASPS,
 
 def config_text(model: Path, *, vehicle: str = "rovgrip", fingers: Sequence[str] = ("f0",),
                 extra: str = "") -> str:
-    """A gateway config for the grasps: the slip model, [grip] mu = MU, wide limits."""
+    """A gateway config for the grasps: the slip model, the fixed-μ rule with [grip] mu =
+    MU (its events fall where these synthetic grasps put them; the slip detector, tested
+    on the simulator's slip physics, would judge a bare ramp otherwise), wide limits."""
     finger_tables = "".join(f'[[finger]]\nname = "{f}"\nnode = {k}\n'
                             for k, f in enumerate(fingers))
     return f"""
@@ -138,6 +140,7 @@ fz = 100.0
 tz = 100.0
 [grip]
 mu = {MU}
+detector = "cone"  # the outputs are under test: the rule whose events these grasps fix
 {extra}
 """
 

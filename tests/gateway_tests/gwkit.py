@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import json
 import random
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import can
 import numpy as np
@@ -18,6 +20,7 @@ from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.icd import load_icd
 from seaskin_gateway.core.modelcard import ModelCard
 from seaskin_gateway.modelfiles import file_sha256, save_card
+from seaskin_gateway.sinks.mavlink_sink import connect
 
 Frame = tuple[int, bytes, float]  # id, data, timestamp
 
@@ -131,3 +134,31 @@ def shuffle_within(frames: list[Frame], span: int, seed: int = 3) -> list[Frame]
         rnd.shuffle(chunk)
         out[i:i + span] = chunk
     return out
+
+
+class Gcs:
+    """A pymavlink ground station on udpin, keeping every message it receives."""
+
+    def __init__(self, port: int) -> None:
+        self.conn = connect(f"udpin:127.0.0.1:{port}", 255, 190)
+        self.msgs: list[Any] = []
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            m = self.conn.recv_match(blocking=True, timeout=0.2)
+            if m is not None and m.get_type() != "BAD_DATA":
+                with self.lock:
+                    self.msgs.append(m)
+
+    def of(self, kind: str) -> list[Any]:
+        with self.lock:
+            return [m for m in self.msgs if m.get_type() == kind]
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(2)
+        self.conn.close()

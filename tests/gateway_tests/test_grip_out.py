@@ -39,7 +39,7 @@ from seaskin_gateway.engine import build_engine
 from seaskin_gateway.service import GatewayService
 from seaskin_gateway.sinks.base import Sink
 from seaskin_gateway.sinks.divelog import DiveLog
-from seaskin_gateway.sinks.mavlink_sink import MavlinkSink, connect, grip_margin_name
+from seaskin_gateway.sinks.mavlink_sink import MavlinkSink, grip_margin_name
 from seaskin_gateway.sinks.records import GripFormatter, grip_mu, wrench_rows
 from seaskin_gateway.sinks.zenoh_sink import ZenohSink
 from seaskin_gateway.zenoh_conf import client_settings
@@ -56,40 +56,13 @@ from gateway_tests.gripkit import (
     paced,
     slip_model,
 )
+from gateway_tests.gwkit import Gcs
 from gateway_tests.live import wait_for
 
 VEHICLE = "rovgrip"
 FINGERS = ("f0", "thumb_l")  # a name longer than 7: its MAVLink name is cut
 GRIP = schema.PAYLOAD_SCHEMAS["grip"]
 SLOW_INTERVAL_S = 1.0  # the drop 0.5 s after each onset falls within it; the next onset not
-
-
-class Gcs:
-    """A pymavlink ground station on udpin, keeping every message it receives."""
-
-    def __init__(self, port: int) -> None:
-        self.conn = connect(f"udpin:127.0.0.1:{port}", 255, 190)
-        self.msgs: list[Any] = []
-        self.lock = threading.Lock()
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        while not self.stop.is_set():
-            m = self.conn.recv_match(blocking=True, timeout=0.2)
-            if m is not None and m.get_type() != "BAD_DATA":
-                with self.lock:
-                    self.msgs.append(m)
-
-    def of(self, kind: str) -> list[Any]:
-        with self.lock:
-            return [m for m in self.msgs if m.get_type() == kind]
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(2)
-        self.conn.close()
 
 
 class Keep(Sink):

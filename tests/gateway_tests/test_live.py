@@ -9,15 +9,13 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import threading
 from pathlib import Path
-from typing import Any
 
 import can
-from seaskin_gateway.sinks.mavlink_sink import MAV_CMD_TARE, connect
+from seaskin_gateway.sinks.mavlink_sink import MAV_CMD_TARE
 from support import free_udp_port, script, stop_process
 
-from gateway_tests.gwkit import tiny_model
+from gateway_tests.gwkit import Gcs, tiny_model
 from gateway_tests.live import (
     ZenohListener,
     gateway_proc,
@@ -65,34 +63,6 @@ enabled = true
 folder = "{tmp / 'divelog'}"
 """)
     return cfg
-
-
-class Gcs:
-    """A pymavlink ground station on udpin, keeping every message from the gateway."""
-
-    def __init__(self, port: int) -> None:
-        self.conn = connect(f"udpin:127.0.0.1:{port}", 255, 190)
-        self.msgs: list[Any] = []
-        self.lock = threading.Lock()
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        while not self.stop.is_set():
-            m = self.conn.recv_match(blocking=True, timeout=0.2)
-            if m is not None and m.get_type() != "BAD_DATA":
-                with self.lock:
-                    self.msgs.append(m)
-
-    def of(self, kind: str) -> list[Any]:
-        with self.lock:
-            return [m for m in self.msgs if m.get_type() == kind]
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(2)
-        self.conn.close()
 
 
 def test_sim_to_gateway_to_zenoh_and_mavlink(tmp_path: Path, can_remote, zenoh_router) -> None:
