@@ -73,7 +73,7 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
                                                  10).group(1).split()]
-        assert len(pgids) == 5
+        assert len(pgids) == 6  # router, can, gateway, monitor, foxglove, sim
         demo.wait_for(r"demo: running until Ctrl-C", 10)
         packet, _ = mav.recvfrom(4096)
         assert packet[0] == 0xFD  # MAVLink 2 from the gateway's sink
@@ -93,6 +93,7 @@ def check_a_second_gateway_side_by_side(page: Any, workdir: Path, artifacts: Pat
     config = tomllib.loads((workdir / "gateway.toml").read_text())
     config["gateway"]["vehicle"] = "rov2"
     config["mavlink"]["enabled"] = False
+    config.setdefault("grip", {})["assist"] = "off"  # no MAVLink: nothing to advise over
     path = workdir / "rov2.toml"
     path.write_text(toml_out.dumps(config))
     with Proc([script("seaskin-gateway"), "run", "--config", str(path)]) as rov2:
