@@ -200,3 +200,17 @@ def test_fingers_interleaved_match_each_finger_alone() -> None:
     assert np.array_equal(state[1::2], alone_b.state)
     events = [e for p in parts for e in p[1]]
     assert {e.finger for e in events if e.kind == "slip"} == {0}
+
+
+def test_the_kinetic_drop_alone_is_slip_without_an_incipient_flag_first() -> None:
+    # band energy drowned (hf_on out of reach, as under thruster vibration) and no
+    # incipient flag: only the static → kinetic drop of the friction ratio tells
+    g = grasp(0.5, slip=True, seed=4)
+    blind = dict(hf_on=1e9, incipient_margin=0.0, pattern_scale=1e9)
+    _, events = _run(_det(**blind), g)
+    slips = [e for e in events if e.kind == "slip"]
+    assert slips and g["onset"] - 0.01 <= slips[0].t <= g["onset"] + 0.03, events
+    assert not [e for e in events if e.kind == "incipient"]
+    _, events = _run(_det(**blind, drop_alone_frac=1.0), g)  # the cue off: missed
+    assert not [e for e in events if e.kind == "slip"
+                and abs(e.t - g["onset"]) < 0.1], events

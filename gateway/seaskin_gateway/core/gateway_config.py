@@ -240,6 +240,9 @@ class GripConfig:
     pattern_ref_tau_s: float = setting(2.0, min=POSITIVE)  # the settled pattern follows
     incipient_margin: float = setting(0.3, min=0.0, max=1.0)  # margin below: incipient
     drop_window_s: float = setting(0.3, min=0.0)  # contact lost this soon after slip: dropped
+    # the kinetic drop alone (no incipient flag first): fallen by this share is slip
+    drop_alone_frac: float = setting(0.15, min=0.0, max=1.0)
+    drop_noise_k: float = setting(4.0, min=0.0)  # … and by this × its rms while holding
 
 ROS2_MODES = ("rmw_zenoh", "ros2dds")
 _ROS_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")

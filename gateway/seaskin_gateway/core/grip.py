@@ -185,13 +185,17 @@ class SlipDetector:
       then following with ``pattern_ref_tau_s``), smoothed with ``pattern_tau_s``:
       partial slip at the patch edge redistributes the shear;
     * **kinetic drop**: |f_t|/|fz| (or the torsional ratio) fallen by ``drop_frac`` and
-      ``drop_min`` within ``drop_s``, the squeeze not firmer: static friction let go.
+      ``drop_min`` within ``drop_s``, the squeeze not firmer: static friction let go
+      (with incipient slip flagged; by ``drop_alone_frac`` without, if the fall also
+      exceeds ``drop_noise_k`` × its rms while holding: thruster vibration moves the
+      ratios too, learnt like the quiet level).
 
     The margin is the least of the friction, rotational and pattern margins
     (1 − change / ``pattern_scale``), 0..1. **Incipient** slip: margin ≤
     ``incipient_margin`` while holding. **Gross** slip (onset event ``slip``), after
     ``min_hold_s`` of holding: band energy ≥ ``hf_on`` × quiet with the margin ≤
-    ``slip_margin``, or the kinetic drop with incipient slip flagged; it ends
+    ``slip_margin``, or the kinetic drop with incipient slip flagged, or a kinetic drop
+    of ``drop_alone_frac`` alone; it ends
     (``restick``) after ``restick_s`` below ``hf_off`` × quiet, or after ``max_slip_s``
     still held (vibration, not slip: the quiet level is set to it).
     Contact lost while slipping or within ``drop_window_s`` after it is ``dropped``,
@@ -242,6 +246,7 @@ class SlipDetector:
         self._peak = [0.0] * f  # recent peak |f_t|/|fz| (decays with PEAK_TAU_S)
         self._peak_rot = [0.0] * f  # recent peak |τz|/(|fz|·⅔a)
         self._decay = math.exp(-dt / PEAK_TAU_S)
+        self._vn = [0.0] * f  # mean square of the ratios' fall within drop_s, holding
 
     # -- features over a call ---------------------------------------------------------
     def _band_energy(self, v: FloatArray, fl: list[int]) -> FloatArray:
@@ -328,6 +333,7 @@ class SlipDetector:
         THOLD, TCALM, TSLIP, INC = self._t_hold, self._t_calm, self._t_slip, self._incipient
         PK, PKR, TSTART, HIST = self._peak, self._peak_rot, self._t_slip_on, self._hist
         drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
+        drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
         m = len(t)
         st_l = [0] * m
         mg_l = [math.nan] * m
@@ -371,15 +377,24 @@ class SlipDetector:
                 fall = old_lin - r_lin
                 fall_r = old_rot - r_rot
                 # not a firmer squeeze (that lowers the ratios too)
-                kinetic = f_z <= 1.02 * old_fz and (
+                firm = f_z <= 1.02 * old_fz
+                kinetic = firm and (
                     (fall >= drop_min and fall >= drop_frac * old_lin)
                     or (fall_r >= drop_min and fall_r >= drop_frac * old_rot))
+                # a large drop needs no incipient flag first (the onset cue alone), if
+                # it stands out of how much the ratios move while holding (vibration)
+                fl2 = fall * fall + fall_r * fall_r
+                vn = VN[k]
+                onset = kinetic and fl2 >= noise_k2 * vn and (
+                    (fall >= drop_min and fall >= drop_alone * old_lin)
+                    or (fall_r >= drop_min and fall_r >= drop_alone * old_rot))
                 m_lin = 1.0 - r_lin / mu
                 m_rot = 1.0 - r_rot / mu
             else:
                 r_lin = r_rot = 0.0
                 m_lin = m_rot = 1.0
-                kinetic = False
+                kinetic = onset = False
+                fl2 = -1.0
                 if HIST[k]:
                     HIST[k].clear()
             pat = PAT[k]
@@ -425,7 +440,7 @@ class SlipDetector:
                         REF[k] = [ri + a * (pi - ri) for pi, ri in zip(pattern[j], ref,
                                                                         strict=True)]
                 if held >= min_hold and ((lr >= log_on and mg <= slip_m)
-                                         or (inc and kinetic)):
+                                         or (inc and kinetic) or onset):
                     rot = m_rot < m_lin
                     st, TCALM[k], TSLIP[k], inc = _SLIPPING, nan, ti, False
                     TSTART[k] = ti
@@ -455,12 +470,18 @@ class SlipDetector:
                     inc = False
             elif st != _CONTACT:
                 st, THOLD[k], PAT[k], inc, REF[k] = _CONTACT, nan, 0.0, False, None
-            if st == _HOLDING and not inc and ef > 0.0:
-                x = log(ef)
-                if ti - THOLD[k] < min_hold:  # the grasp's first: learn its vibration
-                    Q[k] = q + a_learn * (x - q)
-                else:  # holding, nothing slipping (a burst moves it little)
-                    Q[k] = q + a_q * ((x if x < q + log_on else q + log_on) - q)
+            if st == _HOLDING and not inc:
+                first = ti - THOLD[k] < min_hold  # the grasp's first: learn its vibration
+                if ef > 0.0:
+                    x = log(ef)
+                    if first:
+                        Q[k] = q + a_learn * (x - q)
+                    else:  # holding, nothing slipping (a burst moves it little)
+                        Q[k] = q + a_q * ((x if x < q + log_on else q + log_on) - q)
+                if fl2 >= 0.0:  # how much the ratios move within drop_s while holding
+                    vn = VN[k]
+                    VN[k] = vn + (a_learn if first else a_q) * (
+                        (fl2 if fl2 < noise_k2 * vn or first else noise_k2 * vn) - vn)
             S[k], INC[k] = st, inc
             st_l[j] = st
             mg_l[j] = 0.0 if st == _SLIPPING else mg
