@@ -92,3 +92,5 @@ def test_bad_input_is_one_clear_line(tmp_path: Path) -> None:
 def test_the_report_has_a_place_for_more_sections() -> None:
     names = [fn.__name__ for fn in ev.sections()]
     assert names[0] == "detection_section"
+    assert "assist_section" in names  # the drops with the assist off and on (--drops N)
+    assert [fn.__name__ for fn in ev.sections(drops=False)] == ["detection_section"]

@@ -5,7 +5,8 @@
 
 Runs the same held-out simulated grasps closed loop with ``[grip] assist = "off"`` and
 ``"servo"`` and prints drops (per challenge), the grip force against the ceiling and
-what the assist did.
+what the assist did. The same section is in ``seaskin-host grip evaluate --drops N``;
+this command is kept as its stand-alone alias.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the first scenario's seed (default %(default)s; 1..99 tune)")
     p.add_argument("--models", type=Path, default=Path("models"),
                    help="model library: a model per skin serial (default %(default)s)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="processes: (mode, scenario) jobs in parallel (default %(default)s)")
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -40,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.grasps < 1 or args.per_scenario < 1:
         raise SeaskinError("--grasps and --per-scenario must be at least 1")
+    if args.workers < 1:
+        raise SeaskinError(f"--workers {args.workers}: must be at least 1")
     if args.seed < 100:
         raise SeaskinError(f"--seed {args.seed}: seeds 1..99 are the tuning seeds")
     if not args.models.is_dir():
@@ -51,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     figs = evaluate(args.grasps, models=args.models, seed0=args.seed,
-                    per_scenario=args.per_scenario, progress=say)
+                    per_scenario=args.per_scenario, progress=say,
+                    workers=args.workers)
     ceiling = gateway_config("servo", args.models).grip.force_ceiling_n
     print("\n".join(table(figs, ceiling)))
     print(f"{figs['off'].grasps} grasps per mode, seeds from {args.seed}, "

@@ -2,11 +2,15 @@
 
     seaskin-host grip evaluate [--grasps 300] [--models models] [--out build/grip-eval]
                                [--plot docs/img/grip_slip.png] [--seed 100000]
+                               [--drops N | --assist] [--workers 2]
 
 Simulates held-out grasps (the simulator's ``grip`` scenario; seeds from --seed, never
 the tuning seeds), runs them through the gateway's Pipeline with a model per skin serial,
 and prints gross-slip detection, latency, incipient lead and false alarms beside the
-fixed-μ friction cone; writes grip_eval.json, grip_eval.csv and a plot of one slip.
+fixed-μ friction cone; with ``--drops N`` (or ``--assist``: as many as --grasps) also
+the drops with the assist off and servo on, closed loop (slow; ``seaskin-host
+assist-eval`` prints that section alone); writes grip_eval.json, grip_eval.csv and a
+plot of one slip.
 """
 
 from __future__ import annotations
@@ -38,6 +42,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                     help="folder for grip_eval.json and grip_eval.csv (default %(default)s)")
     ev.add_argument("--plot", type=Path, default=None,
                     help="the PNG of one slip (default <out>/grip_slip.png)")
+    ev.add_argument("--drops", type=int, default=0, metavar="N",
+                    help="also the drops section: N held-out grasps closed loop with the "
+                         "assist off and servo on (slow; default 0: left out)")
+    ev.add_argument("--assist", action="store_const", const=-1, dest="drops",
+                    help="the drops section on as many grasps as --grasps")
+    ev.add_argument("--workers", type=int, default=2,
+                    help="processes for the drops section (default %(default)s)")
     ev.add_argument("--no-progress", action="store_true")
 
 
@@ -48,6 +59,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.grasps < 1:
         raise SeaskinError(f"--grasps {args.grasps}: must be at least 1")
+    if args.drops == -1:
+        args.drops = args.grasps
+    if args.drops < 0:
+        raise SeaskinError(f"--drops {args.drops}: must be 0 (none) or more")
+    if args.workers < 1:
+        raise SeaskinError(f"--workers {args.workers}: must be at least 1")
     if args.per_scenario < 1:
         raise SeaskinError(f"--per-scenario {args.per_scenario}: must be at least 1")
     if not args.models.is_dir():
@@ -62,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
         f"{args.models}")
     ctx = evaluate(args.grasps, models=args.models, out=args.out, seed0=args.seed,
                    per_scenario=args.per_scenario, progress=say)
-    secs = [fn(ctx) for fn in sections()]
+    ctx.drops, ctx.workers = args.drops, args.workers
+    secs = [fn(ctx) for fn in sections(drops=args.drops > 0)]
     for s in secs:
         print(s.title)
         print("\n".join(s.lines))

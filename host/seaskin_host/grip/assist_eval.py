@@ -3,8 +3,8 @@
     seaskin-host assist-eval [--grasps 100] [--per-scenario 20] [--seed 200000]
 
 Each scenario is the simulator's ``grip`` scenario (``seaskin_sim.scenarios.grip``,
-three fingers on skins SK-0001, .1, .2) run in this process, turn by turn (``turn_s``,
-10 ms: the live loop's order of magnitude), closed loop::
+three fingers on skins SK-0001, .1, .2) run turn by turn (``turn_s``, 20 ms: the live
+loop's order of magnitude, its 10–20 ms turns), closed loop::
 
     Simulation.step → Assembler → Pipeline (a model per skin serial, the shipped models/)
       → core.assist.GripAssist → scenario.set_servo(t, PWM)
@@ -18,6 +18,13 @@ is the scenario's ground truth (``grasps`` rows, ``dropped``). The grip force ch
 against ``force_ceiling_n`` is the simulator's true normal force per finger
 (``last_trace["fz"]``) and the gateway's estimate (|filtered fz|, the most of any finger).
 Evaluation seeds start at :data:`EVAL_SEED0`, apart from every tuning seed (1..99).
+
+The modes and scenarios run in parallel processes (``workers``, default 2: every job is
+one mode on one scenario, the same code as in one process). ``seaskin-host grip evaluate
+--drops N`` appends :func:`assist_section` to its report (``seaskin-host assist-eval``
+is the same table alone). The pilot's grasps (the scenario's ``pilot`` column: the
+pilot opens the gripper and commands it, the assist must stand down) are scored apart:
+the drops cut is reported over the others.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ RATE_HZ = 500.0
 NODES = 3
 SERIAL = "SK-0001"
 EVAL_SEED0 = 200_000
-TURN_S = 0.01
+TURN_S = 0.02
 SERVO_OUTPUT_S = 0.1  # an autopilot's SERVO_OUTPUT_RAW period
 MODES = ("off", "servo")
 Progress = Callable[[str], None]
@@ -50,6 +57,8 @@ class ModeFigures:
     drops: int = 0
     drops_by_driver: Counter[str] = field(default_factory=Counter)
     grasps_by_driver: Counter[str] = field(default_factory=Counter)
+    pilot_grasps: int = 0  # grasps where the pilot commands the gripper (``pilot`` = 1)
+    pilot_drops: int = 0
     slips: int = 0
     max_fz_true_n: float = 0.0  # the simulator's normal force, the most on any finger
     max_fz_est_n: float = 0.0  # the gateway's |filtered fz|, the most on any finger
@@ -179,9 +188,12 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
         fig.grasps += 1
         fig.grasps_by_driver[str(row["driver"])] += 1
         fig.slips += int(row.get("slips", 0))
+        pilot = int(row.get("pilot", 0)) == 1
+        fig.pilot_grasps += pilot
         if int(row.get("dropped", 0)):
             fig.drops += 1
             fig.drops_by_driver[str(row["driver"])] += 1
+            fig.pilot_drops += pilot
     fig.commands = assist.status.commands
     fig.stand_downs = assist.status.stand_downs
     fig.sim_s = float(sc.duration or 0.0)
@@ -189,31 +201,52 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
     return fig
 
 
+_MODELS: dict[Path, dict[str, Any]] = {}  # per process: the model set per library
+
+
+def _job(mode: str, seed: int, grasps: int, models: Path, turn_s: float) -> ModeFigures:
+    """One mode on one scenario (a worker process's job; models opened once a process)."""
+    cfg = gateway_config(mode, models)
+    if models not in _MODELS:
+        from seaskin_sim.engine import node_serial
+
+        _MODELS[models] = finger_models(cfg, models,
+                                        [node_serial(SERIAL, k) for k in range(NODES)])
+    return run_closed_loop(mode, seed, grasps, models=models, turn_s=turn_s, cfg=cfg,
+                           model_set=_MODELS[models])
+
+
 def evaluate(grasps: int, *, models: Path, seed0: int = EVAL_SEED0, per_scenario: int = 20,
-             turn_s: float = TURN_S, progress: Progress | None = None,
+             turn_s: float = TURN_S, progress: Progress | None = None, workers: int = 1,
              ) -> dict[str, ModeFigures]:
     """``grasps`` held-out grasps (scenarios of ``per_scenario``), each mode on the same
-    seeds."""
+    seeds; ``workers`` > 1 runs the (mode, scenario) jobs in that many processes."""
     out = {m: ModeFigures(m) for m in MODES}
-    cfgs = {m: gateway_config(m, models) for m in MODES}
-    model_set: dict[str, Any] | None = None
+    jobs: list[tuple[str, int, int]] = []
     left, seed = grasps, seed0
     while left > 0:
         n = min(per_scenario, left)
-        for m in MODES:
-            if model_set is None:
-                from seaskin_sim.engine import node_serial
-
-                model_set = finger_models(cfgs[m], models,
-                                          [node_serial(SERIAL, k) for k in range(NODES)])
-            f = run_closed_loop(m, seed, n, models=models, turn_s=turn_s, cfg=cfgs[m],
-                                model_set=model_set)
-            out[m].add(f)
-            if progress is not None:
-                progress(f"seed {seed}: {m}: {f.drops}/{f.grasps} dropped, max fz "
-                         f"{f.max_fz_true_n:.2f} N ({f.wall_s:.0f} s)")
+        jobs += [(m, seed, n) for m in MODES]
         left -= n
         seed += 1
+
+    def done(job: tuple[str, int, int], f: ModeFigures) -> None:
+        out[job[0]].add(f)
+        if progress is not None:
+            progress(f"seed {job[1]}: {job[0]}: {f.drops}/{f.grasps} dropped, max fz "
+                     f"{f.max_fz_true_n:.2f} N ({f.wall_s:.0f} s)")
+
+    if workers <= 1:
+        for job in jobs:
+            done(job, _job(*job, models, turn_s))
+        return out
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+        futs = [(job, ex.submit(_job, *job, models, turn_s)) for job in jobs]
+        for job, fut in futs:
+            done(job, fut.result())
     return out
 
 
@@ -241,6 +274,9 @@ def table(figs: dict[str, ModeFigures], ceiling_n: float) -> list[str]:
               f"{on.over_ceiling_s:>12.3f}",
               f"{'servo commands':28}{off.commands:>12}{on.commands:>12}",
               f"{'stand-downs':28}{off.stand_downs:>12}{on.stand_downs:>12}"]
+    label = "  dropped, pilot = 1"
+    lines.append(f"{label:28}{off.pilot_drops:>7}/{off.pilot_grasps:<4}"
+                 f"{on.pilot_drops:>7}/{on.pilot_grasps:<4}")
     r = reduction(figs)
     no_open = ({k: v for k, v in off.drops_by_driver.items() if k != "opening"},
                {k: v for k, v in on.drops_by_driver.items() if k != "opening"})
@@ -250,6 +286,43 @@ def table(figs: dict[str, ModeFigures], ceiling_n: float) -> list[str]:
     if n_off:
         lines.append(f"  without the pilot's own openings: {n_off} → {n_on} "
                      f"({100 * (1 - n_on / n_off):.0f} %)")
+    p_off, p_on = off.drops - off.pilot_drops, on.drops - on.pilot_drops
+    if p_off:
+        lines.append(f"  without the pilot's grasps (pilot = 1): {p_off} → {p_on} "
+                     f"({100 * (1 - p_on / p_off):.0f} %)")
     lines.append(f"force ceiling {ceiling_n:g} N: true fz max {on.max_fz_true_n:.2f} N with "
                  f"servo ({'never above' if on.over_ceiling_s == 0 else 'ABOVE'})")
     return lines
+
+
+def pilot_free_reduction(figs: dict[str, ModeFigures]) -> float:
+    """The drops cut over the grasps the pilot did not command (NaN with none off)."""
+    off = figs["off"].drops - figs["off"].pilot_drops
+    on = figs["servo"].drops - figs["servo"].pilot_drops
+    return math.nan if off == 0 else 1.0 - on / off
+
+
+def assist_section(ctx: Any) -> Any:
+    """``seaskin-host grip evaluate --drops N``: drops with the assist off and servo on,
+    closed loop on ``ctx.drops`` held-out grasps (from the detection's first seed), in
+    parallel processes."""
+    from .evaluate import Section
+
+    t0 = time.monotonic()
+    figs = evaluate(ctx.drops, models=ctx.models, seed0=ctx.seeds[0],
+                    per_scenario=ctx.per_scenario, progress=ctx.progress,
+                    workers=ctx.workers)
+    ceiling = gateway_config("servo", ctx.models).grip.force_ceiling_n
+    lines = table(figs, ceiling)
+    lines.append(f"{figs['off'].grasps} grasps per mode closed loop ({TURN_S * 1e3:.0f} ms "
+                 f"turns), seeds from {ctx.seeds[0]}, {time.monotonic() - t0:.0f} s")
+    data: dict[str, Any] = {m: {fl.name: (dict(getattr(f, fl.name))
+                                          if isinstance(getattr(f, fl.name), Counter)
+                                          else getattr(f, fl.name))
+                                for fl in dataclasses.fields(f)}
+                            for m, f in figs.items()}
+    data["reduction"] = reduction(figs)
+    data["reduction_without_pilot"] = pilot_free_reduction(figs)
+    data["ceiling_n"] = ceiling
+    return Section("drops with the grip assist off and servo on (closed loop, held-out "
+                   "grasps)", lines, data)

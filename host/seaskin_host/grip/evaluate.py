@@ -134,6 +134,9 @@ class EvalContext:
     figures: dict[str, DetectorFigures] = field(default_factory=dict)
     example: tuple[Trace, SlipTruth] | None = None
     seconds: float = 0.0
+    drops: int = 0  # closed-loop grasps for the drops section (0: left out, it is slow)
+    per_scenario: int = GRASPS_PER_SCENARIO
+    workers: int = 2  # processes for the drops section
 
 
 @dataclass(frozen=True)
@@ -360,7 +363,8 @@ def evaluate(grasps: int, *, models: Path, out: Path, seed0: int = EVAL_SEED0,
 
     fmodels = finger_models(cfg, models, [node_serial(SERIAL, n) for n in range(NODES)])
     n_sc = math.ceil(grasps / per_scenario)
-    ctx = EvalContext(grasps, [seed0 + i for i in range(n_sc)], models, out, progress)
+    ctx = EvalContext(grasps, [seed0 + i for i in range(n_sc)], models, out, progress,
+                      per_scenario=per_scenario)
     left = grasps
     for i, seed in enumerate(ctx.seeds):
         g = min(per_scenario, left)
@@ -423,11 +427,13 @@ def _fmt(fmt: str, v: float) -> str:
 SectionFn = Callable[[EvalContext], Section]
 
 
-def sections() -> list[SectionFn]:
+def sections(drops: bool = True) -> list[SectionFn]:
     """The report's sections in order: detection, then any others installed
     (``seaskin_host.grip.assist_eval.assist_section(ctx) -> Section``: drops with assist
-    off and on)."""
+    off and on, when ``drops``)."""
     out: list[SectionFn] = [detection_section]
+    if not drops:
+        return out
     try:
         from . import assist_eval
     except ImportError:
