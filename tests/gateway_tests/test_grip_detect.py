@@ -108,7 +108,7 @@ def test_it_detects_a_gross_slip_soon_after_onset_and_warns_before_it() -> None:
 
 def test_a_detector_that_never_fires_would_fail_here() -> None:
     never = _det(hf_on=1e9, incipient_margin=0.0, slip_margin=0.0, mu=100.0, mu_max=100.0,
-                 drop_frac=1.0, drop_min=1e9)
+                 drop_frac=1.0, drop_min=1e9, drop_alone_frac=1.0, drop_alone_min=1e9)
     _, events = _run(never, grasp(0.5, slip=True))
     assert not [e for e in events if e.kind == "slip"]  # so the test above can fail
 
@@ -214,3 +214,18 @@ def test_the_kinetic_drop_alone_is_slip_without_an_incipient_flag_first() -> Non
     _, events = _run(_det(**blind, drop_alone_frac=1.0), g)  # the cue off: missed
     assert not [e for e in events if e.kind == "slip"
                 and abs(e.t - g["onset"]) < 0.1], events
+
+
+def test_a_vibrating_friction_ratio_while_holding_is_no_slip() -> None:
+    # thruster vibration on the wrench itself (60 Hz, ±25 % of the load): the ratio falls
+    # by more than drop_alone_frac within drop_s every period; only its own rms while
+    # holding (drop_noise_k) tells that from static friction letting go
+    g = grasp(0.6, slip=False, seed=1, hold_s=4.0)
+    t, w = g["t"], g["w"].copy()
+    w[:, 1] *= 1.0 + 0.25 * np.sin(2 * np.pi * 60.0 * t)
+    g = {**g, "w": w}
+    blind = dict(hf_on=1e9, pattern_scale=1e9)  # neither band energy nor pattern
+    _, events = _run(_det(**blind), g)
+    assert [e.kind for e in events] == ["released"], events
+    _, events = _run(_det(**blind, drop_noise_k=0.0), g)  # without the gate: slips
+    assert [e for e in events if e.kind == "slip"], events

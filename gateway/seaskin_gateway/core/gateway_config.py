@@ -238,11 +238,12 @@ class GripConfig:
     pattern_min_v: float = setting(0.002, min=0.0)  # least shear-taxel |V| for a pattern
     pattern_tau_s: float = setting(0.01, min=POSITIVE)  # pattern change smoothing
     pattern_ref_tau_s: float = setting(2.0, min=POSITIVE)  # the settled pattern follows
-    incipient_margin: float = setting(0.3, min=0.0, max=1.0)  # margin below: incipient
+    incipient_margin: float = setting(0.45, min=0.0, max=1.0)  # margin below: incipient
     drop_window_s: float = setting(0.3, min=0.0)  # contact lost this soon after slip: dropped
     # the kinetic drop alone (no incipient flag first): fallen by this share is slip
     drop_alone_frac: float = setting(0.15, min=0.0, max=1.0)
     drop_noise_k: float = setting(4.0, min=0.0)  # … and by this × its rms while holding
+    drop_alone_min: float = setting(0.04, min=0.0)  # … and by this much
 
 ROS2_MODES = ("rmw_zenoh", "ros2dds")
 _ROS_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")

@@ -334,6 +334,7 @@ class SlipDetector:
         PK, PKR, TSTART, HIST = self._peak, self._peak_rot, self._t_slip_on, self._hist
         drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
         drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
+        drop_amin = cfg.drop_alone_min
         m = len(t)
         st_l = [0] * m
         mg_l = [math.nan] * m
@@ -385,9 +386,9 @@ class SlipDetector:
                 # it stands out of how much the ratios move while holding (vibration)
                 fl2 = fall * fall + fall_r * fall_r
                 vn = VN[k]
-                onset = kinetic and fl2 >= noise_k2 * vn and (
-                    (fall >= drop_min and fall >= drop_alone * old_lin)
-                    or (fall_r >= drop_min and fall_r >= drop_alone * old_rot))
+                onset = firm and fl2 >= noise_k2 * vn and (
+                    (fall >= drop_amin and fall >= drop_alone * old_lin)
+                    or (fall_r >= drop_amin and fall_r >= drop_alone * old_rot))
                 m_lin = 1.0 - r_lin / mu
                 m_rot = 1.0 - r_rot / mu
             else:
@@ -440,7 +441,8 @@ class SlipDetector:
                         REF[k] = [ri + a * (pi - ri) for pi, ri in zip(pattern[j], ref,
                                                                         strict=True)]
                 if held >= min_hold and ((lr >= log_on and mg <= slip_m)
-                                         or (inc and kinetic) or onset):
+                                         or (inc and kinetic and fl2 >= noise_k2 * VN[k])
+                                         or onset):
                     rot = m_rot < m_lin
                     st, TCALM[k], TSLIP[k], inc = _SLIPPING, nan, ti, False
                     TSTART[k] = ti
