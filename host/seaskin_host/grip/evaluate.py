@@ -366,6 +366,7 @@ def evaluate(grasps: int, *, models: Path, out: Path, seed0: int = EVAL_SEED0,
     ctx = EvalContext(grasps, [seed0 + i for i in range(n_sc)], models, out, progress,
                       per_scenario=per_scenario)
     left = grasps
+    fallback: tuple[Trace, SlipTruth] | None = None
     for i, seed in enumerate(ctx.seeds):
         g = min(per_scenario, left)
         left -= g
@@ -375,25 +376,52 @@ def evaluate(grasps: int, *, models: Path, out: Path, seed0: int = EVAL_SEED0,
         score(wb, results, slips, holds, cfg, ctx.figures)
         if ctx.example is None:
             ex = _example(wb, results, slips, cfg)
-            if ex is not None:
+            if ex is not None and all(_caught(*ex)):
                 ctx.example = ex
+            elif ex is not None and fallback is None:
+                fallback = ex
         done = grasps - left
         el = time.monotonic() - t_start
         progress(f"  {done}/{grasps} grasps ({i + 1}/{n_sc} scenarios, seed {seed}), "
                  f"{el:.0f} s, ~{el / done * left:.0f} s left")
+    if ctx.example is None:
+        ctx.example = fallback
     ctx.seconds = time.monotonic() - t_start
     return ctx
 
 
+def _caught(tr: Trace, s: SlipTruth) -> tuple[bool, bool]:
+    """(the detector called the slip gross in the scoring window, it flagged incipient
+    slip at least LEAD_MIN_S before the onset)."""
+    from seaskin_gateway.core.grip import GraspState, SlipKind
+
+    st, sl = tr.state.get("detector"), tr.slip.get("detector")
+    if st is None or sl is None:
+        return False, False
+    on = (tr.t >= s.t_onset - EARLY_S) & (tr.t <= max(s.t_end, s.t_onset + LATE_S))
+    warn = (tr.t >= s.t_onset - LEAD_WINDOW_S) & (tr.t <= s.t_onset - LEAD_MIN_S)
+    return bool((st[on] == GraspState.SLIPPING).any()), bool(
+        (sl[warn] == SlipKind.INCIPIENT).any())
+
+
 def _example(out: Any, results: dict[str, Any], slips: Iterable[SlipTruth], cfg: Any,
              ) -> tuple[Trace, SlipTruth] | None:
-    """The first linear slip that did not drop (for the plot), else any."""
+    """The first linear slip that did not drop and that the detector caught after an
+    incipient flag (for the plot), else the first caught, else any."""
     ss = sorted(slips, key=lambda s: (s.kind != "linear", s.dropped, s.t_onset))
+    best: tuple[int, tuple[Trace, SlipTruth]] | None = None
     for s in ss:
         k = next((i for i, f in enumerate(cfg.fingers) if f.node == s.node), None)
-        if k is not None:
-            return trace_of(out, results, s.node, k), s
-    return None
+        if k is None:
+            continue
+        tr = trace_of(out, results, s.node, k)
+        hit, warned = _caught(tr, s)
+        rank = 0 if hit and warned else (1 if hit else 2)
+        if rank == 0:
+            return tr, s
+        if best is None or rank < best[0]:
+            best = (rank, (tr, s))
+    return best[1] if best is not None else None
 
 
 # -- the report -------------------------------------------------------------------------
