@@ -33,12 +33,14 @@ import dataclasses
 import math
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .evaluate import finger_models
 
 RATE_HZ = 500.0
 NODES = 3
@@ -88,31 +90,6 @@ def gateway_config(mode: str, models: Path) -> Any:
     cfg = load_gateway_config().with_models(models)
     return dataclasses.replace(cfg, grip=dataclasses.replace(cfg.grip, enabled=True,
                                                              assist=mode))
-
-
-def finger_models(cfg: Any, models: Path, serials: Sequence[str]) -> dict[str, Any]:
-    """Each finger's model as the gateway's library picks it (by its skin's serial)."""
-    from seaskin_gateway.core.errors import ModelError
-    from seaskin_gateway.core.flags import OodCheck
-    from seaskin_gateway.core.pipeline import FingerModel
-    from seaskin_gateway.model_library import ModelLibrary
-    from seaskin_gateway.onnx_session import open_estimator
-
-    lib = ModelLibrary.scan(models, verify=False)
-    out: dict[str, Any] = {}
-    opened: dict[Path, Any] = {}
-    for f in cfg.fingers:
-        serial = serials[f.node]
-        entry = lib.for_serial(serial)
-        if entry is None:
-            raise ModelError(f"{models}: no model for skin {serial} (finger {f.name})")
-        if entry.folder not in opened:
-            est = open_estimator(entry.folder, [f.skin], batch=4096, verify=False)
-            opened[entry.folder] = FingerModel(est.run, OodCheck.from_stats(
-                est.card.input_stats, len(f.skin.taxels), str(entry.folder)),
-                est.card.name, est.sha256)
-        out[f.name] = opened[entry.folder]
-    return out
 
 
 def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
