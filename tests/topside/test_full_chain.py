@@ -58,7 +58,7 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     mav.settimeout(5.0)
     cmd = [script("seaskin-host"), "demo", "--port", "0",
            "--router-port", str(free_port()), "--mavlink", f"udpout:127.0.0.1:{mav_port}",
-           "--scenario", "grasp",
+           "--scenario", "grasp", "--foxglove-port", "-1",  # its server: test_foxglove_*
            "--fault", f"overload:start={OVERLOAD_AT_S},duration=3,ramp=0,fz=45,node=1",
            "--workdir", str(tmp_path), *model]
     with Proc(cmd) as demo:
@@ -73,7 +73,7 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
                                                  10).group(1).split()]
-        assert len(pgids) == 6  # router, can, gateway, monitor, foxglove, sim
+        assert len(pgids) == 5  # router, can, gateway, monitor, sim
         demo.wait_for(r"demo: running until Ctrl-C", 10)
         packet, _ = mav.recvfrom(4096)
         assert packet[0] == 0xFD  # MAVLink 2 from the gateway's sink
@@ -122,6 +122,9 @@ def check_values_change_during_a_grasp(page: Any) -> None:
 
 
 def check_tare_refused_in_contact(page: Any) -> None:
+    # at the start of a contact (the grasp holds ~3 s), not whenever the page shows one:
+    # a click late in a grasp may reach the gateway after the release, and tare applies
+    wait_field(page, "rov1", "f2", "contact", "t !== 'contact'", timeout_ms=20000)
     wait_field(page, "rov1", "f2", "contact", "t === 'contact'", timeout_ms=20000)
     page.click(f'{panel("rov1", "f2")} [data-action="tare"]')
     wait_field(page, "rov1", "f2", "tare", "t.startsWith('refused')", timeout_ms=5000)
