@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .evaluate import finger_models
+from .evaluate import finger_models, through_gateway
 
 RATE_HZ = 500.0
 NODES = 3
@@ -98,7 +98,7 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
     """One scenario (``seed``, ``grasps`` grasps) with the assist in ``mode``."""
     from seaskin_gateway.core.assemble import Assembler
     from seaskin_gateway.core.assist import GripAssist, ServoCommand
-    from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
+    from seaskin_gateway.core.framebatch import BatchDecoder
     from seaskin_gateway.core.icd import load_icd
     from seaskin_gateway.core.pipeline import Pipeline
     from seaskin_sim.engine import Simulation
@@ -137,13 +137,7 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
         fb = chunk.frames
         if len(fb) == 0:
             continue
-        frames = FrameBatch(fb.ids.astype(np.int64), fb.data.copy().view("<u8").reshape(-1),
-                            fb.dlc.astype(np.int64), fb.ts.astype(np.float64),
-                            np.ones(len(fb), bool))
-        asm.push_batch(frames, dec)
-        pipe.push_status(asm.take_status())
-        pipe.push_depth(asm.take_depth())
-        batch = pipe.process(asm.take_arrays())
+        batch = through_gateway(fb, asm, dec, pipe)
         if len(batch):
             fz = np.abs(batch.wrench_filtered[:, 2])
             fz = fz[np.isfinite(fz)]

@@ -196,6 +196,19 @@ def gateway_config(models: Path) -> Any:
                                                              detector="slip"))
 
 
+def through_gateway(fb: Any, asm: Any, dec: Any, pipe: Any) -> Any:
+    """One simulator chunk's frames (``Chunk.frames``) through the gateway's assembler
+    and pipeline, as the live loop's turn takes them: its WrenchBatch."""
+    from seaskin_gateway.core.framebatch import FrameBatch
+
+    asm.push_batch(FrameBatch(fb.ids.astype(np.int64), fb.data.copy().view("<u8").reshape(-1),
+                              fb.dlc.astype(np.int64), fb.ts.astype(np.float64),
+                              np.ones(len(fb), bool)), dec)
+    pipe.push_status(asm.take_status())
+    pipe.push_depth(asm.take_depth())
+    return pipe.process(asm.take_arrays())
+
+
 def finger_models(cfg: Any, models: Path, serials: Sequence[str]) -> dict[str, Any]:
     """Each finger's model as the gateway's library picks it (its skin's serial)."""
     from seaskin_gateway.core.errors import ModelError
@@ -227,7 +240,7 @@ def run_scenario(sc: Any, seed: int, cfg: Any, models: dict[str, Any],
     """The scenario simulated, through Assembler + Pipeline (the detector); the cone on
     the same wrenches. Returns (the WrenchBatch, {detector name: (GripColumns, events)})."""
     from seaskin_gateway.core.assemble import Assembler
-    from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
+    from seaskin_gateway.core.framebatch import BatchDecoder
     from seaskin_gateway.core.grip import FrictionCone
     from seaskin_gateway.core.icd import load_icd
     from seaskin_gateway.core.pipeline import Pipeline, WrenchBatch
@@ -250,13 +263,7 @@ def run_scenario(sc: Any, seed: int, cfg: Any, models: dict[str, Any],
         fb = chunk.frames
         if len(fb) == 0:
             continue
-        frames = FrameBatch(fb.ids.astype(np.int64), fb.data.copy().view("<u8").reshape(-1),
-                            fb.dlc.astype(np.int64), fb.ts.astype(np.float64),
-                            np.ones(len(fb), bool))
-        asm.push_batch(frames, dec)
-        pipe.push_status(asm.take_status())
-        pipe.push_depth(asm.take_depth())
-        outs.append(pipe.process(asm.take_arrays()))
+        outs.append(through_gateway(fb, asm, dec, pipe))
         events += pipe.grip_events
     asm.flush()
     outs.append(pipe.process(asm.take_arrays()))
