@@ -227,7 +227,7 @@ def test_memory_stays_bounded_under_junk_and_stalled_clients_then_falls_back(
             with capsys.disabled():
                 print(f"[bounds] SIGTERM under a flood: exited {code} in "
                       f"{time.monotonic() - t0:.2f} s")
-            assert code == 0
+            assert code == 0, "\n".join(monitor.drain()[-80:])
         finally:
             stop.set()
             thread.join(10)

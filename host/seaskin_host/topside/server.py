@@ -255,8 +255,9 @@ class Dashboard:
     async def _shutdown(self, _app: web.Application) -> None:
         if self._broadcaster is not None:
             self._broadcaster.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._broadcaster
+            done, _ = await asyncio.wait({self._broadcaster}, timeout=1.0)
+            if not done:
+                log.warning("the broadcast loop did not end within 1 s of its cancel")
         for c in list(self.clients):  # a stalled page must not hold the shutdown up
             c.abort()
         self._work.shutdown(wait=False, cancel_futures=True)
@@ -283,8 +284,11 @@ class Dashboard:
                     for c in self.clients:
                         c.offer(text)
                 # the display's frame clock, or sooner for an alarm
+                # asyncio.timeout, not wait_for: 3.11's wait_for swallows a cancel that
+                # comes as the wait ends, and this loop then outlives the shutdown
                 with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(wake.wait(), period)
+                    async with asyncio.timeout(period):
+                        await wake.wait()
                 wake.clear()
                 batch = await self._off_loop(self._next_batch)
                 if batch is not None:
@@ -455,12 +459,14 @@ class Dashboard:
         sender: asyncio.Task[None] | None = None
         timeout = self.limits.client_timeout_s
         try:
-            await asyncio.wait_for(ws.send_str(strict_dumps({
-                "type": "hello", "display": self.options.to_json(),
-                "skin": skin_json(self.skin), "zenoh": self.link_state()})), timeout)
+            async with asyncio.timeout(timeout):
+                await ws.send_str(strict_dumps({
+                    "type": "hello", "display": self.options.to_json(),
+                    "skin": skin_json(self.skin), "zenoh": self.link_state()}))
             snapshot = await self._off_loop(self._snapshot_batch)
             if snapshot is not None:  # before the batches queued meanwhile
-                await asyncio.wait_for(ws.send_str(snapshot), timeout)
+                async with asyncio.timeout(timeout):
+                    await ws.send_str(snapshot)
             sender = asyncio.create_task(self._send_forever(client))
             async for msg in ws:  # the page sends nothing we need; this sees it close
                 if msg.type == WSMsgType.ERROR:
@@ -494,9 +500,11 @@ class Dashboard:
                 text = await client.queue.get()
                 if client.lagged != sent_lag:
                     sent_lag = client.lagged
-                    await asyncio.wait_for(client.ws.send_str(
-                        strict_dumps({"type": "lagged", "batches": sent_lag})), timeout)
-                await asyncio.wait_for(client.ws.send_str(text), timeout)
+                    async with asyncio.timeout(timeout):
+                        await client.ws.send_str(
+                            strict_dumps({"type": "lagged", "batches": sent_lag}))
+                async with asyncio.timeout(timeout):
+                    await client.ws.send_str(text)
         except TimeoutError:
             client.cut()
 
