@@ -1,11 +1,12 @@
 """The whole chain, no stand-ins: ``seaskin-host demo`` with the real simulator, gateway
 (and its shipped model), router, CAN server and dashboard, driven in headless Chromium.
 
-One demo run serves every check (starting the chain costs most of the time): values
-change while the simulator grasps, tare is refused during contact, an injected overload
-shows within 1 s, MAVLink reaches its sink, a second vehicle's gateway on the same
-router appears beside the first, and on Ctrl-C (SIGINT) the demo exits 0 with
-no process left in any group it started. ``--duration`` is tested on its own.
+One demo run serves every check (starting the chain costs most of the time): tare is
+refused during a contact and values change in it, an injected overload shows within
+1 s, MAVLink reaches its sink, and on Ctrl-C (SIGINT) the demo exits 0 with no process
+left in any group it started. A second real gateway on the same router, beside the
+first (slow: a second demo and gateway start; fake gateways side by side are in
+test_dashboard), and ``--duration`` are tested on their own.
 """
 
 from __future__ import annotations
@@ -65,11 +66,9 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
         # the dashboard is up before the simulator starts: open it at once
         url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
         with dashboard(url, 3, height=1250) as page:
-            check_values_change_during_a_grasp(page)
-            check_tare_refused_in_contact(page)
+            check_tare_refused_and_values_change_in_a_contact(page)
             check_overload_within_a_second(page)
             page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
-            check_a_second_gateway_side_by_side(page, tmp_path, artifacts)
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
                                                  10).group(1).split()]
@@ -88,57 +87,22 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     assert all(not os.path.exists(f"/proc/{p}") or group_members(p) == [] for p in pgids)
 
 
-def check_a_second_gateway_side_by_side(page: Any, workdir: Path, artifacts: Path) -> None:
-    """A second vehicle's gateway on the same router (and, here, the same bus)."""
-    config = tomllib.loads((workdir / "gateway.toml").read_text())
-    config["gateway"]["vehicle"] = "rov2"
-    config["mavlink"]["enabled"] = False
-    config.setdefault("grip", {})["assist"] = "off"  # no MAVLink: nothing to advise over
-    path = workdir / "rov2.toml"
-    path.write_text(toml_out.dumps(config))
-    with Proc([script("seaskin-gateway"), "run", "--config", str(path)]) as rov2:
-        rov2.wait_for(r"seaskin-gateway: running: vehicle rov2", 60)
-        page.wait_for_function(
-            "document.querySelectorAll('[data-vehicle=\"rov2\"][data-finger]').length === 3",
-            timeout=20000)
-        wait_field(page, "rov2", "f0", "fz", "t !== '–'", timeout_ms=10000)
-        box1 = page.locator('section[data-vehicle="rov1"]').bounding_box()
-        box2 = page.locator('section[data-vehicle="rov2"]').bounding_box()
-        assert box2["x"] >= box1["x"] + box1["width"] - 1 and abs(box2["y"] - box1["y"]) < 5
-        page.screenshot(path=str(artifacts / "dashboard_two_gateways.png"), full_page=True)
-
-
 def read_fz(page: Any, finger: str) -> float:
     text = field_text(page, "rov1", finger, "fz")
     return float(text) if text not in ("–", "") else float("nan")
 
 
-def check_values_change_during_a_grasp(page: Any) -> None:
+def check_tare_refused_and_values_change_in_a_contact(page: Any) -> None:
+    # tare at the start of a contact (the grasp holds ~3 s), not whenever the page shows
+    # one: a click late in a grasp may reach the gateway after the release, and applies
+    wait_field(page, "rov1", "f0", "contact", "t !== 'contact'", timeout_ms=20000)
     wait_field(page, "rov1", "f0", "contact", "t === 'contact'", timeout_ms=20000)
     first = read_fz(page, "f0")
+    page.click(f'{panel("rov1", "f0")} [data-action="tare"]')
+    wait_field(page, "rov1", "f0", "tare", "t.startsWith('refused')", timeout_ms=5000)
     wait_field(page, "rov1", "f0", "fz", f"Math.abs(parseFloat(t) - {first}) > 0.5",
                timeout_ms=10000)
     assert field_text(page, "rov1", "f0", "alarms") in ("none", "slip")
-
-
-def check_tare_refused_in_contact(page: Any) -> None:
-    # at the start of a contact (the grasp holds ~3 s), not whenever the page shows one:
-    # a click late in a grasp may reach the gateway after the release, and tare applies
-    wait_field(page, "rov1", "f2", "contact", "t !== 'contact'", timeout_ms=20000)
-    wait_field(page, "rov1", "f2", "contact", "t === 'contact'", timeout_ms=20000)
-    page.click(f'{panel("rov1", "f2")} [data-action="tare"]')
-    wait_field(page, "rov1", "f2", "tare", "t.startsWith('refused')", timeout_ms=5000)
-
-
-def alarm_latency_bound() -> float:
-    """1 s, the requirement; 5 s when the machine is so overloaded (other suites running
-    beside this one: load above 3 per core) that no process here keeps real time — the
-    simulator then falls behind its own clock too. The figure is printed either way."""
-    per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
-    if per_core > 3.0:
-        print(f"load {per_core:.1f} per core: the chain cannot keep real time")
-        return 5.0
-    return 1.0
 
 
 def check_overload_within_a_second(page: Any) -> None:
@@ -155,9 +119,8 @@ def check_overload_within_a_second(page: Any) -> None:
     legs = (f"bus to gateway publication {onset['t_pub'] - onset['sample_t']:.3f} s, "
             f"to the dashboard's batch {onset['served_at'] - onset['t_pub']:.3f} s, "
             f"to the screen {onset['shown_at'] - onset['served_at']:.3f} s")
-    bound = alarm_latency_bound()
-    print(f"overload alarm latency {latency:.3f} s ({legs}); bound {bound:g} s")
-    assert 0 <= latency < bound, f"overload shown {latency:.3f} s after its sample ({legs})"
+    print(f"overload alarm latency {latency:.3f} s ({legs})")
+    assert 0 <= latency < 1.0, f"overload shown {latency:.3f} s after its sample ({legs})"
     assert "alarm" in onset["shown_as"].split() and "overload" in onset["shown_text"]
     others = page.evaluate("window.seaskinAlarmOnsets.filter(o => o.alarm === 'overload' "
                            "&& o.finger !== 'f1').length")
@@ -193,3 +156,35 @@ def test_demo_duration_stops_by_itself(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_make_demo_duration_20(tmp_path: Path) -> None:
     run_demo_for(20, tmp_path)
+
+
+@pytest.mark.slow  # a second chain start-up; two fake gateways side by side: test_dashboard
+def test_a_second_real_gateway_appears_beside_the_first(tmp_path: Path,
+                                                        artifacts: Path) -> None:
+    """A second vehicle's gateway on the demo's router (and, here, its bus)."""
+    cmd = [script("seaskin-host"), "demo", "--port", "0", "--router-port", str(free_port()),
+           "--mavlink", f"udpout:127.0.0.1:{free_udp_port()}", "--scenario", "grasp",
+           "--foxglove-port", "-1", "--workdir", str(tmp_path), *model_args()]
+    with Proc(cmd) as demo:
+        url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
+        with dashboard(url, 3, height=1250) as page:
+            config = tomllib.loads((tmp_path / "gateway.toml").read_text())
+            config["gateway"]["vehicle"] = "rov2"
+            config["mavlink"]["enabled"] = False
+            config.setdefault("grip", {})["assist"] = "off"  # no MAVLink: nothing to advise
+            path = tmp_path / "rov2.toml"
+            path.write_text(toml_out.dumps(config))
+            with Proc([script("seaskin-gateway"), "run", "--config", str(path)]) as rov2:
+                rov2.wait_for(r"seaskin-gateway: running: vehicle rov2", 60)
+                page.wait_for_function("document.querySelectorAll("
+                                       "'[data-vehicle=\"rov2\"][data-finger]').length === 3",
+                                       timeout=20000)
+                wait_field(page, "rov2", "f0", "fz", "t !== '–'", timeout_ms=10000)
+                box1 = page.locator('section[data-vehicle="rov1"]').bounding_box()
+                box2 = page.locator('section[data-vehicle="rov2"]').bounding_box()
+                assert box2["x"] >= box1["x"] + box1["width"] - 1
+                assert abs(box2["y"] - box1["y"]) < 5
+                page.screenshot(path=str(artifacts / "dashboard_two_gateways.png"),
+                                full_page=True)
+        demo.popen.send_signal(signal.SIGINT)
+        assert demo.popen.wait(30) == 0, "\n".join(demo.drain())

@@ -31,6 +31,7 @@ import asyncio
 import contextlib
 import logging
 import os
+import socket
 import time
 from collections import Counter
 from collections.abc import Awaitable, Callable
@@ -68,6 +69,10 @@ STATE_CACHE_S = 0.1  # /api/state's views are rebuilt at most this often
 MAX_BODY_BYTES = 4096  # a command or a login
 MAX_COMMANDS_IN_FLIGHT = 4  # each may wait 3 s for its gateway
 MAX_CLIENT_BUFFER = 65536  # bytes written to a page's socket and not yet taken
+# the kernel's send buffer of a page's socket (Linux doubles it); fixed, not autotuned up to
+# tcp_wmem's 4 MB: a stalled page then holds at most this much kernel memory, and is seen
+# as stalled once it holds it, however little the pages are sent
+CLIENT_SNDBUF = 65536
 
 Commander = Callable[[str, str | None, str], CommandResult]
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
@@ -453,6 +458,10 @@ class Dashboard:
             return _error(503, f"at most {self.limits.max_clients} pages at once")
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
         await ws.prepare(req)
+        sock = req.transport.get_extra_info("socket") if req.transport else None
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, CLIENT_SNDBUF)
         client = _Client(ws, req, self.limits.client_queue, self.limits.client_timeout_s,
                          self._count_cut)
         self.clients.add(client)  # first, so that nothing drained from now on is missed
