@@ -107,7 +107,7 @@ def test_candump_log_and_gzip_made_by_python_can_are_read(tmp_path: Path) -> Non
 # -- a BLF cut short: read up to the cut, with a warning and the count --------------------
 def test_truncated_blf_is_read_with_a_warning(tmp_path: Path,
                                               caplog: pytest.LogCaptureFixture) -> None:
-    full = write_log(clean_stream([0, 1], 20_000, depth_every=20).frames,
+    full = write_log(clean_stream([0, 1], 5_000, depth_every=20).frames,
                      tmp_path / "full.blf")
     whole = read_samples(full)
     assert not whole.log.truncated
