@@ -96,3 +96,43 @@ def test_generated_checks_are_faster() -> None:
     print(f"\n[bench] wrench check: closures {closures * 1e6:.1f} us, generated "
           f"{fast * 1e6:.1f} us (x{closures / fast:.1f})")
     assert FAST_CHECKS["wrench"](w)
+
+
+def test_shortcuts_give_jsonschemas_verdicts() -> None:
+    """The generator's shortcuts — required properties looked up directly (a KeyError is
+    their absence), arrays of a bare type checked in one pass, uniqueItems on plain
+    scalars with a set, oneOf of disjoint types dispatched on the type, a pattern's
+    passing strings remembered — against jsonschema on values that probe each."""
+    import jsonschema
+
+    js = {"type": "object", "required": ["id", "n", "any", "inner"], "properties": {
+        "id": {"type": "string", "minLength": 2, "pattern": "^[a-z]+$"},
+        "n": {"type": "array", "items": {"type": ["number", "null"]}},
+        "b": {"type": "array", "items": {"type": "boolean"}, "uniqueItems": True},
+        "s": {"type": "array", "items": {"type": "string"}, "uniqueItems": True},
+        "m": {"type": "array", "items": {"type": ["number", "boolean"]}, "uniqueItems": True},
+        "i": {"type": "array", "items": {"type": "integer"}},
+        "any": {},
+        "u": {"oneOf": [{"type": "null"}, {"type": "number", "minimum": 0, "maximum": 1},
+                        {"type": "string", "enum": ["x"]}]},
+        "w": {"oneOf": [{"type": "integer"}, {"type": "number", "minimum": 5}]},
+        "inner": {"type": "object", "required": ["k"], "properties": {"k": {"const": 2}}}}}
+    f = compile_fast(js)
+    validator = jsonschema.Draft202012Validator(js)
+    base = {"id": "ab", "n": [1, 2.5, None], "any": [1], "inner": {"k": 2}}
+    cases = [base, {**base, "id": "ab"}, {**base, "id": "a"}, {**base, "id": "AB"},
+             {**base, "id": 3}, {k: v for k, v in base.items() if k != "any"},
+             {k: v for k, v in base.items() if k != "id"}, {**base, "inner": {}},
+             {**base, "inner": {"k": 2.0}}, {**base, "inner": {"k": True}},
+             {**base, "inner": {"k": "2"}}, {**base, "n": [True]}, {**base, "n": ["1"]},
+             {**base, "n": []}, {**base, "n": {"a": 1}}, {**base, "b": [True, False]},
+             {**base, "b": [True, True]}, {**base, "b": [1]}, {**base, "s": ["a", "a"]},
+             {**base, "s": ["a", "b"]}, {**base, "m": [1, True]}, {**base, "m": [1, 1.0]},
+             {**base, "m": [True, True]}, {**base, "i": [1, 2.0]}, {**base, "i": [1.5]},
+             {**base, "i": [True]}, {**base, "u": None}, {**base, "u": 0.5},
+             {**base, "u": 2}, {**base, "u": "x"}, {**base, "u": "y"}, {**base, "u": True},
+             {**base, "u": []}, {**base, "w": 3}, {**base, "w": 6.0}, {**base, "w": 6.5},
+             {**base, "w": 4.5}, {**base, "w": 3.0}, [], "x", None]
+    for case in cases * 2:  # twice: the second time with the passing ids remembered
+        assert f(case) is validator.is_valid(case), case
+    assert sum(validator.is_valid(c) for c in cases) >= 10
