@@ -403,3 +403,52 @@ def test_check_slow_forwards_samples_unparsed_and_still_checks_the_rest() -> Non
     assert all(data == broken for _, data in wrenches)  # unparsed, unchanged
     assert all(json.loads(data)["uptime_s"] == 1.0 for _, data in healths)  # checked
     assert bridge.counts["refused"] >= 1 and bridge.refused_by_topic["health"] >= 1
+
+
+def test_feed_batches_keep_every_sample_in_order(router: str) -> None:
+    """The feed takes Zenoh's FIFO in batches (what is there, then a pause for the rest
+    of a burst): a real session publishing sequenced samples on three keys through the
+    router (blocking congestion control: none dropped on the way) — every sample reaches
+    the batches, each key's in the order published, and batches of more than one form."""
+    import zenoh
+    from seaskin_host.foxglove.live import BATCH_MAX, ZenohFeed
+
+    keys = [schema.key_wrench(VEHICLE, f) for f in FINGERS]
+    probe = schema.key_health(VEHICLE)
+    n = 2000
+    got: dict[str, list[int]] = defaultdict(list)
+    sizes: list[int] = []
+    seen_probe, complete = threading.Event(), threading.Event()
+
+    def ingest(batch: list[tuple[str, bytes]]) -> None:
+        sizes.append(len(batch))
+        for key, data in batch:
+            if key == probe:
+                seen_probe.set()
+            else:
+                got[key].append(json.loads(data)["seq"])
+        if sum(len(v) for v in got.values()) >= n * len(keys):
+            complete.set()
+
+    feed = ZenohFeed(client_settings([router]), ingest).start()
+    session = client_settings([router]).open()
+    try:
+        assert feed.wait_connected(20)
+        pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK)
+                for k in keys]
+        deadline = time.monotonic() + 20
+        while not seen_probe.wait(0.05):  # until the router forwards to the feed
+            assert time.monotonic() < deadline, "the feed never saw the probe"
+            session.put(probe, b"{}")
+        for seq in range(n):
+            for p in pubs:
+                p.put(b'{"seq":%d}' % seq)
+            if seq % 15 == 14:  # the gateway's bursts: a turn's samples, then a pause
+                time.sleep(0.002)
+        assert complete.wait(30), {k: len(v) for k, v in got.items()}
+    finally:
+        session.close()
+        feed.close()
+    for key in keys:
+        assert got[key] == list(range(n)), key
+    assert max(sizes) > 1 and max(sizes) <= BATCH_MAX, sizes[:50]

@@ -22,11 +22,12 @@ wall clock: as in the dive log.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,6 +47,8 @@ SCENE_HZ = channels.SCENE_HZ
 SAMPLE_TOPICS = frozenset({"wrench", "taxels", "grip"})  # every sample: the bulk of the load
 RETRY_S = 2.0
 FIFO_SAMPLES = 16384  # Zenoh's queue in front of the bridge (a few seconds of a vehicle)
+BATCH_MAX = 256  # samples taken off the FIFO at once, checked, then logged together
+GATHER_S = 0.004  # after a batch, let the rest of a burst gather before the next
 
 
 @dataclass
@@ -75,6 +78,20 @@ class _Finger:
         return str((w or {}).get("frame_id") or f"{self.finger}_skin")
 
 
+@dataclass(slots=True)
+class _Route:
+    """What a key's samples need, found once per key."""
+
+    base: Any  # the channel's foxglove BaseChannel
+    vehicle: str
+    finger: str | None
+    topic: str
+    check: Callable[[Any], bool]  # the generated schema check (fastcheck)
+    sample: bool  # wrench, taxels or grip: every sample
+    wrench: bool  # a finger's wrench: kept for its arrows
+    finger_state: _Finger | None = None  # made with the first wrench that goes out
+
+
 class FoxgloveBridge:
     """Zenoh samples → Foxglove channels of one ``foxglove.Context``."""
 
@@ -86,7 +103,7 @@ class FoxgloveBridge:
         self.forwarded = 0
         self.unwatched = 0
         self._channels: dict[str, Any] = {}  # topic → foxglove.Channel
-        self._routes: dict[str, tuple[Any, str, str | None, str]] = {}  # key → its route
+        self._routes: dict[str, _Route] = {}
         self._scene_ch: dict[str, Any] = {}  # vehicle → its arrows' channel
         self._fingers: dict[tuple[str, str], _Finger] = {}
         self._lock = threading.Lock()
@@ -118,8 +135,8 @@ class FoxgloveBridge:
     def topics(self) -> list[str]:
         return sorted(self._channels)
 
-    def _route(self, key: str) -> tuple[Any, str, str | None, str] | None:
-        """(channel, vehicle, finger, topic) of a key, kept (at most MAX_CHANNELS)."""
+    def _route(self, key: str) -> _Route | None:
+        """A key's route, kept (at most MAX_CHANNELS)."""
         spec = channels.channel_for_key(key)
         parsed = schema.parse_key(key)
         if spec is None or parsed is None:
@@ -129,7 +146,9 @@ class FoxgloveBridge:
         if ch is None:
             self.counts["channels_refused"] += 1
             return None
-        route = (ch, *parsed)
+        vehicle, finger, topic = parsed
+        route = _Route(ch.base, vehicle, finger, topic, FAST_CHECKS[topic],
+                       topic in SAMPLE_TOPICS, topic == "wrench" and finger is not None)
         self._routes[key] = route
         return route
 
@@ -138,74 +157,84 @@ class FoxgloveBridge:
         self.refused_by_topic[topic] += 1
         self.last_refusal = f"{topic}: {reason}"[:200]
 
+    def _reason(self, r: _Route, payload: Any) -> str:
+        """Why a payload the generated check said no to (or that names another vehicle or
+        finger than its key) is refused: the dashboard's checks say what is wrong."""
+        if type(payload) is not dict:
+            return "not an object"
+        err = None if r.check(payload) else (CHECKS[r.topic](payload) or "invalid")
+        if err is None and payload.get("vehicle", r.vehicle) != r.vehicle:
+            err = f"vehicle {payload.get('vehicle')!r} on {r.vehicle!r}'s key"
+        if err is None and r.finger is not None and payload.get("finger") != r.finger:
+            err = f"finger {payload.get('finger')!r} on {r.finger!r}'s key"
+        return err or "invalid"
+
     # -- samples ------------------------------------------------------------------------
     def ingest(self, key: str, data: bytes, now: float | None = None) -> bool:
         """One Zenoh sample; True when it went out on its channel."""
+        return self.ingest_many(((key, data),), now) == 1
+
+    def ingest_many(self, samples: Iterable[tuple[str, bytes]],
+                    now: float | None = None) -> int:
+        """Zenoh samples (key, payload), in order: each checked, then those that pass
+        logged together on their channels (in the same order); returns how many went
+        out. ``now`` (seconds) stamps those without a bus time (default: the clock)."""
         if self._closed:
-            return False
-        route = self._routes.get(key)
-        if route is None:
-            route = self._route(key)
-            if route is None:
-                return False
-        ch, vehicle, finger, topic = route
-        base = ch.base
-        if topic == "wrench":
-            f = self._fingers.get((vehicle, finger)) if finger is not None else None
-            scene = self._scene_watched(vehicle)
-            if not scene and not base.has_sinks():
+            return 0
+        routes = self._routes
+        loads = orjson.loads
+        check_samples = self.check_samples
+        wall_ns = time.time_ns() if now is None else int(now * 1e9)
+        out: list[tuple[Any, bytes, int]] = []
+        put = out.append
+        for key, data in samples:
+            r = routes.get(key)
+            if r is None:
+                r = self._route(key)
+                if r is None:
+                    continue
+            base = r.base
+            if not base.has_sinks() and not (r.wrench and self._scene_watched(r.vehicle)):
                 self.unwatched += 1
-                return False
-        elif not base.has_sinks():
-            self.unwatched += 1
-            return False
-        if len(data) > MAX_PAYLOAD_BYTES:
-            self._refuse(topic, f"{len(data)} bytes")
-            return False
-        if topic in SAMPLE_TOPICS and not self.check_samples:
-            if topic == "wrench" and finger is not None:
-                if f is None:
-                    f = self._finger(vehicle, finger)
-                if f is not None:
+                continue
+            if len(data) > MAX_PAYLOAD_BYTES:
+                self._refuse(r.topic, f"{len(data)} bytes")
+                continue
+            if r.sample and not check_samples:
+                if r.wrench and (f := r.finger_state or self._wrench_finger(r)) is not None:
                     f.raw, f.latest, f.fresh = data, None, True
-            base.log(data, time.time_ns() if now is None else int(now * 1e9), None)
-            self.forwarded += 1
-            return True
-        try:
-            payload = orjson.loads(data)
-        except orjson.JSONDecodeError as exc:
-            self._refuse(topic, f"not strict JSON: {str(exc)[:80]}")
-            return False
-        if type(payload) is not dict:
-            err: str | None = "not an object"
-        elif FAST_CHECKS[topic](payload):
-            err = None
-        else:  # the verdict was no: ask the dashboard's checks what is wrong
-            err = CHECKS[topic](payload) or "invalid"
-        if err is None and payload.get("vehicle", vehicle) != vehicle:
-            err = f"vehicle {payload.get('vehicle')!r} on {vehicle!r}'s key"
-        if err is None and finger is not None and payload.get("finger") != finger:
-            err = f"finger {payload.get('finger')!r} on {finger!r}'s key"
-        if err is not None:
-            self._refuse(topic, err)
-            return False
-        t = payload.get("t")
-        if topic == "log":
-            ts = payload["timestamp"]
-            when = ts["sec"] + ts["nsec"] / 1e9
-            data = orjson.dumps(channels.log_message(payload))
-        elif type(t) is float and t > 0:
-            when = t
-        else:
-            when = time.time() if now is None else now
-        if topic == "wrench" and finger is not None:
-            if f is None:
-                f = self._finger(vehicle, finger)
-            if f is not None:
-                f.raw, f.latest, f.fresh = None, payload, True
-        base.log(data, int(when * 1e9), None)
-        self.forwarded += 1
-        return True
+                put((base, data, wall_ns))
+                continue
+            try:
+                p = loads(data)
+            except orjson.JSONDecodeError as exc:
+                self._refuse(r.topic, f"not strict JSON: {str(exc)[:80]}")
+                continue
+            if not (type(p) is dict and r.check(p)
+                    and p.get("vehicle", r.vehicle) == r.vehicle
+                    and (r.finger is None or p.get("finger") == r.finger)):
+                self._refuse(r.topic, self._reason(r, p))
+                continue
+            if r.topic == "log":  # the record's own time, as foxglove.Log
+                ts = p["timestamp"]
+                ns = int((ts["sec"] + ts["nsec"] / 1e9) * 1e9)
+                data = orjson.dumps(channels.log_message(p))
+            elif type(t := p.get("t")) is float and t > 0:  # the bus time
+                ns = int(t * 1e9)
+            else:
+                ns = wall_ns
+            if r.wrench and (f := r.finger_state or self._wrench_finger(r)) is not None:
+                f.raw, f.latest, f.fresh = None, p, True
+            put((base, data, ns))
+        for base, data, ns in out:  # together: the server's sender wakes once for them
+            base.log(data, ns, None)
+        self.forwarded += len(out)
+        return len(out)
+
+    def _wrench_finger(self, r: _Route) -> _Finger | None:
+        assert r.finger is not None
+        r.finger_state = self._finger(r.vehicle, r.finger)
+        return r.finger_state
 
     def _finger(self, vehicle: str, finger: str) -> _Finger | None:
         with self._lock:
@@ -285,18 +314,22 @@ class SceneTicker:
 
 class ZenohFeed:
     """A Zenoh session (opened in the background, retried every ``retry_s`` until the
-    router answers) whose ``seaskin/**`` samples go to ``ingest``."""
+    router answers) whose ``seaskin/**`` samples go to ``ingest`` in batches of
+    (key, payload), in the order they came."""
 
-    def __init__(self, settings: ZenohSettings, ingest: Callable[[str, bytes], Any],
-                 retry_s: float = RETRY_S) -> None:
+    def __init__(self, settings: ZenohSettings,
+                 ingest: Callable[[list[tuple[str, bytes]]], Any],
+                 retry_s: float = RETRY_S, gather_s: float = GATHER_S) -> None:
         settings.to_config()  # a bad file or value is an error now, before anything starts
         self.settings = settings
         self.ingest = ingest
         self.retry_s = retry_s
+        self.gather_s = gather_s
         self.state = f"connecting ({settings.describe()})"
         self._session: Any = None
         self._subscriber: Any = None
         self._stop = threading.Event()
+        self._connected = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._connect, name="zenoh-feed", daemon=True)
 
@@ -326,27 +359,43 @@ class ZenohFeed:
                 self._subscriber = session.declare_subscriber(
                     schema.all_vehicles(), zenoh.handlers.FifoChannel(FIFO_SAMPLES))
                 self.state = "connected"
+                self._connected.set()
             log.info("zenoh: connected (%s)", self.settings.describe())
             self._drain(self._subscriber)
             return
 
     def _drain(self, subscriber: Any) -> None:
         """Take the samples off Zenoh's FIFO (this thread, not Zenoh's: a slow moment
-        here never stalls Zenoh's receive path) until the subscription ends."""
+        here never stalls Zenoh's receive path) until the subscription ends: what is
+        there at once (at most BATCH_MAX), handed over as one batch; then GATHER_S for the
+        rest of a burst to arrive, and again; blocking only once the FIFO stays empty.
+        Woken once per burst, not per sample, as is the server's sender after it."""
         ingest = self.ingest
-        while not self._stop.is_set():
+        recv, try_recv = subscriber.recv, subscriber.try_recv
+        stop, gather_s = self._stop, self.gather_s
+        while not stop.is_set():
             try:
-                sample = subscriber.recv()
+                s = recv()  # idle: wait for the next burst
             except Exception:  # the subscriber was undeclared: the end
                 return
-            try:
-                ingest(str(sample.key_expr), sample.payload.to_bytes())
-            except Exception:
-                log.exception("foxglove: a sample failed")
+            while s is not None and not stop.is_set():
+                batch = [s]
+                try:
+                    while len(batch) < BATCH_MAX and (s := try_recv()) is not None:
+                        batch.append(s)
+                    ingest([(str(x.key_expr), x.payload.to_bytes()) for x in batch])
+                except Exception:
+                    log.exception("foxglove: a batch of samples failed")
+                if len(batch) < BATCH_MAX:
+                    stop.wait(gather_s)
+                try:
+                    s = try_recv()
+                except Exception:
+                    return
 
     def wait_connected(self, timeout_s: float) -> bool:
-        self._thread.join(timeout_s)
-        return self._session is not None
+        """True once subscribed (the thread then drains: it is not waited for)."""
+        return self._connected.wait(timeout_s)
 
     def close(self, timeout_s: float = 2.0) -> bool:
         """Undeclare and close in a daemon thread, waited for at most ``timeout_s``."""
@@ -356,8 +405,9 @@ class ZenohFeed:
             with self._lock:
                 sub, self._subscriber = self._subscriber, None
                 session, self._session = self._session, None
-            if sub is not None:
-                sub.undeclare()
+            if sub is not None:  # refused while the drain is blocked in recv() ("Already
+                with contextlib.suppress(Exception):  # borrowed"): the close ends that recv
+                    sub.undeclare()
             if session is not None:
                 session.close()
 
@@ -414,5 +464,5 @@ def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 876
                                                  f"{exc}") from None
     bridge = FoxgloveBridge(context, scene_hz=scene_hz, check_samples=check_samples)
     ticker = SceneTicker(bridge).start()
-    feed = ZenohFeed(feed_settings, bridge.ingest).start()
+    feed = ZenohFeed(feed_settings, bridge.ingest_many).start()
     return LiveServer(server, bridge, ticker, feed, host)
