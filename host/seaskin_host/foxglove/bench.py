@@ -8,7 +8,15 @@ channel. Over ``--seconds`` (after a warm-up) it prints the server's process CPU
 wall second (``/proc/PID/stat`` utime + stime), what was published and what the client
 received per second. A figure, not a test: ``make bench-foxglove``.
 
+The floor, in the same run (``--check both``, the default, runs all four): the same
+load through a **bare** server process — a Zenoh subscriber and foxglove-sdk's server,
+each sample's bytes logged on its key's channel, nothing parsed or checked — once
+taking the FIFO a sample at a time (``recv()``, the plain loop) and once in the live
+server's batches (``ZenohFeed``). Each mode's CPU is also given as a multiple of the
+plain floor's: a ratio holds better than a percentage on a machine others load.
+
     python -m seaskin_host.foxglove.bench [--fingers 3] [--rate 500] [--seconds 20]
+        [--check all|slow|bare|bare-batched|both]
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from typing import Any
 
 PROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
 HIGH_RATE = ("wrench", "taxels", "grip")
+MODES = ("all", "slow", "bare", "bare-batched")  # the server's --check, then the floors
 
 
 def _bin(name: str) -> str:
@@ -39,6 +48,33 @@ def _bin(name: str) -> str:
 def _cpu_s(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _part(thread_name: str) -> str:
+    """Whose a thread of the server is, by its name: Zenoh's runtime (rx-N, tx-N,
+    app-N, net-N, acc-N), foxglove-sdk's (tokio-rt-worker: the WebSocket sender), else
+    Python's (the drain, the arrows' ticker, the main thread)."""
+    if thread_name.startswith("tokio-rt"):
+        return "sdk"
+    if re.fullmatch(r"(rx|tx|app|net|acc)-\d+", thread_name):
+        return "zenoh"
+    return "python"
+
+
+def _cpu_parts(pid: int) -> dict[str, float]:
+    """Seconds of CPU per part of the process (its threads' utime + stime)."""
+    out: dict[str, float] = {}
+    tck = os.sysconf("SC_CLK_TCK")
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            text = (task / "stat").read_text()
+        except OSError:  # a thread that ended
+            continue
+        name = text[text.index("(") + 1:text.rindex(")")]
+        fields = text.rsplit(")", 1)[1].split()
+        part = _part(name)
+        out[part] = out.get(part, 0.0) + (int(fields[11]) + int(fields[12])) / tck
+    return out
 
 
 class _Child:
@@ -143,6 +179,72 @@ def publish(endpoint: str, fingers: int, rate: float, seconds: float) -> None:
     session.close()
 
 
+# -- the floor: a bare server (its own process) ---------------------------------------------
+def bare_server(endpoint: str, batched: bool) -> None:
+    """Zenoh samples to foxglove-sdk's server with nothing in between: each key's channel
+    (as the live server's), the payload bytes logged as they came, stamped on arrival."""
+    import signal
+
+    import foxglove
+    import zenoh
+    from seaskin_gateway.core import channels, schema
+    from seaskin_gateway.zenoh_conf import client_settings
+
+    from .live import FIFO_SAMPLES, ZenohFeed
+
+    ctx = foxglove.Context()
+    server = foxglove.start_server(name="bare", host="127.0.0.1", port=0, context=ctx)
+    chans: dict[str, Any] = {}
+
+    def channel(key: str) -> Any:
+        ch = chans.get(key)
+        if ch is None:
+            spec = channels.channel_for_key(key)
+            assert spec is not None, key
+            ch = chans[key] = foxglove.Channel(spec.topic, message_encoding="json",
+                                               schema=foxglove.Schema(
+                                                   name=spec.schema_name,
+                                                   encoding=spec.schema_encoding,
+                                                   data=spec.schema_data),
+                                               context=ctx).base
+        return ch
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    settings = client_settings([endpoint])
+    print(f"foxglove: ws://127.0.0.1:{server.port}", flush=True)
+    if batched:
+        def many(batch: list[tuple[str, bytes]]) -> None:
+            now = time.time_ns()
+            for key, data in batch:
+                ch = channel(key)
+                if ch.has_sinks():
+                    ch.log(data, now, None)
+
+        feed = ZenohFeed(settings, many).start()
+        stop.wait()
+        feed.close()
+    else:
+        session = settings.open()
+        sub = session.declare_subscriber(schema.all_vehicles(),
+                                         zenoh.handlers.FifoChannel(FIFO_SAMPLES))
+
+        def drain() -> None:
+            while True:
+                try:
+                    sample = sub.recv()
+                except Exception:
+                    return
+                ch = channel(str(sample.key_expr))
+                if ch.has_sinks():
+                    ch.log(sample.payload.to_bytes(), time.time_ns(), None)
+
+        threading.Thread(target=drain, daemon=True).start()
+        stop.wait()
+        session.close()
+    server.stop()
+
+
 # -- the client (here) ---------------------------------------------------------------------
 class _Client:
     def __init__(self) -> None:
@@ -191,8 +293,12 @@ def bench(fingers: int, rate: float, seconds: float, warmup: float,
     children = [router]
     try:
         router.wait_for("zenoh router listening")
-        server = _Child([_bin("seaskin-host"), "foxglove", "--connect", endpoint,
-                         "--port", "0", "--check", check])
+        if check.startswith("bare"):
+            server = _Child([sys.executable, "-m", "seaskin_host.foxglove.bench", "--bare",
+                             endpoint, *(["--batched"] if check == "bare-batched" else [])])
+        else:
+            server = _Child([_bin("seaskin-host"), "foxglove", "--connect", endpoint,
+                             "--port", "0", "--check", check])
         children.append(server)
         url = server.wait_for(r"foxglove: (ws://\S+)").group(1)
         client = _Client()
@@ -206,9 +312,11 @@ def bench(fingers: int, rate: float, seconds: float, warmup: float,
         if not client.ready.wait(20):
             raise RuntimeError("no advertisement reached the client")
         time.sleep(warmup)  # let every channel be advertised and subscribed
+        p0 = _cpu_parts(server.p.pid)
         c0, w0, n0 = _cpu_s(server.p.pid), time.monotonic(), Counter(client.counts)
         time.sleep(seconds)
         c1, w1, n1 = _cpu_s(server.p.pid), time.monotonic(), Counter(client.counts)
+        p1 = _cpu_parts(server.p.pid)
         client.stop.set()
         pub.p.wait(seconds + warmup + 30)
         done = next((x for x in pub.lines if x.startswith("publisher: done")), "")
@@ -216,6 +324,7 @@ def bench(fingers: int, rate: float, seconds: float, warmup: float,
         got = {k: (n1[k] - n0[k]) / wall for k in n1}
         high = sum(got.get(k, 0.0) for k in HIGH_RATE)
         return {"cpu_pct": 100 * (c1 - c0) / wall, "wall_s": wall,
+                "parts_pct": {k: 100 * (p1[k] - p0.get(k, 0.0)) / wall for k in p1},
                 "received_per_s": got, "high_rate_per_s": high,
                 "target_per_s": 3 * fingers * rate, "load": os.getloadavg(),
                 "publisher": done}
@@ -234,21 +343,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=500.0, help="samples/s per finger")
     ap.add_argument("--seconds", type=float, default=20.0, help="measured window")
     ap.add_argument("--warmup", type=float, default=3.0)
-    ap.add_argument("--check", choices=("all", "slow", "both"), default="both",
-                    help="the server's --check (both: one run of each)")
+    ap.add_argument("--check", choices=(*MODES, "both"), default="both",
+                    help="the server's --check, or a bare floor (both: one run of each)")
     ap.add_argument("--publish", metavar="ENDPOINT", help=argparse.SUPPRESS)
+    ap.add_argument("--bare", metavar="ENDPOINT", help=argparse.SUPPRESS)
+    ap.add_argument("--batched", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.publish:
         publish(args.publish, args.fingers, args.rate, args.seconds)
         return 0
-    for check in (("all", "slow") if args.check == "both" else (args.check,)):
-        r = bench(args.fingers, args.rate, args.seconds, args.warmup, check)
+    if args.bare:
+        bare_server(args.bare, args.batched)
+        return 0
+    results: dict[str, dict[str, Any]] = {}
+    for check in (MODES if args.check == "both" else (args.check,)):
+        r = results[check] = bench(args.fingers, args.rate, args.seconds, args.warmup, check)
         got = r["received_per_s"]
-        print(f"[bench] foxglove server --check {check}: {args.fingers} fingers x "
+        what = ("bare server (floor: no checks, " + ("batched" if check == "bare-batched"
+                                                    else "a sample at a time") + ")"
+                if check.startswith("bare") else f"foxglove server --check {check}")
+        print(f"[bench] {what}: {args.fingers} fingers x "
               f"{args.rate:g} Hz (wrench+taxels+grip), one client subscribed to every "
               f"channel, {r['wall_s']:.1f} s, load {r['load'][0]:.1f}")
         print(f"[bench]   {r['publisher'] or 'publisher: no summary'}")
-        print(f"[bench]   server CPU {r['cpu_pct']:.1f} % of a core (target <= 15 %)")
+        parts = r["parts_pct"]
+        print(f"[bench]   server CPU {r['cpu_pct']:.1f} % of a core (target <= 15 %): "
+              + ", ".join(f"{name} {parts.get(k, 0.0):.1f}" for k, name in (
+                  ("python", "Python threads"), ("zenoh", "Zenoh's runtime"),
+                  ("sdk", "foxglove-sdk's sender"))))
         total = sum(got.values())
         if total > 0:  # per message: what full rate costs when the machine starves it
             per = r["cpu_pct"] / 100 / total
@@ -261,6 +383,12 @@ def main(argv: list[str] | None = None) -> int:
               + ", ".join(f"{k} {got.get(k, 0):.0f}/s" for k in
                           (*HIGH_RATE, "wrench_arrows", "tf", "status", "depth", "health",
                            "log")))
+    floor = results.get("bare")
+    if floor and floor["cpu_pct"] > 0 and len(results) > 1:
+        print("[bench] against the plain floor (bare, a sample at a time) of this run: "
+              + ", ".join(f"{k} {r['cpu_pct'] / floor['cpu_pct']:.2f}x"
+                          for k, r in results.items() if k != "bare")
+              + "; loads " + ", ".join(f"{r['load'][0]:.1f}" for r in results.values()))
     return 0
 
 
