@@ -18,6 +18,11 @@ the arrows need while someone watches them. At most :data:`MAX_CHANNELS` channel
 
 Message times are the sample's bus time (``t``) where the payload has one, else the
 wall clock: as in the dive log.
+
+Samples come off Zenoh's FIFO in batches (:class:`ZenohFeed`: what is there, then
+:data:`GATHER_S` for the rest of a burst) and a batch is checked whole before what passed
+is logged back to back (:meth:`FoxgloveBridge.ingest_many`): the drain thread and the
+SDK's sender then wake once per burst, not per message — most of what a message cost.
 """
 
 from __future__ import annotations
@@ -366,32 +371,30 @@ class ZenohFeed:
 
     def _drain(self, subscriber: Any) -> None:
         """Take the samples off Zenoh's FIFO (this thread, not Zenoh's: a slow moment
-        here never stalls Zenoh's receive path) until the subscription ends: what is
-        there at once (at most BATCH_MAX), handed over as one batch; then GATHER_S for the
-        rest of a burst to arrive, and again; blocking only once the FIFO stays empty.
-        Woken once per burst, not per sample, as is the server's sender after it."""
+        here never stalls Zenoh's receive path) until the subscription ends: woken by a
+        burst's first sample, wait GATHER_S for the rest of it, then hand over what is
+        there as one batch (BATCH_MAX at most: then at once the next), and block again.
+        On this project's VM a wake-up costs 20-50 us of CPU: one per burst, not one
+        per sample."""
         ingest = self.ingest
         recv, try_recv = subscriber.recv, subscriber.try_recv
-        stop, gather_s = self._stop, self.gather_s
+        stop, gather_s, sleep = self._stop, self.gather_s, time.sleep
         while not stop.is_set():
             try:
                 s = recv()  # idle: wait for the next burst
-            except Exception:  # the subscriber was undeclared: the end
-                return
-            while s is not None and not stop.is_set():
-                batch = [s]
-                try:
+                if gather_s > 0:
+                    sleep(gather_s)  # (not stop.wait: twice the CPU; a stop waits 4 ms)
+                while s is not None:
+                    batch = [s]
                     while len(batch) < BATCH_MAX and (s := try_recv()) is not None:
                         batch.append(s)
-                    ingest([(str(x.key_expr), x.payload.to_bytes()) for x in batch])
-                except Exception:
-                    log.exception("foxglove: a batch of samples failed")
-                if len(batch) < BATCH_MAX:
-                    stop.wait(gather_s)
-                try:
-                    s = try_recv()
-                except Exception:
-                    return
+                    try:
+                        ingest([(str(x.key_expr), x.payload.to_bytes()) for x in batch])
+                    except Exception:
+                        log.exception("foxglove: a batch of samples failed")
+                    s = try_recv() if len(batch) == BATCH_MAX else None
+            except Exception:  # the subscriber was undeclared: the end
+                return
 
     def wait_connected(self, timeout_s: float) -> bool:
         """True once subscribed (the thread then drains: it is not waited for)."""
