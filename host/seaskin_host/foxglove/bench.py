@@ -11,9 +11,10 @@ received per second. A figure, not a test: ``make bench-foxglove``.
 The floor, in the same run (``--check both``, the default, runs all four): the same
 load through a **bare** server process — a Zenoh subscriber and foxglove-sdk's server,
 each sample's bytes logged on its key's channel, nothing parsed or checked — once
-taking the FIFO a sample at a time (``recv()``, the plain loop) and once in the live
-server's batches (``ZenohFeed``). Each mode's CPU is also given as a multiple of the
-plain floor's: a ratio holds better than a percentage on a machine others load.
+taking the FIFO a sample at a time (``recv()``, the plain loop, Zenoh's defaults) and
+once as the live server does (``ZenohFeed``'s batches, one Zenoh receive thread). Each
+mode's CPU is also given as a multiple of the plain floor's: a ratio holds better than
+a percentage on a machine others load.
 
     python -m seaskin_host.foxglove.bench [--fingers 3] [--rate 500] [--seconds 20]
         [--check all|slow|bare|bare-batched|both]
@@ -190,7 +191,7 @@ def bare_server(endpoint: str, batched: bool) -> None:
     from seaskin_gateway.core import channels, schema
     from seaskin_gateway.zenoh_conf import client_settings
 
-    from .live import FIFO_SAMPLES, ZenohFeed
+    from .live import FIFO_SAMPLES, ZenohFeed, one_rx_thread
 
     ctx = foxglove.Context()
     server = foxglove.start_server(name="bare", host="127.0.0.1", port=0, context=ctx)
@@ -213,7 +214,9 @@ def bare_server(endpoint: str, batched: bool) -> None:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     settings = client_settings([endpoint])
     print(f"foxglove: ws://127.0.0.1:{server.port}", flush=True)
-    if batched:
+    if batched:  # the live server's Zenoh runtime too: all but the checks
+        one_rx_thread()
+
         def many(batch: list[tuple[str, bytes]]) -> None:
             now = time.time_ns()
             for key, data in batch:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import threading
 import time
 from collections import Counter
@@ -53,6 +54,10 @@ SAMPLE_TOPICS = frozenset({"wrench", "taxels", "grip"})  # every sample: the bul
 RETRY_S = 2.0
 FIFO_SAMPLES = 16384  # Zenoh's queue in front of the bridge (a few seconds of a vehicle)
 BATCH_MAX = 256  # samples taken off the FIFO at once, checked, then logged together
+# Zenoh's receive runtime with one thread, not two (its default): the server's one link
+# to the router needs no more, and two cost 2-3 points of a core more at 3 x 500 Hz
+# (bench-foxglove, A/B twice under load 4-5: 13.5 % and 13.5 % against 16.8 and 15.5).
+ZENOH_RUNTIME = "(rx: (worker_threads: 1))"
 GATHER_S = 0.004  # after a batch, let the rest of a burst gather before the next
 
 
@@ -450,6 +455,12 @@ class LiveServer:
         self.server.stop()
 
 
+def one_rx_thread() -> None:
+    """Zenoh's receive runtime of this process with :data:`ZENOH_RUNTIME` (unless the
+    environment says otherwise): read when the first session opens."""
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
+
+
 def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 8765,
                scene_hz: float = SCENE_HZ, *, check_samples: bool = True) -> LiveServer:
     """Start the Foxglove server on ``host:port`` (0: any free port), then the Zenoh
@@ -467,5 +478,6 @@ def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 876
                                                  f"{exc}") from None
     bridge = FoxgloveBridge(context, scene_hz=scene_hz, check_samples=check_samples)
     ticker = SceneTicker(bridge).start()
+    one_rx_thread()
     feed = ZenohFeed(feed_settings, bridge.ingest_many).start()
     return LiveServer(server, bridge, ticker, feed, host)
