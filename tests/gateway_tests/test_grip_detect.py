@@ -229,3 +229,55 @@ def test_a_vibrating_friction_ratio_while_holding_is_no_slip() -> None:
     assert [e.kind for e in events] == ["released"], events
     _, events = _run(_det(**blind, drop_noise_k=0.0), g)  # without the gate: slips
     assert [e for e in events if e.kind == "slip"], events
+
+
+def _surge(seed: int = 0, peak: float = 0.5, dur: float = 0.6) -> dict:
+    """One finger holding at |f_t|/fz 0.1, then a surge (sin², ``dur``) to 0.1 + ``peak``
+    and back, well inside μ = 1.2: no slip, but a ratio that falls steeply on its way
+    back down."""
+    g = grasp(1.2, slip=False, seed=seed, hold_s=4.0)
+    t, w = g["t"], g["w"].copy()
+    u = np.clip((t - 2.5) / dur, 0.0, 1.0)
+    w[:, 1] = np.where(g["contact"], (0.1 + peak * np.sin(np.pi * u) ** 2) * w[:, 2], 0.0)
+    rng = np.random.default_rng(seed)
+    return {**g, "w": w, "tax": _skin(w, rng)}
+
+
+def test_a_surge_falling_back_smoothly_is_no_kinetic_drop() -> None:
+    # the ratio falls by > drop_alone_frac within drop_s on the surge's way down, but it
+    # was already falling the drop_s before: a slope, not static friction letting go
+    g = _surge()
+    blind = dict(hf_on=1e9, pattern_scale=1e9)
+    _, events = _run(_det(**blind), g)
+    assert not [e for e in events if e.kind == "slip"], events
+    _, events = _run(_det(**blind, kink_frac=1e9), g)  # without the kink test: a slip
+    assert [e for e in events if e.kind == "slip"], events
+
+
+def _two(a: dict, b: dict) -> dict:
+    n = len(a["t"])
+    out = {"t": np.repeat(a["t"], 2), "fi": np.tile([0, 1], n)}
+    for key in ("w", "tax", "contact"):
+        x = np.empty((2 * n, *a[key].shape[1:]), a[key].dtype)
+        x[0::2], x[1::2] = a[key], b[key]
+        out[key] = x
+    return out
+
+
+def test_another_fingers_slip_is_slip_on_a_finger_at_its_limit() -> None:
+    # finger 0 slips (its ratio drops: static → kinetic); finger 1 holds the same
+    # object with the load near the limit (incipient slip flagged) and sees no drop of
+    # its own: the object moves on both
+    a = grasp(0.5, slip=True, seed=5)
+    b = grasp(0.5, slip=True, seed=6)
+    after = b["t"] >= b["onset"]
+    b["w"][after, 1] = np.maximum.accumulate(b["w"][:, 1])[after]  # no drop on finger 1
+    b["tax"] = _skin(b["w"], np.random.default_rng(6))
+    two = _two(a, b)
+    for fuse, want in ((True, True), (False, False)):
+        det = _det(2, fuse_fingers=fuse, hf_on=1e9)
+        _, events = det.update(two["t"], two["fi"], two["w"], two["contact"], two["tax"])
+        on0 = [e.t for e in events if e.kind == "slip" and e.finger == 0]
+        on1 = [e.t for e in events if e.kind == "slip" and e.finger == 1]
+        assert on0, events
+        assert bool(on1 and abs(on1[0] - on0[0]) < 0.05) is want, (fuse, events)

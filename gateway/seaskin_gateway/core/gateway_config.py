@@ -244,6 +244,15 @@ class GripConfig:
     drop_alone_frac: float = setting(0.15, min=0.0, max=1.0)
     drop_noise_k: float = setting(4.0, min=0.0)  # … and by this × its rms while holding
     drop_alone_min: float = setting(0.04, min=0.0)  # … and by this much
+    # the fingers hold one object: another finger's gross slip (within fuse_s of its
+    # onset) with a fall here by drop_frac, fuse_min and out of the noise is slip here too
+    fuse_fingers: bool = True
+    # a kinetic drop is a kink: the ratio fell in the drop_s before by at most this share
+    # of its fall now (a load already falling, a surge receding, is no slip)
+    kink_frac: float = setting(0.3, min=0.0)
+    fuse_s: float = setting(0.05, min=0.0)
+    fuse_min: float = setting(0.01, min=0.0)
+    fuse_incipient: bool = True  # … or with incipient slip flagged here
 
 ROS2_MODES = ("rmw_zenoh", "ros2dds")
 _ROS_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")

@@ -190,7 +190,16 @@ class SlipDetector:
       exceeds ``drop_noise_k`` × its rms while holding: thruster vibration moves the
       ratios too, learnt like the quiet level).
 
-    The margin is the least of the friction, rotational and pattern margins
+    * **limit surface**: the friction and rotational ratios share one limit,
+      |(|f_t|/fz, |τz|/(⅔·a·fz))| ≤ μ (a sphere in the generalised load, as for a disc
+      patch), so the friction margin is 1 − that norm / μ̂;
+    * **kink**: a kinetic drop counts only if the ratio fell in the ``drop_s`` before by
+      at most ``kink_frac`` of its fall now (a load already falling is no slip);
+    * **fingers together** (``fuse_fingers``): they hold one object, so another finger's
+      gross slip (within ``fuse_s`` of its onset) is slip on a finger with incipient slip
+      flagged or its own fall of the ratio by ``drop_frac`` and ``fuse_min``.
+
+    The margin is the least of the limit-surface and pattern margins
     (1 − change / ``pattern_scale``), 0..1. **Incipient** slip: margin ≤
     ``incipient_margin`` while holding. **Gross** slip (onset event ``slip``), after
     ``min_hold_s`` of holding: band energy ≥ ``hf_on`` × quiet with the margin ≤
@@ -240,7 +249,7 @@ class SlipDetector:
         self._t_calm = [math.nan] * f  # slipping: when the band energy fell below hf_off
         self._t_slip = [-math.inf] * f  # when the last gross slip ended (or now, if on)
         self._t_slip_on = [-math.inf] * f  # when the last gross slip began
-        self._hist: list[deque[tuple[float, float, float]]] = [deque() for _ in range(f)]
+        self._hist: list[deque[tuple[float, float, float, float]]] = [deque() for _ in range(f)]
         self._drop_n = max(1, round(cfg.drop_s * rate_hz))
         self._incipient = [False] * f
         self._peak = [0.0] * f  # recent peak |f_t|/|fz| (decays with PEAK_TAU_S)
@@ -335,6 +344,8 @@ class SlipDetector:
         drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
         drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
         drop_amin = cfg.drop_alone_min
+        fuse, fuse_s, fuse_min, nf = cfg.fuse_fingers, cfg.fuse_s, cfg.fuse_min, self.n_fingers
+        kink, fuse_inc = cfg.kink_frac, cfg.fuse_incipient
         m = len(t)
         st_l = [0] * m
         mg_l = [math.nan] * m
@@ -365,36 +376,60 @@ class SlipDetector:
             if grasp:
                 r_lin = ft[j] / f_z
                 r_rot = tz[j] / (f_z * tors)
+                # the limit surface: linear and torsional load share one friction limit,
+                # |(f_t, τz/(⅔a))| ≤ μ·fz (a sphere in the generalised load)
+                r_c = sqrt(r_lin * r_lin + r_rot * r_rot)
                 pk = PK[k] * decay
-                PK[k] = pk = r_lin if r_lin > pk else pk
+                PK[k] = pk = r_c if r_c > pk else pk
                 pkr = PKR[k] * decay
                 PKR[k] = pkr = r_rot if r_rot > pkr else pkr
-                hist = HIST[k]  # the ratios drop_n samples ago: the kinetic drop
-                hist.append((r_lin, r_rot, f_z))
-                if len(hist) > drop_n:
-                    old_lin, old_rot, old_fz = hist.popleft()
+                hist = HIST[k]  # the ratios drop_n and 2·drop_n samples ago
+                hist.append((r_lin, r_rot, f_z, r_c))
+                if len(hist) > 2 * drop_n:
+                    pre = hist.popleft()
+                    old_lin, old_rot, old_fz, old_c = hist[drop_n - 1]
+                    # a kink, not a slope: static friction lets go from a load that
+                    # rose or held; a load that was already falling (a surge receding)
+                    # falls on smoothly. What the ratio fell in the drop_s before, at
+                    # most kink_frac of its fall now (and nothing falls while unknown)
+                    kink_l = kink * (old_lin - r_lin) - (pre[0] - old_lin)
+                    kink_r = kink * (old_rot - r_rot) - (pre[1] - old_rot)
+                    kink_c = kink * (old_c - r_c) - (pre[3] - old_c)
                 else:
-                    old_lin, old_rot, old_fz = r_lin, r_rot, f_z
+                    old_lin, old_rot, old_fz, old_c = r_lin, r_rot, f_z, r_c
+                    kink_l = kink_r = kink_c = -1.0
                 fall = old_lin - r_lin
                 fall_r = old_rot - r_rot
+                # how much the ratios move within drop_s (the noise gate's measure)
+                fl2 = fall * fall + fall_r * fall_r
+                fall = fall if kink_l >= 0.0 else 0.0
+                fall_r = fall_r if kink_r >= 0.0 else 0.0
+                fall_c = old_c - r_c if kink_c >= 0.0 else 0.0
                 # not a firmer squeeze (that lowers the ratios too)
                 firm = f_z <= 1.02 * old_fz
                 kinetic = firm and (
                     (fall >= drop_min and fall >= drop_frac * old_lin)
-                    or (fall_r >= drop_min and fall_r >= drop_frac * old_rot))
+                    or (fall_r >= drop_min and fall_r >= drop_frac * old_rot)
+                    or (fall_c >= drop_min and fall_c >= drop_frac * old_c))
                 # a large drop needs no incipient flag first (the onset cue alone), if
                 # it stands out of how much the ratios move while holding (vibration)
-                fl2 = fall * fall + fall_r * fall_r
                 vn = VN[k]
                 onset = firm and fl2 >= noise_k2 * vn and (
                     (fall >= drop_amin and fall >= drop_alone * old_lin)
                     or (fall_r >= drop_amin and fall_r >= drop_alone * old_rot))
                 m_lin = 1.0 - r_lin / mu
                 m_rot = 1.0 - r_rot / mu
+                m_c = 1.0 - r_c / mu
+                # the other fingers hold the same object: one of them slipping makes a
+                # fall here (by drop_frac, out of the ratios' noise) this finger's slip
+                fused = firm and fl2 >= noise_k2 * vn and (
+                    fall >= drop_frac * old_lin or fall_r >= drop_frac * old_rot
+                    or fall_c >= drop_frac * old_c) and (
+                    fall >= fuse_min or fall_r >= fuse_min or fall_c >= fuse_min)
             else:
-                r_lin = r_rot = 0.0
-                m_lin = m_rot = 1.0
-                kinetic = onset = False
+                r_lin = r_rot = r_c = 0.0
+                m_lin = m_rot = m_c = 1.0
+                kinetic = onset = fused = False
                 fl2 = -1.0
                 if HIST[k]:
                     HIST[k].clear()
@@ -407,8 +442,7 @@ class SlipDetector:
                 pat += a_pat * (sqrt(d) - pat)
                 PAT[k] = pat
             m_pat = 1.0 - pat / pat_scale
-            mg = m_lin if m_lin < m_rot else m_rot
-            mg = m_pat if m_pat < mg else mg
+            mg = m_pat if m_pat < m_c else m_c
             mg = 0.0 if mg < 0.0 else (1.0 if mg > 1.0 else mg)
             inc = INC[k]
             if st == _SLIPPING:
@@ -418,7 +452,7 @@ class SlipDetector:
                     st, THOLD[k], PAT[k], inc = (_HOLDING if grasp else _CONTACT), ti, 0.0, False
                     REF[k] = None
                     events.append(GripEvent(k, ti, "restick", "", mg))
-                elif lr < log_off and m_lin > 0.0 and m_rot > 0.0:
+                elif lr < log_off and m_c > 0.0:
                     if TCALM[k] != TCALM[k]:  # NaN: calm starts now
                         TCALM[k] = ti
                     if ti - TCALM[k] >= restick:
@@ -440,24 +474,30 @@ class SlipDetector:
                         a = a_ref_learn if held < settle else a_ref
                         REF[k] = [ri + a * (pi - ri) for pi, ri in zip(pattern[j], ref,
                                                                         strict=True)]
+                other = False
+                if fuse and (fused or (inc and fuse_inc)) and held >= min_hold:
+                    for o in range(nf):
+                        if o != k and S[o] == _SLIPPING and ti - TSTART[o] <= fuse_s:
+                            other = True
+                            break
                 if held >= min_hold and ((lr >= log_on and mg <= slip_m)
                                          or (inc and kinetic and fl2 >= noise_k2 * VN[k])
-                                         or onset):
+                                         or onset or other):
                     rot = m_rot < m_lin
                     st, TCALM[k], TSLIP[k], inc = _SLIPPING, nan, ti, False
                     TSTART[k] = ti
                     events.append(GripEvent(k, ti, "slip", "rotational" if rot else "linear",
                                             mg))
-                    seen = PKR[k] if rot else PK[k]  # the static limit: the peak just before
+                    seen = PK[k]  # the static limit: the peak just before
                     n_s = SLIPS[k]
                     gain = 1.0 / (n_s + 2.0)
                     gain = mu_gain if gain < mu_gain else gain
                     mu = mu + gain * (seen - mu)
                     MU[k] = mu_max if mu > mu_max else (mu_min if mu < mu_min else mu)
                     SLIPS[k] = n_s + 1
-                elif held >= min_hold and (m_lin <= 0.0 or m_rot <= 0.0) and mu < mu_max:
+                elif held >= min_hold and m_c <= 0.0 and mu < mu_max:
                     # beyond the estimated limit, yet no slip: μ is at least this much
-                    mu = r_lin if r_lin > r_rot else r_rot
+                    mu = r_c
                     MU[k] = mu_max if mu > mu_max else mu
                     if not inc:
                         inc = True
@@ -466,7 +506,7 @@ class SlipDetector:
                 elif not inc and mg <= inc_m and held >= min_hold:
                     inc = True
                     events.append(GripEvent(k, ti, "incipient",
-                                            "rotational" if m_rot < min(m_lin, m_pat)
+                                            "rotational" if r_rot > r_lin
                                             else "linear", mg))
                 elif inc and mg > inc_m + 0.1:
                     inc = False

@@ -54,7 +54,9 @@ def main() -> None:
         grip = cfg.grip
         for kv in o.split(","):
             k, v = kv.split("=")
-            grip = dataclasses.replace(grip, **{k: type(getattr(grip, k))(v)})
+            typ = type(getattr(grip, k))  # bool("false") is True: parse it
+            val = v.lower() in ("1", "true", "yes") if typ is bool else typ(v)
+            grip = dataclasses.replace(grip, **{k: val})
         variants.append((o, grip))
     figs: dict[str, ev.DetectorFigures] = {}
     for wb, slips, holds in runs:
