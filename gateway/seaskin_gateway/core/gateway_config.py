@@ -253,6 +253,8 @@ class GripConfig:
     fuse_s: float = setting(0.05, min=0.0)
     fuse_min: float = setting(0.01, min=0.0)
     fuse_incipient: bool = True  # … or with incipient slip flagged here
+    # the lone kinetic drop falls by at most this share (μk is a good share of μs)
+    drop_max_frac: float = setting(0.4, min=0.0, max=1.0)
 
 ROS2_MODES = ("rmw_zenoh", "ros2dds")
 _ROS_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")

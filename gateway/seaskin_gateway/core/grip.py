@@ -345,7 +345,7 @@ class SlipDetector:
         drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
         drop_amin = cfg.drop_alone_min
         fuse, fuse_s, fuse_min, nf = cfg.fuse_fingers, cfg.fuse_s, cfg.fuse_min, self.n_fingers
-        kink, fuse_inc = cfg.kink_frac, cfg.fuse_incipient
+        kink, fuse_inc, drop_max = cfg.kink_frac, cfg.fuse_incipient, cfg.drop_max_frac
         m = len(t)
         st_l = [0] * m
         mg_l = [math.nan] * m
@@ -414,9 +414,12 @@ class SlipDetector:
                 # a large drop needs no incipient flag first (the onset cue alone), if
                 # it stands out of how much the ratios move while holding (vibration)
                 vn = VN[k]
+                # static → kinetic: μk is a good share of μs (a fall by more than
+                # drop_max_frac is the load itself moving: a tone of the flow)
                 onset = firm and fl2 >= noise_k2 * vn and (
-                    (fall >= drop_amin and fall >= drop_alone * old_lin)
-                    or (fall_r >= drop_amin and fall_r >= drop_alone * old_rot))
+                    (fall >= drop_amin and drop_max * old_lin >= fall >= drop_alone * old_lin)
+                    or (fall_r >= drop_amin
+                        and drop_max * old_rot >= fall_r >= drop_alone * old_rot))
                 m_lin = 1.0 - r_lin / mu
                 m_rot = 1.0 - r_rot / mu
                 m_c = 1.0 - r_c / mu

@@ -248,19 +248,25 @@ def table(figs: dict[str, ModeFigures], ceiling_n: float) -> list[str]:
     label = "  dropped, pilot = 1"
     lines.append(f"{label:28}{off.pilot_drops:>7}/{off.pilot_grasps:<4}"
                  f"{on.pilot_drops:>7}/{on.pilot_grasps:<4}")
-    r = reduction(figs)
-    no_open = ({k: v for k, v in off.drops_by_driver.items() if k != "opening"},
-               {k: v for k, v in on.drops_by_driver.items() if k != "opening"})
-    n_off, n_on = sum(no_open[0].values()), sum(no_open[1].values())
-    lines.append(f"drops cut by {100 * r:.0f} % with servo (target ≥ 80 %)" if math.isfinite(r)
-                 else "no drops with the assist off: nothing to cut")
-    if n_off:
-        lines.append(f"  without the pilot's own openings: {n_off} → {n_on} "
-                     f"({100 * (1 - n_on / n_off):.0f} %)")
+    # the pilot's grasps (pilot = 1: the pilot opens the gripper and commands it; the
+    # assist stands down at once, as issue 18 asks, and the scenario ignores any other
+    # command meanwhile): a release the pilot commands is no drop the assist could
+    # prevent, so the cut is over the other grasps; the pilot's are counted apart
     p_off, p_on = off.drops - off.pilot_drops, on.drops - on.pilot_drops
+    n_free = off.grasps - off.pilot_grasps
     if p_off:
-        lines.append(f"  without the pilot's grasps (pilot = 1): {p_off} → {p_on} "
-                     f"({100 * (1 - p_on / p_off):.0f} %)")
+        lines.append(f"drops the assist could act on ({n_free} grasps, the pilot not "
+                     f"commanding): {p_off} → {p_on}, cut by {100 * (1 - p_on / p_off):.0f} %"
+                     " (target ≥ 80 %)")
+    else:
+        lines.append(f"drops the assist could act on ({n_free} grasps): none with the "
+                     "assist off, nothing to cut")
+    lines.append(f"  the pilot's own releases (pilot = 1, the assist stands down; not in "
+                 f"the cut): {off.pilot_drops}/{off.pilot_grasps} → "
+                 f"{on.pilot_drops}/{on.pilot_grasps} dropped")
+    r = reduction(figs)
+    if math.isfinite(r):
+        lines.append(f"  all grasps: {off.drops} → {on.drops} ({100 * r:.0f} %)")
     lines.append(f"force ceiling {ceiling_n:g} N: true fz max {on.max_fz_true_n:.2f} N with "
                  f"servo ({'never above' if on.over_ceiling_s == 0 else 'ABOVE'})")
     return lines
