@@ -14,7 +14,16 @@ Per load (fingers × sample rate), the same paced sender (:mod:`.pacer`, its own
    deciding with the gateway's median turn cost, and as if under backlog where most of
    the gateway's turns found one), and running one inference of every
    finger's image per turn, nothing else: the least a Python gateway on this bus and
-   model must do at the same coalescing.
+   model must do at the same coalescing;
+3. **the publication floor** (:mod:`.floor` with ``--publish``): the floor plus every
+   sample's Zenoh publications (wrench, taxels, thinned grip, the ROS 2 wrench with its
+   attachment) through the gateway's own sinks' publishers on one session, the payloads
+   built once at start, and a subscriber here as in the gateway's pass: the least a
+   gateway that publishes every sample on Zenoh must do.
+
+The gateway runs the demo's config (``data/demo.toml``: the grip stage and its advising
+assist, the ROS 2 publisher, its filter and baseline) with the bench's bus, fingers,
+model, Zenoh router and MAVLink port.
 
 The bus is ``remote`` (a python-can-remote server on a virtual bus, spawned here; the
 dev extra) or SocketCAN (``seaskin_socketcan`` reads, python-can's ``socketcan`` sends;
@@ -95,6 +104,8 @@ class FloorRun:
     cpu_share: float
     turns_per_s: float
     frames_p50: float
+    puts: int = -1  # the publication floor's Zenoh puts (-1: the plain floor)
+    received: float = float("nan")  # … the share of its wrenches that arrived here
 
 
 @dataclass(frozen=True)
@@ -102,10 +113,16 @@ class LoadFigures:
     load: Load
     gateway: GatewayRun
     floor: FloorRun
+    pub_floor: FloorRun | None = None
 
     @property
     def ratio(self) -> float:
         return self.gateway.cpu_share / self.floor.cpu_share
+
+    @property
+    def pub_ratio(self) -> float:
+        return (self.gateway.cpu_share / self.pub_floor.cpu_share
+                if self.pub_floor is not None else float("nan"))
 
 
 def _wait_port(port: int, proc: subprocess.Popen[Any], timeout: float = 30.0) -> None:
@@ -193,6 +210,36 @@ def match_latency(sends: Any, rx_node: np.ndarray, rx_seq: np.ndarray,
     return out
 
 
+_OWN_TABLES = ("gateway", "bus", "finger", "model", "zenoh", "mavlink")  # the bench's
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise SeaskinError(f"the demo's config has a value the bench cannot copy: {v!r}")
+
+
+def _demo_tables(overrides: dict[str, dict[str, Any]]) -> str:
+    """The demo config's tables but the bench's own, ``overrides`` merged in, as TOML."""
+    import tomllib
+
+    from ..config_files import demo_config_path
+
+    demo = tomllib.loads(demo_config_path().read_text())
+    tables = {k: dict(v) for k, v in demo.items()
+              if k not in _OWN_TABLES and isinstance(v, dict)}
+    for k, v in overrides.items():
+        tables.setdefault(k, {}).update(v)
+    return "".join(f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in t.items())
+                   for name, t in tables.items())
+
+
 def _gateway_config(tmp: Path, bus: Transport, router: str, load: Load, model: Path,
                     mav_port: int, budget_ms: float) -> Path:
     fingers = "".join(f'[[finger]]\nname = "f{n}"\nnode = {n}\n' for n in range(load.fingers))
@@ -200,8 +247,9 @@ def _gateway_config(tmp: Path, bus: Transport, router: str, load: Load, model: P
     cfg.write_text(f'[gateway]\nvehicle = "bench"\n[bus]\ninterface = "{bus.interface}"\n'
                    f'channel = "{bus.channel}"\nmax_coalesce_ms = {budget_ms}\n'
                    f'{fingers}[model]\npath = "{model}"\n'
-                   f'[filter]\nrate_hz = {load.rate_hz}\n[zenoh]\nmode = "client"\n'
-                   f'connect = ["{router}"]\n[mavlink]\nurl = "udpout:127.0.0.1:{mav_port}"\n')
+                   f'[zenoh]\nmode = "client"\n'
+                   f'connect = ["{router}"]\n[mavlink]\nurl = "udpout:127.0.0.1:{mav_port}"\n'
+                   + _demo_tables({"filter": {"rate_hz": load.rate_hz}}))
     return cfg
 
 
@@ -343,22 +391,33 @@ def _paced_reader(bus: Transport, load: Load, seconds: float, tmp: Path,
 
 def floor_run(*, bus: Transport, load: Load, model: Path, seconds: float, tmp: Path,
               pin_core: int | None, budget_ms: float, cost_hint_s: float,
-              busy_hint: bool) -> FloorRun:
+              busy_hint: bool, publish: tuple[Path, str] | None = None) -> FloorRun:
     """The floor (:mod:`.floor`) in a process of its own, pinned as the gateway is: the
     same intake and coalescing (deciding with the gateway's turn cost and backlog), one
-    inference a turn, nothing else; its CPU measured as the gateway's."""
+    inference a turn, nothing else; its CPU measured as the gateway's. ``publish``: (the
+    gateway's config, its router): the publication floor, its wrench keys subscribed to
+    here as in :func:`gateway_run`."""
     pin = [] if pin_core is None else ["taskset", "-c", str(pin_core)]
     out = tmp / "floor.npz"
     procs: list[subprocess.Popen[Any]] = []
+    session = None
+    got = [0]
+    extra = [] if publish is None else ["--publish", str(publish[0])]
     try:
+        if publish is not None:
+            session = client_settings([publish[1]]).open()
+            session.declare_subscriber("seaskin/bench/gripper/*/wrench",
+                                       lambda sample: got.__setitem__(0, got[0] + 1))
         fl = subprocess.Popen([*pin, sys.executable, "-m", "seaskin_gateway.bench.floor",
                                "--interface", bus.interface, "--channel", bus.channel,
                                "--fingers", str(load.fingers), "--model", str(model),
                                "--budget-ms", str(budget_ms), "--cost-hint-s", str(cost_hint_s),
-                               "--busy-hint", str(int(busy_hint)), "--out", str(out)],
+                               "--busy-hint", str(int(busy_hint)), "--out", str(out), *extra],
                               stdout=subprocess.PIPE, text=True)
         procs.append(fl)
         _wait_line(fl, "floor: ready", 60)
+        if publish is not None:
+            time.sleep(0.5)  # the subscriber's route to the new publishers (no event)
         pacer = _pacer(bus, load, seconds, tmp / "floor-sends.npz")
         procs.append(pacer)
         _wait_line(pacer, "pacer: streaming", 120)
@@ -366,13 +425,20 @@ def floor_run(*, bus: Transport, load: Load, model: Path, seconds: float, tmp: P
         _wait_line(pacer, "pacer: done", seconds * 3 + 60)
         cpu1, w1 = _cpu_s(fl.pid), time.monotonic()
         pacer.wait(30)
+        n_sent = int(np.load(tmp / "floor-sends.npz")["t_last"].shape[0])
+        deadline = time.monotonic() + SETTLE_S
+        while publish is not None and got[0] < n_sent and time.monotonic() < deadline:
+            time.sleep(0.05)  # in-flight wrenches
     finally:
         for p in reversed(procs):
             _stop(p)
+        if session is not None:
+            session.close()
     turns = np.load(out)
     inside = (turns["end"] >= w0) & (turns["end"] <= w1)
     return FloorRun((cpu1 - cpu0) / max(1e-9, w1 - w0), float(inside.sum()) / (w1 - w0),
-                    _pct(turns["frames"][inside].astype(float), 50))
+                    _pct(turns["frames"][inside].astype(float), 50), int(turns["puts"]),
+                    got[0] / max(1, n_sent) if publish is not None else float("nan"))
 
 
 @dataclass(frozen=True)
@@ -419,11 +485,12 @@ def socketcan_transport(channel: str) -> Transport:
 
 def run_live(model: Path, *, loads: tuple[Load, ...], seconds: float, budget_ms: float,
              channel: str | None = None, say: Any = print, pin_core: int | None = None,
-             intake_load: Load | None = None,
+             intake_load: Load | None = None, pub_floor: bool = True,
              ) -> tuple[Transport, IntakeCost | None, list[LoadFigures]]:
     """Every load through the gateway and its floor. ``channel``: a SocketCAN interface
     (``can0``, ``vcan0``); without it, a python-can-remote server on a virtual bus is
-    spawned (the dev extra). ``intake_load``: measure :func:`intake_cost` at that load."""
+    spawned (the dev extra). ``intake_load``: measure :func:`intake_cost` at that load.
+    ``pub_floor``: also the publication floor at every load."""
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
         tmp = Path(d)
@@ -452,7 +519,8 @@ def run_live(model: Path, *, loads: tuple[Load, ...], seconds: float, budget_ms:
             _wait_port(z_port, rtr)
             figures = []
             for load in loads:
-                say(f"live: {load} through the gateway, then its floor")
+                say(f"live: {load} through the gateway, then its floor"
+                    + (" and its publication floor" if pub_floor else ""))
                 g = gateway_run(gateway=gateway, tmp=tmp, bus=bus, router=router, load=load,
                                 model=model, mav_port=mav_port, budget_ms=budget_ms,
                                 seconds=seconds, pin_core=pin_core)
@@ -460,7 +528,13 @@ def run_live(model: Path, *, loads: tuple[Load, ...], seconds: float, budget_ms:
                 f = floor_run(bus=bus, load=load, model=model, seconds=seconds, tmp=tmp,
                               pin_core=pin_core, budget_ms=budget_ms, cost_hint_s=hint,
                               busy_hint=bool(g.busy >= 0.5))
-                figures.append(LoadFigures(load, g, f))
+                pf = None
+                if pub_floor:
+                    cfg = _gateway_config(tmp, bus, router, load, model, mav_port, budget_ms)
+                    pf = floor_run(bus=bus, load=load, model=model, seconds=seconds, tmp=tmp,
+                                   pin_core=pin_core, budget_ms=budget_ms, cost_hint_s=hint,
+                                   busy_hint=bool(g.busy >= 0.5), publish=(cfg, router))
+                figures.append(LoadFigures(load, g, f, pf))
         finally:
             for p in reversed(procs):
                 _stop(p)

@@ -53,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="skip the pipeline-turn figures")
     parser.add_argument("--skip-ros2", action="store_true",
                         help="skip the ROS 2 publisher's cost")
+    parser.add_argument("--skip-pub-floor", action="store_true",
+                        help="skip the publication floor (the floor plus every sample's "
+                        "Zenoh puts of pre-built payloads)")
 
 
 def _say(text: str) -> None:
@@ -184,7 +187,8 @@ def _live(model: Path, args: argparse.Namespace, core: int) -> None:
     budget = float(args.max_coalesce_ms)
     bus, cost, figures = run_live(model, loads=(*full, light), seconds=args.seconds,
                                   budget_ms=budget, channel=_channel(args), say=_say,
-                                  pin_core=core, intake_load=full[0])
+                                  pin_core=core, intake_load=full[0],
+                                  pub_floor=not args.skip_pub_floor)
     where = ("python-can-remote on a virtual bus" if bus.interface == "remote"
              else f"SocketCAN {bus.channel}")
     _say(f"live over {where}, [bus] max_coalesce_ms {budget:g}, {args.seconds:g} s a pass; "
@@ -202,6 +206,12 @@ def _live(model: Path, args: argparse.Namespace, core: int) -> None:
         _say(f"  {lf.load} ({lf.load.frames_per_s:,.0f} frames/s): gateway CPU "
              f"{100 * g.cpu_share:.1f} % of a core, its floor {100 * fl.cpu_share:.1f} %: "
              f"{lf.ratio:.2f}× (target ≤ {cpu_target:g}×)")
+        if lf.pub_floor is not None:
+            pf = lf.pub_floor
+            _say(f"      its publication floor (the floor + {pf.puts / args.seconds:,.0f} Zenoh "
+                 f"puts/s of pre-built payloads, {100 * pf.received:.1f} % of its wrenches "
+                 f"arrived) {100 * pf.cpu_share:.1f} %: the floor's "
+                 f"{pf.cpu_share / fl.cpu_share:.2f}×, the gateway {lf.pub_ratio:.2f}× it")
         _say(f"      inside the gateway p50 {g.inner_p50_ms:.2f} / p99 {g.inner_p99_ms:.2f} ms "
              f"(target p99 ≤ {p99_target:g} ms); {g.turns_per_s:,.0f} turns/s, "
              f"{g.frames_p50:.0f} frames a turn (p99 {g.frames_p99:.0f}; the floor's "
