@@ -124,11 +124,17 @@ class GripThinner:
         self._last: dict[int, tuple[int, int]] = {}
 
     def select(self, batch: WrenchBatch, events: Sequence[GripEvent] = ()) -> WrenchBatch:
+        rows = self.rows(batch, events)
+        return batch if rows is None else batch.select(np.asarray(rows, np.intp))
+
+    def rows(self, batch: WrenchBatch, events: Sequence[GripEvent] = ()) -> list[int] | None:
+        """The indices of the rows :meth:`select` keeps; ``None``: every row (no copy of
+        the batch: :meth:`GripFormatter.rows` takes the indices)."""
         g = batch.grip
         if g is None or self.period == 0.0 or len(batch) == 0:
-            return batch
-        marked = {(self.order[e.finger], e.t) for e in events
-                  if 0 <= e.finger < len(self.order)}
+            return None
+        order = self.order
+        marked = {(order[e.finger], e.t) for e in events if 0 <= e.finger < len(order)}
         keep: list[int] = []
         due, last, period = self._due, self._last, self.period
         for i, (n, t, st, sl) in enumerate(zip(batch.node.tolist(), batch.t.tolist(),
@@ -136,15 +142,14 @@ class GripThinner:
                                                strict=True)):
             now = (st, sl)
             d = due.get(n)
-            if d is None or t >= d or last.get(n) != now or (n, t) in marked:
+            if d is None or t >= d:
                 keep.append(i)
-                if d is None or t >= d:
-                    d = (d if d is not None else t) + period
-                    due[n] = d if d > t else t + period
+                d = (d if d is not None else t) + period
+                due[n] = d if d > t else t + period
+            elif last.get(n) != now or (marked and (n, t) in marked):
+                keep.append(i)
             last[n] = now
-        if len(keep) == len(batch):
-            return batch
-        return batch.select(np.asarray(keep, np.intp))
+        return None if len(keep) == len(batch) else keep
 
 
 class GripFormatter:
@@ -160,19 +165,19 @@ class GripFormatter:
         self.order = list(order)
 
     def rows(self, batch: WrenchBatch, events: Sequence[GripEvent] = (),
-             mu: Sequence[float] = ()) -> list[tuple[int, bytes]]:
-        """(node, grip payload) per row; nothing when the batch has no grip columns."""
+             mu: Sequence[float] = (), keep: list[int] | None = None,
+             ) -> list[tuple[int, bytes]]:
+        """(node, grip payload) per row (per row of ``keep``, indices in order, when
+        given: :meth:`GripThinner.rows`); nothing when the batch has no grip columns."""
         g = batch.grip
-        if g is None or len(batch) == 0:
+        if g is None or len(batch) == 0 or (keep is not None and not keep):
             return []
         grip, vehicle, fingers = schema.grip_payload, self.vehicle, self.fingers
-        node = batch.node.tolist()
-        seq = batch.seq.tolist()
-        t = batch.t.tolist()
-        state = g.state.tolist()
-        margin = g.margin.tolist()
-        conf = g.confidence.tolist()
-        slip = g.slip.tolist()
+        cols = [c.tolist() for c in (batch.node, batch.seq, batch.t, g.state, g.margin,
+                                     g.confidence, g.slip)]
+        if keep is not None:  # a few rows of a turn: picked from lists, cheaper than arrays
+            cols = [[c[i] for i in keep] for c in cols]
+        node, seq, t, state, margin, conf, slip = cols
         mu_of = {n: float(mu[k]) for k, n in enumerate(self.order) if k < len(mu)}
         mus = [mu_of.get(n, math.nan) for n in node]
         at: dict[tuple[int, float], dict[str, str]] = {}

@@ -99,8 +99,8 @@ class ZenohSink(Sink):
             if taxels is not None:
                 self._taxels[node].put(taxels)
         if self._grip:
-            kept = self._grip_thin.select(batch, self._grip_events)
-            for node, grip in self._grip_fmt.rows(kept, self._grip_events, self._mu):
+            keep = self._grip_thin.rows(batch, self._grip_events)
+            for node, grip in self._grip_fmt.rows(batch, self._grip_events, self._mu, keep):
                 self._grip[node].put(grip)
             self._grip_events = ()
         self.published += len(rows)
