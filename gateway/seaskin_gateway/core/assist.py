@@ -184,22 +184,32 @@ class GripAssist:
                 seen[e.finger] = "slipping" if e.kind == "slip" else seen.get(
                     e.finger, "incipient slip")
         fz_max = 0.0
-        for k in np.unique(fi).tolist():
-            rows = np.flatnonzero(fi == k)
-            last = int(rows[-1])
+        # a turn has a few rows: plain lists, not a dozen numpy calls a finger
+        states, slips, fzs = grip.state.tolist(), grip.slip.tolist(), fz.tolist()
+        last: dict[int, int] = {}
+        slipping: set[int] = set()
+        incipient: set[int] = set()
+        for i, k in enumerate(fi.tolist()):
+            last[k] = i
+            sl = slips[i]
+            if sl == SlipKind.GROSS or states[i] == GraspState.SLIPPING:
+                slipping.add(k)
+            elif sl == SlipKind.INCIPIENT:
+                incipient.add(k)
+            v = fzs[i]
+            if math.isfinite(v) and v > fz_max:
+                fz_max = v
+        margins = grip.margin.tolist()
+        for k in sorted(last):
+            i = last[k]
             f = self._f[k]
-            f.state = int(grip.state[last])
-            f.slip = int(grip.slip[last])
-            f.margin = float(grip.margin[last])
-            if (grip.slip[rows] == SlipKind.GROSS).any() or (
-                    grip.state[rows] == GraspState.SLIPPING).any():
+            f.state = int(states[i])
+            f.slip = int(slips[i])
+            f.margin = float(margins[i])
+            if k in slipping:
                 seen[k] = "slipping"
-            elif (grip.slip[rows] == SlipKind.INCIPIENT).any():
+            elif k in incipient:
                 seen.setdefault(k, "incipient slip")
-            vals = fz[rows]
-            vals = vals[np.isfinite(vals)]
-            if vals.size:
-                fz_max = max(fz_max, float(vals.max()))
         grasping = self._grasping()
         if grasping:
             self._free_since = None
