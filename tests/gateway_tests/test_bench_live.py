@@ -1,7 +1,8 @@
 """The live bench's passes at light load, with real processes (the python-can-remote
 server, a Zenoh router, the paced sender, ``seaskin-gateway run``, the floor): every
-wrench arrives, and the gateway and its floor both take one turn per sample, never one
-per frame. No timing is asserted (the bench prints it)."""
+wrench arrives, and the gateway and its floors both take one turn per sample, never one
+per frame; the publication floor's wrenches arrive too. No timing is asserted (the bench
+prints it)."""
 
 from __future__ import annotations
 
@@ -31,3 +32,11 @@ def test_light_load_passes_deliver_everything_a_turn_per_sample(
                   budget_ms=4.0, cost_hint_s=g.cost_p50_ms / 1000, busy_hint=g.busy >= 0.5)
     assert f.frames_p50 == 4 and 0 < f.cpu_share < 2
     assert 0 < f.turns_per_s <= load.rate_hz * 1.1  # never a turn per frame
+    # the publication floor: the gateway's config (the demo's: ROS 2 on), its wrenches
+    # arrive, a wrench, a taxels and a ROS 2 put a sample, a grip put at most
+    pf = floor_run(bus=bus, load=load, model=MODEL, seconds=2.0, tmp=tmp_path, pin_core=None,
+                   budget_ms=4.0, cost_hint_s=g.cost_p50_ms / 1000, busy_hint=g.busy >= 0.5,
+                   publish=(tmp_path / "bench.toml", zenoh_router.endpoint))
+    assert pf.received == 1.0
+    assert 3 * 200 <= pf.puts <= 4 * 200
+    assert pf.frames_p50 == 4 and 0 < pf.cpu_share < 2
