@@ -203,7 +203,14 @@ async def _session(url: str, publisher: Publisher) -> FoxgloveClient:
         def enough() -> bool:
             return all(len(c.messages[s]) >= 3 for s in c.subs)
 
-        await c.until(enough, 20, "3 messages on every channel")
+        def short() -> str:
+            return ", ".join(f"{c.channels[ch]['topic']} {len(c.messages[s])}"
+                             for s, ch in sorted(c.subs.items()) if len(c.messages[s]) < 3)
+
+        try:
+            await c.until(enough, 20, "3 messages on every channel")
+        except TimeoutError as e:
+            raise TimeoutError(f"{e}; fewer on: {short()}") from None
         return c
 
 
@@ -212,6 +219,9 @@ def test_foxglove_client_receives_schema_valid_messages(router: str, server: Any
     publisher = Publisher(router).start()
     try:
         c = asyncio.run(_session(url, publisher))
+    except TimeoutError as e:
+        raise AssertionError(f"{e}; the server said:\n" + "\n".join(proc.drain()[-40:])) \
+            from None
     finally:
         publisher.close()
     assert c.server_info is not None and c.server_info["name"] == "seaskin"
