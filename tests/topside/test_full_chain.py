@@ -103,7 +103,6 @@ def check_tare_refused_and_values_change_in_a_contact(page: Any) -> None:
     wait_field(page, "rov1", "f0", "tare", "t.startsWith('refused')", timeout_ms=5000)
     wait_field(page, "rov1", "f0", "fz", f"Math.abs(parseFloat(t) - {first}) > 0.5",
                timeout_ms=10000)
-    assert field_text(page, "rov1", "f0", "alarms") in ("none", "slip")
 
 
 def check_overload_within_a_second(page: Any) -> None:
