@@ -43,6 +43,7 @@ from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
 from ..topside.checks import CHECKS
+from ..topside.session import open_retrying
 from .fastcheck import FAST_CHECKS
 
 log = logging.getLogger(__name__)
@@ -348,31 +349,26 @@ class ZenohFeed:
         return self
 
     def _connect(self) -> None:
-        attempts = 0
-        while not self._stop.is_set():
-            attempts += 1
-            try:
-                session = self.settings.open()
-            except ConfigError as exc:
-                self.state = f"connecting ({self.settings.describe()}): {exc.reason}"
-                if attempts == 1:
-                    log.warning("zenoh: %s; retrying every %g s", exc.reason, self.retry_s)
-                self._stop.wait(self.retry_s)
-                continue
-            import zenoh
-
-            with self._lock:
-                if self._stop.is_set():
-                    session.close()
-                    return
-                self._session = session
-                self._subscriber = session.declare_subscriber(
-                    schema.all_vehicles(), zenoh.handlers.FifoChannel(FIFO_SAMPLES))
-                self.state = "connected"
-                self._connected.set()
-            log.info("zenoh: connected (%s)", self.settings.describe())
-            self._drain(self._subscriber)
+        opened = open_retrying(self.settings, self._stop, self.retry_s, self._waiting)
+        if opened is None:
             return
+        session = opened[0]
+        import zenoh
+
+        with self._lock:
+            if self._stop.is_set():
+                session.close()
+                return
+            self._session = session
+            self._subscriber = session.declare_subscriber(
+                schema.all_vehicles(), zenoh.handlers.FifoChannel(FIFO_SAMPLES))
+            self.state = "connected"
+            self._connected.set()
+        log.info("zenoh: connected (%s)", self.settings.describe())
+        self._drain(self._subscriber)
+
+    def _waiting(self, state: str) -> None:
+        self.state = state
 
     def _drain(self, subscriber: Any) -> None:
         """Take the samples off Zenoh's FIFO (this thread, not Zenoh's: a slow moment

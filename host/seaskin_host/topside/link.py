@@ -18,11 +18,11 @@ import logging
 import threading
 from typing import Any
 
-from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
 from .bridge import CommandResult, Subscription, send_command, subscribe
 from .hub import Hub
+from .session import open_retrying
 
 log = logging.getLogger(__name__)
 
@@ -49,27 +49,22 @@ class ZenohLink:
         return self
 
     def _connect(self) -> None:
-        attempts = 0
-        while not self._stop.is_set():
-            attempts += 1
-            try:
-                session = self.settings.open()
-            except ConfigError as exc:
-                self._state = f"connecting ({self.settings.describe()}): {exc.reason}"
-                if attempts == 1:
-                    log.warning("zenoh: %s; retrying every %g s", exc.reason, self.retry_s)
-                self._stop.wait(self.retry_s)  # the router may come up later
-                continue
-            with self._lock:
-                if self._stop.is_set():
-                    session.close()
-                    return
-                self._session = session
-                self._subscription = subscribe(session, self.hub)
-                self._state = "connected"
-            log.info("zenoh: connected (%s) after %d attempt(s)", self.settings.describe(),
-                     attempts)
+        opened = open_retrying(self.settings, self._stop, self.retry_s, self._waiting)
+        if opened is None:
             return
+        session, attempts = opened
+        with self._lock:
+            if self._stop.is_set():
+                session.close()
+                return
+            self._session = session
+            self._subscription = subscribe(session, self.hub)
+            self._state = "connected"
+        log.info("zenoh: connected (%s) after %d attempt(s)", self.settings.describe(),
+                 attempts)
+
+    def _waiting(self, state: str) -> None:
+        self._state = state
 
     @property
     def state(self) -> str:
