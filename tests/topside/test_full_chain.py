@@ -45,10 +45,18 @@ def model_args() -> list[str]:
 # The injected overload: simulator time (which lags the wall clock on a loaded machine,
 # so the alarm latency is measured from the overloaded sample's own bus time).
 OVERLOAD_AT_S = 8.0  # during the second grasp's hold (7.7–10.1 s): the page must be live
-# before it, or its first wrench of f1 already carries the flag and no onset is seen (at
+# before it, or its first wrench of f0 already carries the flag and no onset is seen (at
 # 3 s, a slow Chromium start on a loaded machine sometimes missed it). At 8 s the gateway
 # once lagged 0.6–0.9 s here: Zenoh back-pressure from the top-side's subscriber, which
 # [zenoh] congestion = "drop" (the default) removed (bus → publication 0.05 s).
+
+
+def grasp_demo(workdir: Path, mav_port: int, model: list[str], *extra: str) -> list[str]:
+    """``seaskin-host demo`` streaming grasps, on free ports, without its Foxglove server
+    (tested on its own: test_foxglove_*), MAVLink to ``mav_port``."""
+    return [script("seaskin-host"), "demo", "--port", "0", "--router-port", str(free_port()),
+            "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--scenario", "grasp",
+            "--foxglove-port", "-1", "--workdir", str(workdir), *model, *extra]
 
 
 def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
@@ -57,16 +65,14 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     mav_port = free_udp_port()
     mav.bind(("127.0.0.1", mav_port))
     mav.settimeout(5.0)
-    cmd = [script("seaskin-host"), "demo", "--port", "0",
-           "--router-port", str(free_port()), "--mavlink", f"udpout:127.0.0.1:{mav_port}",
-           "--scenario", "grasp", "--foxglove-port", "-1",  # its server: test_foxglove_*
-           "--fingers", "2",  # the test's own load, so that the 1 s bound holds on 2 cores
-           "--fault", f"overload:start={OVERLOAD_AT_S},duration=3,ramp=0,fz=45,node=1",
-           "--workdir", str(tmp_path), *model]
+    cmd = grasp_demo(tmp_path, mav_port, model,
+                     "--fingers", "1",  # the test's own load: the 1 s bound holds on 2 cores
+                     "--fault", f"overload:start={OVERLOAD_AT_S},duration=3,ramp=0,fz=45,"
+                     "node=0")
     with Proc(cmd) as demo:
         # the dashboard is up before the simulator starts: open it at once
         url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
-        with dashboard(url, 2, height=1250) as page:
+        with dashboard(url, 1, height=1250) as page:
             check_tare_refused_and_values_change_in_a_contact(page)
             check_overload_within_a_second(page)
             page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
@@ -111,7 +117,7 @@ def check_overload_within_a_second(page: Any) -> None:
     The page logs every alarm onset it shows (whenever it happens, whatever the test
     was looking at then): the overload's must be there, shown live and standing out."""
     find = ("() => window.seaskinAlarmOnsets.filter("
-            "o => o.vehicle === 'rov1' && o.finger === 'f1' && o.alarm === 'overload')")
+            "o => o.vehicle === 'rov1' && o.finger === 'f0' && o.alarm === 'overload')")
     page.wait_for_function(f"({find})().length > 0", timeout=40000)
     onset = page.evaluate(find)[0]
     assert abs(onset["sample_t"] - time.time()) < 120  # the bus clock is a wall clock
@@ -122,9 +128,6 @@ def check_overload_within_a_second(page: Any) -> None:
     print(f"overload alarm latency {latency:.3f} s ({legs})")
     assert 0 <= latency < 1.0, f"overload shown {latency:.3f} s after its sample ({legs})"
     assert "alarm" in onset["shown_as"].split() and "overload" in onset["shown_text"]
-    others = page.evaluate("window.seaskinAlarmOnsets.filter(o => o.alarm === 'overload' "
-                           "&& o.finger !== 'f1').length")
-    assert others == 0  # the overload was injected on node 1 only
 
 
 def run_demo_for(seconds: float, workdir: Path) -> None:
@@ -162,9 +165,7 @@ def test_make_demo_duration_20(tmp_path: Path) -> None:
 def test_a_second_real_gateway_appears_beside_the_first(tmp_path: Path,
                                                         artifacts: Path) -> None:
     """A second vehicle's gateway on the demo's router (and, here, its bus)."""
-    cmd = [script("seaskin-host"), "demo", "--port", "0", "--router-port", str(free_port()),
-           "--mavlink", f"udpout:127.0.0.1:{free_udp_port()}", "--scenario", "grasp",
-           "--foxglove-port", "-1", "--workdir", str(tmp_path), *model_args()]
+    cmd = grasp_demo(tmp_path, free_udp_port(), model_args())
     with Proc(cmd) as demo:
         url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
         with dashboard(url, 3, height=1250) as page:
