@@ -20,6 +20,7 @@ from gateway_tests.live import wait_for
 from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core import schema
 from seaskin_gateway.core.icd import load_icd
+from seaskin_gateway.core.types import Command
 from seaskin_gateway.engine import build_engine
 from seaskin_gateway.service import GatewayService
 from seaskin_gateway.sinks.mavlink_sink import MavlinkSink
@@ -144,13 +145,25 @@ class Rig:
     def marker(self) -> list[can.Message]:
         """Send a valid ``start`` for f0 and wait for its SKIN_CMD: every frame the
         gateway queued before it (its outbox is in order) has reached the bus by then.
-        Returns the SKIN_CMD frames seen before the marker."""
+        Returns the SKIN_CMD frames seen before the marker. The marker is found by what it
+        is (f0's START after the count taken here), not by the count growing: a frame
+        queued before the marker may still be in flight when the count is taken."""
         before = len(self.commands_seen())
+
+        def marker_at() -> int | None:
+            for i, m in enumerate(self.commands_seen()[before:], start=before):
+                if (m.arbitration_id == ICD.cmd_id[0]
+                        and ICD.decode_cmd(m.arbitration_id, bytes(m.data)).cmd
+                        == Command.START_STREAMING):
+                    return i
+            return None
+
         reply = self.ask(payload=schema.dumps(schema.command_request("start", "f0")))
         assert reply["ok"], reply
-        self.wait(lambda: len(self.commands_seen()) > before, 10, "the marker's SKIN_CMD")
-        seen = self.commands_seen()
-        assert seen[-1].arbitration_id == ICD.cmd_id[0]
+        self.wait(lambda: marker_at() is not None, 10, "the marker's SKIN_CMD")
+        at = marker_at()
+        assert at is not None
         with self._lock:
-            self.skin_cmds.clear()
-        return seen[:-1]
+            seen = list(self.skin_cmds)
+            del self.skin_cmds[:at + 1]  # what came after the marker stays for the next
+        return seen[:at]
