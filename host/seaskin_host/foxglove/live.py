@@ -42,9 +42,10 @@ from seaskin_gateway.core import channels, schema
 from seaskin_gateway.core.errors import ConfigError
 from seaskin_gateway.zenoh_conf import ZenohSettings
 
-from ..topside.checks import CHECKS
+from ..topside.checks import CHECKS, strict_loads
 from ..topside.session import open_retrying
-from .fastcheck import FAST_CHECKS
+from .fastcheck import FAST_CHECKS, compile_fast
+from .fastdecode import DecodeError, decoder_for
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +60,18 @@ BATCH_MAX = 256  # samples taken off the FIFO at once, checked, then logged toge
 # to the router needs no more, and two cost 2-3 points of a core more at 3 x 500 Hz
 # (bench-foxglove, A/B twice under load 4-5: 13.5 % and 13.5 % against 16.8 and 15.5).
 ZENOH_RUNTIME = "(rx: (worker_threads: 1))"
+# a message time is a uint64 of ns: a valid payload's t (any number) beyond it, or not
+# positive, is no bus time (the wall clock instead; int(inf) would fail the whole batch)
+MAX_TIME_S = 1.8e10
 GATHER_S = 0.004  # after a batch, let the rest of a burst gather before the next
+
+
+_NAME_OK = compile_fast(schema.PAYLOAD_SCHEMAS["wrench"]["properties"]["vehicle"])
+
+
+def _never(payload: Any) -> bool:
+    """The check of a key whose vehicle or finger is not a valid name: nothing passes."""
+    return False
 
 
 @dataclass
@@ -100,6 +112,8 @@ class _Route:
     check: Callable[[Any], bool]  # the generated schema check (fastcheck)
     sample: bool  # wrench, taxels or grip: every sample
     wrench: bool  # a finger's wrench: kept for its arrows
+    fast: Callable[[bytes], Any] | None = None  # msgspec's decode (.fastdecode), or None
+    post: Callable[[Any], bool] | None = None  # what the decode leaves to Python
     finger_state: _Finger | None = None  # made with the first wrench that goes out
 
 
@@ -158,8 +172,13 @@ class FoxgloveBridge:
             self.counts["channels_refused"] += 1
             return None
         vehicle, finger, topic = parsed
-        route = _Route(ch.base, vehicle, finger, topic, FAST_CHECKS[topic],
+        names_ok = _NAME_OK(vehicle) and (finger is None or _NAME_OK(finger))
+        route = _Route(ch.base, vehicle, finger, topic,
+                       FAST_CHECKS[topic] if names_ok else _never,  # as the hub: refused
                        topic in SAMPLE_TOPICS, topic == "wrench" and finger is not None)
+        dec = decoder_for(topic, vehicle, finger) if topic in SAMPLE_TOPICS else None
+        if dec is not None:
+            route.fast, route.post = dec.decode, dec.post
         self._routes[key] = route
         return route
 
@@ -171,6 +190,8 @@ class FoxgloveBridge:
     def _reason(self, r: _Route, payload: Any) -> str:
         """Why a payload the generated check said no to (or that names another vehicle or
         finger than its key) is refused: the dashboard's checks say what is wrong."""
+        if r.check is _never:
+            return f"a bad vehicle or finger name in the key ({r.vehicle!r}, {r.finger!r})"
         if type(payload) is not dict:
             return "not an object"
         err = None if r.check(payload) else (CHECKS[r.topic](payload) or "invalid")
@@ -193,7 +214,6 @@ class FoxgloveBridge:
         if self._closed:
             return 0
         routes = self._routes
-        loads = orjson.loads
         check_samples = self.check_samples
         wall_ns = time.time_ns() if now is None else int(now * 1e9)
         out: list[tuple[Any, bytes, int]] = []
@@ -216,9 +236,23 @@ class FoxgloveBridge:
                     f.raw, f.latest, f.fresh = data, None, True
                 put((base, data, wall_ns))
                 continue
-            try:
-                p = loads(data)
-            except orjson.JSONDecodeError as exc:
+            if (fast := r.fast) is not None:  # parsed and checked in one pass, in C
+                try:
+                    m = fast(data)
+                except DecodeError:  # not necessarily invalid: the exact path says
+                    pass
+                else:
+                    if r.post is None or r.post(m):
+                        t = m.t
+                        if r.wrench and (f := r.finger_state
+                                         or self._wrench_finger(r)) is not None:
+                            f.raw, f.latest, f.fresh = data, None, True  # parsed if drawn
+                        put((base, data, int(t * 1e9) if type(t) is float
+                             and 0 < t < MAX_TIME_S else wall_ns))
+                        continue
+            try:  # the exact path: strict JSON (the hub's), then the schema
+                p = strict_loads(data)
+            except ValueError as exc:
                 self._refuse(r.topic, f"not strict JSON: {str(exc)[:80]}")
                 continue
             if not (type(p) is dict and r.check(p)
@@ -229,8 +263,10 @@ class FoxgloveBridge:
             if r.topic == "log":  # the record's own time, as foxglove.Log
                 ts = p["timestamp"]
                 ns = int((ts["sec"] + ts["nsec"] / 1e9) * 1e9)
+                if ns >= MAX_TIME_S * 1e9:
+                    ns = wall_ns
                 data = orjson.dumps(channels.log_message(p))
-            elif type(t := p.get("t")) is float and t > 0:  # the bus time
+            elif type(t := p.get("t")) is float and 0 < t < MAX_TIME_S:  # the bus time
                 ns = int(t * 1e9)
             else:
                 ns = wall_ns
@@ -284,6 +320,7 @@ class FoxgloveBridge:
             if sc is not None:
                 self._scene_ch[vehicle] = sc
                 t = max(float(w["t"]) for w in latest)
+                t = t if 0 < t < MAX_TIME_S else now
                 sc.log(orjson.dumps(channels.scene_update(latest)), log_time=int(t * 1e9))
                 sent += 1
         return sent
