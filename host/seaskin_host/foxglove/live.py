@@ -7,7 +7,10 @@ same channels the dive log's MCAP has. The wrench also goes as arrows
 (``foxglove.SceneUpdate``, one per finger in the finger's frame, :data:`SCENE_HZ` per
 vehicle) with the finger frames (``foxglove.FrameTransforms``, every second).
 
-Every payload is checked before it goes out: strict JSON (orjson: no ``NaN``), valid
+Every payload is checked before it goes out: wrench, taxels and grip first by
+:mod:`.fastdecode` (msgspec: parsed and checked in one C pass; it only accepts), the rest
+and whatever it refuses by the exact path: strict JSON (the hub's ``strict_loads``: no
+``NaN``, no integer beyond 2**53, at most 256 brackets), valid
 against its topic's schema (:mod:`.fastcheck`, generated from the same schemas; the
 reason for a refusal from the dashboard's ``topside.checks``), its
 ``vehicle``/``finger`` those of its key; refused ones are counted, never forwarded. The
