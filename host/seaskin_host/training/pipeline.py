@@ -19,7 +19,7 @@ from torch import nn
 from ..dataset.store import Dataset
 from .adapt import AdaptConfig, adapt
 from .export import check_ort_matches_torch, load_torch, onnx_bytes, save_torch, write_model
-from .fit import FitConfig, FitResult, fit, predict
+from .fit import FitConfig, FitResult, fit, predict, seed_everything
 from .inputs import feature_map_for, images, kept_taxels
 from .joint import SkinMaps, skin_index, taxel_cells, with_skin
 from .linear import fit_linear
@@ -69,6 +69,7 @@ class TrainReport:
 def train_cnn(split: Split, fm: FeatureMap, opts: TrainOptions,
               keep: Sequence[bool] | None = None) -> TrainedCnn:
     x_tr = images(fm, split.train, keep)
+    seed_everything(opts.fit.seed)  # the initial weights too: fit() seeds only after them
     model = tactile_cnn(x_tr, split.train.wrench, opts.cnn)
     x_val = images(fm, split.val, keep)
     label = replace(opts.fit, label=opts.fit.label or "cnn")
@@ -88,6 +89,7 @@ def train_baselines(split: Split, opts: TrainOptions, keep: Sequence[bool] | Non
     """Linear calibration matrix and MLP on the taxel vector, scored on the test trials."""
     v_tr, v_val, v_te = (kept_taxels(d, keep) for d in (split.train, split.val, split.test))
     lin = fit_linear(v_tr, split.train.wrench)
+    seed_everything(opts.fit.seed)
     mlp = taxel_mlp(v_tr, split.train.wrench)
     res = fit(mlp, v_tr, split.train.wrench, v_val, split.val.wrench,
               replace(opts.fit, label="mlp"))
