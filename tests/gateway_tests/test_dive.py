@@ -141,8 +141,11 @@ def test_shipped_model_unloaded_drift_and_grasp_bias_at_30m(tmp_path: Path) -> N
     """The calibrated skin with the shipped model (real onnxruntime) on a 30 m dive:
     unloaded |f| ≤ 3× the testbed RMSE throughout, descent and ascent included (from
     150 ms after each unloading, the release allowance), and during grasps the mean
-    error within half the testbed RMSE of what a perfect baseline gives (the model's own
-    dive error is the model's; the baseline adds no bias of its own)."""
+    error no further from zero than what a perfect baseline gives, plus half the testbed
+    RMSE (the model's own dive error is the model's; the baseline adds no bias of its
+    own). The perfect baseline is the noise-free loaded skin minus the unloaded one: it
+    keeps the earlier grasps' creep recovery, which reads as load and which the
+    gateway removes in contact, so the gateway may be nearer the reference than it."""
     from seaskin_gateway.config_files import load_skin
     from seaskin_gateway.core.features import feature_map
     from seaskin_gateway.onnx_session import open_estimator
@@ -159,5 +162,5 @@ def test_shipped_model_unloaded_drift_and_grasp_bias_at_30m(tmp_path: Path) -> N
                         {0: est.run(feature_map(skin).image(exact))}), dive.reference).nodes[0]
     print(s, "\nperfect baseline: grasp mean", best.grasp_mean)
     assert (s.unloaded_max_abs[:3] <= 3 * TESTBED_RMSE).all(), s.unloaded_max_abs
-    assert (np.abs(s.grasp_mean - best.grasp_mean)[:3] <= 0.5 * TESTBED_RMSE).all(), \
-        (s.grasp_mean, best.grasp_mean)
+    assert (np.abs(s.grasp_mean)[:3] <= np.abs(best.grasp_mean)[:3]
+            + 0.5 * TESTBED_RMSE).all(), (s.grasp_mean, best.grasp_mean)

@@ -25,7 +25,11 @@ can leave a residual that reads as load:
   added to V₀ (clipped per taxel to between 0 and V − V₀: it can explain a load away,
   never add one, so a skin that creeps less than modelled reads no negative load), so
   the seconds of recovery after a release are neither force nor contact, and drift
-  tracking resumes ``release_s`` after the release.
+  tracking resumes ``release_s`` after the release. In contact, what the earlier loads'
+  recovery still adds (the lags as of the last block free of contact, decaying) is
+  removed as well: a regrasp soon after a release reads the new load, not the new load
+  plus the last one's tail (on a testbed's 0.6 s between loads that tail is 1–2 % of
+  the last load).
 * **Contact** is decided by :class:`seaskin_gateway.core.contact.ContactDetector` on the
   load signal (V − V₀ out of contact, creep recovery removed).
 * **Tare on command** (:meth:`Baseline.tare`) sets the level to the mean of the last
@@ -96,6 +100,11 @@ class Baselines:
         self._lag = np.zeros((fingers, 2, n_taxels))  # creep lag states (V) at _t_lag
         self._lag_zero = [True] * fingers
         self._t_lag = [0.0] * fingers
+        # the lags as of the last block without contact (what earlier loads' recovery
+        # adds during a contact), at _t_mem
+        self._mem = np.zeros((fingers, 2, n_taxels))
+        self._mem_zero = [True] * fingers
+        self._t_mem = [0.0] * fingers
         self.ratio = [0.0] * fingers
         self.last_t: list[float | None] = [None] * fingers
         self.tares = [0] * fingers
@@ -245,6 +254,21 @@ class Baselines:
         lag = self._lag[fi]
         return np.asarray(g[:, 0:1] * lag[:, 0] + g[:, 1:2] * lag[:, 1])
 
+    def _memory(self, fl: list[int], tl: list[float], fi: IntArray,
+                contact: BoolArray) -> FloatArray | None:
+        """In contact rows, the earlier loads' recovery still decaying ([N, n], 0 out of
+        contact); None when no contact row has any."""
+        zero = self._mem_zero
+        if not any(c and not zero[k] for k, c in zip(fl, contact.tolist(), strict=True)):
+            return None
+        t0, exp = self._t_mem, math.exp  # per sample, as in _creep
+        (a1, a2), (tau1, tau2) = self._fracs.tolist(), self._taus.tolist()
+        g = np.array([(a1 * exp((t0[k] - x) / tau1), a2 * exp((t0[k] - x) / tau2))
+                      if c and not zero[k] else (0.0, 0.0)
+                      for k, x, c in zip(fl, tl, contact.tolist(), strict=True)])
+        mem = self._mem[fi]
+        return np.asarray(g[:, 0:1] * mem[:, 0] + g[:, 1:2] * mem[:, 1])
+
     def _settled(self, t: FloatArray, v: FloatArray, fi: IntArray, tr: BoolArray,
                  fl: list[int], tl: list[float], pos: list[int]) -> BaselineOut:
         """Rows of settled fingers: V₀ and the creep lags as of each finger's last block."""
@@ -265,7 +289,13 @@ class Baselines:
         ratio = load_ratio(e, theta)
         rl = ratio.tolist()
         contact, held, any_on = self.detector.run(tl, rl, fl)
-        taxel_v = np.where(contact[:, None], d, e) if any_on else e
+        if any_on:
+            mem = self._memory(fl, tl, fi, contact)
+            dc = d if mem is None else d - np.minimum(np.maximum(mem, np.minimum(d, 0.0)),
+                                                      np.maximum(d, 0.0))
+            taxel_v = np.where(contact[:, None], dc, e)
+        else:
+            taxel_v = e
         w = drift + e  # V − creep recovery: the unloaded skin, were it unloaded
         pend, last_t, last_r = self._pend_n, self.last_t, self.ratio
         if one is not None:  # consecutive places in its block
@@ -309,6 +339,10 @@ class Baselines:
             if self._lag_zero[k]:
                 self._lag[k] = 0.0
         self._t_lag[k] = t_end
+        if not contact.any():  # what a contact starting after this block inherits
+            self._mem[k] = self._lag[k]
+            self._mem_zero[k] = self._lag_zero[k]
+            self._t_mem[k] = t_end
         if not free.all():
             return  # held: V₀ goes on along its slope
         tm = float(t.mean())
