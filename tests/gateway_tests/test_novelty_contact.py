@@ -1,6 +1,7 @@
-"""The OOD detector's contact model (core/novelty.py, v3), on a synthetic skin whose
-response to a contact c mm off the calibrated centre is known: Ṽ = M·w + (c_x·Gx +
-c_y·Gy)·w + noise. A regrasp within the spread is not flagged, 3 mm off is."""
+"""The OOD detector's contact model (core/novelty.py, v3 and v4), on a synthetic skin
+whose response to a contact c mm off the calibrated centre is known: Ṽ = M·w + (c_x·Gx +
+c_y·Gy)·w (+ products of the loads, for v4's degree-2 terms) + noise. A regrasp within
+the spread is not flagged, 3 mm off is."""
 
 from __future__ import annotations
 
@@ -74,5 +75,35 @@ def test_a_malformed_contact_model_is_a_model_error(check) -> None:
     w, c, t = loads(40, 4, 15, 1.0)
     stats = fit_ood(skin(w, c, 16), w, t, 0.01, contact=c)
     stats["ood"]["contact"]["gain"] = [[0.0] * 7] * 4
+    with pytest.raises(ModelError, match=r"contact\.gain"):
+        OodCheck.from_stats(stats, 7, "card")
+
+
+
+def test_v3_and_v4_cards_estimate_the_contact_alike_on_a_skin_without_products() -> None:
+    """The degree-2 terms (v4) are the degree-1 model (v3) plus terms this skin does not
+    have: both find the contact at firm loads, and a v3 card (no ``degree`` key, gain
+    over the 4 loads) still reads."""
+    w1, c1, t1 = loads(200, 8, 1, 0.25)
+    w2, c2, t2 = loads(200, 8, 2, 1.0)
+    w, c, t = np.vstack([w1, w2]), np.vstack([c1, c2]), np.concatenate([t1, t2 + 1000])
+    wt, ct, _ = loads(100, 1, 7, 1.0)
+    wt[:, 2] = np.maximum(wt[:, 2], 6.0)
+    for degree, terms in ((1, 4), (2, 14)):
+        stats = fit_ood(skin(w, c, 3), w, t, 0.01, contact=c, contact_degree=degree)
+        cm = stats["ood"]["contact"]
+        assert ("degree" in cm) == (degree != 1) and np.shape(cm["gain"]) == (2, terms, 7)
+        chk = OodCheck.from_stats(stats, 7, "synthetic")
+        assert isinstance(chk, NoveltyCheck) and chk.contact_degree == degree
+        err = chk.contact_mm(skin(wt, ct, 8)) - ct
+        assert float(np.sqrt((err ** 2).mean())) < 0.4, degree
+
+
+def test_a_degree_1_gain_on_a_degree_2_card_is_a_model_error() -> None:
+    from seaskin_gateway.core.errors import ModelError
+
+    w, c, t = loads(40, 4, 15, 1.0)
+    stats = fit_ood(skin(w, c, 16), w, t, 0.01, contact=c, contact_degree=1)
+    stats["ood"]["contact"]["degree"] = 2
     with pytest.raises(ModelError, match=r"contact\.gain"):
         OodCheck.from_stats(stats, 7, "card")

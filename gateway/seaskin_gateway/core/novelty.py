@@ -19,7 +19,10 @@ false alarms):
   ``prior_mm`` 1 σ: at light loads ĉ shrinks to 0, where the offset changes nothing),
   removed from the residual above, and its radius over ``limit_mm`` is the score. So a
   regrasp a millimetre or two off is no novelty, and a contact beyond the limit is one,
-  whatever the load.
+  whatever the load. With ``degree`` 2 (``ood.contact.degree``; 1 when absent) the
+  offset's effect is c·G·ψ(u), ψ the monomials of u up to that degree: an offset moves
+  the torsion's lever arm and the proximity weighting of every load, so its pattern
+  changes with the load's mix, not only its size.
 
 The card's plain Mahalanobis gate (``ood_cov_inv``, ``ood_threshold``) is not part of
 it: loads at the corners of the calibrated ranges are far in that metric yet ordinary,
@@ -43,6 +46,8 @@ COMPONENTS = ("residual", "load_range", "taxel_range")
 CONTACT = "contact"
 DETECTOR = "max of scaled residual, load_range, taxel_range (v2)"
 DETECTOR_CONTACT = "max of scaled residual, load_range, taxel_range, contact (v3)"
+DETECTOR_CONTACT2 = ("max of scaled residual, load_range, taxel_range, contact with "
+                     "degree-2 load terms (v4)")
 
 
 def poly_terms(w: FloatArray, degree: int) -> FloatArray:
@@ -81,7 +86,8 @@ class NoveltyCheck(OodCheck):
         cm = spec.get(CONTACT)
         self.components_names = COMPONENTS + ((CONTACT,) if cm else ())
         self.scales = np.asarray([spec["scales"][c] for c in self.components_names], f)
-        self.contact_gain = np.asarray(cm["gain"], f) if cm else None  # (2, 4, n)
+        self.contact_gain = np.asarray(cm["gain"], f) if cm else None  # (2, terms, n)
+        self.contact_degree = int(cm.get("degree", 1)) if cm else 1
         self.contact_precision = 1.0 / float(cm["prior_mm"]) ** 2 if cm else 0.0
         self.rate = float(spec.get("rate", float("nan")))
         cond = spec.get("conditions") or {}
@@ -95,7 +101,8 @@ class NoveltyCheck(OodCheck):
                   "taxel_half": (self.taxel_half.shape, (n,)),
                   "load_half": (self.load_half.shape, (4,))}
         if self.contact_gain is not None:
-            shapes["contact.gain"] = (self.contact_gain.shape, (2, 4, n))
+            c_terms = poly_terms(np.zeros((1, 4)), self.contact_degree).shape[1]
+            shapes["contact.gain"] = (self.contact_gain.shape, (2, c_terms, n))
         for key, (got, want) in shapes.items():
             if got != want:
                 raise ValueError(f"ood.{key} has shape {list(got)}, expected {list(want)}")
@@ -105,6 +112,7 @@ class NoveltyCheck(OodCheck):
         self._w_off = (self.calib_offset - self.load_centre) / self.load_half
         self._u_off = self.calib_offset / self.load_half  # u = ŵ / half = w + centre / half
         self._pairs = (_pairs(4) if self.degree == 2 else None)
+        self._c_pairs = _pairs(4)
         try:
             self._white = np.linalg.cholesky(self.resid_cov_inv)
         except np.linalg.LinAlgError:
@@ -141,6 +149,11 @@ class NoveltyCheck(OodCheck):
     def _contact(self, u: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
         """ĉ (N, 2) mm, and the whitened residual ``z`` without its contact part (the
         weighted least squares with the prior: a 2×2 solve a row)."""
+        if self.contact_degree == 2:
+            a_, b_ = self._c_pairs
+            u = np.hstack([u, u[:, a_] * u[:, b_]])
+        elif self.contact_degree > 2:
+            u = poly_terms(u, self.contact_degree)
         bx, by = u @ self._gain_w[0], u @ self._gain_w[1]  # (N, n) per mm, whitened
         p = self.contact_precision
         a = np.einsum("ij,ij->i", bx, bx) + p

@@ -23,6 +23,7 @@ from seaskin_gateway.core.novelty import (
     CONTACT,
     DETECTOR,
     DETECTOR_CONTACT,
+    DETECTOR_CONTACT2,
     NoveltyCheck,
     poly_terms,
 )
@@ -38,6 +39,11 @@ RIDGE = 0.0  # of the reconstruction, relative to its regressors' mean energy
 #: the simulated gripper regrasps within 1 mm (1 σ); issue 14 calls 3 mm off a novelty.
 CONTACT_PRIOR_MM = 1.0
 CONTACT_LIMIT_MM = 2.0
+#: The contact model's load terms: 1, c·u; 2, c·(u and its products), see
+#: :mod:`seaskin_gateway.core.novelty`. On skin DV-0100 (300 loads + a 300-load spread
+#: run) degree 2 detects a 3 mm offset 89.8 % (degree 1: 84.1 %) and flags 1.0 % of the
+#: spread's unseen regrasps (1.7 %); degree 3 overfits (88.9 %, 3.3 %).
+CONTACT_DEGREE = 2
 
 
 def _inv(cov: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -54,7 +60,8 @@ def _ranges(x: npt.NDArray[np.float64]) -> tuple[list[float], list[float]]:
 def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: int,
               ridge: float, contact: npt.NDArray[np.float64] | None = None,
               prior_mm: float = CONTACT_PRIOR_MM, limit_mm: float = CONTACT_LIMIT_MM,
-              ranged: npt.NDArray[np.bool_] | None = None) -> dict[str, Any]:
+              ranged: npt.NDArray[np.bool_] | None = None,
+              contact_degree: int = CONTACT_DEGREE) -> dict[str, Any]:
     """The detector's statistics from rows (v, y), scales 1 and threshold 1; with
     ``contact`` (N, 2 mm: each row's contact centre off the calibrated one) the
     reconstruction also has the contact's terms c·u, u = ŵ / half-range, and the card a
@@ -69,7 +76,7 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
     phi = np.hstack([poly_terms(wn, degree), np.ones((len(v), 1))])
     n_phi = phi.shape[1]
     if contact is not None:
-        u = w_hat / np.asarray(load_half)
+        u = poly_terms(w_hat / np.asarray(load_half), contact_degree)
         phi = np.hstack([phi, contact[:, :1] * u, contact[:, 1:2] * u])
     if ridge > 0:
         gram = phi.T @ phi
@@ -81,7 +88,8 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
     resid = v - phi @ coef
     taxel_centre, taxel_half = _ranges(v[keep])
     spec: dict[str, Any] = {
-        "detector": DETECTOR if contact is None else DETECTOR_CONTACT, "threshold": 1.0,
+        "detector": (DETECTOR if contact is None else DETECTOR_CONTACT if contact_degree == 1
+                     else DETECTOR_CONTACT2), "threshold": 1.0,
         "degree": degree, "calib": lin.matrix.tolist(), "calib_offset": lin.offset.tolist(),
         "load_centre": load_centre, "load_half": load_half,
         "recon": coef[:n_phi - 1].tolist(), "recon_offset": coef[n_phi - 1].tolist(),
@@ -89,8 +97,9 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
         "taxel_centre": taxel_centre, "taxel_half": taxel_half,
         "scales": dict.fromkeys(COMPONENTS, 1.0)}
     if contact is not None:
-        gain = coef[n_phi:].reshape(2, 4, v.shape[1])
-        spec[CONTACT] = {"gain": gain.tolist(), "prior_mm": prior_mm, "limit_mm": limit_mm}
+        gain = coef[n_phi:].reshape(2, -1, v.shape[1])
+        spec[CONTACT] = {"gain": gain.tolist(), "prior_mm": prior_mm, "limit_mm": limit_mm,
+                         **({"degree": contact_degree} if contact_degree != 1 else {})}
         spec["scales"][CONTACT] = 1.0
     return spec
 
@@ -99,7 +108,7 @@ def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
                     trial: npt.NDArray[np.int64], folds: int, degree: int, ridge: float,
                     seed: int = 7, contact: npt.NDArray[np.float64] | None = None,
                     ranged: npt.NDArray[np.bool_] | None = None,
-                    ) -> npt.NDArray[np.float64]:
+                    contact_degree: int = CONTACT_DEGREE) -> npt.NDArray[np.float64]:
     """(N, components) raw scores of every row from a detector fitted without its trial's
     fold (cross-fitting by trial): what the detector gives on loads it never saw."""
     ids = np.random.default_rng(seed).permutation(np.unique(trial))
@@ -109,7 +118,8 @@ def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
         held = np.isin(trial, ids[k::folds])
         spec = _detector(v[~held], y[~held], degree, ridge,
                          None if contact is None else contact[~held],
-                         ranged=None if ranged is None else ranged[~held])
+                         ranged=None if ranged is None else ranged[~held],
+                         contact_degree=contact_degree)
         out[held] = NoveltyCheck(spec, mean, cov_inv).components(v[held])
     return out
 
@@ -118,7 +128,8 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
             rate: float = DEFAULT_RATE, conditions: dict[str, list[float]] | None = None,
             degree: int = DEGREE, ridge: float = RIDGE, folds: int = FOLDS,
             contact: npt.ArrayLike | None = None, contact_limit_mm: float = CONTACT_LIMIT_MM,
-            ranged: npt.ArrayLike | None = None) -> dict[str, Any]:
+            ranged: npt.ArrayLike | None = None,
+            contact_degree: int = CONTACT_DEGREE) -> dict[str, Any]:
     """``input_stats`` for a card from the rows a model was fitted and validated on
     (``trial``: their load ids): per-taxel statistics, the Mahalanobis gate and the
     combined detector (``ood``), both with thresholds for ``rate`` of false alarms on
@@ -126,7 +137,8 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     each row's contact centre, from runs that include the gripper's contact spread
     (the detector then has a contact model, its score the radius over
     ``contact_limit_mm``); ``ranged``: the rows whose loads and volts set the ranges
-    (the calibration's, not the spread's)."""
+    (the calibration's, not the spread's); ``contact_degree``: the contact model's load
+    terms (:data:`CONTACT_DEGREE`)."""
     if not 0 < rate < 0.5:
         raise DataError(f"OOD rate {rate:g}: must be in (0, 0.5)")
     v = np.asarray(v_fit, dtype=np.float64)
@@ -143,8 +155,10 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     cov_inv = _inv(np.cov(v, rowvar=False))
     rg = None if ranged is None else np.asarray(ranged, dtype=bool)
     spec = {"rate": rate, **_detector(v, y, degree, ridge, c, limit_mm=contact_limit_mm,
-                                      ranged=rg), "cross_fitted_folds": folds}
-    raw = held_out_scores(v, y, trial, folds, degree, ridge, contact=c, ranged=rg)
+                                      ranged=rg, contact_degree=contact_degree),
+            "cross_fitted_folds": folds}
+    raw = held_out_scores(v, y, trial, folds, degree, ridge, contact=c, ranged=rg,
+                          contact_degree=contact_degree)
     names = [*COMPONENTS, *([CONTACT] if c is not None else [])]
     # each score scaled by its own tail on unseen loads (a 1 − rate/k quantile), so that
     # every one trips at a comparable false-alarm rate; the contact's by its limit (a
