@@ -25,7 +25,14 @@ gateway with a model per finger computes). Definitions:
 * **OOD**: the share of grasp samples flagged ``out_of_distribution``, and of the
   *ordinary* grasp samples: those whose reference is inside the loads the model was
   calibrated on (the card's ``training.load_ranges``; a grasp harder than the testbed
-  went is rightly out of distribution).
+  went is rightly out of distribution). With a contact model on the card and a
+  reference that has tx and ty, the ordinary samples are also split by where the
+  reference says the contact was (c = (−ty, tx) / fz: the simulated F/T sensor sees the
+  normal force at the contact centre): **inside** the card's ``contact.limit_mm`` by
+  more than :data:`NEAR_LIMIT_MM` (a flag there is the detector's error), **near** it
+  (within ± that: the contact estimate's own error, 0.3–0.5 mm rms, decides), and
+  **beyond** (a contact further off than the detector is told to accept: rightly
+  flagged). The target stays on all ordinary ones.
 """
 
 from __future__ import annotations
@@ -83,6 +90,12 @@ class FingerResult:
     tare_available: float
     samples: int
     checks: list[tuple[str, str, bool]] = field(default_factory=list)  # (what, figures, ok)
+    # ordinary grasp samples by the reference's contact offset (NaN: not known)
+    contact_limit_mm: float = math.nan
+    ood_inside: float = math.nan  # flagged, of those inside the limit (− NEAR_LIMIT_MM)
+    ood_near: float = math.nan  # flagged, of those within ± NEAR_LIMIT_MM of it
+    ood_beyond: float = math.nan  # flagged, of those beyond it (+ NEAR_LIMIT_MM)
+    shares: tuple[float, float, float] = (math.nan,) * 3  # inside, near, beyond
 
 
 def read_reference(folder: Path) -> tuple[dict[int, tuple[FloatArray, FloatArray]],
@@ -108,6 +121,39 @@ def read_reference(folder: Path) -> tuple[dict[int, tuple[FloatArray, FloatArray
     t = data[:, header.index("t")]
     out = {int(n): (t[nodes == n], data[nodes == n][:, cols]) for n in np.unique(nodes)}
     return out, meta
+
+
+#: Reference fz below which the contact centre is not taken from its moments.
+CONTACT_REF_FZ_N = 0.5
+#: Half-width of the band about the card's contact limit where the contact estimate's
+#: own error (0.3–0.5 mm rms on the simulated skins) decides whether a grasp is flagged.
+NEAR_LIMIT_MM = 0.5
+
+
+def read_contact(folder: Path) -> dict[int, tuple[FloatArray, FloatArray]]:
+    """Per node (t, [M, 2] mm) the contact centre the reference's moments give,
+    c = (−ty, tx) / fz (NaN where fz < :data:`CONTACT_REF_FZ_N`); empty when the
+    reference has no tx, ty."""
+    ref_path = folder / "reference.csv"
+    with open(ref_path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    if not {"t", "tx", "ty", "fz"} <= set(header):
+        return {}
+    data = np.loadtxt(ref_path, delimiter=",", skiprows=1, ndmin=2)
+    nodes = (data[:, header.index("node")].astype(int) if "node" in header
+             else np.zeros(len(data), int))
+    fz, tx, ty = (data[:, header.index(c)] for c in ("fz", "tx", "ty"))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.column_stack([-ty / fz, tx / fz]) * 1000.0
+    c[fz < CONTACT_REF_FZ_N] = np.nan
+    t = data[:, header.index("t")]
+    return {int(n): (t[nodes == n], c[nodes == n]) for n in np.unique(nodes)}
+
+
+def contact_limit_of(card: Any) -> float:
+    """The card's contact limit (mm), NaN without a contact model."""
+    cm = ((card.input_stats or {}).get("ood") or {}).get("contact") or {}
+    return float(cm.get("limit_mm", math.nan))
 
 
 def model_for(models: Path, serial: str) -> Path:
@@ -172,7 +218,9 @@ def _quiet(loaded: npt.NDArray[np.bool_], t: FloatArray, s: float) -> npt.NDArra
 
 
 def score_finger(rep: Replayed, ref_t: FloatArray, ref_w: FloatArray,
-                 load_ranges: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                 load_ranges: Mapping[str, Any] | None = None,
+                 contact: tuple[FloatArray, FloatArray] | None = None,
+                 limit_mm: float = math.nan) -> dict[str, Any]:
     ref = np.column_stack([np.interp(rep.t, ref_t, ref_w[:, i]) for i in range(4)])
     loaded = np.linalg.norm(ref[:, :3], axis=1) > LOADED_N
     grasp = ref[:, 2] > GRASP_FZ_N
@@ -217,6 +265,24 @@ def score_finger(rep: Replayed, ref_t: FloatArray, ref_w: FloatArray,
             lo, hi = load_ranges[a]
             ordinary &= (ref[:, i] >= lo) & (ref[:, i] <= hi)
     out["ood_ordinary"] = float(rep.ood[ordinary].mean()) if ordinary.any() else math.nan
+    for key in ("ood_inside", "ood_near", "ood_beyond"):
+        out[key] = math.nan
+    out["shares"] = (math.nan,) * 3
+    if contact is not None and math.isfinite(limit_mm) and ordinary.any():
+        # the reference's sample nearest each output sample (a contact moves only while
+        # the finger is open, so within a grasp it is one value)
+        ct, cc = contact
+        near = np.clip(np.searchsorted(ct, rep.t), 0, len(ct) - 1)
+        r = np.hypot(cc[near, 0], cc[near, 1])
+        known = ordinary & np.isfinite(r)
+        bins = {"ood_inside": known & (r <= limit_mm - NEAR_LIMIT_MM),
+                "ood_near": known & (np.abs(r - limit_mm) < NEAR_LIMIT_MM),
+                "ood_beyond": known & (r >= limit_mm + NEAR_LIMIT_MM)}
+        for key, sel in bins.items():
+            if sel.any():
+                out[key] = float(rep.ood[sel].mean())
+        if known.any():
+            out["shares"] = tuple(float(sel.sum() / known.sum()) for sel in bins.values())
     out["ood_all"] = float(rep.ood.mean())
     out["tare_available"] = float((~c[free]).mean()) if free.any() else math.nan
     out["ref"] = ref
@@ -254,6 +320,7 @@ def run_benchmark(folder: str | Path, models: str | Path, out: str | Path | None
 
     folder, models = Path(folder), Path(models)
     refs, meta = read_reference(folder)
+    contacts = read_contact(folder)
     cfg = load_gateway_config(config)
     serials = meta.get("serials") or []
     fingers = [f for f in cfg.fingers if f.node in refs]
@@ -270,12 +337,16 @@ def run_benchmark(folder: str | Path, models: str | Path, out: str | Path | None
             mpath = model_for(models, serial)
             _, card = load_card(mpath)
             rep = replay_finger(folder / "taxels.blf", cfg, f, mpath, Path(tmp))
-            s = score_finger(rep, *refs[f.node], card.training.get("load_ranges"))
+            limit = contact_limit_of(card)
+            s = score_finger(rep, *refs[f.node], card.training.get("load_ranges"),
+                             contacts.get(f.node), limit)
             r = FingerResult(f.name, f.node, serial, f"{card.name} ({mpath})",
                              {a: float(v) for a, v in (card.metrics.get("rmse") or {}).items()},
                              s["grasp"], s["contact"], s["drift"], s["ood_grasp"],
                              s["ood_ordinary"], s["ood_all"], s["tare_available"],
-                             len(rep.t))
+                             len(rep.t), contact_limit_mm=limit, ood_inside=s["ood_inside"],
+                             ood_near=s["ood_near"], ood_beyond=s["ood_beyond"],
+                             shares=s["shares"])
             results.append(replace(r, checks=checks_for(r)))
             traces[f.name] = (rep, s)
     write_csv(results, out_dir / "dive_metrics.csv")
@@ -303,6 +374,13 @@ def write_csv(results: list[FingerResult], path: Path) -> Path:
                             "s" if k.endswith("_s") else ""])
             w.writerow([*base, "ood_grasp", "", f"{r.ood_grasp:.6g}", ""])
             w.writerow([*base, "ood_ordinary_grasp", "", f"{r.ood_ordinary:.6g}", ""])
+            for where, ood, share in zip(("inside", "near", "beyond"),
+                                         (r.ood_inside, r.ood_near, r.ood_beyond), r.shares,
+                                         strict=True):
+                w.writerow([*base, f"ood_ordinary_contact_{where}_limit", "", f"{ood:.6g}", ""])
+                w.writerow([*base, f"ordinary_share_contact_{where}_limit", "",
+                            f"{share:.6g}", ""])
+            w.writerow([*base, "contact_limit", "", f"{r.contact_limit_mm:.6g}", "mm"])
             w.writerow([*base, "ood_all", "", f"{r.ood_all:.6g}", ""])
             w.writerow([*base, "tare_available", "", f"{r.tare_available:.6g}", ""])
             for what, fig, ok in r.checks:
@@ -337,6 +415,15 @@ def format_results(results: list[FingerResult], meta: Mapping[str, Any]) -> str:
                      f"{c['f1']:>7.3f}{c['release_median_s'] * 1e3:>9.0f}/"
                      f"{c['release_max_s'] * 1e3:<5.0f}ms{c['lockups']:>7.0f}"
                      f"{r.ood_grasp:>10.1%}{r.ood_ordinary:>9.1%}{r.tare_available:>9.1%}")
+    if any(math.isfinite(r.contact_limit_mm) for r in results):
+        lines += ["", "OOD on ordinary grasps by the reference's contact offset r (inside: r "
+                  f"≤ limit − {NEAR_LIMIT_MM:g} mm, the detector's errors; near: within "
+                  f"± {NEAR_LIMIT_MM:g} mm; beyond: rightly flagged), share of the samples:"]
+        for r in results:
+            parts = [f"{name} {ood:.1%} of {share:.1%}" for name, ood, share in
+                     zip(("inside", "near", "beyond"),
+                         (r.ood_inside, r.ood_near, r.ood_beyond), r.shares, strict=True)]
+            lines.append(f"  {r.finger}: limit {r.contact_limit_mm:g} mm; " + ", ".join(parts))
     lines.append("")
     lines.append("targets (issue 14):")
     for r in results:
