@@ -153,8 +153,9 @@ model-generic: $(VENV)/.installed
 	  --skins $(foreach s,$(UNSEEN),$(GEN_WORK)/$(s)/ds) --short-fit 20 --adapt input,finetune
 
 # The dive accuracy benchmark: a 100 m dive at 1 m/s with three fingers (skins DV-0100,
-# .1, .2), each skin calibrated on its own testbed (model per serial), then the
-# gateway's replay scored against the reference.
+# .1, .2), each skin calibrated on its own testbed and contact-spread run (a model per
+# serial: the dive's regrasps land a millimetre or two off the testbed's centre), then
+# the gateway's replay scored against the reference.
 DIVE_WORK ?= build/bench-dive
 bench-dive: $(VENV)/.installed
 	$(BIN)/seaskin-sim dive --out $(DIVE_WORK)/dive --fingers 3 --depth-m 100 \
@@ -166,8 +167,8 @@ bench-dive: $(VENV)/.installed
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; \
 	  $(MAKE) --no-print-directory spread-run SERIAL=$$s WORK=$$d; \
-	  nice $(BIN)/seaskin-host train --data $$d/ds --out $(DIVE_WORK)/models/$$s \
-	    --no-baselines --ood-spread $$d/spread/ds; done
+	  nice $(BIN)/seaskin-host train --data $$d/ds --data $$d/spread/ds \
+	    --out $(DIVE_WORK)/models/$$s --no-baselines --ood-spread $$d/spread/ds; done
 	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
 
 # The slip detector's benchmark (issue 18): 300 held-out grasps of the simulator's grip

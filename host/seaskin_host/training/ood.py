@@ -247,27 +247,57 @@ def detector_for(fitted: list[Any], test: Any, spreads: list[Any], split: dict[s
     return stats, rates
 
 
-def contacts_of(ds: Any) -> npt.NDArray[np.float64]:
-    """Each row's contact centre (mm, x and y) off the calibrated one, from the testbed's
-    ``loads.csv`` beside the dataset's reference (``seaskin-sim testbed`` writes it; a
-    real rig logs where it pressed), by the row's trial (its load's index)."""
+def _loads_contacts(source: Any, what: str) -> npt.NDArray[np.float64]:
+    """The contact centres (mm) of every load of a testbed run, from the ``loads.csv``
+    beside its reference (``source``: a dataset summary's ``source``)."""
     import csv
     from pathlib import Path
 
-    ref = (ds.summary.get("source") or {}).get("reference")
+    ref = (source or {}).get("reference")
     path = Path(str(ref)).parent / "loads.csv" if ref else None
     if path is None or not path.exists():
-        raise DataError(f"{path or 'a dataset without a source'}: no loads.csv with the "
-                        "contact centres (contact_x_mm, contact_y_mm) beside the reference")
+        raise DataError(f"{path or what}: no loads.csv with the contact centres "
+                        "(contact_x_mm, contact_y_mm) beside the reference")
     with open(path, encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     try:
-        c = np.array([[float(r["contact_x_mm"]), float(r["contact_y_mm"])] for r in rows])
+        return np.array([[float(r["contact_x_mm"]), float(r["contact_y_mm"])] for r in rows])
     except (KeyError, ValueError) as exc:
         raise DataError(f"{path}: no contact centres ({exc})") from None
-    if len(ds.trial) and int(ds.trial.max()) >= len(c):
-        raise DataError(f"{path}: {len(c)} loads, the dataset has trial {int(ds.trial.max())}")
-    return np.asarray(c[ds.trial])
+
+
+def contacts_of(ds: Any) -> npt.NDArray[np.float64]:
+    """Each row's contact centre (mm, x and y) off the calibrated one, from the testbed's
+    ``loads.csv`` beside the dataset's reference (``seaskin-sim testbed`` writes it; a
+    real rig logs where it pressed), by the row's trial (its load's index); for a
+    combined dataset (``train --data A --data B``), each part's own."""
+    from seaskin_host.dataset.store import TRIAL_STRIDE
+
+    parts = ds.summary.get("parts")
+    sources = ([p.get("source") for p in parts] if parts else [ds.summary.get("source")])
+    part = ds.trial // TRIAL_STRIDE if parts else np.zeros(len(ds.trial), np.int64)
+    local = ds.trial % TRIAL_STRIDE if parts else ds.trial
+    out = np.zeros((len(ds.trial), 2))
+    for k in np.unique(part):
+        c = _loads_contacts(sources[int(k)], "a dataset without a source")
+        rows = part == k
+        if len(local[rows]) and int(local[rows].max()) >= len(c):
+            raise DataError(f"{len(c)} loads in the contact list of part {int(k) + 1}, the "
+                            f"dataset has trial {int(local[rows].max())}")
+        out[rows] = c[local[rows]]
+    return out
+
+
+def _spread_rows(ds: Any, spreads: list[Any]) -> npt.NDArray[np.bool_]:
+    """Rows of a (combined) dataset that come from one of the contact-spread runs."""
+    from seaskin_host.dataset.store import TRIAL_STRIDE
+
+    parts = ds.summary.get("parts")
+    srcs = [sp.summary.get("source") for sp in spreads]
+    if not parts or not srcs:
+        return np.zeros(len(ds.trial), bool)
+    is_spread = np.array([p.get("source") in srcs for p in parts])
+    return np.asarray(is_spread[ds.trial // TRIAL_STRIDE], dtype=bool)
 
 
 def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
@@ -279,6 +309,8 @@ def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
     as the model's, by ``split`` seed and fractions; trial ids kept apart), with every
     row's contact centre when there are spreads. Also returns the spreads' test parts
     and which rows are the model's own (they set the ranges)."""
+    from seaskin_host.dataset.store import TRIAL_STRIDE
+
     from .split import split_by_trial
 
     v = [d.taxel_v for d in fitted]
@@ -289,8 +321,18 @@ def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
         return (np.concatenate(v), np.concatenate(y), np.concatenate(tr), None, [],
                 np.ones(own, bool))
     c = [contacts_of(d) for d in fitted]
+    # a spread run the model was also trained on (``--data`` and ``--ood-spread``) is in
+    # the fitted rows already (split with them); it does not set the ranges
+    in_fitted = [sp for sp in spreads
+                 if any(sp.summary.get("source") in [p.get("source") for p in
+                                                     d.summary.get("parts") or []]
+                        for d in fitted)]
+    own_rows = [~_spread_rows(d, spreads) for d in fitted]
+    base = max(int(d.trial.max()) // TRIAL_STRIDE for d in fitted if len(d))  # ids apart
     tests = []
     for k, ds in enumerate(spreads):
+        if any(ds is x for x in in_fitted):
+            continue
         cs = contacts_of(ds)
         sp = split_by_trial(ds, float(split.get("test_fraction", 0.2)),
                             float(split.get("val_fraction", 0.1)), int(split.get("seed", 7)))
@@ -299,9 +341,10 @@ def detector_rows(fitted: list[Any], spreads: list[Any], split: dict[str, Any],
                 keep = np.isin(ds.trial, np.unique(part.trial))
                 v.append(ds.taxel_v[keep])
                 y.append(ds.wrench[keep])
-                tr.append(ds.trial[keep] + (k + 1) * 1_000_000)
+                tr.append(ds.trial[keep] + (base + k + 1) * TRIAL_STRIDE)
                 c.append(cs[keep])
         tests.append(sp.test)
     vv = np.concatenate(v)
-    return (vv, np.concatenate(y), np.concatenate(tr), np.concatenate(c), tests,
-            np.arange(len(vv)) < own)
+    ranged = np.zeros(len(vv), bool)
+    ranged[:own] = np.concatenate(own_rows)
+    return vv, np.concatenate(y), np.concatenate(tr), np.concatenate(c), tests, ranged
