@@ -141,7 +141,7 @@ def test_a_drifting_taxel_is_detected(sets) -> None:
     assert float(np.mean(per)) >= 0.90
 
 
-# -- a short seeded dive: its ordinary grasps with the skin's own v3 detector ----------
+# -- a short seeded dive: its ordinary grasps with the skin's own v4 detector ----------
 
 def _dive_taxels(folder) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ṽ of node 0 through the gateway's pipeline (its baseline, contact, depth), the
