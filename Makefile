@@ -11,6 +11,9 @@ DURATION ?= 0
 # dive: a whole dive (descent, grasps at depth, ascent)
 SCENARIO ?= grip
 PYTEST_ARGS ?=
+# make test: the suite on TEST_WORKERS processes (pytest-xdist; most tests wait on real
+# processes, not on the CPU), then the tests marked `serial` (a wall-clock bound) alone
+TEST_WORKERS ?= 2
 
 .PHONY: demo test test-slow lint bench bench-foxglove bench-grip model model-ood spread-run model-generic bench-dive venv debian clean help
 
@@ -49,7 +52,9 @@ lint: $(VENV)/.installed
 	$(BIN)/mypy
 
 test: $(VENV)/.installed $(VENV)/.debian lint
-	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -m "not slow and not serial" -n $(TEST_WORKERS) $(PYTEST_ARGS) \
+	  || [ $$? -eq 5 ]  # 5: PYTEST_ARGS picked none of these
+	$(BIN)/python -m pytest -m "not slow and serial" $(PYTEST_ARGS) || [ $$? -eq 5 ]
 
 # MAVProxy, a real ground station for tests/interop/test_mavproxy.py, without its GUI
 # dependencies (opencv, vtk: 850 MB the console never imports); pymavlink and numpy are

@@ -14,9 +14,10 @@ import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
-from support import ARTIFACTS, free_port, script, stop_process, wait_port
+from support import ARTIFACTS, Figures, free_port, script, stop_process, wait_port
 
 
 @pytest.fixture
@@ -82,3 +83,23 @@ def artifacts() -> Path:
 
 def pytest_report_header() -> str:
     return f"seaskin tests; python {sys.version.split()[0]}; cpus {os.cpu_count()}"
+
+
+@pytest.fixture
+def figures(request: pytest.FixtureRequest) -> Figures:
+    return Figures(request.node)
+
+
+_FIGURES: list[str] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.when == "call":
+        _FIGURES.extend(v for k, v in report.user_properties if k == "figure")
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if _FIGURES:
+        terminalreporter.section("figures the tests measured")
+        for line in _FIGURES:
+            terminalreporter.write_line(line)

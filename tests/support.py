@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from seaskin_gateway.ports import free_ports as free_ports  # re-exported for the suites
 
@@ -69,3 +70,14 @@ def script(name: str) -> str:
     return str(path)
 
 
+class Figures:
+    """What a test measured, as lines for the run's summary (``figures("…")``).
+
+    The lines travel in the test's report (``user_properties``), so they reach the
+    summary from pytest-xdist's workers too, whose own output nobody sees."""
+
+    def __init__(self, node: Any) -> None:
+        self._node = node
+
+    def __call__(self, line: str) -> None:
+        self._node.user_properties.append(("figure", line.strip("\n")))

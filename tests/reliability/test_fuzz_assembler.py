@@ -27,6 +27,7 @@ from seaskin_gateway.core.assemble import Assembler
 from seaskin_gateway.core.errors import FrameError
 from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch, raw_of
 from seaskin_gateway.core.icd import load_icd
+from support import Figures as SummaryLines
 
 from .hostile import GAP_S, Plan, build_stream
 
@@ -45,16 +46,15 @@ class Figures:
     crashes: int = 0
     started: float = 0.0
 
-    def report(self, capsys: pytest.CaptureFixture[str], what: str, **extra: int) -> None:
+    def report(self, figures: SummaryLines, what: str, **extra: int) -> None:
         more = "".join(f", {k} {v}" for k, v in extra.items())
-        with capsys.disabled():
-            print(f"\n[fuzz] {what}: {self.examples} examples, {self.frames} frames tried, "
-                  f"{self.anomalies} anomalies counted, {self.samples} samples emitted"
-                  f"{more}, crashes {self.crashes}, {time.monotonic() - self.started:.1f} s")
+        figures(f"\n[fuzz] {what}: {self.examples} examples, {self.frames} frames tried, "
+                f"{self.anomalies} anomalies counted, {self.samples} samples emitted"
+                f"{more}, crashes {self.crashes}, {time.monotonic() - self.started:.1f} s")
 
 
 # -- the decoder ----------------------------------------------------------------------------
-def test_decoder_never_fails_unexpectedly(capsys: pytest.CaptureFixture[str]) -> None:
+def test_decoder_never_fails_unexpectedly(figures: SummaryLines) -> None:
     fig = Figures(started=time.monotonic())
     rejected = Counter[str]()
     decoders = {"taxel": ICD.decode_taxel, "status": ICD.decode_status,
@@ -87,7 +87,7 @@ def test_decoder_never_fails_unexpectedly(capsys: pytest.CaptureFixture[str]) ->
             raise
 
     check()
-    fig.report(capsys, "ICD decoder", **{f"rejected_{k}": v for k, v in rejected.items()})
+    fig.report(figures, "ICD decoder", **{f"rejected_{k}": v for k, v in rejected.items()})
     assert fig.crashes == 0
 
 
@@ -137,7 +137,7 @@ def _batched(msgs: list[can.Message], chunk: int) -> Assembler:
     return asm
 
 
-def test_assembler_hostile_streams(capsys: pytest.CaptureFixture[str]) -> None:
+def test_assembler_hostile_streams(figures: SummaryLines) -> None:
     fig = Figures(started=time.monotonic())
     totals = Counter[str]()
 
@@ -192,7 +192,7 @@ def test_assembler_hostile_streams(capsys: pytest.CaptureFixture[str]) -> None:
                       silences=truth.silences)
 
     check()
-    fig.report(capsys, "assembler, hostile streams", **dict(totals))
+    fig.report(figures, "assembler, hostile streams", **dict(totals))
     assert fig.crashes == 0
 
 
@@ -214,7 +214,7 @@ frames = st.tuples(
 )
 
 
-def test_assembler_random_noise(capsys: pytest.CaptureFixture[str]) -> None:
+def test_assembler_random_noise(figures: SummaryLines) -> None:
     fig = Figures(started=time.monotonic())
 
     @settings(FUZZ, max_examples=60)
@@ -252,7 +252,7 @@ def test_assembler_random_noise(capsys: pytest.CaptureFixture[str]) -> None:
         fig.anomalies += c.dropped + c.duplicates + c.late + c.unknown_ids + c.bad_frames
 
     check()
-    fig.report(capsys, "assembler, random noise")
+    fig.report(figures, "assembler, random noise")
     assert fig.crashes == 0
 
 

@@ -28,11 +28,10 @@ from typing import Any
 
 import jsonschema
 import orjson
-import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from seaskin_gateway.core import command
-from support import free_udp_port
+from support import Figures, free_udp_port
 
 from .cmdrig import Rig
 from .test_commands_live import gcs
@@ -82,7 +81,7 @@ def _check_refusal(reply: dict[str, Any], what: object, codes: Counter[str]) -> 
 
 
 def test_hostile_commands_are_refused_and_never_reach_the_skins(
-        tmp_path: Path, zenoh_router, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, zenoh_router, figures: Figures) -> None:
     port = free_udp_port()
     tried: Counter[str] = Counter()
     codes: Counter[str] = Counter()
@@ -180,13 +179,12 @@ def test_hostile_commands_are_refused_and_never_reach_the_skins(
             internal = rig.service.command_errors
         finally:
             conn.close()
-    with capsys.disabled():
-        print(f"\n[fuzz] commands: {sum(tried.values())} requests tried ("
-              + ", ".join(f"{k} {v}" for k, v in sorted(tried.items()))
-              + "), refusals " + ", ".join(f"{k} {v}" for k, v in sorted(codes.items()))
-              + ", MAVLink ACKs " + ", ".join(f"{k}: {v}" for k, v in sorted(acks.items()))
-              + f" (resent after no ACK {resent['mavlink']})"
-              + f", internal errors {internal}, SKIN_CMDs reaching the skins 0, "
-              f"{rig.wrenches - wrenches_before} wrenches published meanwhile, "
-              f"{time.monotonic() - started:.1f} s")
+    figures(f"\n[fuzz] commands: {sum(tried.values())} requests tried ("
+            + ", ".join(f"{k} {v}" for k, v in sorted(tried.items()))
+            + "), refusals " + ", ".join(f"{k} {v}" for k, v in sorted(codes.items()))
+            + ", MAVLink ACKs " + ", ".join(f"{k}: {v}" for k, v in sorted(acks.items()))
+            + f" (resent after no ACK {resent['mavlink']})"
+            + f", internal errors {internal}, SKIN_CMDs reaching the skins 0, "
+            f"{rig.wrenches - wrenches_before} wrenches published meanwhile, "
+            f"{time.monotonic() - started:.1f} s")
     assert internal == 0

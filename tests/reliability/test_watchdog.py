@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from seaskin_gateway.watchdog import Watchdog, notify_address, watchdog_interval_s
 
 CHILD = """
@@ -21,6 +22,8 @@ while time.monotonic() < end:          # the gateway's loop, turning every 10 ms
     time.sleep(0.01)
 wd.close()
 """
+
+pytestmark = pytest.mark.serial  # counts what happens in wall time: alone
 
 
 def _collect(sock: socket.socket, until: bytes, timeout: float = 15.0) -> list[bytes]:

@@ -29,7 +29,7 @@ import pytest
 from seaskin_gateway.core import schema
 from seaskin_gateway.zenoh_conf import client_settings
 from seaskin_host.topside.hub import Hub
-from support import script
+from support import Figures, script
 
 from .attack import StrictReader, origin, request, rss_mb, ws_handshake
 from .fake_gateway import FakeGateway, Pump
@@ -131,8 +131,9 @@ def gateway(router: str) -> Iterator[FakeGateway]:
     g.close()
 
 
+@pytest.mark.serial  # a wall-clock bound: alone, after the parallel pass
 def test_memory_stays_bounded_under_junk_and_stalled_clients_then_falls_back(
-        router: str, gateway: FakeGateway, capsys: pytest.CaptureFixture[str]) -> None:
+        router: str, gateway: FakeGateway, figures: Figures) -> None:
     attacker = client_settings([router]).open()
     monitor = Proc([script("seaskin-host"), "monitor", "--mode", "client", "--connect",
                     router, "--port", "0", "--expire-after", "3", "--client-timeout", "3"])
@@ -183,16 +184,15 @@ def test_memory_stays_bounded_under_junk_and_stalled_clients_then_falls_back(
             assert real_wrench_arrives(reader, gateway, 2.0)
             assert reader.not_strict == [] and reader.invalid == []
         accepted = statuses.count(101)
-        with capsys.disabled():
-            print(f"\n[bounds] monitor RSS {before:.1f} MB before; peak {peak:.1f} MB with "
-                  f"{JUNK_VEHICLES * JUNK_FINGERS} junk keys, {LOG_FLOOD} 8 kB logs "
-                  f"(sent in {flood_s:.1f} s) and {STALLED} stalled clients ({accepted} "
-                  f"let in, {statuses.count(503)} refused, "
-                  f"{cut['monitor']['clients_dropped']} cut); {after:.1f} MB after; "
-                  f"vehicles refused {during['counters']['vehicles_refused']}, "
-                  f"events dropped {during['counters']['events_dropped']}, "
-                  f"keys expired {after_state['counters']['expired_keys']}; a bare Zenoh "
-                  f"subscriber {bare_before:.1f} → peak {bare_peak:.1f} → {bare_after:.1f} MB")
+        figures(f"\n[bounds] monitor RSS {before:.1f} MB before; peak {peak:.1f} MB with "
+                f"{JUNK_VEHICLES * JUNK_FINGERS} junk keys, {LOG_FLOOD} 8 kB logs "
+                f"(sent in {flood_s:.1f} s) and {STALLED} stalled clients ({accepted} "
+                f"let in, {statuses.count(503)} refused, "
+                f"{cut['monitor']['clients_dropped']} cut); {after:.1f} MB after; "
+                f"vehicles refused {during['counters']['vehicles_refused']}, "
+                f"events dropped {during['counters']['events_dropped']}, "
+                f"keys expired {after_state['counters']['expired_keys']}; a bare Zenoh "
+                f"subscriber {bare_before:.1f} → peak {bare_peak:.1f} → {bare_after:.1f} MB")
         assert accepted + statuses.count(503) == STALLED
         assert statuses.count(503) >= STALLED - 32
         assert during["counters"]["vehicles"] <= 16
@@ -224,9 +224,8 @@ def test_memory_stays_bounded_under_junk_and_stalled_clients_then_falls_back(
                 code = monitor.popen.wait(15)
             except subprocess.TimeoutExpired:
                 pytest.fail("the monitor ignored SIGTERM under a flood for 15 s")
-            with capsys.disabled():
-                print(f"[bounds] SIGTERM under a flood: exited {code} in "
-                      f"{time.monotonic() - t0:.2f} s")
+            figures(f"[bounds] SIGTERM under a flood: exited {code} in "
+                    f"{time.monotonic() - t0:.2f} s")
             assert code == 0, "\n".join(monitor.drain()[-80:])
         finally:
             stop.set()

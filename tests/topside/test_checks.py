@@ -16,6 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from seaskin_gateway.core import schema
 from seaskin_host.topside.checks import CHECKS, StrictJSONError, compile_schema, strict_loads
 from seaskin_host.topside.hub import Hub
+from support import Figures
 
 from .hostile import VALIDATORS, messages, verdict
 
@@ -24,7 +25,7 @@ FUZZ = settings(deadline=None, database=None, max_examples=800,
 
 
 def test_hostile_messages_are_each_counted_as_what_they_are(
-        capsys: pytest.CaptureFixture[str]) -> None:
+        figures: Figures) -> None:
     hub = Hub()
     seen = Counter[str]()
     field = {"taken": "received", "refused": "refused", "bad": "bad_payloads",
@@ -48,10 +49,9 @@ def test_hostile_messages_are_each_counted_as_what_they_are(
             assert VALIDATORS[taken.topic].is_valid(json.loads(text))
 
     check()
-    with capsys.disabled():
-        print(f"\n[fuzz] top-side hub: {sum(seen.values())} hostile messages tried "
-              f"({', '.join(f'{k} {v}' for k, v in sorted(seen.items()))}), disagreements "
-              f"with jsonschema 0, {time.monotonic() - started:.1f} s")
+    figures(f"\n[fuzz] top-side hub: {sum(seen.values())} hostile messages tried "
+            f"({', '.join(f'{k} {v}' for k, v in sorted(seen.items()))}), disagreements "
+            f"with jsonschema 0, {time.monotonic() - started:.1f} s")
     assert seen["taken"] and seen["refused"] and seen["bad"]
 
 
@@ -73,7 +73,7 @@ def test_a_keyword_the_compiler_does_not_know_fails_at_load() -> None:
         compile_schema({"type": "object", "additionalProperties": False})
 
 
-def test_compiled_checks_against_jsonschema_speed(capsys: pytest.CaptureFixture[str]) -> None:
+def test_compiled_checks_against_jsonschema_speed(figures: Figures) -> None:
     """Not a timed test: prints both rates (same run, same payload) and their ratio."""
     payload = json.loads(schema.dumps(schema.wrench_payload(
         vehicle="rov1", finger="f0", node=0, seq=3, t=1.5, t_pub=1.6, raw=(1, 2, 3, 0.01),
@@ -89,7 +89,6 @@ def test_compiled_checks_against_jsonschema_speed(capsys: pytest.CaptureFixture[
         for _ in range(n):
             assert fn()
         rates[name] = n / (time.perf_counter() - t0)
-    with capsys.disabled():
-        print(f"\n[bench] wrench checks/s: compiled {rates['compiled']:.0f}, jsonschema "
-              f"{rates['jsonschema']:.0f} (x{rates['compiled'] / rates['jsonschema']:.1f}); "
-              f"Hub.ingest (parse, check, keep) {rates['ingest']:.0f}/s")
+    figures(f"\n[bench] wrench checks/s: compiled {rates['compiled']:.0f}, jsonschema "
+            f"{rates['jsonschema']:.0f} (x{rates['compiled'] / rates['jsonschema']:.1f}); "
+            f"Hub.ingest (parse, check, keep) {rates['ingest']:.0f}/s")

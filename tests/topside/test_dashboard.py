@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from support import script
+from support import Figures, script
 
 from .browser import dashboard, field_text, panel, wait_field
 from .fake_gateway import FakeGateway, Pump
@@ -65,6 +65,7 @@ def test_values_follow_the_published_wrench(page: Any, gateways: Any) -> None:
     assert field_text(page, "rov1", "index", "contact") == "free"
 
 
+@pytest.mark.serial  # a wall-clock bound: alone, after the parallel pass
 def test_overload_alarm_stands_out_within_a_second(page: Any, gateways: Any,
                                                    artifacts: Path) -> None:
     g1, _, _ = gateways
@@ -190,7 +191,7 @@ def test_commands_only_from_the_page_itself(monitor: str, gateways: Any) -> None
 
 def test_the_page_survives_hostile_payloads(page: Any, gateways: Any, router: str,
                                             monitor: str,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+                                            figures: Figures) -> None:
     """What the issue found (a flags object froze a panel, a status with flags 5 made
     /api/state answer 500, NaN broke every batch), published by an attacker's own Zenoh
     session; then items the hub never lets through, and schema-valid payloads drawn by
@@ -272,7 +273,6 @@ def test_the_page_survives_hostile_payloads(page: Any, gateways: Any, router: st
                   "expired": [{"vehicle": "ghost", "finger": None}]})
     assert page.locator('section[data-vehicle="ghost"]').count() == 0
     errors = page.evaluate("window.seaskinPageErrors")
-    with capsys.disabled():
-        print(f"\n[fuzz] dashboard page: 3 hostile payloads through the router, {tried} bad "
-              f"or odd items handed to the page; handled errors {errors['count']} "
-              f"({errors['last'] or 'none'}); every panel kept updating")
+    figures(f"\n[fuzz] dashboard page: 3 hostile payloads through the router, {tried} bad "
+            f"or odd items handed to the page; handled errors {errors['count']} "
+            f"({errors['last'] or 'none'}); every panel kept updating")

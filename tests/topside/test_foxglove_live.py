@@ -214,6 +214,7 @@ async def _session(url: str, publisher: Publisher) -> FoxgloveClient:
         return c
 
 
+@pytest.mark.serial  # every channel within a deadline: alone, after the parallel pass
 def test_foxglove_client_receives_schema_valid_messages(router: str, server: Any) -> None:
     url, proc = server
     publisher = Publisher(router).start()

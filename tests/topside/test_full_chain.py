@@ -59,6 +59,7 @@ def grasp_demo(workdir: Path, mav_port: int, model: list[str], *extra: str) -> l
             "--foxglove-port", "-1", "--workdir", str(workdir), *model, *extra]
 
 
+@pytest.mark.serial  # a wall-clock bound: alone, after the parallel pass
 def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     model = model_args()
     mav = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from seaskin_gateway.core import schema
 from seaskin_gateway.zenoh_conf import client_settings
-from support import script
+from support import Figures, script
 
 from .attack import StrictReader, request
 from .fake_gateway import FakeGateway, Pump
@@ -76,7 +76,7 @@ def real_wrench_arrives(reader: StrictReader, gateway: FakeGateway, fz: float) -
 
 def test_nan_health_at_50_hz_does_not_cut_real_wrenches(
         monitor: str, gateway: FakeGateway, attacker: Any,
-        capsys: pytest.CaptureFixture[str]) -> None:
+        figures: Figures) -> None:
     nan_health = (b'{"v":1,"vehicle":"rov1","uptime_s":NaN,"counters":{},"rates_hz":{},'
                   b'"latency_ms":{},"model":{}}')
     key = schema.key_health("rov1")
@@ -108,15 +108,14 @@ def test_nan_health_at_50_hz_does_not_cut_real_wrenches(
         assert reader.invalid == []
     assert status == 200 and isinstance(state, dict), state  # strict JSON
     assert counters(monitor)["bad_payloads"] >= sent - 5  # each NaN message refused
-    with capsys.disabled():
-        print(f"\n[fuzz] top-side NaN health flood: {sent} messages at 50 Hz over "
-              f"{elapsed:.1f} s; a strict client got {during / elapsed:.0f} real f0 "
-              f"wrenches/s, every message strict JSON")
+    figures(f"\n[fuzz] top-side NaN health flood: {sent} messages at 50 Hz over "
+            f"{elapsed:.1f} s; a strict client got {during / elapsed:.0f} real f0 "
+            f"wrenches/s, every message strict JSON")
 
 
 def test_hostile_payloads_from_every_schema_are_counted_and_never_reach_the_page(
         monitor: str, gateway: FakeGateway, attacker: Any,
-        capsys: pytest.CaptureFixture[str]) -> None:
+        figures: Figures) -> None:
     expected = Counter[str]()
     unpublishable = 0
     with StrictReader(monitor) as reader:
@@ -151,10 +150,9 @@ def test_hostile_payloads_from_every_schema_are_counted_and_never_reach_the_page
         assert reader.not_strict == [], reader.not_strict[:3]
         assert reader.invalid == [], reader.invalid[:3]
         got = reader.messages
-    with capsys.disabled():
-        print(f"\n[fuzz] top-side hostile payloads: {sum(expected.values())} published "
-              f"through the router to the monitor ({', '.join(f'{k} {v}' for k, v in sorted(expected.items()))}; "  # noqa: E501
-              f"{unpublishable} keys Zenoh itself refused), counted exactly; a strict client "
-              f"read {got} messages, all strict JSON and schema-valid; "
-              f"{time.monotonic() - t0:.1f} s")
+    figures(f"\n[fuzz] top-side hostile payloads: {sum(expected.values())} published "
+            f"through the router to the monitor ({', '.join(f'{k} {v}' for k, v in sorted(expected.items()))}; "  # noqa: E501
+            f"{unpublishable} keys Zenoh itself refused), counted exactly; a strict client "
+            f"read {got} messages, all strict JSON and schema-valid; "
+            f"{time.monotonic() - t0:.1f} s")
 
