@@ -158,6 +158,7 @@ class FrictionCone:
 
 LEARN_TAU_S = 0.05  # the quiet level while a grasp begins (its first min_hold_s)
 PEAK_TAU_S = 0.1  # the recent peak friction ratio (μ at a slip's onset) decays so
+GATHER_CACHE = 64  # row layouts whose band-energy gather is kept
 TORSION_SHAPE = 2.0 / 3.0  # a uniform circular patch of radius a: τ_max = ⅔·μ·fz·a
 _FREE, _CONTACT, _HOLDING, _SLIPPING, _RELEASED, _DROPPED = (int(s) for s in GraspState)
 _NONE, _INCIPIENT, _GROSS = (int(s) for s in SlipKind)
@@ -235,7 +236,8 @@ class SlipDetector:
         self._torsion = TORSION_SHAPE * cfg.patch_radius_mm * 1e-3
         f = n_fingers
         # the taxel rows before each finger's next (for the second difference)
-        self._prev = np.zeros((f, 2, self.n_taxels))
+        self._prev = np.zeros((2 * f, self.n_taxels))
+        self._gather: dict[tuple[int, ...], npt.NDArray[np.intp]] = {}
         self._n_prev = [0] * f  # rows seen, up to 2
         self._primed = False  # every finger has two rows before
         self.mu = [float(cfg.mu)] * f  # the friction estimate per finger
@@ -263,22 +265,19 @@ class SlipDetector:
         max(0, −Δv[n]·Δv[n−1]), with its finger's two rows before (0 for a finger's
         first two rows ever). Vibration reverses the slope every half period; a load
         ramp, or the steps of a servo's PWM, does not."""
-        f = self.n_fingers
-        # rows of x: each finger's two rows before this call (2k: older, 2k + 1), then v
-        last2 = list(range(0, 2 * f, 2))
-        last = list(range(1, 2 * f, 2))
-        i1 = []
-        i2 = []
-        for j, k in enumerate(fl):
-            i1.append(last[k])
-            i2.append(last2[k])
-            last2[k] = last[k]
-            last[k] = 2 * f + j
-        x = np.concatenate((self._prev.reshape(2 * f, -1), v))
-        p1 = x[i1]
+        n = len(fl)
+        key = tuple(fl)
+        idx = self._gather.get(key)
+        if idx is None:
+            idx = self._gather_of(fl)
+        # rows of x: each finger's two rows before this call (2k: older, 2k + 1), then v;
+        # one gather: each row's row before, the one before that, the rows carried on
+        x = np.concatenate((self._prev, v))
+        g = x[idx]
+        p1 = g[:n]
         # the slope turning: −Δv[n]·Δv[n−1] where it is > 0 (steps and ramps give none)
-        turn = (v - p1) * (x[i2] - p1)
-        e = np.maximum(turn, 0.0).sum(axis=1)  # each row's own taxels, in one order
+        turn = (v - p1) * (g[n:2 * n] - p1)
+        e = np.maximum(turn, 0.0, out=turn).sum(axis=1)  # each row's taxels, in one order
         if not self._primed:
             seen = self._n_prev
             early = []
@@ -288,9 +287,28 @@ class SlipDetector:
                     seen[k] += 1
             e[early] = 0.0
             self._primed = min(seen) >= 2
-        self._prev = x[[i for pair in zip(last2, last, strict=True) for i in pair]] \
-            .reshape(f, 2, -1)
+        self._prev = g[2 * n:]
         return np.asarray(e)
+
+    def _gather_of(self, fl: list[int]) -> npt.NDArray[np.intp]:
+        """The gather of :meth:`_band_energy` for a call whose rows are of fingers ``fl``
+        (cached: a live loop's turns repeat a few layouts)."""
+        f = self.n_fingers
+        last2 = list(range(0, 2 * f, 2))
+        last = list(range(1, 2 * f, 2))
+        i1 = []
+        i2 = []
+        for j, k in enumerate(fl):
+            i1.append(last[k])
+            i2.append(last2[k])
+            last2[k] = last[k]
+            last[k] = 2 * f + j
+        keep = [i for pair in zip(last2, last, strict=True) for i in pair]
+        idx = np.asarray(i1 + i2 + keep, dtype=np.intp)
+        if len(self._gather) >= GATHER_CACHE:
+            self._gather.clear()
+        self._gather[tuple(fl)] = idx
+        return idx
 
     def _pattern(self, v: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(shear pattern [N, s]: the shear taxels' volts ÷ |all taxels' volts|, that
@@ -314,11 +332,16 @@ class SlipDetector:
         v = np.ascontiguousarray(taxel_v, dtype=np.float64)
         w = np.asarray(wrench, dtype=np.float64)
         fl = fi.tolist()
-        e = self._band_energy(v, fl)
-        pattern, norm = self._pattern(v)
-        out = self._run(t.tolist(), fl, contact.tolist(), np.abs(w[:, 2]).tolist(),
-                        np.hypot(w[:, 0], w[:, 1]).tolist(), np.abs(w[:, 3]).tolist(),
-                        e.tolist(), norm.tolist(), pattern.tolist(), events)
+        # the per-row inputs of the decision as one array, one conversion to floats
+        cols = np.empty((5, n))
+        cols[0] = self._band_energy(v, fl)
+        pattern, cols[1] = self._pattern(v)
+        np.abs(w[:, 2], out=cols[2])
+        np.hypot(w[:, 0], w[:, 1], out=cols[3])
+        np.abs(w[:, 3], out=cols[4])
+        e, norm, fz, ft, tz = cols.tolist()
+        out = self._run(t.tolist(), fl, contact.tolist(), fz, ft, tz, e, norm,
+                        pattern.tolist(), events)
         state, margin, conf, slip = out
         return GripColumns(np.asarray(state, np.int8), np.asarray(margin, np.float64),
                            np.asarray(conf, np.float64), np.asarray(slip, np.int8)), events
@@ -351,7 +374,7 @@ class SlipDetector:
         mg_l = [math.nan] * m
         cf_l = [math.nan] * m
         sl_l = [0] * m
-        log, sqrt, nan = math.log, math.sqrt, math.nan
+        log, sqrt, nan, dist = math.log, math.sqrt, math.nan, math.dist
         for j in range(m):
             k = fl[j]
             ti = t[j]
@@ -439,10 +462,7 @@ class SlipDetector:
             pat = PAT[k]
             ref = REF[k]
             if ref is not None and sn[j] >= pat_min:  # the shear pattern against its own
-                d = 0.0
-                for pi, ri in zip(pattern[j], ref, strict=True):
-                    d += (pi - ri) * (pi - ri)
-                pat += a_pat * (sqrt(d) - pat)
+                pat += a_pat * (dist(pattern[j], ref) - pat)
                 PAT[k] = pat
             m_pat = 1.0 - pat / pat_scale
             mg = m_pat if m_pat < m_c else m_c
