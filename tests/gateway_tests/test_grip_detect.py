@@ -281,3 +281,34 @@ def test_another_fingers_slip_is_slip_on_a_finger_at_its_limit() -> None:
         on1 = [e.t for e in events if e.kind == "slip" and e.finger == 1]
         assert on0, events
         assert bool(on1 and abs(on1[0] - on0[0]) < 0.05) is want, (fuse, events)
+
+
+def _twist(mu: float, a_mm: float, *, seed: int = 0, fall: float = 0.12) -> dict:
+    """One finger squeezed to 6 N, a torque ramping to the torsional limit ⅔·μ·fz·a of
+    a patch of radius ``a_mm`` (a rotational slip's load), then kinetic: the torque
+    falls by ``fall`` (μk/μs 0.88), under band energy drowned as by thruster vibration."""
+    g = grasp(mu, slip=False, seed=seed, hold_s=3.0)
+    t, w = g["t"], g["w"].copy()
+    t0, t_onset = 1.3, 2.5
+    limit = 2.0 / 3.0 * mu * a_mm * 1e-3 * w[:, 2]
+    ramp = np.clip((t - t0) / (t_onset - t0), 0.0, 1.0)
+    w[:, 3] = np.where(g["contact"], limit * np.where(t >= t_onset, 1.0 - fall, ramp), 0.0)
+    return {**g, "w": w, "tax": _skin(w, np.random.default_rng(seed)), "onset": t_onset}
+
+
+def test_a_rotational_slip_on_a_small_patch_is_warned_and_caught() -> None:
+    # the true patch is 3 mm: with the old assumed 6 mm the torsional ratio read half
+    # the true utilisation (no incipient flag, a fall below drop_min: missed); the
+    # default assumes the simulator's smallest patch, so it never reads safer than truth
+    g = _twist(0.6, 3.0)
+    blind = dict(hf_on=1e9, pattern_scale=1e9)
+    _, events = _run(_det(**blind), g)
+    slips = [e for e in events if e.kind == "slip"]
+    assert slips and g["onset"] - 0.01 <= slips[0].t <= g["onset"] + 0.03, events
+    assert slips[0].mode == "rotational"
+    inc = [e for e in events if e.kind == "incipient"]
+    assert inc and inc[0].t <= g["onset"] - 0.05, events
+    _, events = _run(_det(**blind, patch_radius_mm=6.0), g)
+    assert not [e for e in events if e.kind == "slip" and abs(e.t - g["onset"]) < 0.1]
+    assert not [e for e in events if e.kind == "incipient" and e.t <= g["onset"] - 0.05]
+

@@ -216,7 +216,7 @@ class GripConfig:
 
     # -- the slip detector (core.grip.SlipDetector; "cone": the fixed-μ rule alone) ----
     detector: str = setting("slip", choices=GRIP_DETECTORS)
-    patch_radius_mm: float = setting(6.0, min=POSITIVE)  # contact patch: torsional limit
+    patch_radius_mm: float = setting(2.5, min=POSITIVE)  # contact patch: torsional limit
     mu_min: float = setting(0.05, min=POSITIVE)  # bounds of the online μ estimate
     mu_max: float = setting(2.5, min=POSITIVE)
     mu_gain: float = setting(0.5, min=0.0, max=1.0)  # least weight of one slip's μ
