@@ -203,3 +203,20 @@ def test_off_does_nothing() -> None:
     a.servo_output(0.0, 1500)
     assert a.step(1.0, *rows([SLIP, SLIP], [0.0, 0.0])) == []
     assert a.status.state == "off"
+
+
+def test_the_default_rate_follows_a_slip_in_the_live_loops_20_ms_turns() -> None:
+    # the default rate_hz (20) commands every 50 ms, so a 20 ms turn loop closes at
+    # 500 µs a second (a pull rising faster than 10 steps a second could carry slipped
+    # on: tuning seed 1 dropped 4 of 20 at 10 Hz, 3 at 20 Hz); still one bounded step
+    # at a time
+    a = armed(cfg=replace(GripConfig(), assist="servo", servo_channel=9), pwm=1300)
+    got = []
+    for i in range(50):  # 1 s of 20 ms turns, slipping all along
+        t = 1.0 + 0.02 * i
+        got += servo_cmds(a.step(t, *rows([SLIP, HOLD], [0.0, 0.9], fz=[1.0, 1.0])))
+    assert 16 <= len(got) <= 20, len(got)  # 10 at the former default rate
+    assert all(b.t - p.t >= 1.0 / GripConfig().rate_hz - 1e-9
+               for p, b in itertools.pairwise(got))
+    pwms = [1300] + [c.pwm_us for c in got]
+    assert all(0 < b - p <= GripConfig().pwm_step_us for p, b in itertools.pairwise(pwms))

@@ -204,7 +204,7 @@ class GripConfig:
     pwm_open_us: int = setting(1100, min=500, max=2500)
     pwm_closed_us: int = setting(1900, min=500, max=2500)
     pwm_step_us: int = setting(25, min=1, max=500)  # the most one assist command moves
-    rate_hz: float = setting(10.0, min=0.1, max=50.0)  # assist commands per second, at most
+    rate_hz: float = setting(20.0, min=0.1, max=50.0)  # assist commands per second, at most
     force_ceiling_n: float = setting(12.0, min=POSITIVE)  # |fz| the assist never squeezes past
     low_margin: float = setting(0.2, min=0.0, max=1.0)  # the assist acts below this margin
     ceiling_margin: float = setting(0.1, min=0.0, max=0.5)  # the assist stops this share below
