@@ -255,7 +255,6 @@ class SlipDetector:
         self._drop_n = max(1, round(cfg.drop_s * rate_hz))
         self._incipient = [False] * f
         self._peak = [0.0] * f  # recent peak |f_t|/|fz| (decays with PEAK_TAU_S)
-        self._peak_rot = [0.0] * f  # recent peak |τz|/(|fz|·⅔a)
         self._decay = math.exp(-dt / PEAK_TAU_S)
         self._vn = [0.0] * f  # mean square of the ratios' fall within drop_s, holding
 
@@ -314,8 +313,8 @@ class SlipDetector:
         """(shear pattern [N, s]: the shear taxels' volts ÷ |all taxels' volts|, that
         norm [N]) of rows ``v``."""
         norm = np.sqrt(np.square(v).sum(axis=1))
-        safe = np.where(norm > 0.0, norm, 1.0)
-        return v[:, self.shear] / safe[:, None], norm
+        # a zero norm is a zero row: 0 / tiny is the 0 it would be divided by anything
+        return v[:, self.shear] / np.maximum(norm, 1e-300)[:, None], norm
 
     # -- the work ---------------------------------------------------------------------
     def update(self, t: FloatArray, fi: IntArray, wrench: FloatArray,
@@ -343,8 +342,9 @@ class SlipDetector:
         out = self._run(t.tolist(), fl, contact.tolist(), fz, ft, tz, e, norm,
                         pattern.tolist(), events)
         state, margin, conf, slip = out
-        return GripColumns(np.asarray(state, np.int8), np.asarray(margin, np.float64),
-                           np.asarray(conf, np.float64), np.asarray(slip, np.int8)), events
+        codes = np.array((state, slip), np.int8)
+        reals = np.array((margin, conf), np.float64)
+        return GripColumns(codes[0], reals[0], reals[1], codes[1]), events
 
     def _run(self, t: list[float], fl: list[int], contact: list[bool], fz: list[float],
              ft: list[float], tz: list[float], e: list[float], sn: list[float],
@@ -363,7 +363,7 @@ class SlipDetector:
         MU, SLIPS, REF = self.mu, self.slips, self._ref
         a_ref, a_ref_learn = self._a_ref, self._a_learn
         THOLD, TCALM, TSLIP, INC = self._t_hold, self._t_calm, self._t_slip, self._incipient
-        PK, PKR, TSTART, HIST = self._peak, self._peak_rot, self._t_slip_on, self._hist
+        PK, TSTART, HIST = self._peak, self._t_slip_on, self._hist
         drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
         drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
         drop_amin = cfg.drop_alone_min
@@ -382,7 +382,8 @@ class SlipDetector:
             ef = EF[k] + a_hf * (e[j] - EF[k])
             EF[k] = ef
             q = Q[k]
-            lr = (log(ef) if ef > 0.0 else -math.inf) - (q if q > floor else floor)
+            x_ef = log(ef) if ef > 0.0 else -math.inf
+            lr = x_ef - (q if q > floor else floor)
             if not contact[j]:
                 if st in (_CONTACT, _HOLDING, _SLIPPING):
                     dropped = st == _SLIPPING or ti - TSLIP[k] < drop_w
@@ -404,8 +405,6 @@ class SlipDetector:
                 r_c = sqrt(r_lin * r_lin + r_rot * r_rot)
                 pk = PK[k] * decay
                 PK[k] = pk = r_c if r_c > pk else pk
-                pkr = PKR[k] * decay
-                PKR[k] = pkr = r_rot if r_rot > pkr else pkr
                 hist = HIST[k]  # the ratios drop_n and 2·drop_n samples ago
                 hist.append((r_lin, r_rot, f_z, r_c))
                 if len(hist) > 2 * drop_n:
@@ -471,7 +470,7 @@ class SlipDetector:
             if st == _SLIPPING:
                 TSLIP[k] = ti
                 if ti - TSTART[k] >= max_slip:  # still held: not slip but vibration
-                    Q[k] = log(ef) if ef > 0.0 else q
+                    Q[k] = x_ef if ef > 0.0 else q
                     st, THOLD[k], PAT[k], inc = (_HOLDING if grasp else _CONTACT), ti, 0.0, False
                     REF[k] = None
                     events.append(GripEvent(k, ti, "restick", "", mg))
@@ -538,11 +537,10 @@ class SlipDetector:
             if st == _HOLDING and not inc:
                 first = ti - THOLD[k] < min_hold  # the grasp's first: learn its vibration
                 if ef > 0.0:
-                    x = log(ef)
                     if first:
-                        Q[k] = q + a_learn * (x - q)
+                        Q[k] = q + a_learn * (x_ef - q)
                     else:  # holding, nothing slipping (a burst moves it little)
-                        Q[k] = q + a_q * ((x if x < q + log_on else q + log_on) - q)
+                        Q[k] = q + a_q * ((x_ef if x_ef < q + log_on else q + log_on) - q)
                 if fl2 >= 0.0:  # how much the ratios move within drop_s while holding
                     vn = VN[k]
                     VN[k] = vn + (a_learn if first else a_q) * (
