@@ -216,7 +216,7 @@ def test_ordinary_dive_grasps_inside_the_contact_limit_are_seldom_flagged(od_div
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="v4: 3.0 % (v3: 1.8 %), all on one grasp 1.90 mm off "
+@pytest.mark.xfail(strict=True, reason="v4: 3.0 % (v3: 1.8 %), all on one grasp 1.90 mm off "
                    "against the 2 mm limit, flagged on 66 % of its samples: near the limit the "
                    "contact estimate's own 0.3-0.5 mm error decides")
 def test_ordinary_dive_grasps_are_seldom_flagged(od_dive) -> None:
