@@ -107,7 +107,12 @@ def check_tare_refused_and_values_change_in_a_contact(page: Any) -> None:
     wait_field(page, "rov1", "f0", "contact", "t === 'contact'", timeout_ms=20000)
     first = read_fz(page, "f0")
     page.click(f'{panel("rov1", "f0")} [data-action="tare"]')
-    wait_field(page, "rov1", "f0", "tare", "t.startsWith('refused')", timeout_ms=5000)
+    try:
+        wait_field(page, "rov1", "f0", "tare", "t.startsWith('refused')", timeout_ms=5000)
+    except Exception:  # playwright's TimeoutError: say what the page showed instead
+        pytest.fail(f"no refused tare within 5 s: tare shows "
+                    f"{field_text(page, 'rov1', 'f0', 'tare')!r}, contact "
+                    f"{field_text(page, 'rov1', 'f0', 'contact')!r}")
     wait_field(page, "rov1", "f0", "fz", f"Math.abs(parseFloat(t) - {first}) > 0.5",
                timeout_ms=10000)
 
