@@ -1,12 +1,12 @@
 """The whole chain, no stand-ins: ``seaskin-host demo`` with the real simulator, gateway
 (and its shipped model), router, CAN server and dashboard, driven in headless Chromium.
 
-One demo run serves every check (starting the chain costs most of the time): tare is
-refused during a contact and values change in it, an injected overload shows within
-1 s, MAVLink reaches its sink, and on Ctrl-C (SIGINT) the demo exits 0 with no process
-left in any group it started. A second real gateway on the same router, beside the
-first (slow: a second demo and gateway start; fake gateways side by side are in
-test_dashboard), and ``--duration`` are tested on their own.
+One demo run serves every check (starting the chain costs most of the time): values
+change during a contact, an injected overload shows within 1 s, tare is refused while
+that overload holds the finger in contact, MAVLink reaches its sink, and on Ctrl-C
+(SIGINT) the demo exits 0 with no process left in any group it started. A second real
+gateway on the same router, beside the first (slow: a second demo and gateway start;
+fake gateways side by side are in test_dashboard), and ``--duration`` are tested on their own.
 """
 
 from __future__ import annotations
@@ -49,6 +49,9 @@ OVERLOAD_AT_S = 8.0  # during the second grasp's hold (7.7–10.1 s): the page m
 # 3 s, a slow Chromium start on a loaded machine sometimes missed it). At 8 s the gateway
 # once lagged 0.6–0.9 s here: Zenoh back-pressure from the top-side's subscriber, which
 # [zenoh] congestion = "drop" (the default) removed (bus → publication 0.05 s).
+OVERLOAD_S = 6.0  # it holds the finger in contact to 14 s, past the grasp's release: a
+# tare clicked once the page shows it reaches the gateway in contact even when the page
+# lags by seconds (a grasp alone holds ~3 s, and a click after its release is applied)
 
 
 def grasp_demo(workdir: Path, mav_port: int, model: list[str], *extra: str) -> list[str]:
@@ -68,14 +71,15 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     mav.settimeout(5.0)
     cmd = grasp_demo(tmp_path, mav_port, model,
                      "--fingers", "1",  # the test's own load: the 1 s bound holds on 2 cores
-                     "--fault", f"overload:start={OVERLOAD_AT_S},duration=3,ramp=0,fz=45,"
-                     "node=0")
+                     "--fault", f"overload:start={OVERLOAD_AT_S},duration={OVERLOAD_S:g},"
+                     "ramp=0,fz=45,node=0")
     with Proc(cmd) as demo:
         # the dashboard is up before the simulator starts: open it at once
         url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
         with dashboard(url, 1, height=1250) as page:
-            check_tare_refused_and_values_change_in_a_contact(page)
+            check_values_change_in_a_contact(page)
             check_overload_within_a_second(page)
+            check_tare_refused_in_contact(page)
             page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
@@ -100,21 +104,27 @@ def read_fz(page: Any, finger: str) -> float:
     return float(text) if text not in ("–", "") else float("nan")
 
 
-def check_tare_refused_and_values_change_in_a_contact(page: Any) -> None:
-    # tare at the start of a contact (the grasp holds ~3 s), not whenever the page shows
-    # one: a click late in a grasp may reach the gateway after the release, and applies
+def check_values_change_in_a_contact(page: Any) -> None:
     wait_field(page, "rov1", "f0", "contact", "t !== 'contact'", timeout_ms=20000)
     wait_field(page, "rov1", "f0", "contact", "t === 'contact'", timeout_ms=20000)
     first = read_fz(page, "f0")
+    wait_field(page, "rov1", "f0", "fz", f"Math.abs(parseFloat(t) - {first}) > 0.5",
+               timeout_ms=10000)
+
+
+def check_tare_refused_in_contact(page: Any) -> None:
+    """Clicked just after the page showed the overload's onset (the finger in contact for
+    seconds more at the gateway), tare comes back refused, saying why."""
+    alarms = f'{panel("rov1", "f0")} [data-field="alarms"]'
     page.click(f'{panel("rov1", "f0")} [data-action="tare"]')
     try:
         wait_field(page, "rov1", "f0", "tare", "t.startsWith('refused')", timeout_ms=5000)
     except Exception:  # playwright's TimeoutError: say what the page showed instead
         pytest.fail(f"no refused tare within 5 s: tare shows "
                     f"{field_text(page, 'rov1', 'f0', 'tare')!r}, contact "
-                    f"{field_text(page, 'rov1', 'f0', 'contact')!r}")
-    wait_field(page, "rov1", "f0", "fz", f"Math.abs(parseFloat(t) - {first}) > 0.5",
-               timeout_ms=10000)
+                    f"{field_text(page, 'rov1', 'f0', 'contact')!r}, alarms "
+                    f"{page.inner_text(alarms)!r}")
+    assert "in contact" in field_text(page, "rov1", "f0", "tare")
 
 
 def check_overload_within_a_second(page: Any) -> None:
