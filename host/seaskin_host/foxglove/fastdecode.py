@@ -159,6 +159,15 @@ def _unique_check(paths: list[tuple[str, ...]]) -> Callable[[Any], bool] | None:
         if "[]" in p:
             raise Unsupported("uniqueItems inside an array")
 
+    if len(paths) == 1 and len(paths[0]) == 1:  # one top-level array (the wrench's
+        name = paths[0][0]  # flags): the same test without the loops, 0.2 us less
+
+        def check_one(obj: Any) -> bool:
+            x = getattr(obj, name)
+            return x is msgspec.UNSET or x is None or len(set(x)) == len(x)
+
+        return check_one
+
     def check(obj: Any) -> bool:
         for p in paths:
             x = obj
