@@ -325,6 +325,30 @@ def _dive_log_channels(_bin: Path, c: FoxgloveClient) -> dict[str, tuple[str, st
     return out
 
 
+def _thread_names(pid: int) -> list[str]:
+    names = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):  # a thread that ended
+            names.append((task / "comm").read_text().strip())
+    return names
+
+
+def test_the_server_runs_one_zenoh_receive_thread_and_one_sdk_worker(server: Any) -> None:
+    """The runtimes the server sets up before they start (``live.one_rx_thread``) reach
+    Zenoh and foxglove-sdk: one ``rx-N`` thread (Zenoh's default is two) and one
+    ``tokio-rt-worker`` (tokio's default is one per core) in the running process."""
+    import re
+
+    _, proc = server
+    deadline = time.monotonic() + 20
+    while not any(re.fullmatch(r"rx-\d+", n) for n in _thread_names(proc.popen.pid)):
+        assert time.monotonic() < deadline, f"no Zenoh rx thread: {_thread_names(proc.popen.pid)}"
+        time.sleep(0.1)  # polling /proc: no event says a thread started
+    names = _thread_names(proc.popen.pid)
+    assert sum(bool(re.fullmatch(r"rx-\d+", n)) for n in names) == 1, names
+    assert sum(n.startswith("tokio-rt") for n in names) == 1, names
+
+
 def test_only_the_old_subprotocol_name_is_refused(server: Any) -> None:
     """foxglove-sdk's server names the protocol foxglove.sdk.v1: a client offering only
     foxglove.websocket.v1 (older Foxglove Studio, Lichtblick before 2025-12) gets 400."""
@@ -420,7 +444,9 @@ def test_feed_batches_keep_every_sample_in_order(router: str) -> None:
     """The feed takes Zenoh's FIFO in batches (what is there, then a pause for the rest
     of a burst): a real session publishing sequenced samples on three keys through the
     router (blocking congestion control: none dropped on the way) — every sample reaches
-    the batches, each key's in the order published, and batches of more than one form."""
+    the batches, each key's in the order published, and batches of more than one form.
+    The feed declares the keys it receives as key expressions of its session, up to its
+    cap (here 2 of the 4 keys: the rest still arrive, by string)."""
     import zenoh
     from seaskin_host.foxglove.live import BATCH_MAX, ZenohFeed
 
@@ -441,7 +467,7 @@ def test_feed_batches_keep_every_sample_in_order(router: str) -> None:
         if sum(len(v) for v in got.values()) >= n * len(keys):
             complete.set()
 
-    feed = ZenohFeed(client_settings([router]), ingest).start()
+    feed = ZenohFeed(client_settings([router]), ingest, declare_max=2).start()
     session = client_settings([router]).open()
     try:
         assert feed.wait_connected(20)
@@ -463,3 +489,6 @@ def test_feed_batches_keep_every_sample_in_order(router: str) -> None:
     for key in keys:
         assert got[key] == list(range(n)), key
     assert max(sizes) > 1 and max(sizes) <= BATCH_MAX, sizes[:50]
+    assert len(feed.declared) == 2 and set(feed.declared) <= {probe, *keys}, feed.declared
+    for key, ke in feed.declared.items():
+        assert isinstance(ke, zenoh.KeyExpr) and str(ke) == key, (key, ke)

@@ -193,6 +193,8 @@ def bare_server(endpoint: str, batched: bool) -> None:
 
     from .live import FIFO_SAMPLES, ZenohFeed, one_rx_thread
 
+    if batched:  # the live server's runtimes too (the SDK's is made with the server)
+        one_rx_thread()
     ctx = foxglove.Context()
     server = foxglove.start_server(name="bare", host="127.0.0.1", port=0, context=ctx)
     chans: dict[str, Any] = {}
@@ -214,8 +216,7 @@ def bare_server(endpoint: str, batched: bool) -> None:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     settings = client_settings([endpoint])
     print(f"foxglove: ws://127.0.0.1:{server.port}", flush=True)
-    if batched:  # the live server's Zenoh runtime too: all but the checks
-        one_rx_thread()
+    if batched:  # as the live server: all but the checks
 
         def many(batch: list[tuple[str, bytes]]) -> None:
             now = time.time_ns()

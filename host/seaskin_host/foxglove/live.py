@@ -66,7 +66,17 @@ ZENOH_RUNTIME = "(rx: (worker_threads: 1))"
 # a message time is a uint64 of ns: a valid payload's t (any number) beyond it, or not
 # positive, is no bus time (the wall clock instead; int(inf) would fail the whole batch)
 MAX_TIME_S = 1.8e10
-GATHER_S = 0.004  # after a batch, let the rest of a burst gather before the next
+# foxglove-sdk's tokio runtime with one worker, not one per core (its default): one
+# thread sends to the clients; two woke each other per batch (set before the server
+# starts: the SDK makes its runtime then; TOKIO_WORKER_THREADS is tokio's own variable)
+SDK_WORKER_THREADS = "1"
+# after the first sample of a burst, let the rest gather before the batch is taken: 15 ms
+# takes two of the gateway's 10 ms bursts at once, so the drain thread and the SDK's
+# sender wake 50 times a second, not 100 (the SDK's per-batch cost is most of its CPU:
+# in-process, 4,500 messages/s in batches of 45 every 10 ms cost its runtime 2.1-2.9 %
+# of a core, in batches of 90 every 20 ms 1.1-1.6 %); a sample reaches Foxglove up to
+# ~16 ms later, about one frame of a 60 Hz display
+GATHER_S = 0.015
 
 
 _NAME_OK = compile_fast(schema.PAYLOAD_SCHEMAS["wrench"]["properties"]["vehicle"])
@@ -370,12 +380,15 @@ class ZenohFeed:
 
     def __init__(self, settings: ZenohSettings,
                  ingest: Callable[[list[tuple[str, bytes]]], Any],
-                 retry_s: float = RETRY_S, gather_s: float = GATHER_S) -> None:
+                 retry_s: float = RETRY_S, gather_s: float = GATHER_S,
+                 declare_max: int = MAX_CHANNELS) -> None:
         settings.to_config()  # a bad file or value is an error now, before anything starts
         self.settings = settings
         self.ingest = ingest
         self.retry_s = retry_s
         self.gather_s = gather_s
+        self.declare_max = declare_max
+        self.declared: dict[str, Any] = {}  # key → its declared zenoh.KeyExpr (or None)
         self.state = f"connecting ({settings.describe()})"
         self._session: Any = None
         self._subscriber: Any = None
@@ -407,6 +420,21 @@ class ZenohFeed:
         log.info("zenoh: connected (%s)", self.settings.describe())
         self._drain(self._subscriber)
 
+    def _declare(self, key: str) -> None:
+        """Declare a key the feed receives (at most ``declare_max``) as a key expression
+        of this session: the router then sends its samples by the declaration's id, and
+        the session routes them by its resource (its route computed once), not by the
+        key's string parsed and matched against the subscription on every sample — half
+        of Zenoh's receive thread at 3 x 500 Hz (bench-foxglove, side by side: 1.7-1.8 %
+        of a core against 3.1-3.2). Keys beyond the cap (a hostile publisher's) are
+        still received, by string."""
+        if len(self.declared) >= self.declare_max:  # not kept: the dict stays bounded
+            return
+        try:
+            self.declared[key] = self._session.declare_keyexpr(key)
+        except Exception:  # the session closing: the samples still come (by string)
+            self.declared[key] = None
+
     def _waiting(self, state: str) -> None:
         self.state = state
 
@@ -420,17 +448,22 @@ class ZenohFeed:
         ingest = self.ingest
         recv, try_recv = subscriber.recv, subscriber.try_recv
         stop, gather_s, sleep = self._stop, self.gather_s, time.sleep
+        declared = self.declared
         while not stop.is_set():
             try:
                 s = recv()  # idle: wait for the next burst
                 if gather_s > 0:
-                    sleep(gather_s)  # (not stop.wait: twice the CPU; a stop waits 4 ms)
+                    sleep(gather_s)  # (not stop.wait: twice the CPU; a stop waits GATHER_S)
                 while s is not None:
                     batch = [s]
                     while len(batch) < BATCH_MAX and (s := try_recv()) is not None:
                         batch.append(s)
                     try:
-                        ingest([(str(x.key_expr), x.payload.to_bytes()) for x in batch])
+                        items = [(str(x.key_expr), x.payload.to_bytes()) for x in batch]
+                        for key, _ in items:
+                            if key not in declared:
+                                self._declare(key)
+                        ingest(items)
                     except Exception:
                         log.exception("foxglove: a batch of samples failed")
                     s = try_recv() if len(batch) == BATCH_MAX else None
@@ -492,9 +525,12 @@ class LiveServer:
 
 
 def one_rx_thread() -> None:
-    """Zenoh's receive runtime of this process with :data:`ZENOH_RUNTIME` (unless the
-    environment says otherwise): read when the first session opens."""
+    """Zenoh's receive runtime of this process with :data:`ZENOH_RUNTIME`, and
+    foxglove-sdk's with :data:`SDK_WORKER_THREADS` workers (unless the environment says
+    otherwise): read when the first session opens and when the server starts, so call
+    this before either."""
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
+    os.environ.setdefault("TOKIO_WORKER_THREADS", SDK_WORKER_THREADS)
 
 
 def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 8765,
@@ -505,6 +541,7 @@ def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 876
 
     feed_settings = settings
     feed_settings.to_config()
+    one_rx_thread()  # before the SDK's runtime starts (with the server)
     context = foxglove.Context()
     try:
         server = foxglove.start_server(name="seaskin", host=host, port=port,
@@ -514,6 +551,5 @@ def start_live(settings: ZenohSettings, host: str = "127.0.0.1", port: int = 876
                                                  f"{exc}") from None
     bridge = FoxgloveBridge(context, scene_hz=scene_hz, check_samples=check_samples)
     ticker = SceneTicker(bridge).start()
-    one_rx_thread()
     feed = ZenohFeed(feed_settings, bridge.ingest_many).start()
     return LiveServer(server, bridge, ticker, feed, host)
