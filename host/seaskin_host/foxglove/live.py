@@ -23,9 +23,11 @@ Message times are the sample's bus time (``t``) where the payload has one, else 
 wall clock: as in the dive log.
 
 Samples come off Zenoh's FIFO in batches (:class:`ZenohFeed`: what is there, then
-:data:`GATHER_S` for the rest of a burst) and a batch is checked whole before what passed
-is logged back to back (:meth:`FoxgloveBridge.ingest_many`): the drain thread and the
-SDK's sender then wake once per burst, not per message — most of what a message cost.
+:data:`GATHER_S` for the rest: two of the gateway's bursts) and a batch is checked whole
+before what passed is logged back to back (:meth:`FoxgloveBridge.ingest_many`): the drain
+thread and the SDK's sender then wake once per batch, not per message — most of what a
+message cost. Each key received is declared to Zenoh (:meth:`ZenohFeed._declare`): its
+samples then come by id and are routed by the session's cached route.
 """
 
 from __future__ import annotations
