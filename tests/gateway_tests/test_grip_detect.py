@@ -312,3 +312,20 @@ def test_a_rotational_slip_on_a_small_patch_is_warned_and_caught() -> None:
     assert not [e for e in events if e.kind == "slip" and abs(e.t - g["onset"]) < 0.1]
     assert not [e for e in events if e.kind == "incipient" and e.t <= g["onset"] - 0.05]
 
+
+
+def test_the_shear_pattern_alone_warns_of_partial_slip() -> None:
+    """With the friction ratios and the band energy blinded, the shear pattern's change
+    (the edge taxels unloading before the onset) is what flags incipient slip; a
+    ``pattern_min_v`` above every taxel's volts takes that away (no pattern is made)."""
+    blind = dict(mu=2.5, mu_max=2.5, hf_on=1e9, drop_frac=1.0, drop_alone_frac=1.0,
+                 fuse_fingers=False)
+    g = grasp(0.5, slip=True, seed=5)
+    _, ev = _run(_det(**blind), g)
+    inc = [e.t for e in ev if e.kind == "incipient"]
+    assert inc, "no incipient flag from the pattern"
+    assert g["incipient"] - 0.05 <= inc[0] <= g["onset"] + 0.05
+    _, ev_off = _run(_det(**blind, pattern_min_v=1.0), g)
+    assert not [e for e in ev_off if e.kind == "incipient"]
+    _, ev_cut = _run(_det(**blind), g, tuple(range(5, 2400, 53)))
+    assert ev_cut == ev

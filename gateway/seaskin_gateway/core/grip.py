@@ -221,6 +221,7 @@ class SlipDetector:
         self.cfg = cfg
         self.n_fingers = n_fingers
         self.shear = np.asarray(list(shear), dtype=np.intp)
+        self._shear = [int(i) for i in shear]
         self.n_taxels = int(n_taxels)
         dt = 1.0 / float(rate_hz)
         self._a_hf = 1.0 - math.exp(-dt / cfg.hf_tau_s)
@@ -259,11 +260,12 @@ class SlipDetector:
         self._vn = [0.0] * f  # mean square of the ratios' fall within drop_s, holding
 
     # -- features over a call ---------------------------------------------------------
-    def _band_energy(self, v: FloatArray, fl: list[int]) -> FloatArray:
-        """The band energy of each row of ``v``: Σ over taxels of the slope's reversal,
-        max(0, −Δv[n]·Δv[n−1]), with its finger's two rows before (0 for a finger's
-        first two rows ever). Vibration reverses the slope every half period; a load
-        ramp, or the steps of a servo's PWM, does not."""
+    def _band_energy(self, v: FloatArray, fl: list[int], out: FloatArray) -> None:
+        """Into ``out[0]``: the band energy of each row of ``v``, Σ over taxels of the
+        slope's reversal, max(0, −Δv[n]·Δv[n−1]), with its finger's two rows before (0
+        for a finger's first two rows ever); into ``out[1]``: Σ v² of each row (the
+        shear pattern's norm, squared). Vibration reverses the slope every half period;
+        a load ramp, or the steps of a servo's PWM, does not."""
         n = len(fl)
         key = tuple(fl)
         idx = self._gather.get(key)
@@ -274,9 +276,13 @@ class SlipDetector:
         x = np.concatenate((self._prev, v))
         g = x[idx]
         p1 = g[:n]
-        # the slope turning: −Δv[n]·Δv[n−1] where it is > 0 (steps and ramps give none)
-        turn = (v - p1) * (g[n:2 * n] - p1)
-        e = np.maximum(turn, 0.0, out=turn).sum(axis=1)  # each row's taxels, in one order
+        # the slope turning: −Δv[n]·Δv[n−1] where it is > 0 (steps and ramps give none),
+        # and v², summed over each row's taxels in one reduction (one order, every call)
+        both = np.empty((2, *v.shape))
+        np.multiply(np.subtract(v, p1), np.subtract(g[n:2 * n], p1), out=both[0])
+        np.maximum(both[0], 0.0, out=both[0])
+        np.multiply(v, v, out=both[1])
+        np.add.reduce(both, axis=2, out=out)
         if not self._primed:
             seen = self._n_prev
             early = []
@@ -284,10 +290,9 @@ class SlipDetector:
                 if seen[k] < 2:
                     early.append(j)
                     seen[k] += 1
-            e[early] = 0.0
+            out[0, early] = 0.0
             self._primed = min(seen) >= 2
         self._prev = g[2 * n:]
-        return np.asarray(e)
 
     def _gather_of(self, fl: list[int]) -> npt.NDArray[np.intp]:
         """The gather of :meth:`_band_energy` for a call whose rows are of fingers ``fl``
@@ -309,13 +314,6 @@ class SlipDetector:
         self._gather[tuple(fl)] = idx
         return idx
 
-    def _pattern(self, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(shear pattern [N, s]: the shear taxels' volts ÷ |all taxels' volts|, that
-        norm [N]) of rows ``v``."""
-        norm = np.sqrt(np.square(v).sum(axis=1))
-        # a zero norm is a zero row: 0 / tiny is the 0 it would be divided by anything
-        return v[:, self.shear] / np.maximum(norm, 1e-300)[:, None], norm
-
     # -- the work ---------------------------------------------------------------------
     def update(self, t: FloatArray, fi: IntArray, wrench: FloatArray,
                contact: npt.NDArray[np.bool_], taxel_v: FloatArray | None = None,
@@ -333,22 +331,23 @@ class SlipDetector:
         fl = fi.tolist()
         # the per-row inputs of the decision as one array, one conversion to floats
         cols = np.empty((5, n))
-        cols[0] = self._band_energy(v, fl)
-        pattern, cols[1] = self._pattern(v)
+        self._band_energy(v, fl, cols[:2])
+        # |all taxels' volts| per row; the shear pattern (the shear taxels' volts ÷ that
+        # norm) is made in the loop only for the rows that use it (norm ≥ pattern_min_v)
+        np.sqrt(cols[1], out=cols[1])
         np.abs(w[:, 2], out=cols[2])
         np.hypot(w[:, 0], w[:, 1], out=cols[3])
         np.abs(w[:, 3], out=cols[4])
         e, norm, fz, ft, tz = cols.tolist()
-        out = self._run(t.tolist(), fl, contact.tolist(), fz, ft, tz, e, norm,
-                        pattern.tolist(), events)
+        out = self._run(t.tolist(), fl, contact.tolist(), fz, ft, tz, e, norm, v, events)
         state, margin, conf, slip = out
-        codes = np.array((state, slip), np.int8)
-        reals = np.array((margin, conf), np.float64)
-        return GripColumns(codes[0], reals[0], reals[1], codes[1]), events
+        codes = np.array(state + slip, np.int8)  # flat lists: one conversion each
+        reals = np.array(margin + conf, np.float64)
+        return GripColumns(codes[:n], reals[:n], reals[n:], codes[n:]), events
 
     def _run(self, t: list[float], fl: list[int], contact: list[bool], fz: list[float],
              ft: list[float], tz: list[float], e: list[float], sn: list[float],
-             pattern: list[list[float]], events: list[GripEvent],
+             v: FloatArray, events: list[GripEvent],
              ) -> tuple[list[int], list[float], list[float], list[int]]:
         cfg = self.cfg
         min_fz, settle, min_hold = cfg.min_fz, cfg.pattern_settle_s, cfg.min_hold_s
@@ -375,6 +374,8 @@ class SlipDetector:
         cf_l = [math.nan] * m
         sl_l = [0] * m
         log, sqrt, nan, dist = math.log, math.sqrt, math.nan, math.dist
+        shear = self._shear
+        rows: list[list[float]] | None = None  # v as floats, once a row needs its pattern
         for j in range(m):
             k = fl[j]
             ti = t[j]
@@ -460,9 +461,17 @@ class SlipDetector:
                     HIST[k].clear()
             pat = PAT[k]
             ref = REF[k]
-            if ref is not None and sn[j] >= pat_min:  # the shear pattern against its own
-                pat += a_pat * (dist(pattern[j], ref) - pat)
-                PAT[k] = pat
+            s_n = sn[j]
+            patj: list[float] | None = None
+            if s_n >= pat_min:  # the shear pattern: the shear taxels ÷ the norm
+                if rows is None:
+                    rows = v.tolist()
+                vj = rows[j]
+                d_n = s_n if s_n > 1e-300 else 1e-300  # a zero row: 0, as by anything
+                patj = [vj[i] / d_n for i in shear]
+                if ref is not None:  # against its own settled pattern
+                    pat += a_pat * (dist(patj, ref) - pat)
+                    PAT[k] = pat
             m_pat = 1.0 - pat / pat_scale
             mg = m_pat if m_pat < m_c else m_c
             mg = 0.0 if mg < 0.0 else (1.0 if mg > 1.0 else mg)
@@ -488,13 +497,13 @@ class SlipDetector:
                 if st != _HOLDING:
                     st, THOLD[k], PAT[k], inc, REF[k] = _HOLDING, ti, 0.0, False, None
                 held = ti - THOLD[k]
-                if sn[j] >= pat_min:  # the reference: the settled pattern
+                if patj is not None:  # the reference: the settled pattern
                     ref = REF[k]
                     if ref is None:
-                        REF[k] = list(pattern[j])
+                        REF[k] = patj
                     else:
                         a = a_ref_learn if held < settle else a_ref
-                        REF[k] = [ri + a * (pi - ri) for pi, ri in zip(pattern[j], ref,
+                        REF[k] = [ri + a * (pi - ri) for pi, ri in zip(patj, ref,
                                                                         strict=True)]
                 other = False
                 if fuse and (fused or (inc and fuse_inc)) and held >= min_hold:
