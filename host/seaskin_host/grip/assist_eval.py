@@ -94,8 +94,11 @@ def gateway_config(mode: str, models: Path) -> Any:
 
 def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
                     turn_s: float = TURN_S, cfg: Any = None,
-                    model_set: dict[str, Any] | None = None) -> ModeFigures:
-    """One scenario (``seed``, ``grasps`` grasps) with the assist in ``mode``."""
+                    model_set: dict[str, Any] | None = None,
+                    scenario_opts: dict[str, Any] | None = None) -> ModeFigures:
+    """One scenario (``seed``, ``grasps`` grasps; ``scenario_opts``: more of
+    ``grip.build``'s options, e.g. the tuning's challenge-dense mix) with the assist in
+    ``mode``."""
     from seaskin_gateway.core.assemble import Assembler
     from seaskin_gateway.core.assist import GripAssist, ServoCommand
     from seaskin_gateway.core.framebatch import BatchDecoder
@@ -106,7 +109,7 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
 
     t_wall = time.perf_counter()
     cfg = cfg if cfg is not None else gateway_config(mode, models)
-    sc = grip.build(nodes=NODES, seed=seed, grasps=grasps)
+    sc = grip.build(nodes=NODES, seed=seed, grasps=grasps, **(scenario_opts or {}))
     icd = load_icd()
     sim = Simulation(sc, rate_hz=RATE_HZ, seed=seed, serial=SERIAL, icd=icd)
     if model_set is None:
