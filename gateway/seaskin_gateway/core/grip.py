@@ -258,6 +258,16 @@ class SlipDetector:
         self._peak = [0.0] * f  # recent peak |f_t|/|fz| (decays with PEAK_TAU_S)
         self._decay = math.exp(-dt / PEAK_TAU_S)
         self._vn = [0.0] * f  # mean square of the ratios' fall within drop_s, holding
+        c = cfg  # the decision's constants, unpacked once a call (cfg is frozen)
+        self._consts = (
+            c.min_fz, c.pattern_settle_s, c.min_hold_s, c.incipient_margin, c.slip_margin,
+            c.restick_s, c.drop_window_s, c.pattern_scale, c.pattern_min_v,
+            c.confidence_slips, c.mu_min, c.mu_max, c.mu_gain, self._a_hf, self._a_q,
+            self._a_pat, self._floor, self._a_learn, c.max_slip_s, self._log_on,
+            self._log_off, self._torsion, self._decay, self._a_ref, self._a_learn,
+            self._drop_n, c.drop_frac, c.drop_min, c.drop_alone_frac, c.drop_noise_k ** 2,
+            c.drop_alone_min, c.fuse_fingers, c.fuse_s, c.fuse_min, self.n_fingers,
+            c.kink_frac, c.fuse_incipient, c.drop_max_frac)
 
     # -- features over a call ---------------------------------------------------------
     def _band_energy(self, v: FloatArray, fl: list[int], out: FloatArray) -> None:
@@ -329,45 +339,33 @@ class SlipDetector:
         v = np.ascontiguousarray(taxel_v, dtype=np.float64)
         w = np.asarray(wrench, dtype=np.float64)
         fl = fi.tolist()
-        # the per-row inputs of the decision as one array, one conversion to floats
-        cols = np.empty((5, n))
+        # the per-row inputs of the decision as one array, one conversion to floats:
+        # band energy, Σ v² of the taxels (its root, the shear pattern's norm, and the
+        # pattern itself are made in the loop, only for the rows that use them), |f_t|;
+        # |fz| and |τz| in the loop from the wrench's rows
+        cols = np.empty((3, n))
         self._band_energy(v, fl, cols[:2])
-        # |all taxels' volts| per row; the shear pattern (the shear taxels' volts ÷ that
-        # norm) is made in the loop only for the rows that use it (norm ≥ pattern_min_v)
-        np.sqrt(cols[1], out=cols[1])
-        np.abs(w[:, 2], out=cols[2])
-        np.hypot(w[:, 0], w[:, 1], out=cols[3])
-        np.abs(w[:, 3], out=cols[4])
-        e, norm, fz, ft, tz = cols.tolist()
-        out = self._run(t.tolist(), fl, contact.tolist(), fz, ft, tz, e, norm, v, events)
+        np.hypot(w[:, 0], w[:, 1], out=cols[2])
+        e, ss, ft = cols.tolist()
+        out = self._run(t.tolist(), fl, contact.tolist(), w.tolist(), ft, e, ss, v, events)
         state, margin, conf, slip = out
         codes = np.array(state + slip, np.int8)  # flat lists: one conversion each
         reals = np.array(margin + conf, np.float64)
         return GripColumns(codes[:n], reals[:n], reals[n:], codes[n:]), events
 
-    def _run(self, t: list[float], fl: list[int], contact: list[bool], fz: list[float],
-             ft: list[float], tz: list[float], e: list[float], sn: list[float],
+    def _run(self, t: list[float], fl: list[int], contact: list[bool],
+             wr: list[list[float]], ft: list[float], e: list[float], ss: list[float],
              v: FloatArray, events: list[GripEvent],
              ) -> tuple[list[int], list[float], list[float], list[int]]:
-        cfg = self.cfg
-        min_fz, settle, min_hold = cfg.min_fz, cfg.pattern_settle_s, cfg.min_hold_s
-        inc_m, slip_m, restick, drop_w = (cfg.incipient_margin, cfg.slip_margin,
-                                          cfg.restick_s, cfg.drop_window_s)
-        pat_scale, pat_min, conf_k = cfg.pattern_scale, cfg.pattern_min_v, cfg.confidence_slips
-        mu_min, mu_max, mu_gain = cfg.mu_min, cfg.mu_max, cfg.mu_gain
-        a_hf, a_q, a_pat, floor = self._a_hf, self._a_q, self._a_pat, self._floor
-        a_learn, max_slip = self._a_learn, cfg.max_slip_s
-        log_on, log_off, tors, decay = self._log_on, self._log_off, self._torsion, self._decay
+        (min_fz, settle, min_hold, inc_m, slip_m, restick, drop_w, pat_scale, pat_min,
+         conf_k, mu_min, mu_max, mu_gain, a_hf, a_q, a_pat, floor, a_learn, max_slip,
+         log_on, log_off, tors, decay, a_ref, a_ref_learn, drop_n, drop_frac, drop_min,
+         drop_alone, noise_k2, drop_amin, fuse, fuse_s, fuse_min, nf, kink, fuse_inc,
+         drop_max) = self._consts
         S, EF, Q, PAT = self._state, self._ef, self._quiet, self._pat
         MU, SLIPS, REF = self.mu, self.slips, self._ref
-        a_ref, a_ref_learn = self._a_ref, self._a_learn
         THOLD, TCALM, TSLIP, INC = self._t_hold, self._t_calm, self._t_slip, self._incipient
-        PK, TSTART, HIST = self._peak, self._t_slip_on, self._hist
-        drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
-        drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
-        drop_amin = cfg.drop_alone_min
-        fuse, fuse_s, fuse_min, nf = cfg.fuse_fingers, cfg.fuse_s, cfg.fuse_min, self.n_fingers
-        kink, fuse_inc, drop_max = cfg.kink_frac, cfg.fuse_incipient, cfg.drop_max_frac
+        PK, TSTART, HIST, VN = self._peak, self._t_slip_on, self._hist, self._vn
         m = len(t)
         st_l = [0] * m
         mg_l = [math.nan] * m
@@ -395,12 +393,13 @@ class SlipDetector:
                 S[k], INC[k], PAT[k], THOLD[k], REF[k] = st, False, 0.0, nan, None
                 st_l[j] = st
                 continue
-            f_z = fz[j]
+            wj = wr[j]
+            f_z = abs(wj[2])
             grasp = f_z >= min_fz
             mu = MU[k]
             if grasp:
                 r_lin = ft[j] / f_z
-                r_rot = tz[j] / (f_z * tors)
+                r_rot = abs(wj[3]) / (f_z * tors)
                 # the limit surface: linear and torsional load share one friction limit,
                 # |(f_t, τz/(⅔a))| ≤ μ·fz (a sphere in the generalised load)
                 r_c = sqrt(r_lin * r_lin + r_rot * r_rot)
@@ -461,7 +460,7 @@ class SlipDetector:
                     HIST[k].clear()
             pat = PAT[k]
             ref = REF[k]
-            s_n = sn[j]
+            s_n = sqrt(ss[j])  # |all taxels' volts|
             patj: list[float] | None = None
             if s_n >= pat_min:  # the shear pattern: the shear taxels ÷ the norm
                 if rows is None:
