@@ -220,3 +220,22 @@ def test_the_default_rate_follows_a_slip_in_the_live_loops_20_ms_turns() -> None
                for p, b in itertools.pairwise(got))
     pwms = [1300] + [c.pwm_us for c in got]
     assert all(0 < b - p <= GripConfig().pwm_step_us for p, b in itertools.pairwise(pwms))
+
+
+def test_the_force_rise_a_step_showed_is_forgotten_when_the_grasp_ends() -> None:
+    """The step cut uses what this grasp's steps did to |fz|: a steep rise in one grasp
+    (a stiff object, or the estimate moving with the load) must not cut the next
+    grasp's squeeze to a crawl."""
+    a = armed(pwm=1300)
+    a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], fz=[5.0, 5.0]))
+    # the step (25 µs) "raised" fz by 5 N: 0.2 N/µs, 0.8 N left below 10.8 N → 4 µs
+    (c2,) = servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9], fz=[10.0, 5.0])))
+    assert c2.pwm_us - 1325 == 4
+    a.step(1.5, *rows([GraspState.FREE] * 2, [np.nan] * 2))  # the grasp ends
+    assert a.status.state == "armed", a.status
+    a.heartbeat(3.0)
+    a.step(3.5, *rows([HOLD, HOLD], [0.9, 0.9], fz=[9.0, 9.0]))
+    (c3,) = servo_cmds(a.step(3.7, *rows([SLIP, HOLD], [0.0, 0.9], fz=[9.0, 9.0])))
+    # the new grasp's first step is a full one (the old 0.2 N/µs would cut it to 9 µs;
+    # the line through this squeeze, 9 N at 229 µs from open, leaves 45 µs)
+    assert c3.pwm_us - 1329 == 25

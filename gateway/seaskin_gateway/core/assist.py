@@ -15,9 +15,10 @@ sends them over MAVLink; ``host/grip/assist_eval.py`` sets the simulated servo).
   never once any finger's |fz| is at or above ``force_ceiling_n`` less
   ``ceiling_margin`` (room for the estimate's error and the servo's lag; above the
   ceiling itself: one step back toward open, never past the PWM the assist took the
-  grasp over at). A step is cut so that neither the force rise the last steps showed
-  nor the line through the pilot's squeeze (force ∝ travel from ``pwm_open_us``)
-  carries |fz| past that.
+  grasp over at). A step is cut so that neither the force rise this grasp's steps
+  showed (the most per µs; forgotten when the grasp ends or the assist stands down: the
+  next object and squeeze are their own) nor the line through the pilot's squeeze
+  (force ∝ travel from ``pwm_open_us``) carries |fz| past that.
 
 The servo assist **stands down at once** — no further command — when the pilot commands
 the gripper (:meth:`GripAssist.pilot`: the wiring calls it for a DO_SET_SERVO on the
@@ -126,7 +127,7 @@ class GripAssist:
         self._cause = ""  # "pilot", "fault", "stale", "link"
         self._bad_now = False  # the last call's rows carried a fault or stale flag
         self._fz = 0.0  # the last call's highest |fz| (N)
-        self._gain = 0.0  # N per µs toward closed, the most seen (the ceiling's headroom)
+        self._gain = 0.0  # N per µs toward closed, the most seen this grasp (the headroom)
         self._fz_at_cmd: float | None = None  # |fz| when the last squeeze was commanded
         self._step_at_cmd = 0  # and its step (µs)
         self._k_open = 0.0  # N per µs of travel from open, from the pilot's squeeze (this grasp)
@@ -252,6 +253,7 @@ class GripAssist:
             self._takeover_pwm = None
             self._fz_at_cmd = None
             self._k_open = 0.0
+            self._gain = 0.0  # the next grasp's object and squeeze are its own
         return out
 
     # -- inside ---------------------------------------------------------------------------
@@ -356,6 +358,7 @@ class GripAssist:
         self._takeover_pwm = None
         self._fz_at_cmd = None
         self._k_open = 0.0
+        self._gain = 0.0
         if was == "stood_down":
             return []
         st.stand_downs += 1
