@@ -429,7 +429,8 @@ class SlipDetector:
                 fall_c = old_c - r_c if kink_c >= 0.0 else 0.0
                 # not a firmer squeeze (that lowers the ratios too)
                 firm = f_z <= 1.02 * old_fz
-                kinetic = firm and (
+                # (it counts only with incipient slip flagged: not looked at without)
+                kinetic = INC[k] and firm and (
                     (fall >= drop_min and fall >= drop_frac * old_lin)
                     or (fall_r >= drop_min and fall_r >= drop_frac * old_rot)
                     or (fall_c >= drop_min and fall_c >= drop_frac * old_c))
