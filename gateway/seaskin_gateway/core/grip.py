@@ -221,6 +221,7 @@ class SlipDetector:
         self.cfg = cfg
         self.n_fingers = n_fingers
         self.shear = np.asarray(list(shear), dtype=np.intp)
+        self._shear = [int(i) for i in shear]
         self.n_taxels = int(n_taxels)
         dt = 1.0 / float(rate_hz)
         self._a_hf = 1.0 - math.exp(-dt / cfg.hf_tau_s)
@@ -257,13 +258,24 @@ class SlipDetector:
         self._peak = [0.0] * f  # recent peak |f_t|/|fz| (decays with PEAK_TAU_S)
         self._decay = math.exp(-dt / PEAK_TAU_S)
         self._vn = [0.0] * f  # mean square of the ratios' fall within drop_s, holding
+        c = cfg  # the decision's constants, unpacked once a call (cfg is frozen)
+        self._consts = (
+            c.min_fz, c.pattern_settle_s, c.min_hold_s, c.incipient_margin, c.slip_margin,
+            c.restick_s, c.drop_window_s, c.pattern_scale, c.pattern_min_v,
+            c.confidence_slips, c.mu_min, c.mu_max, c.mu_gain, self._a_hf, self._a_q,
+            self._a_pat, self._floor, self._a_learn, c.max_slip_s, self._log_on,
+            self._log_off, self._torsion, self._decay, self._a_ref, self._a_learn,
+            self._drop_n, c.drop_frac, c.drop_min, c.drop_alone_frac, c.drop_noise_k ** 2,
+            c.drop_alone_min, c.fuse_fingers, c.fuse_s, c.fuse_min, self.n_fingers,
+            c.kink_frac, c.fuse_incipient, c.drop_max_frac)
 
     # -- features over a call ---------------------------------------------------------
-    def _band_energy(self, v: FloatArray, fl: list[int]) -> FloatArray:
-        """The band energy of each row of ``v``: Σ over taxels of the slope's reversal,
-        max(0, −Δv[n]·Δv[n−1]), with its finger's two rows before (0 for a finger's
-        first two rows ever). Vibration reverses the slope every half period; a load
-        ramp, or the steps of a servo's PWM, does not."""
+    def _band_energy(self, v: FloatArray, fl: list[int], out: FloatArray) -> None:
+        """Into ``out[0]``: the band energy of each row of ``v``, Σ over taxels of the
+        slope's reversal, max(0, −Δv[n]·Δv[n−1]), with its finger's two rows before (0
+        for a finger's first two rows ever); into ``out[1]``: Σ v² of each row (the
+        shear pattern's norm, squared). Vibration reverses the slope every half period;
+        a load ramp, or the steps of a servo's PWM, does not."""
         n = len(fl)
         key = tuple(fl)
         idx = self._gather.get(key)
@@ -274,9 +286,13 @@ class SlipDetector:
         x = np.concatenate((self._prev, v))
         g = x[idx]
         p1 = g[:n]
-        # the slope turning: −Δv[n]·Δv[n−1] where it is > 0 (steps and ramps give none)
-        turn = (v - p1) * (g[n:2 * n] - p1)
-        e = np.maximum(turn, 0.0, out=turn).sum(axis=1)  # each row's taxels, in one order
+        # the slope turning: −Δv[n]·Δv[n−1] where it is > 0 (steps and ramps give none),
+        # and v², summed over each row's taxels in one reduction (one order, every call)
+        both = np.empty((2, *v.shape))
+        np.multiply(np.subtract(v, p1), np.subtract(g[n:2 * n], p1), out=both[0])
+        np.maximum(both[0], 0.0, out=both[0])
+        np.multiply(v, v, out=both[1])
+        np.add.reduce(both, axis=2, out=out)
         if not self._primed:
             seen = self._n_prev
             early = []
@@ -284,10 +300,9 @@ class SlipDetector:
                 if seen[k] < 2:
                     early.append(j)
                     seen[k] += 1
-            e[early] = 0.0
+            out[0, early] = 0.0
             self._primed = min(seen) >= 2
         self._prev = g[2 * n:]
-        return np.asarray(e)
 
     def _gather_of(self, fl: list[int]) -> npt.NDArray[np.intp]:
         """The gather of :meth:`_band_energy` for a call whose rows are of fingers ``fl``
@@ -309,13 +324,6 @@ class SlipDetector:
         self._gather[tuple(fl)] = idx
         return idx
 
-    def _pattern(self, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(shear pattern [N, s]: the shear taxels' volts ÷ |all taxels' volts|, that
-        norm [N]) of rows ``v``."""
-        norm = np.sqrt(np.square(v).sum(axis=1))
-        # a zero norm is a zero row: 0 / tiny is the 0 it would be divided by anything
-        return v[:, self.shear] / np.maximum(norm, 1e-300)[:, None], norm
-
     # -- the work ---------------------------------------------------------------------
     def update(self, t: FloatArray, fi: IntArray, wrench: FloatArray,
                contact: npt.NDArray[np.bool_], taxel_v: FloatArray | None = None,
@@ -331,50 +339,41 @@ class SlipDetector:
         v = np.ascontiguousarray(taxel_v, dtype=np.float64)
         w = np.asarray(wrench, dtype=np.float64)
         fl = fi.tolist()
-        # the per-row inputs of the decision as one array, one conversion to floats
-        cols = np.empty((5, n))
-        cols[0] = self._band_energy(v, fl)
-        pattern, cols[1] = self._pattern(v)
-        np.abs(w[:, 2], out=cols[2])
-        np.hypot(w[:, 0], w[:, 1], out=cols[3])
-        np.abs(w[:, 3], out=cols[4])
-        e, norm, fz, ft, tz = cols.tolist()
-        out = self._run(t.tolist(), fl, contact.tolist(), fz, ft, tz, e, norm,
-                        pattern.tolist(), events)
+        # the per-row inputs of the decision as one array, one conversion to floats:
+        # band energy, Σ v² of the taxels (its root, the shear pattern's norm, and the
+        # pattern itself are made in the loop, only for the rows that use them), |f_t|;
+        # |fz| and |τz| in the loop from the wrench's rows
+        cols = np.empty((3, n))
+        self._band_energy(v, fl, cols[:2])
+        np.hypot(w[:, 0], w[:, 1], out=cols[2])
+        e, ss, ft = cols.tolist()
+        out = self._run(t.tolist(), fl, contact.tolist(), w.tolist(), ft, e, ss, v, events)
         state, margin, conf, slip = out
-        codes = np.array((state, slip), np.int8)
-        reals = np.array((margin, conf), np.float64)
-        return GripColumns(codes[0], reals[0], reals[1], codes[1]), events
+        codes = np.array(state + slip, np.int8)  # flat lists: one conversion each
+        reals = np.array(margin + conf, np.float64)
+        return GripColumns(codes[:n], reals[:n], reals[n:], codes[n:]), events
 
-    def _run(self, t: list[float], fl: list[int], contact: list[bool], fz: list[float],
-             ft: list[float], tz: list[float], e: list[float], sn: list[float],
-             pattern: list[list[float]], events: list[GripEvent],
+    def _run(self, t: list[float], fl: list[int], contact: list[bool],
+             wr: list[list[float]], ft: list[float], e: list[float], ss: list[float],
+             v: FloatArray, events: list[GripEvent],
              ) -> tuple[list[int], list[float], list[float], list[int]]:
-        cfg = self.cfg
-        min_fz, settle, min_hold = cfg.min_fz, cfg.pattern_settle_s, cfg.min_hold_s
-        inc_m, slip_m, restick, drop_w = (cfg.incipient_margin, cfg.slip_margin,
-                                          cfg.restick_s, cfg.drop_window_s)
-        pat_scale, pat_min, conf_k = cfg.pattern_scale, cfg.pattern_min_v, cfg.confidence_slips
-        mu_min, mu_max, mu_gain = cfg.mu_min, cfg.mu_max, cfg.mu_gain
-        a_hf, a_q, a_pat, floor = self._a_hf, self._a_q, self._a_pat, self._floor
-        a_learn, max_slip = self._a_learn, cfg.max_slip_s
-        log_on, log_off, tors, decay = self._log_on, self._log_off, self._torsion, self._decay
+        (min_fz, settle, min_hold, inc_m, slip_m, restick, drop_w, pat_scale, pat_min,
+         conf_k, mu_min, mu_max, mu_gain, a_hf, a_q, a_pat, floor, a_learn, max_slip,
+         log_on, log_off, tors, decay, a_ref, a_ref_learn, drop_n, drop_frac, drop_min,
+         drop_alone, noise_k2, drop_amin, fuse, fuse_s, fuse_min, nf, kink, fuse_inc,
+         drop_max) = self._consts
         S, EF, Q, PAT = self._state, self._ef, self._quiet, self._pat
         MU, SLIPS, REF = self.mu, self.slips, self._ref
-        a_ref, a_ref_learn = self._a_ref, self._a_learn
         THOLD, TCALM, TSLIP, INC = self._t_hold, self._t_calm, self._t_slip, self._incipient
-        PK, TSTART, HIST = self._peak, self._t_slip_on, self._hist
-        drop_n, drop_frac, drop_min = self._drop_n, cfg.drop_frac, cfg.drop_min
-        drop_alone, noise_k2, VN = cfg.drop_alone_frac, cfg.drop_noise_k ** 2, self._vn
-        drop_amin = cfg.drop_alone_min
-        fuse, fuse_s, fuse_min, nf = cfg.fuse_fingers, cfg.fuse_s, cfg.fuse_min, self.n_fingers
-        kink, fuse_inc, drop_max = cfg.kink_frac, cfg.fuse_incipient, cfg.drop_max_frac
+        PK, TSTART, HIST, VN = self._peak, self._t_slip_on, self._hist, self._vn
         m = len(t)
         st_l = [0] * m
         mg_l = [math.nan] * m
         cf_l = [math.nan] * m
         sl_l = [0] * m
         log, sqrt, nan, dist = math.log, math.sqrt, math.nan, math.dist
+        shear = self._shear
+        rows: list[list[float]] | None = None  # v as floats, once a row needs its pattern
         for j in range(m):
             k = fl[j]
             ti = t[j]
@@ -394,12 +393,13 @@ class SlipDetector:
                 S[k], INC[k], PAT[k], THOLD[k], REF[k] = st, False, 0.0, nan, None
                 st_l[j] = st
                 continue
-            f_z = fz[j]
+            wj = wr[j]
+            f_z = abs(wj[2])
             grasp = f_z >= min_fz
             mu = MU[k]
             if grasp:
                 r_lin = ft[j] / f_z
-                r_rot = tz[j] / (f_z * tors)
+                r_rot = abs(wj[3]) / (f_z * tors)
                 # the limit surface: linear and torsional load share one friction limit,
                 # |(f_t, τz/(⅔a))| ≤ μ·fz (a sphere in the generalised load)
                 r_c = sqrt(r_lin * r_lin + r_rot * r_rot)
@@ -429,7 +429,8 @@ class SlipDetector:
                 fall_c = old_c - r_c if kink_c >= 0.0 else 0.0
                 # not a firmer squeeze (that lowers the ratios too)
                 firm = f_z <= 1.02 * old_fz
-                kinetic = firm and (
+                # (it counts only with incipient slip flagged: not looked at without)
+                kinetic = INC[k] and firm and (
                     (fall >= drop_min and fall >= drop_frac * old_lin)
                     or (fall_r >= drop_min and fall_r >= drop_frac * old_rot)
                     or (fall_c >= drop_min and fall_c >= drop_frac * old_c))
@@ -460,9 +461,17 @@ class SlipDetector:
                     HIST[k].clear()
             pat = PAT[k]
             ref = REF[k]
-            if ref is not None and sn[j] >= pat_min:  # the shear pattern against its own
-                pat += a_pat * (dist(pattern[j], ref) - pat)
-                PAT[k] = pat
+            s_n = sqrt(ss[j])  # |all taxels' volts|
+            patj: list[float] | None = None
+            if s_n >= pat_min:  # the shear pattern: the shear taxels ÷ the norm
+                if rows is None:
+                    rows = v.tolist()
+                vj = rows[j]
+                d_n = s_n if s_n > 1e-300 else 1e-300  # a zero row: 0, as by anything
+                patj = [vj[i] / d_n for i in shear]
+                if ref is not None:  # against its own settled pattern
+                    pat += a_pat * (dist(patj, ref) - pat)
+                    PAT[k] = pat
             m_pat = 1.0 - pat / pat_scale
             mg = m_pat if m_pat < m_c else m_c
             mg = 0.0 if mg < 0.0 else (1.0 if mg > 1.0 else mg)
@@ -488,13 +497,13 @@ class SlipDetector:
                 if st != _HOLDING:
                     st, THOLD[k], PAT[k], inc, REF[k] = _HOLDING, ti, 0.0, False, None
                 held = ti - THOLD[k]
-                if sn[j] >= pat_min:  # the reference: the settled pattern
+                if patj is not None:  # the reference: the settled pattern
                     ref = REF[k]
                     if ref is None:
-                        REF[k] = list(pattern[j])
+                        REF[k] = patj
                     else:
                         a = a_ref_learn if held < settle else a_ref
-                        REF[k] = [ri + a * (pi - ri) for pi, ri in zip(pattern[j], ref,
+                        REF[k] = [ri + a * (pi - ri) for pi, ri in zip(patj, ref,
                                                                         strict=True)]
                 other = False
                 if fuse and (fused or (inc and fuse_inc)) and held >= min_hold:
