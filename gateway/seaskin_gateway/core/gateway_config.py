@@ -113,6 +113,10 @@ class FlagsConfig:
     stale_s: float = setting(0.1, min=POSITIVE)
     depth_timeout_s: float = setting(1.0, min=POSITIVE)
     ood: bool = True
+    # the contact-centre score judged on the grasp's pooled estimate (core/novelty.py
+    # GraspNovelty), not sample by sample; and the hysteresis band about its limit
+    ood_per_grasp: bool = True
+    ood_contact_band_mm: float = setting(0.0, min=0.0)
 
 
 @dataclass(frozen=True)

@@ -123,22 +123,11 @@ class NoveltyCheck(OodCheck):
             self._gain_w = self.contact_gain @ self._white  # (2, 4, n) whitened
 
     def components(self, taxel_v: FloatArray) -> FloatArray:
-        """(N, k) scores in :attr:`components_names` order, each divided by its scale."""
-        v = np.asarray(taxel_v, dtype=np.float64)
-        w = v @ self._w_mat + self._w_off  # (ŵ − centre) / half
-        phi = self._phi(w)
-        # the residual, whitened: (v − R·φ − r₀)·L
-        z = v @ self._white - phi @ self._recon_w - self._recon_off_w
-        cols: list[FloatArray] = []
-        if self.contact_gain is not None:
-            c, z = self._contact(w + (self._u_off - self._w_off), z)
-            cols = [np.sqrt(np.einsum("ij,ij->i", c, c))]
-        return np.column_stack([
-            np.sqrt(np.einsum("ij,ij->i", z, z)),
-            np.abs(w).max(axis=1),
-            (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),
-            *cols,
-        ]) / self.scales
+        """(N, k) scores in :attr:`components_names` order, each divided by its scale.
+
+        ŵ's normalised loads w = (ŵ − centre) / half; the residual whitened,
+        (v − R·φ − r₀)·L."""
+        return self.scored(taxel_v)[0]
 
     def _phi(self, w: FloatArray) -> FloatArray:
         if self._pairs is None:
@@ -149,6 +138,14 @@ class NoveltyCheck(OodCheck):
     def _contact(self, u: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
         """ĉ (N, 2) mm, and the whitened residual ``z`` without its contact part (the
         weighted least squares with the prior: a 2×2 solve a row)."""
+        c, z, _ = self._contact_info(u, z)
+        return c, z
+
+    def _contact_info(self, u: FloatArray, z: FloatArray,
+                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """ĉ, the residual without it, and each row's information about c without the
+        prior: (N, 5) columns bxᵀbx, bxᵀby, byᵀby, bxᵀz, byᵀz (:class:`GraspNovelty`
+        pools them over a contact)."""
         if self.contact_degree == 2:
             a_, b_ = self._c_pairs
             u = np.hstack([u, u[:, a_] * u[:, b_]])
@@ -156,13 +153,33 @@ class NoveltyCheck(OodCheck):
             u = poly_terms(u, self.contact_degree)
         bx, by = u @ self._gain_w[0], u @ self._gain_w[1]  # (N, n) per mm, whitened
         p = self.contact_precision
-        a = np.einsum("ij,ij->i", bx, bx) + p
+        a0 = np.einsum("ij,ij->i", bx, bx)
         b = np.einsum("ij,ij->i", bx, by)
-        d = np.einsum("ij,ij->i", by, by) + p
+        d0 = np.einsum("ij,ij->i", by, by)
         gx, gy = np.einsum("ij,ij->i", bx, z), np.einsum("ij,ij->i", by, z)
+        a, d = a0 + p, d0 + p
         det = a * d - b * b  # ≥ p² > 0
         cx, cy = (d * gx - b * gy) / det, (a * gy - b * gx) / det
-        return np.column_stack([cx, cy]), z - cx[:, None] * bx - cy[:, None] * by
+        return (np.column_stack([cx, cy]), z - cx[:, None] * bx - cy[:, None] * by,
+                np.column_stack([a0, b, d0, gx, gy]))
+
+    def scored(self, taxel_v: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        """:meth:`components`, and each row's contact information (None without a contact
+        model; see :meth:`_contact_info`)."""
+        v = np.asarray(taxel_v, dtype=np.float64)
+        w = v @ self._w_mat + self._w_off
+        z = v @ self._white - self._phi(w) @ self._recon_w - self._recon_off_w
+        cols: list[FloatArray] = []
+        info = None
+        if self.contact_gain is not None:
+            c, z, info = self._contact_info(w + (self._u_off - self._w_off), z)
+            cols = [np.sqrt(np.einsum("ij,ij->i", c, c))]
+        return np.column_stack([
+            np.sqrt(np.einsum("ij,ij->i", z, z)),
+            np.abs(w).max(axis=1),
+            (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1),
+            *cols,
+        ]) / self.scales, info
 
     def contact_mm(self, taxel_v: FloatArray) -> FloatArray:
         """ĉ (N, 2): the contact centre's estimated offset, mm (cards with ``contact``)."""
@@ -187,3 +204,93 @@ class NoveltyCheck(OodCheck):
             t = np.asarray(temperature_c, dtype=np.float64)
             ok &= (t >= self.temperature_c[0]) & (t <= self.temperature_c[1])
         return ok
+
+
+class GraspNovelty:
+    """The contact score decided per grasp, not per sample (``flags.ood_per_grasp``).
+
+    A sample's contact estimate ĉ errs by 0.3–0.5 mm rms (the reconstruction's misfit of
+    its load), so near the limit it is that error that decides, sample by sample. While
+    the finger is in contact (the gateway's contact detector) this pools each sample's
+    information about c (bᵀb and bᵀz of :meth:`NoveltyCheck._contact_info`, which grow
+    with the load²) over the contact so far, and scores the pooled estimate
+    c̄ = (P + mean bᵀb)⁻¹ · mean bᵀz instead, P the prior's precision: one contact
+    centre for the grasp, its samples weighted by their load², judged against the limit.
+    At one steady load it is the per-sample estimate without its noise, shrunk by the
+    prior as much (the card's limit was set for that estimate); a contact's light
+    samples (its ramps) dilute the means, so c̄ is shrunk a little more than a firm
+    sample's. The pool is reset when the
+    contact releases (and when the finger's check changes). With ``band_mm`` > 0 the
+    grasp's flag has hysteresis: set when |c̄| passes limit + band, cleared only below
+    limit − band. Outside contact, and for checks without a contact model, the decision
+    is the per-sample one.
+
+    The state is per finger: the pooled sums, their count and the flag, carried across
+    calls; the sums are sequential (``np.add.accumulate``), so the decision depends on
+    the finger's samples before it only, not on how they were cut into calls.
+    """
+
+    def __init__(self, fingers: int, band_mm: float = 0.0) -> None:
+        self.band_mm = float(band_mm)
+        self.sums = np.zeros((fingers, 6))
+        self.count = [0] * fingers  # samples pooled in the contact in progress (0: none)
+        self.on = [False] * fingers  # the grasp's flag
+        self.owner: list[int | None] = [None] * fingers  # id() of the check pooled for
+
+    def flag(self, check: OodCheck, taxel_v: FloatArray, contact: npt.NDArray[np.bool_],
+             finger: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+        """Out of distribution per row; ``contact`` and ``finger`` (index) per row."""
+        if not isinstance(check, NoveltyCheck) or check.contact_gain is None:
+            return np.asarray(check.distance(taxel_v) > check.threshold)
+        comps, info = check.scored(taxel_v)
+        assert info is not None
+        other = comps[:, :-1].max(axis=1) > check.threshold
+        hit = comps[:, -1] > check.threshold  # per sample (outside contact)
+        contact = np.asarray(contact, bool)
+        finger = np.asarray(finger)
+        for k in np.unique(finger).tolist():
+            if self.count[k] == 0 and not contact[finger == k].any():
+                continue  # no contact in progress nor starting: per sample
+            rows = np.flatnonzero(finger == k)
+            hit[rows] = self._finger(k, check, info[rows], contact[rows], hit[rows])
+        return np.asarray(other | hit)
+
+    def _finger(self, k: int, check: NoveltyCheck, info: FloatArray,
+                contact: npt.NDArray[np.bool_], hit: npt.NDArray[np.bool_],
+                ) -> npt.NDArray[np.bool_]:
+        if self.owner[k] != id(check):
+            self.owner[k], self.count[k], self.on[k] = id(check), 0, False
+        hit = hit.copy()
+        p = check.contact_precision
+        scale = float(check.scales[-1])
+        hi = check.threshold + self.band_mm / scale
+        lo = check.threshold - self.band_mm / scale
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], contact.astype(np.int8), [0]])))
+        for lo_i, hi_i in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+            if lo_i > 0 or self.count[k] == 0:  # a new contact: a new pool
+                self.sums[k] = 0.0
+                self.count[k], self.on[k] = 0, False
+            part = info[lo_i:hi_i]
+            tr = part[:, 0] + part[:, 2]
+            om = tr / (tr + 2.0 * p)  # a firm sample's weight 1, a light one's → 0
+            rows = np.column_stack([om, part * om[:, None]])
+            acc = np.add.accumulate(np.vstack([self.sums[k], rows]), axis=0)[1:]
+            m = acc[:, 1:] / np.maximum(acc[:, :1], 1e-300)  # the weighted means so far
+            a, b, d = m[:, 0] + p, m[:, 1], m[:, 2] + p
+            det = a * d - b * b
+            cx, cy = (d * m[:, 3] - b * m[:, 4]) / det, (a * m[:, 4] - b * m[:, 3]) / det
+            s = np.sqrt(cx * cx + cy * cy) / scale
+            if self.band_mm > 0.0:  # the last crossing decides; none yet: the carried flag
+                ev = np.where(s > hi, 1, np.where(s < lo, -1, 0))
+                idx = np.where(ev != 0, np.arange(len(ev)), -1)
+                last = np.maximum.accumulate(idx)
+                flag = np.where(last >= 0, ev[np.maximum(last, 0)] > 0, self.on[k])
+            else:
+                flag = s > check.threshold
+            hit[lo_i:hi_i] = flag
+            self.sums[k] = acc[-1]
+            self.count[k] += hi_i - lo_i
+            self.on[k] = bool(flag[-1])
+        if not contact[-1]:  # released: the next contact starts a new pool
+            self.count[k], self.on[k] = 0, False
+        return hit

@@ -35,6 +35,7 @@ from .flags import BIT, OodCheck
 from .gateway_config import FingerConfig, GatewayConfig
 from .grip import GRIP_FIELDS, FrictionCone, GripColumns, GripEvent, SlipDetector, make_grip
 from .icd import Icd, load_icd
+from .novelty import GraspNovelty
 from .types import MAX_NODES, DepthReading, Flag, SkinStatus
 
 FloatArray = npt.NDArray[np.float64]
@@ -190,6 +191,9 @@ class Pipeline:
             g, len(self.fingers), shear=shear, n_taxels=self.baselines.n,
             rate_hz=cfg.filter.rate_hz) if g.enabled else None
         self.grip_events: list[GripEvent] = []  # the last process() call's, in time order
+        fl = cfg.flags
+        self.ood_grasp = (GraspNovelty(len(self.fingers), fl.ood_contact_band_mm)
+                          if fl.ood_per_grasp else None)  # per-grasp contact score's state
         self.unconfigured = 0
         self._model_list: list[tuple[FingerModel, int | None]] | None = None
         self._model_of = np.zeros(0, np.int64)
@@ -261,7 +265,7 @@ class Pipeline:
             images = np.empty((n, *fingers[0].fmap.image_shape), np.float32)
             for k, rows in _rows_of(fi, fl):
                 images[rows] = fingers[k].fmap.image(b.taxel_v[rows])
-        w, ood_rows, no_model = self._estimate(images, b.taxel_v, fi)
+        w, ood_rows, no_model = self._estimate(images, b.taxel_v, fi, b.contact)
         wf = self.filter.apply(w, fl if len(fingers) > 1 else None)
         # stale: against the finger's previous sample (none before the first)
         stale_s = self.cfg.flags.stale_s
@@ -296,8 +300,14 @@ class Pipeline:
         return WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
                            d.pressure_pa, mask, b.contact, sat, grip)
 
+    def _ood(self, check: OodCheck, taxel_v: FloatArray, fi: npt.NDArray[np.int64],
+             contact: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+        if self.ood_grasp is None:
+            return np.asarray(check.distance(taxel_v) > check.threshold)
+        return self.ood_grasp.flag(check, taxel_v, contact, fi)
+
     def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
-                  fi: npt.NDArray[np.int64],
+                  fi: npt.NDArray[np.int64], contact: npt.NDArray[np.bool_],
                   ) -> tuple[FloatArray, npt.NDArray[np.bool_] | None, npt.NDArray[np.bool_]]:
         """Wrenches [N, 4], OOD per row (None: no check ran) and no-model per row, one
         estimator call per distinct model over all its fingers' rows (``fi``: each row's
@@ -308,7 +318,7 @@ class Pipeline:
             m = models[0][0]
             w = np.asarray(m.estimate(images), dtype=np.float64)
             check = m.ood if self.cfg.flags.ood else None
-            ood = None if check is None else check.distance(taxel_v) > check.threshold
+            ood = None if check is None else self._ood(check, taxel_v, fi, contact)
             return w, ood, np.zeros(n, bool)
         group = self._model_of[fi]  # row → index into models, -1: no model
         no_model = group < 0
@@ -323,7 +333,7 @@ class Pipeline:
             if check is not None:
                 if ood_rows is None:
                     ood_rows = np.zeros(n, bool)
-                ood_rows[rows] = check.distance(taxel_v[rows]) > check.threshold
+                ood_rows[rows] = self._ood(check, taxel_v[rows], fi[rows], contact[rows])
         return w, ood_rows, no_model
 
     def _models(self) -> list[tuple[FingerModel, int | None]]:
