@@ -19,6 +19,8 @@ silence    no frames at all (of ``node`` only, if given)               node
 stuck      a channel repeats its first value in the window             node, channel
 saturate   a channel pinned at ADC full scale (sat bit set)            node, channel,
                                                                        sign
+drift      a channel's zero walks: ``mv_s`` mV/s of its volts from         node, channel,
+           ``start`` (a taxel whose zero creeps), held after the window    mv_s
 adc-fault  SKIN_STATUS ADC-fault bit set                               node
 brown-out  SKIN_STATUS brown-out bit set                               node
 depth-fault DEPTH sensor-fault bit set, pressure reads 0               —
@@ -46,7 +48,7 @@ from seaskin_gateway.core.types import SkinError
 from .mcu.frames import FrameBlock
 
 FRAME_FAULTS = ("drop", "duplicate", "reorder", "delay", "wrong-dlc", "unknown-id", "silence")
-CHANNEL_FAULTS = ("stuck", "saturate")
+CHANNEL_FAULTS = ("stuck", "saturate", "drift")
 STATUS_FAULTS = ("adc-fault", "brown-out", "depth-fault")
 PHYSICAL_FAULTS = ("overload",)
 ALL_FAULTS = FRAME_FAULTS + CHANNEL_FAULTS + STATUS_FAULTS + PHYSICAL_FAULTS
@@ -56,6 +58,7 @@ _KEYS: dict[str, set[str]] = {
     "reorder": {"p", "every", "id"}, "delay": {"p", "every", "id", "ms"},
     "wrong-dlc": {"p", "every", "id", "dlc"}, "unknown-id": {"rate", "id"},
     "silence": {"id"}, "stuck": {"channel"}, "saturate": {"channel", "sign"},
+    "drift": {"channel", "mv_s"},
     "adc-fault": set(), "brown-out": set(), "depth-fault": set(),
     "overload": {"fx", "fy", "fz", "tz", "ramp"},
 }
@@ -194,10 +197,22 @@ class FaultSet:
         for f in self.of(*CHANNEL_FAULTS):
             if f.node is not None and f.node != node:
                 continue
+            ch = int(f.params["channel"])
+            if f.name == "drift":  # from its start on; after its end the offset stays
+                since = np.minimum(t, f.end) - f.start
+                mask = since > 0
+                if not mask.any():
+                    continue
+                step = float(f.params.get("mv_s", 1.0)) * 1e-3 * (full_scale + 1) / 1.2
+                moved = counts[mask, ch].astype(np.int64) + np.round(since[mask] * step
+                                                                     ).astype(np.int64)
+                counts[mask, ch] = np.clip(moved, -full_scale - 1, full_scale)
+                sat[mask, ch] |= (moved >= full_scale) | (moved <= -full_scale - 1)
+                f.counts["samples"] += int(mask.sum())
+                continue
             mask = f.active(t)
             if not mask.any():
                 continue
-            ch = int(f.params["channel"])
             if f.name == "stuck":
                 if node not in f._stuck:
                     f._stuck[node] = int(counts[np.argmax(mask), ch])

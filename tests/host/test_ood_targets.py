@@ -143,9 +143,9 @@ def test_a_drifting_taxel_is_detected(sets) -> None:
 
 # -- a short seeded dive: its ordinary grasps with the skin's own v4 detector ----------
 
-def _dive_taxels(folder) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _dive_taxels(folder) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Ṽ of node 0 through the gateway's pipeline (its baseline, contact, depth), the
-    reference wrench at each sample, and the samples' times."""
+    reference wrench at each sample, the samples' times and the gateway's contact."""
     from seaskin_gateway.config_files import load_gateway_config
     from seaskin_gateway.core.assemble import Assembler
     from seaskin_gateway.core.framebatch import BatchDecoder
@@ -171,13 +171,15 @@ def _dive_taxels(folder) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     (rt, rw), = [v for k, v in read_reference(folder)[0].items() if k == 0]
     t = wb.t[rows]
     return (wb.taxel_v[rows], np.column_stack([np.interp(t, rt, rw[:, i]) for i in range(4)]),
-            t)
+            t, wb.contact[rows])
 
 
 @pytest.fixture(scope="module")
 def od_dive(tmp_path_factory):
     """A short 40 m dive of skin OD-0400, its v4 detector (300 loads + a 300-load spread
-    run), and per ordinary grasp sample the flag and the reference's contact offset."""
+    run), and per ordinary grasp sample the flag (as the gateway decides it by default:
+    the contact score per grasp, ``GraspNovelty``), the reference's contact offset and
+    the flag sample by sample."""
     from seaskin_host.evaluation.dive import read_contact
     from seaskin_host.training.ood import detector_for
 
@@ -194,31 +196,36 @@ def od_dive(tmp_path_factory):
                                 RATE, None)
     assert rates["ood_rate_on_test"] <= RATE + TOLERANCE
     check = OodCheck.from_stats(stats, 7, "OD-0400")
-    v, ref, t = _dive_taxels(dive)
+    v, ref, t, contact = _dive_taxels(dive)
     ordinary = ref[:, 2] > 2.0
     for i in range(4):
         ordinary &= (ref[:, i] >= own.wrench[:, i].min()) & (ref[:, i] <= own.wrench[:, i].max())
     assert ordinary.sum() > 1000
     (ct, cc), = read_contact(dive).values()
     r = np.hypot(cc[:, 0], cc[:, 1])[np.clip(np.searchsorted(ct, t), 0, len(ct) - 1)]
-    flagged = check.distance(v) > check.threshold
-    return flagged[ordinary], r[ordinary], stats["ood"]["contact"]["limit_mm"]
+    from seaskin_gateway.core.novelty import GraspNovelty
+
+    flagged = GraspNovelty(1).flag(check, v, contact, np.zeros(len(v), np.int64))
+    per_sample = check.distance(v) > check.threshold
+    return (flagged[ordinary], r[ordinary], stats["ood"]["contact"]["limit_mm"],
+            per_sample[ordinary])
 
 
 @pytest.mark.slow
 def test_ordinary_dive_grasps_inside_the_contact_limit_are_seldom_flagged(od_dive) -> None:
     """The detector's own errors: grasps more than 0.5 mm (its estimate's error) inside
     the contact limit."""
-    flagged, r, limit = od_dive
+    flagged, r, limit, per_sample = od_dive
     inside = r <= limit - 0.5
     assert inside.sum() > 1000
     assert flagged[inside].mean() <= 0.02
+    assert per_sample[inside].mean() <= 0.02
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="v4: 3.0 % (v3: 1.8 %), all on one grasp 1.90 mm off "
-                   "against the 2 mm limit, flagged on 66 % of its samples: near the limit the "
-                   "contact estimate's own 0.3-0.5 mm error decides")
+@pytest.mark.xfail(strict=True, reason="v4, per grasp: 2.5 % (sample by sample 3.0 %; v3 1.8 "
+                   "%), all on one grasp 1.90 mm off against the 2 mm limit: its pooled estimate "
+                   "is past the limit (the estimate's error is the grasp's, not each sample's)")
 def test_ordinary_dive_grasps_are_seldom_flagged(od_dive) -> None:
-    flagged, _, _ = od_dive
+    flagged, _, _, _ = od_dive
     assert flagged.mean() <= 0.02

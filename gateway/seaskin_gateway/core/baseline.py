@@ -464,3 +464,19 @@ class Baseline:
     @property
     def tares(self) -> int:
         return self.stack.tares[self.k]
+
+
+def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatArray:
+    """[N, n] the part of each taxel's baseline move since tare (``delta_v``: V₀ − V₀ at
+    tare, [N, n]) that the skin's common patterns do not explain.
+
+    ``patterns`` [n, k] (orthonormal columns) are the directions the baselines of all
+    taxels move along together as pressure and temperature change (on the simulated
+    skins two: the baselines' moves over a whole clean dive are rank 2 to ~1 mV rms,
+    while each moves 150–200 mV). A taxel whose own zero walks moves its baseline along
+    its own axis, which the patterns cannot absorb: |result| beyond a few tens of mV on
+    one taxel is a drifting taxel, whatever the depth. Pure; the state (V₀ at tare) is
+    the caller's."""
+    d = np.asarray(delta_v, dtype=np.float64)
+    p = np.asarray(patterns, dtype=np.float64)
+    return np.asarray(d - (d @ p) @ p.T)
