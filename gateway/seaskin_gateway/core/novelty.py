@@ -244,53 +244,77 @@ class GraspNovelty:
             return np.asarray(check.distance(taxel_v) > check.threshold)
         comps, info = check.scored(taxel_v)
         assert info is not None
-        other = comps[:, :-1].max(axis=1) > check.threshold
-        hit = comps[:, -1] > check.threshold  # per sample (outside contact)
+        hit = comps.max(axis=1) > check.threshold  # per sample (outside contact)
         contact = np.asarray(contact, bool)
-        finger = np.asarray(finger)
-        for k in np.unique(finger).tolist():
-            if self.count[k] == 0 and not contact[finger == k].any():
-                continue  # no contact in progress nor starting: per sample
-            rows = np.flatnonzero(finger == k)
-            hit[rows] = self._finger(k, check, info[rows], contact[rows], hit[rows])
-        return np.asarray(other | hit)
+        n = len(contact)
+        fl = np.asarray(finger).tolist()
+        ks = set(fl)
+        if not contact.any() and all(self.count[k] == 0 for k in ks):
+            return np.asarray(hit)  # no contact in progress nor starting: per sample
+        p = check.contact_precision
+        tr = info[:, 0] + info[:, 2]
+        om = tr / (tr + 2.0 * p)  # a firm sample's weight 1, a light one's → 0
+        weighted = np.column_stack([om, info * om[:, None]])
+        pooled = np.zeros((n, 6))  # the weighted sums over the contact so far, per row
+        banded = np.zeros(n, bool) if self.band_mm > 0.0 else None  # the grasps' flags
+        for k in ks:
+            rows = (np.arange(n) if len(ks) == 1
+                    else np.flatnonzero(np.asarray(finger) == k))
+            self._pool(k, check, weighted, rows, contact[rows], pooled, banded)
+        if banded is not None:
+            return np.asarray((comps[:, :-1].max(axis=1) > check.threshold) | np.where(
+                contact, banded, comps[:, -1] > check.threshold))
+        m = pooled[contact]
+        w = m[:, 1:] / np.maximum(m[:, :1], 1e-300)  # the weighted means
+        a, b, d = w[:, 0] + p, w[:, 1], w[:, 2] + p
+        det = a * d - b * b
+        cx, cy = (d * w[:, 3] - b * w[:, 4]) / det, (a * w[:, 4] - b * w[:, 3]) / det
+        grasp = np.sqrt(cx * cx + cy * cy) / float(check.scales[-1]) > check.threshold
+        other = comps[contact, :-1].max(axis=1) > check.threshold
+        hit[contact] = other | grasp
+        return np.asarray(hit)
 
-    def _finger(self, k: int, check: NoveltyCheck, info: FloatArray,
-                contact: npt.NDArray[np.bool_], hit: npt.NDArray[np.bool_],
-                ) -> npt.NDArray[np.bool_]:
+    def _pool(self, k: int, check: NoveltyCheck, weighted: FloatArray,
+              rows: npt.NDArray[np.intp], contact: npt.NDArray[np.bool_],
+              pooled: FloatArray, banded: npt.NDArray[np.bool_] | None) -> None:
+        """Finger ``k``'s rows: the running sums of each contact into ``pooled``, the
+        state carried (and, with a band, each row's grasp flag into ``banded``)."""
         if self.owner[k] != id(check):
             self.owner[k], self.count[k], self.on[k] = id(check), 0, False
-        hit = hit.copy()
-        p = check.contact_precision
-        scale = float(check.scales[-1])
-        hi = check.threshold + self.band_mm / scale
-        lo = check.threshold - self.band_mm / scale
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], contact.astype(np.int8), [0]])))
-        for lo_i, hi_i in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+        if contact.all():
+            runs = [(0, len(contact))]
+        else:
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], contact.astype(np.int8),
+                                                           [0]]))).tolist()
+            runs = list(zip(edges[::2], edges[1::2], strict=True))
+        for lo_i, hi_i in runs:
             if lo_i > 0 or self.count[k] == 0:  # a new contact: a new pool
                 self.sums[k] = 0.0
                 self.count[k], self.on[k] = 0, False
-            part = info[lo_i:hi_i]
-            tr = part[:, 0] + part[:, 2]
-            om = tr / (tr + 2.0 * p)  # a firm sample's weight 1, a light one's → 0
-            rows = np.column_stack([om, part * om[:, None]])
-            acc = np.add.accumulate(np.vstack([self.sums[k], rows]), axis=0)[1:]
-            m = acc[:, 1:] / np.maximum(acc[:, :1], 1e-300)  # the weighted means so far
-            a, b, d = m[:, 0] + p, m[:, 1], m[:, 2] + p
-            det = a * d - b * b
-            cx, cy = (d * m[:, 3] - b * m[:, 4]) / det, (a * m[:, 4] - b * m[:, 3]) / det
-            s = np.sqrt(cx * cx + cy * cy) / scale
-            if self.band_mm > 0.0:  # the last crossing decides; none yet: the carried flag
-                ev = np.where(s > hi, 1, np.where(s < lo, -1, 0))
-                idx = np.where(ev != 0, np.arange(len(ev)), -1)
-                last = np.maximum.accumulate(idx)
-                flag = np.where(last >= 0, ev[np.maximum(last, 0)] > 0, self.on[k])
-            else:
-                flag = s > check.threshold
-            hit[lo_i:hi_i] = flag
+            r = rows[lo_i:hi_i]
+            acc = np.add.accumulate(np.vstack([self.sums[k], weighted[r]]), axis=0)[1:]
+            pooled[r] = acc
             self.sums[k] = acc[-1]
             self.count[k] += hi_i - lo_i
-            self.on[k] = bool(flag[-1])
+            if banded is not None:
+                banded[r] = self._hysteresis(k, check, acc)
         if not contact[-1]:  # released: the next contact starts a new pool
             self.count[k], self.on[k] = 0, False
-        return hit
+
+    def _hysteresis(self, k: int, check: NoveltyCheck, acc: FloatArray,
+                    ) -> npt.NDArray[np.bool_]:
+        """The grasp's flag per row of one contact run: the last crossing of limit ± band
+        decides; none yet, the flag carried."""
+        p = check.contact_precision
+        scale = float(check.scales[-1])
+        w = acc[:, 1:] / np.maximum(acc[:, :1], 1e-300)
+        a, b, d = w[:, 0] + p, w[:, 1], w[:, 2] + p
+        det = a * d - b * b
+        cx, cy = (d * w[:, 3] - b * w[:, 4]) / det, (a * w[:, 4] - b * w[:, 3]) / det
+        s = np.sqrt(cx * cx + cy * cy) / scale
+        ev = np.where(s > check.threshold + self.band_mm / scale, 1,
+                      np.where(s < check.threshold - self.band_mm / scale, -1, 0))
+        last = np.maximum.accumulate(np.where(ev != 0, np.arange(len(ev)), -1))
+        flag = np.where(last >= 0, ev[np.maximum(last, 0)] > 0, self.on[k])
+        self.on[k] = bool(flag[-1])
+        return np.asarray(flag)
