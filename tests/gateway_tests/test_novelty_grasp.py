@@ -197,7 +197,7 @@ def test_the_pipeline_decides_per_grasp_and_any_chunking_gives_the_same_bits(str
     assert fg[whole.contact].any() and not fg[whole.contact].all()
     assert (fs != fg).any() and (fs[~sample.contact] == fg[~whole.contact]).all()
     rng = np.random.default_rng(9)
-    for biggest in (1, 16, 2000):
+    for biggest in (7, 2000):  # one frame a turn: test_chunking (this stream, per sample)
         sizes = np.cumsum(rng.integers(1, biggest + 1, len(frames)))
         got, _ = run(_pipeline(tmp, c, True), chunks_of(frames, sizes[sizes < len(frames)]))
         assert np.array_equal(got.flags, whole.flags), biggest
