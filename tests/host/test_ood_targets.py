@@ -178,8 +178,8 @@ def _dive_taxels(folder) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
 def od_dive(tmp_path_factory):
     """A short 40 m dive of skin OD-0400, its v4 detector (300 loads + a 300-load spread
     run), and per ordinary grasp sample the flag (as the gateway decides it by default:
-    the contact score per grasp, ``GraspNovelty``), the reference's contact offset and
-    the flag sample by sample."""
+    sample by sample), the reference's contact offset and the flag per grasp
+    (``GraspNovelty``, ``[flags] ood_per_grasp``)."""
     from seaskin_host.evaluation.dive import read_contact
     from seaskin_host.training.ood import detector_for
 
@@ -205,27 +205,28 @@ def od_dive(tmp_path_factory):
     r = np.hypot(cc[:, 0], cc[:, 1])[np.clip(np.searchsorted(ct, t), 0, len(ct) - 1)]
     from seaskin_gateway.core.novelty import GraspNovelty
 
-    flagged = GraspNovelty(1).flag(check, v, contact, np.zeros(len(v), np.int64))
-    per_sample = check.distance(v) > check.threshold
+    per_grasp = GraspNovelty(1).flag(check, v, contact, np.zeros(len(v), np.int64))
+    flagged = check.distance(v) > check.threshold
     return (flagged[ordinary], r[ordinary], stats["ood"]["contact"]["limit_mm"],
-            per_sample[ordinary])
+            per_grasp[ordinary])
 
 
 @pytest.mark.slow
 def test_ordinary_dive_grasps_inside_the_contact_limit_are_seldom_flagged(od_dive) -> None:
     """The detector's own errors: grasps more than 0.5 mm (its estimate's error) inside
     the contact limit."""
-    flagged, r, limit, per_sample = od_dive
+    flagged, r, limit, per_grasp = od_dive
     inside = r <= limit - 0.5
     assert inside.sum() > 1000
     assert flagged[inside].mean() <= 0.02
-    assert per_sample[inside].mean() <= 0.02
+    assert per_grasp[inside].mean() <= 0.02
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="v4, per grasp: 2.5 % (sample by sample 3.0 %; v3 1.8 "
-                   "%), all on one grasp 1.90 mm off against the 2 mm limit: its pooled estimate "
-                   "is past the limit (the estimate's error is the grasp's, not each sample's)")
-def test_ordinary_dive_grasps_are_seldom_flagged(od_dive) -> None:
-    flagged, _, _, _ = od_dive
-    assert flagged.mean() <= 0.02
+@pytest.mark.xfail(strict=True, reason="v4, sample by sample: 3.0 % (per grasp 2.5 %; v3 1.8 "
+                   "%), all on one grasp 1.90 mm off against the 2 mm limit (the estimate's "
+                   "error is the grasp's, not each sample's: pooling does not clear it)")
+@pytest.mark.parametrize("decision", ["per sample", "per grasp"])
+def test_ordinary_dive_grasps_are_seldom_flagged(od_dive, decision) -> None:
+    flagged, _, _, per_grasp = od_dive
+    assert (flagged if decision == "per sample" else per_grasp).mean() <= 0.02

@@ -114,8 +114,9 @@ class FlagsConfig:
     depth_timeout_s: float = setting(1.0, min=POSITIVE)
     ood: bool = True
     # the contact-centre score judged on the grasp's pooled estimate (core/novelty.py
-    # GraspNovelty), not sample by sample; and the hysteresis band about its limit
-    ood_per_grasp: bool = True
+    # GraspNovelty), not sample by sample; and the hysteresis band about its limit. Off:
+    # on the dive not used for tuning it flags no fewer grasps (docs/host-tools.md)
+    ood_per_grasp: bool = False
     ood_contact_band_mm: float = setting(0.0, min=0.0)
 
 
