@@ -1,9 +1,9 @@
 """The whole chain, no stand-ins: ``seaskin-host demo`` with the real simulator, gateway
 (and its shipped model), router, CAN server and dashboard, driven in headless Chromium.
 
-One demo run serves every check (starting the chain costs most of the time): values
-change during a contact, an injected overload shows within 1 s, tare is refused while
-that overload holds the finger in contact, MAVLink reaches its sink, and on Ctrl-C
+One demo run serves every check (starting the chain costs most of the time): an
+injected overload shows within 1 s, tare is refused while that overload holds the finger
+in contact, values change during a contact, MAVLink reaches its sink, and on Ctrl-C
 (SIGINT) the demo exits 0 with no process left in any group it started. A second real
 gateway on the same router, beside the first (slow: a second demo and gateway start;
 fake gateways side by side are in test_dashboard), and ``--duration`` are tested on their own.
@@ -42,16 +42,17 @@ def model_args() -> list[str]:
         pytest.skip(f"no shipped model in {SHIPPED_MODEL} (the host tools train it)")
     return []
 
-# The injected overload: simulator time (which lags the wall clock on a loaded machine,
-# so the alarm latency is measured from the overloaded sample's own bus time).
-OVERLOAD_AT_S = 8.0  # during the second grasp's hold (7.7–10.1 s): the page must be live
-# before it, or its first wrench of f0 already carries the flag and no onset is seen (at
-# 3 s, a slow Chromium start on a loaded machine sometimes missed it). At 8 s the gateway
-# once lagged 0.6–0.9 s here: Zenoh back-pressure from the top-side's subscriber, which
-# [zenoh] congestion = "drop" (the default) removed (bus → publication 0.05 s).
-OVERLOAD_S = 6.0  # it holds the finger in contact to 14 s, past the grasp's release: a
-# tare clicked once the page shows it reaches the gateway in contact even when the page
-# lags by seconds (a grasp alone holds ~3 s, and a click after its release is applied)
+# The injected overloads: simulator time (which lags the wall clock on a loaded machine,
+# so the alarm latency is measured from the overloaded sample's own bus time), each in a
+# grasp's hold (the third's 13.0–15.4 s, the sixth's 28.9–31.3 s). The page must be live
+# before one starts, or its first wrench of f0 already carries the flag and no onset is
+# seen: a Chromium start on a loaded machine has taken 8–13 s, so the second is there for
+# a late page. The gateway once lagged 0.6–0.9 s here: Zenoh back-pressure from the
+# top-side's subscriber, which [zenoh] congestion = "drop" (the default) removed.
+OVERLOADS_AT_S = (13.3, 29.2)
+OVERLOAD_S = 6.0  # each holds the finger in contact for 6 s, past its grasp's release: a
+# tare clicked as soon as the page shows one reaches the gateway in contact even when the
+# page lags by seconds (a grasp alone holds ~3 s, and a click after its release applies)
 
 
 def grasp_demo(workdir: Path, mav_port: int, model: list[str], *extra: str) -> list[str]:
@@ -69,17 +70,18 @@ def test_demo_full_chain(tmp_path: Path, artifacts: Path) -> None:
     mav_port = free_udp_port()
     mav.bind(("127.0.0.1", mav_port))
     mav.settimeout(5.0)
+    faults = [a for at in OVERLOADS_AT_S for a in (
+        "--fault", f"overload:start={at},duration={OVERLOAD_S:g},ramp=0,fz=45,node=0")]
     cmd = grasp_demo(tmp_path, mav_port, model,
                      "--fingers", "1",  # the test's own load: the 1 s bound holds on 2 cores
-                     "--fault", f"overload:start={OVERLOAD_AT_S},duration={OVERLOAD_S:g},"
-                     "ramp=0,fz=45,node=0")
+                     *faults)
     with Proc(cmd) as demo:
         # the dashboard is up before the simulator starts: open it at once
         url = demo.wait_for(r"demo: dashboard up at (http://\S+)", 120).group(1)
         with dashboard(url, 1, height=1250) as page:
-            check_values_change_in_a_contact(page)
             check_overload_within_a_second(page)
-            check_tare_refused_in_contact(page)
+            check_tare_refused_in_contact(page)  # at once: the overload holds the contact
+            check_values_change_in_a_contact(page)
             page.screenshot(path=str(artifacts / "dashboard_demo.png"), full_page=True)
 
         pgids = [int(p) for p in demo.wait_for(r"demo: process groups ([\d ]+)",
@@ -113,7 +115,7 @@ def check_values_change_in_a_contact(page: Any) -> None:
 
 
 def check_tare_refused_in_contact(page: Any) -> None:
-    """Clicked just after the page showed the overload's onset (the finger in contact for
+    """Clicked as soon as the page showed an overload's onset (the finger in contact for
     seconds more at the gateway), tare comes back refused, saying why."""
     alarms = f'{panel("rov1", "f0")} [data-field="alarms"]'
     page.click(f'{panel("rov1", "f0")} [data-action="tare"]')
@@ -134,7 +136,13 @@ def check_overload_within_a_second(page: Any) -> None:
     was looking at then): the overload's must be there, shown live and standing out."""
     find = ("() => window.seaskinAlarmOnsets.filter("
             "o => o.vehicle === 'rov1' && o.finger === 'f0' && o.alarm === 'overload')")
-    page.wait_for_function(f"({find})().length > 0", timeout=40000)
+    try:
+        page.wait_for_function(f"({find})().length > 0", timeout=45000)
+    except Exception:  # playwright's TimeoutError: say what the page saw instead
+        seen = page.evaluate("() => window.seaskinAlarmOnsets.map(o => o.alarm)")
+        pytest.fail(f"no overload onset on the page within 45 s; it saw {len(seen)} onsets "
+                    f"({sorted(set(seen))}), alarms now "
+                    f"{field_text(page, 'rov1', 'f0', 'alarms')!r}")
     onset = page.evaluate(find)[0]
     assert abs(onset["sample_t"] - time.time()) < 120  # the bus clock is a wall clock
     latency = onset["shown_at"] - onset["sample_t"]
