@@ -212,3 +212,41 @@ def test_slips_csv_round_trip(tmp_path: object) -> None:
         for k in ("t_incipient", "t_onset", "t_end", "mu_s", "mu_k"):
             assert math.isclose(r[k], s[k], abs_tol=1e-6)
     assert grasps.read_text().splitlines()[0].split(",") == list(grip.GRASP_COLUMNS)
+
+
+def test_fz_hold_n_is_the_squeeze_the_friction_itself_needs() -> None:
+    """``fz_hold_n`` against the friction's own outcome: open loop, a grasp slips iff the
+    pilot's squeeze is below its need (the slip-free ones used u_max of it); squeezing
+    at the need (+2 %) from the hold on, no grasp slips; 5 % below it, the loaded ones do."""
+    def build() -> grip.GripScenario:
+        return grip.build(nodes=2, seed=11, grasps=30, slip_fraction=1.0, vibration=0.5)
+
+    sc = build()
+    run(sc, (250,))
+    sc.finalize()
+    rows = [r for r in sc.loads if r["driver"] != "opening"]  # the pilot moves the squeeze
+    assert len(rows) >= 15
+    for r in rows:
+        need, fz = r["fz_hold_n"], r["fz_n"]
+        assert need > 0.0
+        if abs(need / fz - 1.0) > 0.01:
+            assert (r["slips"] > 0) == (need > fz), r
+        if r["slips"] == 0:
+            assert math.isclose(need, r["u_max"] * fz, rel_tol=2e-3), r
+
+    def pwm_for(force: float) -> int:
+        return math.ceil(grip.PWM_OPEN_US + (grip.PWM_CLOSED_US - grip.PWM_OPEN_US)
+                         * force / sc.max_squeeze_n)
+
+    need = {r["grasp"]: r["fz_hold_n"] for r in rows}
+    for k, slipped in ((1.02, False), (0.95, True)):
+        sc2 = build()
+        run(sc2, (250,), servo=[(p.t_hold, pwm_for(k * need[p.index]))
+                                for p in sc2.plans if p.index in need])
+        sc2.finalize()
+        got = {r["grasp"]: r for r in sc2.loads if r["grasp"] in need}
+        assert all(got[g]["fz_hold_n"] == need[g] for g in need)  # not the squeeze's
+        if not slipped:
+            assert all(got[g]["slips"] == 0 for g in need), [got[g] for g in need]
+        else:  # the challenge's peak comes after the hold: past μs·Fn, it slips
+            assert sum(got[g]["slips"] > 0 for g in need) >= 0.8 * len(need)

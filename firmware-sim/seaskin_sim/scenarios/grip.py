@@ -90,7 +90,8 @@ SLIP_COLUMNS = ("grasp", "node", "kind", "t_incipient", "t_onset", "t_end", "dro
 GRASP_COLUMNS = ("grasp", "t_start", "t_contact", "t_hold", "t_stable_end", "t_challenge",
                  "t_setdown", "t_release", "t_end", "kind", "driver", "vibration", "vib_n",
                  "mu_s", "mu_k", "a_mm", "weight_n", "pwm", "fz_n", "slips", "dropped",
-                 "incipient_s", "u_max", "pilot", "t_pilot_start", "t_pilot_end")
+                 "incipient_s", "u_max", "pilot", "t_pilot_start", "t_pilot_end",
+                 "fz_hold_n")
 
 
 def _smooth(u: FloatArray) -> FloatArray:
@@ -271,7 +272,7 @@ def _plan(rng: np.random.Generator, index: int, t0: float, nodes: int, opts: dic
         "weight_n": round(weight, 4), "pwm": pwm, "fz_n": round(f0, 4), "slips": 0,
         "dropped": 0, "incipient_s": 0.0, "u_max": 0.0, "pilot": int(pilot is not None),
         "t_pilot_start": pilot[0] if pilot else math.nan,
-        "t_pilot_end": pilot[1] if pilot else math.nan}
+        "t_pilot_end": pilot[1] if pilot else math.nan, "fz_hold_n": 0.0}
     return plan
 
 
@@ -519,6 +520,7 @@ class GripScenario(Scenario):
         # set down while still sliding: the object falls (split at the set-down)
         q_ext = _external_load(p, t)
         tau_g = _lift(p, t) * p.tau_g_q
+        self._hold_need(p, q_ext, tau_g, engaged)
         k_sd = int(np.searchsorted(t, p.t_setdown))
         if 0 < k_sd < T:
             o1 = contact.advance(t[:k_sd], q_ext[:k_sd], fn[:k_sd], held[:k_sd], tau_g[:k_sd])
@@ -573,6 +575,22 @@ class GripScenario(Scenario):
         tr["mu_k_fz"] = p.obj.mu_k * fz
         tr["a_mm"] = np.full(T, p.obj.a_mm)
         return wrench, cont, stick, tr
+
+    def _hold_need(self, p: GraspPlan, q_ext: FloatArray, tau_g: FloatArray,
+                   engaged: npt.NDArray[np.bool_]) -> None:
+        """The grasp's ``fz_hold_n``: the normal force per finger that keeps the object
+        stuck through the most the block loads it, the generalised load the contact sees
+        (linear and torsional together, the gravity torque at zero rotation: the object
+        never turned if it never slipped) over μs·fingers — the friction's own limit,
+        u = |q|/(μs·Fn) < 1. The load does not depend on the squeeze, so the need is the
+        same whatever the gripper (or an assist) does."""
+        if not engaged.any():
+            return
+        q = q_ext[engaged].copy()
+        q[:, 2] += tau_g[engaged]
+        need = float(np.sqrt(np.max(np.sum(q * q, axis=1)))) / (p.obj.mu_s * self.nodes)
+        if need > p.row["fz_hold_n"]:
+            p.row["fz_hold_n"] = round(need, 4)
 
     def _trace(self, T: int, pwm: FloatArray, fz: FloatArray, u: FloatArray,
                ca: FloatArray, mode: npt.NDArray[np.int8], g: int, base: FloatArray,

@@ -69,6 +69,10 @@ class ModeFigures:
     stand_downs: int = 0
     sim_s: float = 0.0
     wall_s: float = 0.0
+    #: every grasp's hold need: (seed, grasp, driver, pilot, dropped, fz_hold_n) rows
+    #: (the scenario's ``fz_hold_n``: the normal force per finger that keeps the object
+    #: stuck through its peak load; the same in every mode)
+    needs: list[tuple[int, int, str, int, int, float]] = field(default_factory=list)
 
     def add(self, o: ModeFigures) -> None:
         for f in dataclasses.fields(self):
@@ -168,6 +172,8 @@ def run_closed_loop(mode: str, seed: int, grasps: int, *, models: Path,
             fig.drops += 1
             fig.drops_by_driver[str(row["driver"])] += 1
             fig.pilot_drops += pilot
+        fig.needs.append((seed, int(row["grasp"]), str(row["driver"]), int(pilot),
+                          int(row.get("dropped", 0)), float(row.get("fz_hold_n", math.nan))))
     fig.commands = assist.status.commands
     fig.stand_downs = assist.status.stand_downs
     fig.sim_s = float(sc.duration or 0.0)
@@ -230,7 +236,61 @@ def reduction(figs: dict[str, ModeFigures]) -> float:
     return math.nan if off == 0 else 1.0 - on / off
 
 
-def table(figs: dict[str, ModeFigures], ceiling_n: float) -> list[str]:
+#: the need buckets: at or below the assist's stop (ceiling × (1 − margin)), between the
+#: stop and the ceiling, above the ceiling (no squeeze within it holds the object stuck)
+BUCKETS = ("at or below the stop", "between the stop and the ceiling", "above the ceiling")
+
+
+def need_bucket(need_n: float, ceiling_n: float, margin: float) -> int:
+    """0, 1 or 2: where a grasp's hold need falls (see :data:`BUCKETS`)."""
+    if need_n <= ceiling_n * (1.0 - margin):
+        return 0
+    return 1 if need_n <= ceiling_n else 2
+
+
+def need_split(figs: dict[str, ModeFigures], ceiling_n: float, margin: float) -> list[str]:
+    """The drops the assist could act on (the pilot not commanding), split by their
+    grasp's hold need (``fz_hold_n``), off beside servo, and the cut over the drops
+    holdable within the ceiling (buckets 0 and 1)."""
+    stop = ceiling_n * (1.0 - margin)
+    bounds = (f"≤ {stop:g} N", f"{stop:g}–{ceiling_n:g} N", f"> {ceiling_n:g} N")
+    count = {m: [0, 0, 0] for m in figs}
+    grasps = [0, 0, 0]
+    for m, f in figs.items():
+        for _seed, _g, _d, pilot, dropped, need in f.needs:
+            if pilot:
+                continue
+            b = need_bucket(need, ceiling_n, margin)
+            count[m][b] += dropped
+            if m == "off":
+                grasps[b] += 1
+    off, on = count.get("off", [0, 0, 0]), count.get("servo", [0, 0, 0])
+    lines = [f"  by the grasp's hold need (fz_hold_n per finger; the assist stops at "
+             f"{ceiling_n:g} × (1 − {margin:g}) = {stop:g} N):"]
+    for b, name in enumerate(BUCKETS):
+        lines.append(f"    {name} ({bounds[b]}): {off[b]} → {on[b]} dropped "
+                     f"({grasps[b]} grasps)")
+    a, z = off[0] + off[1], on[0] + on[1]
+    cut = f"cut by {100 * (1 - z / a):.0f} %" if a else "none with the assist off"
+    lines.append(f"drops holdable within the ceiling: {a} → {z}, {cut}")
+    return lines
+
+
+def dropped_needs(figs: dict[str, ModeFigures], ceiling_n: float, margin: float,
+                  ) -> list[str]:
+    """One line per dropped grasp, each mode: seed/grasp, driver, need, bucket."""
+    lines = []
+    for m, f in figs.items():
+        for seed, g, d, pilot, dropped, need in sorted(f.needs):
+            if dropped:
+                b = need_bucket(need, ceiling_n, margin)
+                lines.append(f"    {m:>5} dropped: seed {seed} grasp {g:>2} {d:<8} "
+                             f"needs {need:6.2f} N ({'pilot' if pilot else BUCKETS[b]})")
+    return lines
+
+
+def table(figs: dict[str, ModeFigures], ceiling_n: float,
+          margin: float | None = None) -> list[str]:
     """The drops table (lines), off beside servo."""
     off, on = figs["off"], figs["servo"]
     drivers = sorted(set(off.grasps_by_driver) | set(on.grasps_by_driver))
@@ -264,6 +324,8 @@ def table(figs: dict[str, ModeFigures], ceiling_n: float) -> list[str]:
     else:
         lines.append(f"drops the assist could act on ({n_free} grasps): none with the "
                      "assist off, nothing to cut")
+    if margin is not None:
+        lines += need_split(figs, ceiling_n, margin)
     lines.append(f"  the pilot's own releases (pilot = 1, the assist stands down; not in "
                  f"the cut): {off.pilot_drops}/{off.pilot_grasps} → "
                  f"{on.pilot_drops}/{on.pilot_grasps} dropped")
@@ -292,8 +354,11 @@ def assist_section(ctx: Any) -> Any:
     figs = evaluate(ctx.drops, models=ctx.models, seed0=ctx.seeds[0],
                     per_scenario=ctx.per_scenario, progress=ctx.progress,
                     workers=ctx.workers)
-    ceiling = gateway_config("servo", ctx.models).grip.force_ceiling_n
-    lines = table(figs, ceiling)
+    gcfg = gateway_config("servo", ctx.models).grip
+    ceiling, margin = gcfg.force_ceiling_n, gcfg.ceiling_margin
+    lines = table(figs, ceiling, margin)
+    lines.append("  the drops, each with its grasp's hold need:")
+    lines += dropped_needs(figs, ceiling, margin)
     lines.append(f"{figs['off'].grasps} grasps per mode closed loop ({TURN_S * 1e3:.0f} ms "
                  f"turns), seeds from {ctx.seeds[0]}, {time.monotonic() - t0:.0f} s")
     data: dict[str, Any] = {m: {fl.name: (dict(getattr(f, fl.name))
@@ -304,5 +369,6 @@ def assist_section(ctx: Any) -> Any:
     data["reduction"] = reduction(figs)
     data["reduction_without_pilot"] = pilot_free_reduction(figs)
     data["ceiling_n"] = ceiling
+    data["ceiling_margin"] = margin
     return Section("drops with the grip assist off and servo on (closed loop, held-out "
                    "grasps)", lines, data)
