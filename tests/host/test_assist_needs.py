@@ -88,3 +88,16 @@ def test_needs_add_across_scenarios() -> None:
     a, b = _figs()["off"], _figs()["off"]
     a.add(b)
     assert len(a.needs) == 10 and a.drops == 8
+
+
+def test_a_constant_squeeze_at_the_need_saves_the_grasp_and_below_it_does_not() -> None:
+    # seed 11 (not an evaluation seed), 3 grasps: every pilot-free drop at the pilot's
+    # squeeze is saved by a squeeze above its need, and none whose need is above it
+    from seaskin_host.grip.assist_eval import constant_squeeze_drops
+
+    low = constant_squeeze_drops(4.0, seed0=11, grasps=3, per_scenario=3)
+    assert low  # 4 N per finger: below what the loaded grasps need
+    high = constant_squeeze_drops(19.0, seed0=11, grasps=3, per_scenario=3)
+    assert all(need > 19.0 for _s, _g, _d, need in high), high
+    assert len(high) < len(low)
+    assert all(need > 4.0 for _s, _g, _d, need in low)

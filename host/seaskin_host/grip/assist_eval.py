@@ -372,3 +372,36 @@ def assist_section(ctx: Any) -> Any:
     data["ceiling_margin"] = margin
     return Section("drops with the grip assist off and servo on (closed loop, held-out "
                    "grasps)", lines, data)
+
+
+def constant_squeeze_drops(force_n: float, *, seed0: int = EVAL_SEED0, grasps: int = 60,
+                           per_scenario: int = 20, rate_hz: float = RATE_HZ,
+                           ) -> list[tuple[int, int, str, float]]:
+    """A bound, not an assist: the pilot-free grasps (seeds from ``seed0``, as
+    :func:`evaluate` draws them) that still drop when the gripper squeezes ``force_n``
+    per finger from every grasp's hold on (the simulator alone, open loop: no skin, no
+    gateway, the force known exactly). (seed, grasp, driver, fz_hold_n) per drop. At the
+    ceiling it is the fewest drops any assist within the ceiling that squeezes from the
+    hold could leave; at the assist's stop, the fewest one that stops there could."""
+    from seaskin_sim.scenarios import grip
+
+    out: list[tuple[int, int, str, float]] = []
+    left, seed = grasps, seed0
+    while left > 0:
+        n = min(per_scenario, left)
+        sc = grip.build(nodes=NODES, seed=seed, grasps=n)
+        pwm = math.floor(grip.PWM_OPEN_US + (grip.PWM_CLOSED_US - grip.PWM_OPEN_US)
+                         * force_n / sc.max_squeeze_n + 1e-9)  # never above force_n
+        for p in sc.plans:  # commands for times ahead take effect at those times
+            if p.pilot is None:
+                sc.set_servo(p.t_hold, pwm)
+        t = np.arange(0.0, float(sc.duration or 0.0), 1.0 / rate_hz)
+        step = round(rate_hz)  # the result does not depend on the chunks
+        for i in range(0, len(t), step):
+            sc.conditions(t[i:i + step])
+        sc.finalize()
+        out += [(seed, int(r["grasp"]), str(r["driver"]), float(r["fz_hold_n"]))
+                for r in sc.loads if r["dropped"] and not r["pilot"]]
+        left -= n
+        seed += 1
+    return out
