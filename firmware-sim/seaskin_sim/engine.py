@@ -136,7 +136,8 @@ class Simulation:
                                 cond.water_c,
                                 None if cond.stick is None else cond.stick[node])
             counts, sat = resp.counts, resp.saturated
-            self.faults.apply_channels(t, node, counts, sat, self.icd.full_scale_counts)
+            self.faults.apply_channels(t, node, counts, sat, self.icd.full_scale_counts,
+                                       self.icd.volts_per_count)
             if not self.streaming[node]:
                 continue  # stopped by SKIN_CMD: the MCU neither samples nor counts
             seq = (self.seq[node] + np.arange(len(t))) & 0xFF

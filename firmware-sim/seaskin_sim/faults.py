@@ -192,8 +192,9 @@ class FaultSet:
 
     def apply_channels(self, t: npt.NDArray[np.float64], node: int,
                        counts: npt.NDArray[np.int32], sat: npt.NDArray[np.bool_],
-                       full_scale: int) -> None:
-        """Stuck and saturated channels, in place on counts (T, 8) and sat (T, 8)."""
+                       full_scale: int, volts_per_count: float) -> None:
+        """Stuck, saturated and drifting channels, in place on counts (T, 8) and sat (T,
+        8); ``volts_per_count`` (the DBC's scale) turns a drift's mV/s into counts."""
         for f in self.of(*CHANNEL_FAULTS):
             if f.node is not None and f.node != node:
                 continue
@@ -203,7 +204,7 @@ class FaultSet:
                 mask = since > 0
                 if not mask.any():
                     continue
-                step = float(f.params.get("mv_s", 1.0)) * 1e-3 * (full_scale + 1) / 1.2
+                step = float(f.params.get("mv_s", 1.0)) * 1e-3 / volts_per_count
                 moved = counts[mask, ch].astype(np.int64) + np.round(since[mask] * step
                                                                      ).astype(np.int64)
                 counts[mask, ch] = np.clip(moved, -full_scale - 1, full_scale)
