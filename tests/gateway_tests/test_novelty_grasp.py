@@ -152,7 +152,8 @@ def _pipeline(tmp, check: NoveltyCheck, per_grasp: bool):
     cfg = tmp / f"gw-{per_grasp}.toml"
     cfg.write_text('[[finger]]\nname = "a"\nnode = 0\n[[finger]]\nname = "b"\nnode = 1\n'
                    f"[filter]\nrate_hz = {RATE}\n[flags]\n"
-                   f"ood_per_grasp = {str(per_grasp).lower()}\n")
+                   f"ood_per_grasp = {str(per_grasp).lower()}\n"
+                   "ood_window_s = 0\n")  # the decisions themselves, not held
     return Pipeline(load_gateway_config(cfg), FingerModel(estimate, check))
 
 

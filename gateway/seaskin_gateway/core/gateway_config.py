@@ -118,6 +118,9 @@ class FlagsConfig:
     # on the dive not used for tuning it flags no fewer grasps (docs/host-tools.md)
     ood_per_grasp: bool = False
     ood_contact_band_mm: float = setting(0.0, min=0.0)
+    # the OOD flag held over this window (core/debounce.py): on once half its samples
+    # were out of distribution, off once none was; 0: sample by sample
+    ood_window_s: float = setting(0.05, min=0.0, max=5.0)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ import numpy.typing as npt
 
 from .assemble import SampleArrays
 from .baseline import Baseline, BaselineOut, Baselines, TareResult
+from .debounce import WindowedFlag
 from .depth import DepthTracker
 from .features import FeatureMap
 from .filter import WrenchFilter, make_filter
@@ -160,6 +161,8 @@ class Pipeline:
         self.fingers = [FingerState(f, self.icd, self.baselines.finger(k))
                         for k, f in enumerate(cfg.fingers)]
         self._by_node = {f.cfg.node: f for f in self.fingers}
+        # the OOD decision held over a window, per finger (core/debounce.py)
+        self.ood_hold = WindowedFlag(len(self.fingers), cfg.flags.ood_window_s)
         self._limits = np.asarray(cfg.limits.as_tuple())
         self._finger_of = np.full(MAX_NODES + 1, -1, np.int64)  # node → finger index
         for k, f in enumerate(self.fingers):
@@ -216,6 +219,7 @@ class Pipeline:
             raise ValueError(f"no finger {finger!r}")
         f.model = model
         self._model_list = None
+        self.ood_hold.reset(self.fingers.index(f))  # another model: its own decisions
 
     def finger(self, name: str) -> FingerState | None:
         for f in self.fingers:
@@ -266,6 +270,8 @@ class Pipeline:
             for k, rows in _rows_of(fi, fl):
                 images[rows] = fingers[k].fmap.image(b.taxel_v[rows])
         w, ood_rows, no_model = self._estimate(images, b.taxel_v, fi, b.contact)
+        if ood_rows is not None:
+            ood_rows = self.ood_hold.apply(t, fi, ood_rows)
         wf = self.filter.apply(w, fl if len(fingers) > 1 else None)
         # stale: against the finger's previous sample (none before the first)
         stale_s = self.cfg.flags.stale_s

@@ -1,0 +1,87 @@
+"""An alarm that holds: a per-sample decision turned into a flag an operator can read.
+
+The out-of-distribution score is decided sample by sample, and where a grasp sits near
+the card's limit the decision flips with the sample's noise: on a simulated grip run
+the flag turned on 40–180 times a finger in 100 s, most runs 1–2 samples long, a flicker
+at the sample rate rather than a warning. Alarm practice (on- and off-delays, ISA-18.2)
+asks for a flag that says one thing for a while. :class:`WindowedFlag` decides from the
+finger's raw decisions over the last ``window_s`` seconds (the window ``(t − window_s,
+t]``, its own samples counted):
+
+* **on** once at least half of the window's samples are raw hits and those samples span
+  at least half the window: a lone hit, or a few scattered ones, never sets it, nor a
+  first hit after a silence or at the start; a sustained condition sets it within half a
+  window;
+* **off** only once the window holds no hit at all: it then stays off for at least
+  half a window, and an on-run lasts at least a window beyond its last hit's start;
+* between the two it keeps its state.
+
+Samples exactly ``window_s`` old (to a microsecond) are out of the window, so a steady
+rate counts the same number in every window despite rounding. The state per finger (the
+window's tail and the flag) is carried across calls and the window is in the samples'
+own times, so the output does not depend on how the stream is cut into calls.
+``window_s`` 0 passes the raw decisions through.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+ON_SHARE = 0.5  # the window's share of raw hits (and of its time spanned) that sets the flag
+_EDGE_S = 1e-6  # samples this close to window_s old are out of the window
+
+
+class WindowedFlag:
+    """Per-finger hold of a raw per-sample flag over a time window (see module doc)."""
+
+    def __init__(self, fingers: int, window_s: float) -> None:
+        if window_s < 0.0:
+            raise ValueError(f"window_s must be >= 0, not {window_s}")
+        self.window_s = float(window_s)
+        self._tail_t = [np.zeros(0) for _ in range(fingers)]
+        self._tail_hit = [np.zeros(0, bool) for _ in range(fingers)]
+        self.on = [False] * fingers
+
+    def reset(self, finger: int) -> None:
+        self._tail_t[finger] = np.zeros(0)
+        self._tail_hit[finger] = np.zeros(0, bool)
+        self.on[finger] = False
+
+    def apply(self, t: FloatArray, finger: npt.NDArray[np.int64], raw: BoolArray,
+              ) -> BoolArray:
+        """The held flag per row; rows of each finger in time order."""
+        if self.window_s == 0.0 or len(raw) == 0:
+            return raw
+        fl = np.asarray(finger)
+        ks = np.unique(fl).tolist()
+        out = np.empty(len(raw), bool)
+        for k in ks:
+            rows = np.flatnonzero(fl == k) if len(ks) > 1 else slice(None)
+            out[rows] = self._finger(k, np.asarray(t[rows], np.float64),
+                                     np.asarray(raw[rows], bool))
+        return out
+
+    def _finger(self, k: int, t: FloatArray, raw: BoolArray) -> BoolArray:
+        tail_t, tail_hit = self._tail_t[k], self._tail_hit[k]
+        m = len(tail_t)
+        tt = np.concatenate([tail_t, t])
+        hh = np.concatenate([tail_hit, raw])
+        w = self.window_s - _EDGE_S
+        keep = int(np.searchsorted(tt, tt[-1] - w))
+        self._tail_t[k], self._tail_hit[k] = tt[keep:], hh[keep:]
+        if not self.on[k] and not hh.any():
+            return np.zeros(len(t), bool)  # off, and no hit to set it
+        cum = np.concatenate([[0], np.cumsum(hh)])
+        lo = np.searchsorted(tt, t - w)  # each new row's window: tt[lo:idx]
+        idx = np.arange(m + 1, m + len(t) + 1)
+        hits = cum[idx] - cum[lo]
+        full = t - tt[lo] >= ON_SHARE * self.window_s
+        ev = np.where(full & (hits >= ON_SHARE * (idx - lo)), 1, np.where(hits == 0, -1, 0))
+        last = np.maximum.accumulate(np.where(ev != 0, np.arange(len(ev)), -1))
+        flag = np.where(last >= 0, ev[np.maximum(last, 0)] > 0, self.on[k])
+        self.on[k] = bool(flag[-1])
+        return np.asarray(flag)
