@@ -28,23 +28,39 @@ def test_scattered_hits_never_set_it() -> None:
     assert raw.sum() == 400 and not _held(raw).any()
 
 
+def test_hits_after_a_silence_wait_for_half_a_window() -> None:
+    t = np.concatenate([np.arange(100), 1000 + np.arange(100)]) / RATE
+    raw = np.zeros(200, bool)
+    raw[100:104] = True  # four hits as the stream resumes, then none
+    held = _held(raw, t=t)
+    assert not held.any()  # 4 of 14 samples by the time they span half the window
+    raw[100:112] = True  # twelve: on at the 14th sample, the first 26 ms after the first
+    held = _held(raw, t=t)
+    assert np.flatnonzero(held)[0] == 100 + 13
+
+
 def test_a_sustained_condition_sets_it_within_half_a_window_and_clears_a_window_after() -> None:
     raw = np.zeros(1000, bool)
     raw[300:600] = True
     held = _held(raw)
     on = np.flatnonzero(held)
-    # on at the 13th hit of 25 (half the window); off at the first window of 25 samples
-    # without a hit (600..624), so on through the last hit (599) and 24 samples more
-    assert on[0] == 300 + 12 and on[-1] == 600 + 23 and len(on) == on[-1] - on[0] + 1
+    # on at the 14th hit of 25 (more than 55 %); off at the first window of 25 samples
+    # with at most 11 hits (45 %): 589..613, so on through the last hit (599) and 13 more
+    assert on[0] == 300 + 13 and on[-1] == 600 + 12 and len(on) == on[-1] - on[0] + 1
 
 
 def test_a_flickering_decision_gives_one_alarm() -> None:
     rng = np.random.default_rng(3)
     raw = np.zeros(3000, bool)
-    raw[1000:2000] = rng.random(1000) < 0.7  # near the limit: on 7 samples in 10
+    raw[1000:2000] = rng.random(1000) < 0.8  # on 8 samples in 10, off the others
     assert _onsets(raw) > 100
     held = _held(raw)
     assert _onsets(held) == 1 and held[1100:2000].all() and not held[:1000].any()
+    # a decision about one half: runs, as many samples flagged as the raw decision
+    raw = np.repeat(rng.random(3000) < 0.5, 1)
+    held = _held(raw)
+    assert _onsets(raw) > 500 and _onsets(held) < _onsets(raw) / 10
+    assert abs(int(held.sum()) - int(raw.sum())) < 0.1 * raw.sum()
 
 
 def test_window_zero_is_the_raw_decision() -> None:
@@ -53,7 +69,7 @@ def test_window_zero_is_the_raw_decision() -> None:
 
 
 def test_the_window_is_in_time_not_samples() -> None:
-    # at 100 Hz the 50 ms window holds 5 samples: the third hit sets it
+    # at 100 Hz the 50 ms window holds 5 samples: the third hit sets it (3/5 > 55 %)
     raw = np.zeros(200, bool)
     raw[50:100] = True
     held = _held(raw, t=np.arange(200) / 100.0)

@@ -101,10 +101,10 @@ def test_replay_jsonl_counts_volts_baseline_wrench(tmp_path: Path) -> None:
     contact = [("contact" in x["flags"]) for x in f0]
     t_rel = [round((x["t"] - s.t[(0, 0)]) * 500) for x in f0]
     assert all(c == (500 <= i < 1000) for c, i in zip(contact, t_rel, strict=True))
-    # the press is far outside the card's training statistics: flagged once half the
-    # flag's 50 ms window (25 samples) saw it, held until a window without it
+    # the press is far outside the card's training statistics: flagged once more than
+    # 55 % of the flag's 50 ms window (25 samples) saw it, until at most 45 % did
     ood = [i for x, i in zip(f0, t_rel, strict=True) if "out_of_distribution" in x["flags"]]
-    assert ood == [i for i in t_rel if 500 + 12 <= i <= ood[-1]] and 1000 <= ood[-1] < 1025
+    assert ood == [i for i in t_rel if 500 + 13 <= i <= 1000 + 12]
     assert not any("contact" in x["flags"] for x in recs if x["node"] == 1)
 
 

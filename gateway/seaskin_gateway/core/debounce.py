@@ -6,15 +6,19 @@ the flag turned on 40–180 times a finger in 100 s, most runs 1–2 samples lon
 at the sample rate rather than a warning. Alarm practice (on- and off-delays, ISA-18.2)
 asks for a flag that says one thing for a while. :class:`WindowedFlag` decides from the
 finger's raw decisions over the last ``window_s`` seconds (the window ``(t − window_s,
-t]``, its own samples counted):
+t]``, its own samples counted), a majority vote with a band about one half:
 
-* **on** once at least half of the window's samples are raw hits and those samples span
-  at least half the window: a lone hit, or a few scattered ones, never sets it, nor a
-  first hit after a silence or at the start; a sustained condition sets it within half a
-  window;
-* **off** only once the window holds no hit at all: it then stays off for at least
-  half a window, and an on-run lasts at least a window beyond its last hit's start;
-* between the two it keeps its state.
+* **on** once more than 55 % of the window's samples are raw hits and those samples
+  span at least half the window: a lone hit, or a few scattered ones, never sets it, nor
+  a first hit after a silence or at the start; a sustained condition sets it within a
+  little over half a window;
+* **off** once at most 45 % of them are: a condition that ends clears it a little less
+  than half a window later;
+* between the two it keeps its state, so a decision flipping with each sample's noise
+  about one half does not flip the flag with it.
+
+The flag so covers about the samples the raw decision flags (a grip run's flagged
+samples −8 … +9 % a finger), as runs instead of flicker.
 
 Samples exactly ``window_s`` old (to a microsecond) are out of the window, so a steady
 rate counts the same number in every window despite rounding. The state per finger (the
@@ -31,7 +35,9 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-ON_SHARE = 0.5  # the window's share of raw hits (and of its time spanned) that sets the flag
+ON_SHARE = 0.55  # more than this share of the window's samples raw hits: on
+OFF_SHARE = 0.45  # at most this share: off
+SPAN = 0.5  # on only once the window's samples span this share of its time
 _EDGE_S = 1e-6  # samples this close to window_s old are out of the window
 
 
@@ -74,13 +80,14 @@ class WindowedFlag:
         keep = int(np.searchsorted(tt, tt[-1] - w))
         self._tail_t[k], self._tail_hit[k] = tt[keep:], hh[keep:]
         if not self.on[k] and not hh.any():
-            return np.zeros(len(t), bool)  # off, and no hit to set it
+            return np.zeros(len(t), bool)  # off, and no hit in any window to set it
         cum = np.concatenate([[0], np.cumsum(hh)])
         lo = np.searchsorted(tt, t - w)  # each new row's window: tt[lo:idx]
         idx = np.arange(m + 1, m + len(t) + 1)
         hits = cum[idx] - cum[lo]
-        full = t - tt[lo] >= ON_SHARE * self.window_s
-        ev = np.where(full & (hits >= ON_SHARE * (idx - lo)), 1, np.where(hits == 0, -1, 0))
+        n = idx - lo
+        full = t - tt[lo] >= SPAN * self.window_s
+        ev = np.where(full & (hits > ON_SHARE * n), 1, np.where(hits <= OFF_SHARE * n, -1, 0))
         last = np.maximum.accumulate(np.where(ev != 0, np.arange(len(ev)), -1))
         flag = np.where(last >= 0, ev[np.maximum(last, 0)] > 0, self.on[k])
         self.on[k] = bool(flag[-1])
