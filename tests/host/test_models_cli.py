@@ -131,3 +131,25 @@ def test_the_skins_serial_goes_from_the_testbed_log_into_the_card(tmp_path: Path
     capsys.readouterr()
     assert main(["models", "list", "--folder", str(tmp_path)]) == 0
     assert "SK-0042" in capsys.readouterr().out
+
+
+def test_a_card_trained_on_several_datasets_names_their_skins(tmp_path: Path) -> None:
+    """``make bench-dive`` trains each skin on its testbed and its contact-spread run: the
+    card must still name that skin, or a gateway picking models by serial finds none."""
+    def dataset(name: str, serial: str, seed: str) -> Path:
+        log = sim_log(tmp_path / name, "testbed", "--loads", "8", "--serial", serial,
+                      "--seed", seed)
+        assert main(["dataset", "build", "--taxels", str(log), "--reference",
+                     str(log.parent / "reference.csv"), "--out", str(tmp_path / name)]) == 0
+        return tmp_path / name
+
+    tb, spread, other = (dataset("tb", "SK-0042", "2"), dataset("sp", "SK-0042", "3"),
+                         dataset("ot", "SK-0043", "4"))
+    for data, extra, serials in (((tb, spread), (), ("SK-0042",)),
+                                 ((tb, other), (), ("SK-0042", "SK-0043")),
+                                 ((tb, other), ("--generic",), ())):
+        out = tmp_path / f"m{len(serials)}{len(extra)}"
+        args = [a for d in data for a in ("--data", str(d))]
+        assert main(["train", *args, "--out", str(out), "--epochs", "2", "--no-baselines",
+                     "--no-progress", *extra]) == 0
+        assert load_card(out)[1].serials == serials

@@ -78,9 +78,15 @@ def code_revision() -> str:
 
 
 def _serials(training: dict[str, Any]) -> tuple[str, ...]:
-    """The skin the dataset was recorded on (its SKIN_ID serial), if the dataset says."""
-    serial = (training.get("dataset") or {}).get("serial")
-    return (serial,) if isinstance(serial, str) and serial else ()
+    """The skins the datasets were recorded on (their SKIN_ID serials, where the datasets
+    say), each once in order; none for a generic model (it is for any skin)."""
+    if training.get("generic"):
+        return ()
+    sources = [d.get("source") or {} for d in training.get("datasets") or []]
+    if not sources:
+        sources = [training.get("dataset") or {}]
+    found = [s.get("serial") for s in sources]
+    return tuple(dict.fromkeys(x for x in found if isinstance(x, str) and x))
 
 
 def write_model(folder: str | Path, name: str, blob: bytes, geometry: SkinGeometry,
