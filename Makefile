@@ -105,10 +105,11 @@ model: $(VENV)/.installed
 # A skin's contact-spread run for its OOD detector: SPREAD_LOADS testbed loads with the
 # contact moved about as the gripper regrasps (1 mm, 1 σ; loads.csv has the centres).
 SPREAD_LOADS ?= 300
+SPREAD_LOAD_SCALE ?= 1
 spread-run:
 	@[ -f $(WORK)/spread/ds/dataset.npz ] || { \
 	  $(BIN)/seaskin-sim testbed --out $(WORK)/spread/tb --loads $(SPREAD_LOADS) --seed 21 \
-	      --jitter-mm 1 --serial $(SERIAL) --no-progress && \
+	      --jitter-mm 1 --serial $(SERIAL) --load-scale $(SPREAD_LOAD_SCALE) --no-progress && \
 	  $(BIN)/seaskin-host dataset build --taxels $(WORK)/spread/tb/taxels.blf \
 	      --reference $(WORK)/spread/tb/reference.csv --out $(WORK)/spread/ds; }
 
@@ -162,16 +163,20 @@ model-generic: $(VENV)/.installed
 # serial: the dive's regrasps land a millimetre or two off the testbed's centre), then
 # the gateway's replay scored against the reference.
 DIVE_WORK ?= build/bench-dive
+# the calibration covers the loads the dive's grasps reach (they squeeze fz 4..12 N,
+# scenarios/grasp.py): the testbed's ranges × 1.25 (fz 0..12.5 N, fx, fy ±6.25 N, τz ±37.5 N·mm)
+DIVE_LOAD_SCALE ?= 1.25
 bench-dive: $(VENV)/.installed
 	$(BIN)/seaskin-sim dive --out $(DIVE_WORK)/dive --fingers 3 --depth-m 100 \
 	  --descent-m-s 1 --grasps 6 --serial DV-0100 --seed 11 --no-progress
 	@set -e; for s in $(UNSEEN); do d=$(DIVE_WORK)/$$s; \
 	  [ -f $(DIVE_WORK)/models/$$s/card.json ] && continue; \
 	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed 7 --serial $$s \
-	    --no-progress; \
+	    --load-scale $(DIVE_LOAD_SCALE) --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; \
-	  $(MAKE) --no-print-directory spread-run SERIAL=$$s WORK=$$d; \
+	  $(MAKE) --no-print-directory spread-run SERIAL=$$s WORK=$$d \
+	    SPREAD_LOAD_SCALE=$(DIVE_LOAD_SCALE); \
 	  nice $(BIN)/seaskin-host train --data $$d/ds --data $$d/spread/ds \
 	    --out $(DIVE_WORK)/models/$$s --no-baselines --ood-spread $$d/spread/ds; done
 	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
