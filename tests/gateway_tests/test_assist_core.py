@@ -239,3 +239,76 @@ def test_the_force_rise_a_step_showed_is_forgotten_when_the_grasp_ends() -> None
     # the new grasp's first step is a full one (the old 0.2 N/µs would cut it to 9 µs;
     # the line through this squeeze, 9 N at 229 µs from open, leaves 45 µs)
     assert c3.pwm_us - 1329 == 25
+
+
+# the gripper calibrated (servo_force_n: 20 N per finger at 1900 µs, 0.025 N per µs of
+# travel from 1100 µs): the stop is on the force commanded, ceiling / (1 + 0.02) =
+# 11.76 N, i.e. 470 µs from open (1570 µs, 11.75 N)
+CAL = replace(SERVO, servo_force_n=20.0, servo_force_tolerance=0.02)
+CAL_STOP_US = 1570
+
+
+def squeeze(a, pwm, est, *, turns=40, t0=1.0, states=(SLIP, HOLD)):
+    """Slipping turns every 0.1 s with the estimate ``est(pwm)`` per finger (the servo
+    follows the assist's commands); the PWMs commanded."""
+    got = []
+    for i in range(turns):
+        t = t0 + 0.1 * i
+        a.heartbeat(t)
+        for c in servo_cmds(a.step(t, *rows(list(states), [0.0, 0.9], fz=est(pwm)))):
+            pwm = c.pwm_us
+            got.append(c)
+    return got
+
+
+def test_a_calibrated_gripper_squeezes_past_the_estimates_stop_up_to_the_ceiling() -> None:
+    # the estimate reads 11.5 N, above the estimate's stop (12 × 0.9 = 10.8 N), as it
+    # does when one finger's fz moves with a pull's shear: the force commanded
+    # (10.5 N at 1520 µs) is the bound, and it squeezes on up to 11.75 N, never past
+    a = armed(CAL, pwm=1520)
+    got = squeeze(a, 1520, lambda pwm: [11.5, 11.5])
+    assert got and max(c.pwm_us for c in got) == CAL_STOP_US
+    assert 0.025 * (CAL_STOP_US - 1100) <= 12.0 / 1.02
+    assert "at the ceiling (commanded 11.75 of 12 N)" in a.status.reason
+    # the estimate alone (no calibration) stops at once on the same readings
+    b = armed(SERVO, pwm=1520)
+    assert squeeze(b, 1520, lambda pwm: [11.5, 11.5]) == []
+
+
+def test_a_calibrated_stop_holds_when_the_estimate_reads_low() -> None:
+    # the true force 0.025 N/µs × travel, the estimate reading half of it: the
+    # calibrated assist never commands past 11.75 N; on the estimate alone the same
+    # low reading carries the true force past the ceiling
+    def true_n(pwm: int) -> float:
+        return 0.025 * (pwm - 1100)
+
+    a = armed(CAL, pwm=1400)
+    got = squeeze(a, 1400, lambda pwm: [0.5 * true_n(pwm)] * 2, turns=60)
+    assert max(c.pwm_us for c in got) == CAL_STOP_US
+    assert max(true_n(c.pwm_us) for c in got) <= 12.0 / 1.02
+    b = armed(SERVO, pwm=1400)
+    old = squeeze(b, 1400, lambda pwm: [0.5 * true_n(pwm)] * 2, turns=60)
+    assert max(true_n(c.pwm_us) for c in old) > 12.0
+
+
+def test_every_finger_far_above_the_ceiling_overrules_the_calibration() -> None:
+    a = armed(CAL, pwm=1500)
+    (c1,) = servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], fz=[10.0, 10.0])))
+    assert c1.pwm_us == 1525
+    # one finger reading far above (its fz moving with the shear): squeezes on
+    (c2,) = servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9], fz=[13.6, 11.0])))
+    assert c2.pwm_us == 1550
+    # every finger above ceiling × (1 + ceiling_margin) = 13.2 N: the calibration is
+    # wrong; the estimate's rule: back off a step at a time, never past the takeover
+    (c3,) = servo_cmds(a.step(1.4, *rows([SLIP, HOLD], [0.0, 0.9], fz=[13.6, 13.5])))
+    assert c3.pwm_us == 1525 and "back off" in c3.reason
+    (c4,) = servo_cmds(a.step(1.6, *rows([SLIP, HOLD], [0.0, 0.9], fz=[12.5, 12.4])))
+    assert c4.pwm_us == 1500
+    assert servo_cmds(a.step(1.8, *rows([SLIP, HOLD], [0.0, 0.9], fz=[12.5, 12.4]))) == []
+    # and the estimate's stop for the rest of the grasp: at 11 N no squeeze
+    assert servo_cmds(a.step(2.0, *rows([SLIP, HOLD], [0.0, 0.9], fz=[11.0, 11.0]))) == []
+    # the next grasp trusts the calibration again
+    a.step(2.2, *rows([GraspState.FREE] * 2, [np.nan] * 2))
+    a.heartbeat(2.5)
+    (c5,) = servo_cmds(a.step(2.6, *rows([SLIP, HOLD], [0.0, 0.9], fz=[11.0, 11.0])))
+    assert c5.pwm_us == 1525

@@ -19,6 +19,17 @@ sends them over MAVLink; ``host/grip/assist_eval.py`` sets the simulated servo).
   showed (the most per µs; forgotten when the grasp ends or the assist stands down: the
   next object and squeeze are their own) nor the line through the pilot's squeeze
   (force ∝ travel from ``pwm_open_us``) carries |fz| past that.
+  With the gripper **calibrated** (``servo_force_n``: its force per finger at
+  ``pwm_closed_us``, force ∝ travel from ``pwm_open_us`` and never above it) the stop
+  is on the force the assist commands instead, at most ``force_ceiling_n`` / (1 +
+  ``servo_force_tolerance``), whatever the estimate reads: the skin's fz reads both
+  high (one finger's fz moving with a pull's shear) and low (a grasp's estimate 1–3 N
+  under the truth at high load) on the tuning seeds, so neither way can it carry the
+  squeeze past the ceiling. The estimate keeps one say: when every grasping finger
+  reads above ``force_ceiling_n`` × (1 + ``ceiling_margin``), more than the estimate's
+  error room above any force the calibration allows, the calibration is wrong and the
+  rest of the grasp goes by the estimate (backing off above the ceiling, stopping at
+  its margin).
 
 The servo assist **stands down at once** — no further command — when the pilot commands
 the gripper (:meth:`GripAssist.pilot`: the wiring calls it for a DO_SET_SERVO on the
@@ -131,6 +142,10 @@ class GripAssist:
         self._fz_at_cmd: float | None = None  # |fz| when the last squeeze was commanded
         self._step_at_cmd = 0  # and its step (µs)
         self._k_open = 0.0  # N per µs of travel from open, from the pilot's squeeze (this grasp)
+        span = abs(cfg.pwm_closed_us - cfg.pwm_open_us)
+        #: the gripper's calibration, N per µs of travel from open (0: none)
+        self._k_cal = cfg.servo_force_n / span if span else 0.0
+        self._cal_ok = True  # the skin has not contradicted the calibration (this grasp)
         self._free_since: float | None = None  # every finger free since then
         self.status = AssistStatus(self.mode, "off" if self.mode == "off" else "stood_down",
                                    "" if self.mode == "off" else
@@ -185,6 +200,7 @@ class GripAssist:
                 seen[e.finger] = "slipping" if e.kind == "slip" else seen.get(
                     e.finger, "incipient slip")
         fz_max = 0.0
+        fz_of: dict[int, float] = {}  # each finger's highest |fz| in this call
         # a turn has a few rows: plain lists, not a dozen numpy calls a finger
         states, slips, fzs = grip.state.tolist(), grip.slip.tolist(), fz.tolist()
         last: dict[int, int] = {}
@@ -198,8 +214,9 @@ class GripAssist:
             elif sl == SlipKind.INCIPIENT:
                 incipient.add(k)
             v = fzs[i]
-            if math.isfinite(v) and v > fz_max:
-                fz_max = v
+            if math.isfinite(v):
+                fz_max = max(fz_max, v)
+                fz_of[k] = max(fz_of.get(k, 0.0), v)
         margins = grip.margin.tolist()
         for k in sorted(last):
             i = last[k]
@@ -228,7 +245,10 @@ class GripAssist:
             out += self._stand_down(now, "stale", "stale data", release=self._grasping())
         out += self.tick(now)
         if self.status.state in ("armed", "active"):
-            out += self._servo(now, seen, fz_max)
+            # the finger that reads least (of those grasping): one finger's estimate may
+            # move with the shear, all of them reading high is the squeeze itself
+            held = [v for k, v in fz_of.items() if self._f[k].state in _GRASPING]
+            out += self._servo(now, seen, fz_max, min(held) if held else 0.0)
         return out
 
     def tick(self, now: float) -> list[Action]:
@@ -254,6 +274,7 @@ class GripAssist:
             self._fz_at_cmd = None
             self._k_open = 0.0
             self._gain = 0.0  # the next grasp's object and squeeze are its own
+            self._cal_ok = True
         return out
 
     # -- inside ---------------------------------------------------------------------------
@@ -275,7 +296,8 @@ class GripAssist:
             out.append(Advice(now, self.names[k], f"{self.names[k]} {what}: tighten"))
         return out
 
-    def _servo(self, now: float, seen: dict[int, str], fz_max: float) -> list[Action]:
+    def _servo(self, now: float, seen: dict[int, str], fz_max: float, fz_least: float,
+               ) -> list[Action]:
         cfg = self.cfg
         st = self.status
         if st.state == "active":
@@ -288,7 +310,13 @@ class GripAssist:
         low = [k for k, f in enumerate(self._f)
                if f.state in _GRASPING and f.margin < cfg.low_margin]
         ceiling = cfg.force_ceiling_n
-        if fz_max > ceiling and st.state == "active" and self._takeover_pwm is not None:
+        if self._k_cal > 0 and self._cal_ok and fz_least > ceiling * (1.0 + cfg.ceiling_margin):
+            # every finger reads more than the estimate's error room above the ceiling
+            # while the force commanded is below it: the calibration is wrong (this grasp)
+            self._cal_ok = False
+        calibrated = self._k_cal > 0 and self._cal_ok
+        if (not calibrated and fz_max > ceiling and st.state == "active"
+                and self._takeover_pwm is not None):
             back = self._pwm - self._dir * cfg.pwm_step_us  # undo the assist's own squeeze
             if self._dir * (back - self._takeover_pwm) < 0:
                 back = self._takeover_pwm
@@ -298,10 +326,10 @@ class GripAssist:
                                                  f"{ceiling:g} N: back off")]
             return []
         limit = ceiling * (1.0 - cfg.ceiling_margin)  # room for the estimate's error and lag
-        if fz_max >= limit:
+        if not calibrated and fz_max >= limit:
             st.reason = f"at the ceiling ({fz_max:.2f} of {ceiling:g} N)"
             return []
-        if self._fz_at_cmd is not None and st.state == "active":
+        if not calibrated and self._fz_at_cmd is not None and st.state == "active":
             rise = (fz_max - self._fz_at_cmd) / max(1, self._step_at_cmd)
             self._gain = max(self._gain, rise)  # what the last step did to the grip force
         why = next((f"{self.names[k]} {w}" for k, w in seen.items()), None)
@@ -310,17 +338,25 @@ class GripAssist:
         if why is None:
             return []
         step = cfg.pwm_step_us
-        if self._gain > 0:  # no step that would carry |fz| past the ceiling
-            step = min(step, int((limit - fz_max) / self._gain + 1e-9))
-        if st.state != "active" and fz_max >= cfg.min_fz:  # the squeeze the pilot set:
-            travel = self._dir * (self._pwm - cfg.pwm_open_us)  # force ∝ travel from open
-            self._k_open = fz_max / travel if travel > 0 else 0.0
-        if self._k_open > 0:  # the same line, carried on: never aim past the ceiling
-            room = limit / self._k_open - self._dir * (self._pwm - cfg.pwm_open_us)
-            step = min(step, int(room + 1e-9))
-        if step < 1:
-            st.reason = f"at the ceiling ({fz_max:.2f} of {ceiling:g} N)"
-            return []
+        travel = self._dir * (self._pwm - cfg.pwm_open_us)
+        if calibrated:  # the force commanded, at most ceiling / (1 + tolerance)
+            room = ceiling / (1.0 + cfg.servo_force_tolerance) / self._k_cal - travel
+            step = min(step, math.floor(room + 1e-9))
+            if step < 1:
+                st.reason = (f"at the ceiling (commanded {self._k_cal * travel:.2f} of "
+                             f"{ceiling:g} N)")
+                return []
+        else:
+            if self._gain > 0:  # no step that would carry |fz| past the ceiling
+                step = min(step, int((limit - fz_max) / self._gain + 1e-9))
+            if st.state != "active" and fz_max >= cfg.min_fz:  # the squeeze the pilot set:
+                self._k_open = fz_max / travel if travel > 0 else 0.0  # force ∝ travel
+            if self._k_open > 0:  # the same line, carried on: never aim past the ceiling
+                room = limit / self._k_open - travel
+                step = min(step, int(room + 1e-9))
+            if step < 1:
+                st.reason = f"at the ceiling ({fz_max:.2f} of {ceiling:g} N)"
+                return []
         target = self._pwm + self._dir * step
         limit = cfg.pwm_closed_us
         if self._dir * (target - limit) > 0:
@@ -359,6 +395,7 @@ class GripAssist:
         self._fz_at_cmd = None
         self._k_open = 0.0
         self._gain = 0.0
+        self._cal_ok = True
         if was == "stood_down":
             return []
         st.stand_downs += 1

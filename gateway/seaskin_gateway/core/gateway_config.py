@@ -213,6 +213,11 @@ class GripConfig:
     force_ceiling_n: float = setting(12.0, min=POSITIVE)  # |fz| the assist never squeezes past
     low_margin: float = setting(0.2, min=0.0, max=1.0)  # the assist acts below this margin
     ceiling_margin: float = setting(0.1, min=0.0, max=0.5)  # the assist stops this share below
+    # the gripper's calibration: its force per finger at pwm_closed_us (force ∝ travel from
+    # pwm_open_us, never above it); then the servo assist's stop is on the force it
+    # commands, not on the skin's estimate. 0: not calibrated (the stop on the estimate)
+    servo_force_n: float = setting(0.0, min=0.0)
+    servo_force_tolerance: float = setting(0.02, min=0.0, max=0.5)  # the calibration's error
     advice_interval_s: float = setting(2.0, min=0.0)  # advise: one text per finger this often
     autopilot_system_id: int = setting(1, min=1, max=255)  # servo commands go to it
     autopilot_component_id: int = setting(1, min=0, max=255)  # (its HEARTBEAT: the link)
