@@ -101,3 +101,18 @@ def test_a_constant_squeeze_at_the_need_saves_the_grasp_and_below_it_does_not() 
     assert all(need > 19.0 for _s, _g, _d, need in high), high
     assert len(high) < len(low)
     assert all(need > 4.0 for _s, _g, _d, need in low)
+
+
+def test_the_stop_the_buckets_use_follows_the_gripper_calibration() -> None:
+    from dataclasses import replace
+
+    from seaskin_gateway.core.gateway_config import GripConfig
+    from seaskin_host.grip.assist_eval import assist_stop
+
+    m, how = assist_stop(GripConfig(force_ceiling_n=12.0, ceiling_margin=0.1))
+    assert m == 0.1 and "10.8 N" in how
+    cal = replace(GripConfig(force_ceiling_n=12.0), servo_force_n=20.0,
+                  servo_force_tolerance=0.02)
+    m, how = assist_stop(cal)
+    assert abs(12.0 * (1 - m) - 12.0 / 1.02) < 1e-12 and "11.76 N" in how
+    assert need_bucket(11.72, 12.0, m) == 0 and need_bucket(11.8, 12.0, m) == 1

@@ -39,7 +39,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from seaskin_gateway.core.errors import SeaskinError
 
-    from seaskin_host.grip.assist_eval import dropped_needs, evaluate, gateway_config, table
+    from seaskin_host.grip.assist_eval import (
+        assist_stop,
+        dropped_needs,
+        evaluate,
+        gateway_config,
+        table,
+    )
 
     if args.grasps < 1 or args.per_scenario < 1:
         raise SeaskinError("--grasps and --per-scenario must be at least 1")
@@ -59,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
                     per_scenario=args.per_scenario, progress=say,
                     workers=args.workers)
     gcfg = gateway_config("servo", args.models).grip
-    ceiling, margin = gcfg.force_ceiling_n, gcfg.ceiling_margin
-    print("\n".join(table(figs, ceiling, margin)))
+    ceiling = gcfg.force_ceiling_n
+    margin, how = assist_stop(gcfg)
+    print("\n".join(table(figs, ceiling, margin, how)))
     print("  the drops, each with its grasp's hold need:")
     print("\n".join(dropped_needs(figs, ceiling, margin)))
     print(f"{figs['off'].grasps} grasps per mode, seeds from {args.seed}, "

@@ -248,12 +248,27 @@ def need_bucket(need_n: float, ceiling_n: float, margin: float) -> int:
     return 1 if need_n <= ceiling_n else 2
 
 
-def need_split(figs: dict[str, ModeFigures], ceiling_n: float, margin: float) -> list[str]:
+def assist_stop(grip: Any) -> tuple[float, str]:
+    """Where the servo assist stops, as a share below ``force_ceiling_n`` (what
+    :func:`need_bucket` takes), and how it is reached: on the force commanded when the
+    gripper is calibrated (``servo_force_n``), else on the estimate (``ceiling_margin``)."""
+    ceiling = grip.force_ceiling_n
+    if grip.servo_force_n > 0:
+        tol = grip.servo_force_tolerance
+        return tol / (1.0 + tol), (f"the force it commands at most {ceiling:g} / (1 + "
+                                   f"{tol:g}) = {ceiling / (1.0 + tol):.2f} N")
+    m = grip.ceiling_margin
+    return m, f"the estimate at {ceiling:g} × (1 − {m:g}) = {ceiling * (1.0 - m):g} N"
+
+
+def need_split(figs: dict[str, ModeFigures], ceiling_n: float, margin: float,
+               how: str | None = None) -> list[str]:
     """The drops the assist could act on (the pilot not commanding), split by their
     grasp's hold need (``fz_hold_n``), off beside servo, and the cut over the drops
-    holdable within the ceiling (buckets 0 and 1)."""
+    holdable within the ceiling (buckets 0 and 1). ``how``: the stop's wording
+    (:func:`assist_stop`)."""
     stop = ceiling_n * (1.0 - margin)
-    bounds = (f"≤ {stop:g} N", f"{stop:g}–{ceiling_n:g} N", f"> {ceiling_n:g} N")
+    bounds = (f"≤ {stop:.4g} N", f"{stop:.4g}–{ceiling_n:g} N", f"> {ceiling_n:g} N")
     count = {m: [0, 0, 0] for m in figs}
     grasps = [0, 0, 0]
     for m, f in figs.items():
@@ -265,8 +280,8 @@ def need_split(figs: dict[str, ModeFigures], ceiling_n: float, margin: float) ->
             if m == "off":
                 grasps[b] += 1
     off, on = count.get("off", [0, 0, 0]), count.get("servo", [0, 0, 0])
-    lines = [f"  by the grasp's hold need (fz_hold_n per finger; the assist stops at "
-             f"{ceiling_n:g} × (1 − {margin:g}) = {stop:g} N):"]
+    how = how or f"{ceiling_n:g} × (1 − {margin:g}) = {stop:g} N"
+    lines = [f"  by the grasp's hold need (fz_hold_n per finger; the assist stops at {how}):"]
     for b, name in enumerate(BUCKETS):
         lines.append(f"    {name} ({bounds[b]}): {off[b]} → {on[b]} dropped "
                      f"({grasps[b]} grasps)")
@@ -290,7 +305,7 @@ def dropped_needs(figs: dict[str, ModeFigures], ceiling_n: float, margin: float,
 
 
 def table(figs: dict[str, ModeFigures], ceiling_n: float,
-          margin: float | None = None) -> list[str]:
+          margin: float | None = None, how: str | None = None) -> list[str]:
     """The drops table (lines), off beside servo."""
     off, on = figs["off"], figs["servo"]
     drivers = sorted(set(off.grasps_by_driver) | set(on.grasps_by_driver))
@@ -325,7 +340,7 @@ def table(figs: dict[str, ModeFigures], ceiling_n: float,
         lines.append(f"drops the assist could act on ({n_free} grasps): none with the "
                      "assist off, nothing to cut")
     if margin is not None:
-        lines += need_split(figs, ceiling_n, margin)
+        lines += need_split(figs, ceiling_n, margin, how)
     lines.append(f"  the pilot's own releases (pilot = 1, the assist stands down; not in "
                  f"the cut): {off.pilot_drops}/{off.pilot_grasps} → "
                  f"{on.pilot_drops}/{on.pilot_grasps} dropped")
@@ -355,8 +370,9 @@ def assist_section(ctx: Any) -> Any:
                     per_scenario=ctx.per_scenario, progress=ctx.progress,
                     workers=ctx.workers)
     gcfg = gateway_config("servo", ctx.models).grip
-    ceiling, margin = gcfg.force_ceiling_n, gcfg.ceiling_margin
-    lines = table(figs, ceiling, margin)
+    ceiling = gcfg.force_ceiling_n
+    margin, how = assist_stop(gcfg)
+    lines = table(figs, ceiling, margin, how)
     lines.append("  the drops, each with its grasp's hold need:")
     lines += dropped_needs(figs, ceiling, margin)
     lines.append(f"{figs['off'].grasps} grasps per mode closed loop ({TURN_S * 1e3:.0f} ms "
@@ -369,7 +385,8 @@ def assist_section(ctx: Any) -> Any:
     data["reduction"] = reduction(figs)
     data["reduction_without_pilot"] = pilot_free_reduction(figs)
     data["ceiling_n"] = ceiling
-    data["ceiling_margin"] = margin
+    data["ceiling_margin"] = gcfg.ceiling_margin
+    data["stop_n"] = ceiling * (1.0 - margin)
     return Section("drops with the grip assist off and servo on (closed loop, held-out "
                    "grasps)", lines, data)
 
