@@ -298,9 +298,10 @@ def test_every_finger_far_above_the_ceiling_overrules_the_calibration() -> None:
     # one finger reading far above (its fz moving with the shear): squeezes on
     (c2,) = servo_cmds(a.step(1.2, *rows([SLIP, HOLD], [0.0, 0.9], fz=[13.6, 11.0])))
     assert c2.pwm_us == 1550
-    # every finger above ceiling × (1 + ceiling_margin) = 13.2 N: the calibration is
-    # wrong; the estimate's rule: back off a step at a time, never past the takeover
-    (c3,) = servo_cmds(a.step(1.4, *rows([SLIP, HOLD], [0.0, 0.9], fz=[13.6, 13.5])))
+    # every finger above the ceiling (12 N) while 11.25 N is commanded: the
+    # calibration is wrong; the estimate's rule: back off a step at a time, never past
+    # the takeover
+    (c3,) = servo_cmds(a.step(1.4, *rows([SLIP, HOLD], [0.0, 0.9], fz=[13.6, 12.1])))
     assert c3.pwm_us == 1525 and "back off" in c3.reason
     (c4,) = servo_cmds(a.step(1.6, *rows([SLIP, HOLD], [0.0, 0.9], fz=[12.5, 12.4])))
     assert c4.pwm_us == 1500

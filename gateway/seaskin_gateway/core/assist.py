@@ -26,10 +26,11 @@ sends them over MAVLink; ``host/grip/assist_eval.py`` sets the simulated servo).
   high (one finger's fz moving with a pull's shear) and low (a grasp's estimate 1–3 N
   under the truth at high load) on the tuning seeds, so neither way can it carry the
   squeeze past the ceiling. The estimate keeps one say: when every grasping finger
-  reads above ``force_ceiling_n`` × (1 + ``ceiling_margin``), more than the estimate's
-  error room above any force the calibration allows, the calibration is wrong and the
+  reads above ``force_ceiling_n`` itself (one finger's may read high with the shear;
+  the one that reads least read at most 0.19 N above the true force on the tuning
+  seeds while the assist held the calibrated stop), the calibration is wrong and the
   rest of the grasp goes by the estimate (backing off above the ceiling, stopping at
-  its margin).
+  ``ceiling_margin`` below it).
 
 The servo assist **stands down at once** — no further command — when the pilot commands
 the gripper (:meth:`GripAssist.pilot`: the wiring calls it for a DO_SET_SERVO on the
@@ -310,9 +311,9 @@ class GripAssist:
         low = [k for k, f in enumerate(self._f)
                if f.state in _GRASPING and f.margin < cfg.low_margin]
         ceiling = cfg.force_ceiling_n
-        if self._k_cal > 0 and self._cal_ok and fz_least > ceiling * (1.0 + cfg.ceiling_margin):
-            # every finger reads more than the estimate's error room above the ceiling
-            # while the force commanded is below it: the calibration is wrong (this grasp)
+        if self._k_cal > 0 and self._cal_ok and fz_least > ceiling:
+            # every finger reads above the ceiling while the force commanded is below it
+            # by the tolerance: the calibration is wrong (this grasp)
             self._cal_ok = False
         calibrated = self._k_cal > 0 and self._cal_ok
         if (not calibrated and fz_max > ceiling and st.state == "active"
