@@ -69,9 +69,11 @@ def test_servo_commands_go_to_the_autopilot_and_a_pilot_command_stands_it_down()
             m = _pump(sink, link, lambda m: m.get_type() == "COMMAND_LONG", timeout=0.1)
             if m is not None:
                 got.append(m)
+        # the demo's gripper is calibrated (servo_force_n 20 N at 1900 µs): the third
+        # step is cut at the force commanded, 12 / 1.02 N at most (1570 µs, 11.75 N)
         assert [(m.command, m.param1, m.param2) for m in got] == [
             (MAV_CMD_DO_SET_SERVO, 9.0, 1525.0), (MAV_CMD_DO_SET_SERVO, 9.0, 1550.0),
-            (MAV_CMD_DO_SET_SERVO, 9.0, 1575.0)]
+            (MAV_CMD_DO_SET_SERVO, 9.0, 1570.0)]
         assert {(m.target_system, m.target_component) for m in got} == {(1, 1)}
         assert assist.status()["state"] == "active"
         # the pilot (a ground station, 255/190) commands the servo: stand down at once
