@@ -61,10 +61,10 @@ def poly_terms(w: FloatArray, degree: int) -> FloatArray:
     return np.hstack(cols)
 
 
-def _pairs(k: int) -> tuple[list[int], list[int]]:
+def _pairs(k: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
     """The column pairs (i ≤ j) of the degree-2 monomials, in :func:`poly_terms` order."""
     pairs = [(i, j) for i in range(k) for j in range(i, k)]
-    return [i for i, _ in pairs], [j for _, j in pairs]
+    return (np.array([i for i, _ in pairs], np.intp), np.array([j for _, j in pairs], np.intp))
 
 
 class NoveltyCheck(OodCheck):
@@ -111,6 +111,7 @@ class NoveltyCheck(OodCheck):
         self._w_mat = self.calib.T / self.load_half
         self._w_off = (self.calib_offset - self.load_centre) / self.load_half
         self._u_off = self.calib_offset / self.load_half  # u = ŵ / half = w + centre / half
+        self._u_of_w = self._u_off - self._w_off
         self._pairs = (_pairs(4) if self.degree == 2 else None)
         self._c_pairs = _pairs(4)
         try:
@@ -133,19 +134,30 @@ class NoveltyCheck(OodCheck):
         if self._pairs is None:
             return poly_terms(w, self.degree)
         a, b = self._pairs
-        return np.hstack([w, w[:, a] * w[:, b]])
+        k = w.shape[1]
+        out = np.empty((w.shape[0], k + a.shape[0]))
+        out[:, :k] = w
+        np.multiply(w[:, a], w[:, b], out=out[:, k:])
+        return out
 
     def _contact(self, u: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
         """ĉ (N, 2) mm, and the whitened residual ``z`` without its contact part (the
         weighted least squares with the prior: a 2×2 solve a row)."""
-        c, z, _ = self._contact_info(u, z)
-        return c, z
+        cx, cy, z, _ = self._solve(u, z)
+        return np.column_stack([cx, cy]), z
 
     def _contact_info(self, u: FloatArray, z: FloatArray,
                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """ĉ, the residual without it, and each row's information about c without the
         prior: (N, 5) columns bxᵀbx, bxᵀby, byᵀby, bxᵀz, byᵀz (:class:`GraspNovelty`
         pools them over a contact)."""
+        cx, cy, z, info = self._solve(u, z)
+        return np.column_stack([cx, cy]), z, np.column_stack(info)
+
+    def _solve(self, u: FloatArray, z: FloatArray) -> tuple[
+            FloatArray, FloatArray, FloatArray, tuple[FloatArray, ...]]:
+        """ĉ's columns cx, cy, the residual without the contact, and the information
+        columns of :meth:`_contact_info` (unstacked)."""
         if self.contact_degree == 2:
             a_, b_ = self._c_pairs
             u = np.hstack([u, u[:, a_] * u[:, b_]])
@@ -160,19 +172,22 @@ class NoveltyCheck(OodCheck):
         a, d = a0 + p, d0 + p
         det = a * d - b * b  # ≥ p² > 0
         cx, cy = (d * gx - b * gy) / det, (a * gy - b * gx) / det
-        return (np.column_stack([cx, cy]), z - cx[:, None] * bx - cy[:, None] * by,
-                np.column_stack([a0, b, d0, gx, gy]))
+        return cx, cy, z - cx[:, None] * bx - cy[:, None] * by, (a0, b, d0, gx, gy)
+
+    def _wz(self, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The normalised loads w and the whitened reconstruction residual z."""
+        w = v @ self._w_mat + self._w_off
+        return w, v @ self._white - self._phi(w) @ self._recon_w - self._recon_off_w
 
     def scored(self, taxel_v: FloatArray) -> tuple[FloatArray, FloatArray | None]:
         """:meth:`components`, and each row's contact information (None without a contact
         model; see :meth:`_contact_info`)."""
         v = np.asarray(taxel_v, dtype=np.float64)
-        w = v @ self._w_mat + self._w_off
-        z = v @ self._white - self._phi(w) @ self._recon_w - self._recon_off_w
+        w, z = self._wz(v)
         cols: list[FloatArray] = []
         info = None
         if self.contact_gain is not None:
-            c, z, info = self._contact_info(w + (self._u_off - self._w_off), z)
+            c, z, info = self._contact_info(w + self._u_of_w, z)
             cols = [np.sqrt(np.einsum("ij,ij->i", c, c))]
         return np.column_stack([
             np.sqrt(np.einsum("ij,ij->i", z, z)),
@@ -186,12 +201,26 @@ class NoveltyCheck(OodCheck):
         if self.contact_gain is None:
             raise ValueError("this card's detector has no contact model")
         v = np.asarray(taxel_v, dtype=np.float64)
-        w = v @ self._w_mat + self._w_off
-        z = v @ self._white - self._phi(w) @ self._recon_w - self._recon_off_w
-        return self._contact(w + (self._u_off - self._w_off), z)[0]
+        w, z = self._wz(v)
+        return self._contact(w + self._u_of_w, z)[0]
 
     def distance(self, taxel_v: FloatArray) -> FloatArray:
-        return np.asarray(self.components(taxel_v).max(axis=1))
+        """The largest of :meth:`components` per row, the same bits, column by column
+        (no stacking: a live turn's few rows pay for each numpy call, not for its rows;
+        |ĉ| as √(cx² + cy²) is what the 2-term einsum of :meth:`scored` adds)."""
+        v = np.asarray(taxel_v, dtype=np.float64)
+        w, z = self._wz(v)
+        s = self.scales
+        cx = cy = None
+        if self.contact_gain is not None:
+            cx, cy, z, _ = self._solve(w + self._u_of_w, z)
+        out = np.sqrt(np.einsum("ij,ij->i", z, z)) / s[0]
+        np.maximum(out, np.abs(w).max(axis=1) / s[1], out=out)
+        np.maximum(out, (np.abs(v - self.taxel_centre) / self.taxel_half).max(axis=1) / s[2],
+                   out=out)
+        if cx is not None and cy is not None:
+            np.maximum(out, np.sqrt(cx * cx + cy * cy) / s[3], out=out)
+        return out
 
     def conditions_ok(self, pressure_pa: FloatArray, temperature_c: FloatArray | None = None,
                       ) -> npt.NDArray[np.bool_]:
