@@ -234,19 +234,43 @@ class Assembler:
     def push(self, frame_id: int, data: bytes | bytearray, timestamp: float = 0.0, *,
              is_extended: bool = False) -> None:
         """Any frame off the bus: counted, classified, decoded."""
-        self._c.frames += 1
-        self._key += 1
+        self.push_frames(((timestamp, frame_id, RAW_EXTENDED if is_extended else 0,
+                           bytes(data)),))
+
+    def push_frames(self, frames: Iterable[RawFrame]) -> None:
+        """:data:`RawFrame` tuples (error and remote frames counted as bad): the one
+        frame-by-frame path. A well-formed TAXEL frame is decoded right here with the
+        ICD's bit positions (the live loop's hot path: no call a frame but the
+        assembly's); any other frame goes to :meth:`_other`."""
+        c = self._c
+        bits = self.icd.taxel_bits
+        taxel = self._taxel
+        key = self._key
+        try:
+            for t, fid, flags, data in frames:
+                c.frames += 1
+                if flags & _RAW_UNUSABLE:  # error or remote frame
+                    c.bad_frames += 1
+                    continue
+                key += 1
+                tb = None if flags & RAW_EXTENDED else bits.get(fid)
+                if tb is not None and len(data) == tb[2]:  # a well-formed TAXEL frame
+                    raw = int.from_bytes(data, "little")
+                    node, part, _, s_sh, s_m, a_sh, a_m, a_sg, b_sh, b_m, b_sg, sa_sh, sb_sh = tb
+                    a = (raw >> a_sh) & a_m
+                    b = (raw >> b_sh) & b_m
+                    taxel(node, part, (raw >> s_sh) & s_m, a - ((a & a_sg) << 1),
+                          b - ((b & b_sg) << 1), (raw >> sa_sh) & 1 == 1,
+                          (raw >> sb_sh) & 1 == 1, t, key)
+                else:
+                    self._other(fid, data, t, flags & RAW_EXTENDED != 0, key)
+        finally:
+            self._key = key
+
+    def _other(self, frame_id: int, data: bytes, timestamp: float, is_extended: bool,
+               key: int) -> None:
+        """A frame other than a well-formed TAXEL frame (``key``: its arrival index)."""
         icd = self.icd
-        tb = None if is_extended else icd.taxel_bits.get(frame_id)
-        if tb is not None and len(data) == tb[2]:  # the hot path: a well-formed TAXEL frame
-            raw = int.from_bytes(data, "little")
-            node, part, _, s_sh, s_m, a_sh, a_m, a_sg, b_sh, b_m, b_sg, sa_sh, sb_sh = tb
-            a = (raw >> a_sh) & a_m
-            b = (raw >> b_sh) & b_m
-            self._taxel(node, part, (raw >> s_sh) & s_m, a - ((a & a_sg) << 1),
-                        b - ((b & b_sg) << 1), (raw >> sa_sh) & 1 == 1, (raw >> sb_sh) & 1 == 1,
-                        timestamp, self._key)
-            return
         kind = None if is_extended else icd.kind(frame_id)
         if kind is None:
             if is_extended:
@@ -258,7 +282,7 @@ class Assembler:
             if kind == "taxel":
                 f = icd.decode_taxel(frame_id, data, timestamp)
                 self._taxel(f.node, f.part, f.seq, f.counts[0], f.counts[1],
-                            f.saturated[0], f.saturated[1], timestamp, self._key)
+                            f.saturated[0], f.saturated[1], timestamp, key)
             elif kind == "depth":
                 self._depth.append(icd.decode_depth(frame_id, data, timestamp))
                 self._c.depth += 1
@@ -311,17 +335,6 @@ class Assembler:
             self._c.bad_frames += 1
             return
         self.push(msg.arbitration_id, msg.data, msg.timestamp, is_extended=msg.is_extended_id)
-
-    def push_frames(self, frames: Iterable[RawFrame]) -> None:
-        """:data:`RawFrame` tuples, as :meth:`push_message` would take their Messages."""
-        push = self.push
-        c = self._c
-        for t, fid, flags, data in frames:
-            if flags & _RAW_UNUSABLE:  # error or remote frame
-                c.frames += 1
-                c.bad_frames += 1
-            else:
-                push(fid, data, t, is_extended=flags & RAW_EXTENDED != 0)
 
     def push_batch(self, batch: FrameBatch, decoder: BatchDecoder) -> None:
         """Many frames at once (numpy decode), same result as pushing them one by one."""
