@@ -29,6 +29,8 @@ own times, so the output does not depend on how the stream is cut into calls.
 
 from __future__ import annotations
 
+from bisect import bisect_left
+
 import numpy as np
 import numpy.typing as npt
 
@@ -42,19 +44,28 @@ _EDGE_S = 1e-6  # samples this close to window_s old are out of the window
 
 
 class WindowedFlag:
-    """Per-finger hold of a raw per-sample flag over a time window (see module doc)."""
+    """Per-finger hold of a raw per-sample flag over a time window (see module doc).
+
+    Each finger's window tail is kept as plain lists (its times and raw hits) with the
+    count of hits in it: while a finger is off and neither its tail nor its new rows
+    hold a hit, its rows are off and only its tail moves on, row by row (the live loop's
+    common case, a few rows a turn: no numpy call a finger); otherwise the finger's rows
+    are decided over its tail in numpy."""
 
     def __init__(self, fingers: int, window_s: float) -> None:
         if window_s < 0.0:
             raise ValueError(f"window_s must be >= 0, not {window_s}")
         self.window_s = float(window_s)
-        self._tail_t = [np.zeros(0) for _ in range(fingers)]
-        self._tail_hit = [np.zeros(0, bool) for _ in range(fingers)]
+        self._w = self.window_s - _EDGE_S
+        self._tail_t: list[list[float]] = [[] for _ in range(fingers)]
+        self._tail_hit: list[list[bool]] = [[] for _ in range(fingers)]
+        self._hits = [0] * fingers  # raw hits in each finger's tail
         self.on = [False] * fingers
 
     def reset(self, finger: int) -> None:
-        self._tail_t[finger] = np.zeros(0)
-        self._tail_hit[finger] = np.zeros(0, bool)
+        self._tail_t[finger] = []
+        self._tail_hit[finger] = []
+        self._hits[finger] = 0
         self.on[finger] = False
 
     def apply(self, t: FloatArray, finger: npt.NDArray[np.int64], raw: BoolArray,
@@ -62,23 +73,37 @@ class WindowedFlag:
         """The held flag per row; rows of each finger in time order."""
         if self.window_s == 0.0 or len(raw) == 0:
             return raw
-        fl = np.asarray(finger)
-        ks = np.unique(fl).tolist()
-        out = np.empty(len(raw), bool)
-        for k in ks:
-            rows = np.flatnonzero(fl == k) if len(ks) > 1 else slice(None)
-            out[rows] = self._finger(k, np.asarray(t[rows], np.float64),
-                                     np.asarray(raw[rows], bool))
-        return out
+        fl = np.asarray(finger).tolist()
+        tl = np.asarray(t, np.float64).tolist()
+        rl = np.asarray(raw, bool).tolist()
+        rows: dict[int, list[int]] = {}
+        for i, k in enumerate(fl):
+            rows.setdefault(k, []).append(i)
+        out = [False] * len(fl)
+        for k, ix in rows.items():
+            tk = [tl[i] for i in ix]
+            hk = [rl[i] for i in ix]
+            if self.on[k] or self._hits[k] or True in hk:
+                for i, x in zip(ix, self._finger(k, tk, hk).tolist(), strict=True):
+                    out[i] = x
+            else:  # off, and no hit in any window to set it: the tail moves on
+                tail_t, tail_hit = self._tail_t[k], self._tail_hit[k]
+                tail_t += tk
+                tail_hit += hk
+                keep = bisect_left(tail_t, tail_t[-1] - self._w)
+                if keep:
+                    del tail_t[:keep], tail_hit[:keep]
+        return np.array(out, bool)
 
-    def _finger(self, k: int, t: FloatArray, raw: BoolArray) -> BoolArray:
-        tail_t, tail_hit = self._tail_t[k], self._tail_hit[k]
-        m = len(tail_t)
-        tt = np.concatenate([tail_t, t])
-        hh = np.concatenate([tail_hit, raw])
-        w = self.window_s - _EDGE_S
+    def _finger(self, k: int, tl: list[float], rl: list[bool]) -> BoolArray:
+        m = len(self._tail_t[k])
+        tt = np.array(self._tail_t[k] + tl, np.float64)
+        hh = np.array(self._tail_hit[k] + rl, bool)
+        t = tt[m:]
+        w = self._w
         keep = int(np.searchsorted(tt, tt[-1] - w))
-        self._tail_t[k], self._tail_hit[k] = tt[keep:], hh[keep:]
+        self._tail_t[k], self._tail_hit[k] = tt[keep:].tolist(), hh[keep:].tolist()
+        self._hits[k] = int(np.count_nonzero(hh[keep:]))
         if not self.on[k] and not hh.any():
             return np.zeros(len(t), bool)  # off, and no hit in any window to set it
         cum = np.concatenate([[0], np.cumsum(hh)])
