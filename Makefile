@@ -79,22 +79,32 @@ bench-foxglove: $(VENV)/.installed
 
 # The shipped models, reproduced: one per simulated skin the demo streams (finger n of
 # `seaskin-sim --serial SK-0001` is skin SK-0001, SK-0001.1, SK-0001.2), each from 1000
-# testbed loads of that skin (seed 7), the dataset (40 equilibrated hold samples a load)
-# and training split by trial, one after the other; the card names the skin's serial
+# testbed loads of that skin (seed 7, over the working range: CAL_LOAD_SCALE below), the
+# dataset (40 equilibrated hold samples a load) and training split by trial, one after the other; the card names the skin's serial
 # (read from the log's SKIN_ID frames). Then `seaskin-host models check` over models/.
 # e.g. make model MODEL_SKINS=SK-0042:sk-0042-cnn MODEL_LOADS=400 MODEL_DIR=build/models
 MODEL_SKINS ?= SK-0001:seed7-cnn SK-0001.1:sk-0001.1-cnn SK-0001.2:sk-0001.2-cnn
 MODEL_LOADS ?= 1000
 MODEL_DIR ?= models
+# The calibration's load range, for `model`, `model-ood` and `bench-dive` (testbed and
+# contact-spread run alike): the testbed's default ranges (the dissertation's: fx, fy ±5 N,
+# fz 0..10 N, τz ±30 N·mm) × CAL_LOAD_SCALE. The product squeezes harder than the
+# dissertation's bench: the dive's grasps draw fz 4..12 N (scenarios/grasp.py), the grip
+# assist's ceiling is 12 N, and a CNN calibrated to 10 N extrapolates above it (on the dive
+# benchmark fz RMSE 0.69 N above 11 N against 0.24-0.34 N below 10 N). 1.25: fz 0..12.5 N,
+# fx, fy ±6.25 N, τz ±37.5 N·mm. (The gateway's 15 N overload limit stays beyond it: loads
+# past 12.5 N are the OOD detector's to flag.)
+CAL_LOAD_SCALE ?= 1.25
 model: $(VENV)/.installed
 	@set -e; for pair in $(MODEL_SKINS); do \
 	    serial=$${pair%%:*}; name=$${pair#*:}; work=build/model-$$serial; \
 	    echo "== $$name: skin $$serial -> $$work"; \
 	    $(BIN)/seaskin-sim testbed --out $$work/testbed --loads $(MODEL_LOADS) --seed 7 \
-	        --serial $$serial --no-progress; \
+	        --serial $$serial --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	    $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
 	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot; \
-	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work; \
+	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work \
+	        SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
 	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --name $$name \
 	        --ood-spread $$work/spread/ds; \
 	    $(BIN)/seaskin-host evaluate --model $(MODEL_DIR)/$$name --data $$work/dataset \
@@ -120,10 +130,11 @@ model-ood: $(VENV)/.installed
 	    serial=$${pair%%:*}; name=$${pair#*:}; work=build/model-$$serial; \
 	    if [ ! -f $$work/dataset/dataset.npz ]; then \
 	      $(BIN)/seaskin-sim testbed --out $$work/testbed --loads $(MODEL_LOADS) --seed 7 \
-	          --serial $$serial --no-progress; \
+	          --serial $$serial --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	      $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
 	          --reference $$work/testbed/reference.csv --out $$work/dataset; fi; \
-	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work; \
+	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work \
+	        SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
 	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --refit-ood \
 	        --ood-spread $$work/spread/ds; \
 	done
@@ -163,20 +174,18 @@ model-generic: $(VENV)/.installed
 # serial: the dive's regrasps land a millimetre or two off the testbed's centre), then
 # the gateway's replay scored against the reference.
 DIVE_WORK ?= build/bench-dive
-# the calibration covers the loads the dive's grasps reach (they squeeze fz 4..12 N,
-# scenarios/grasp.py): the testbed's ranges × 1.25 (fz 0..12.5 N, fx, fy ±6.25 N, τz ±37.5 N·mm)
-DIVE_LOAD_SCALE ?= 1.25
+# the calibration covers the loads the dive's grasps reach (CAL_LOAD_SCALE, above)
 bench-dive: $(VENV)/.installed
 	$(BIN)/seaskin-sim dive --out $(DIVE_WORK)/dive --fingers 3 --depth-m 100 \
 	  --descent-m-s 1 --grasps 6 --serial DV-0100 --seed 11 --no-progress
 	@set -e; for s in $(UNSEEN); do d=$(DIVE_WORK)/$$s; \
 	  [ -f $(DIVE_WORK)/models/$$s/card.json ] && continue; \
 	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed 7 --serial $$s \
-	    --load-scale $(DIVE_LOAD_SCALE) --no-progress; \
+	    --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; \
 	  $(MAKE) --no-print-directory spread-run SERIAL=$$s WORK=$$d \
-	    SPREAD_LOAD_SCALE=$(DIVE_LOAD_SCALE); \
+	    SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
 	  nice $(BIN)/seaskin-host train --data $$d/ds --data $$d/spread/ds \
 	    --out $(DIVE_WORK)/models/$$s --no-baselines --ood-spread $$d/spread/ds; done
 	$(BIN)/seaskin-host evaluate --dive $(DIVE_WORK)/dive --models $(DIVE_WORK)/models
