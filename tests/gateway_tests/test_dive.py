@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from seaskin_gateway.config_files import load_gateway_config
 from seaskin_gateway.core.pipeline import Pipeline
+from seaskin_gateway.modelfiles import load_card
 
 from gateway_tests.dive import (
     LOADED_N,
@@ -34,7 +35,8 @@ from gateway_tests.dive import (
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "seed7-cnn"
-TESTBED_RMSE = np.array([0.16, 0.18, 0.09])  # the shipped model's held-out fx, fy, fz (N)
+# the shipped model's held-out testbed RMSE of fx, fy, fz (N), as its card states it
+TESTBED_RMSE = np.array([load_card(MODEL)[1].metrics["rmse"][a] for a in ("fx", "fy", "fz")])
 
 
 def zero_estimate(images: np.ndarray) -> np.ndarray:
