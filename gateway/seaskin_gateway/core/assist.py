@@ -27,7 +27,7 @@ sends them over MAVLink; ``host/grip/assist_eval.py`` sets the simulated servo).
   under the truth at high load) on the tuning seeds, so neither way can it carry the
   squeeze past the ceiling. The estimate keeps one say: when every grasping finger
   reads above ``force_ceiling_n`` itself (one finger's may read high with the shear;
-  the one that reads least read at most 0.19 N above the true force on the tuning
+  the one that reads least read at most 0.25 N above the true force on the tuning
   seeds while the assist held the calibrated stop), the calibration is wrong and the
   rest of the grasp goes by the estimate (backing off above the ceiling, stopping at
   ``ceiling_margin`` below it).
