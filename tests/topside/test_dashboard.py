@@ -173,8 +173,25 @@ def post_command(url: str, body: bytes, headers: dict[str, str]) -> tuple[int, d
         return exc.code, json.load(exc)
 
 
+def _known(monitor: str, vehicle: str, finger: str, within_s: float = 10.0) -> bool:
+    """Whether the dashboard lists ``vehicle``/``finger`` (it learns them from their
+    messages), asked until it does or ``within_s`` has passed."""
+    deadline = time.monotonic() + within_s
+    while True:
+        with urllib.request.urlopen(monitor + "api/state", timeout=5) as r:
+            state = json.load(r)
+        if any(v["vehicle"] == vehicle and any(f["finger"] == finger for f in v["fingers"])
+               for v in state["vehicles"]):
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+
+
 def test_commands_only_from_the_page_itself(monitor: str, gateways: Any) -> None:
     g1, _, _ = gateways
+    # run alone (a worker of its own) no earlier test has waited for rov1 to be seen
+    assert _known(monitor, "rov1", "index")
     body = json.dumps({"vehicle": "rov1", "finger": "index", "command": "tare"}).encode()
     own = {"Content-Type": "application/json", "Origin": monitor.rstrip("/")}
     sent = len(g1.commands)
