@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .core.assemble import Assembler
+from .core.baseline import DriftCheck
 from .core.errors import ModelError
 from .core.estimate import Estimator
 from .core.flags import BIT, OodCheck
@@ -160,7 +161,8 @@ class ModelChooser:
             if ood is None and self.cfg.flags.ood:
                 log.warning("%s: the model card has no OOD statistics; out_of_distribution "
                             "is never set", est.model_path)
-            self._models[key] = FingerModel(est.run, ood, est.card.name, est.sha256)
+            drift = DriftCheck.from_stats(est.card.input_stats, n, str(est.model_path))
+            self._models[key] = FingerModel(est.run, ood, est.card.name, est.sha256, drift)
         return self._models[key]
 
     def awaited_nodes(self) -> list[int]:

@@ -34,6 +34,10 @@ can leave a residual that reads as load:
   load signal (V − V₀ out of contact, creep recovery removed).
 * **Tare on command** (:meth:`Baseline.tare`) sets the level to the mean of the last
   ``tare_s`` of free samples; it is refused while in contact, with the reason.
+* **A drifting taxel** (:class:`DriftCheck`): the level at the last tare (auto or on
+  command) is kept (``tare_v``, with ``tare_after``: the finger's rows after that time
+  are measured from it), so a caller can test each row's V₀ − V₀ at tare against the
+  skin's common patterns (:func:`baseline_inconsistency`).
 
 Every quantity is a function of the sample sequence only: blocks are counted per finger
 from the auto-tare on (the grid carries across calls), V₀, the creep sum and the contact
@@ -50,12 +54,15 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from .contact import ContactDetector, load_ratio, thresholds
+from .errors import ModelError
 from .gateway_config import BaselineConfig
 
 FloatArray = npt.NDArray[np.float64]
@@ -108,6 +115,9 @@ class Baselines:
         self.ratio = [0.0] * fingers
         self.last_t: list[float | None] = [None] * fingers
         self.tares = [0] * fingers
+        # the level at the last tare, and the time after which rows are measured from it
+        self.tare_v = np.zeros((fingers, n_taxels))
+        self.tare_after = [math.inf] * fingers
         self._buf: list[list[FloatArray]] = [[] for _ in range(fingers)]  # auto-tare window
         self._buf_t: list[list[FloatArray]] = [[] for _ in range(fingers)]
         # rows of each finger's current block: t, V − drift, V − creep, held, transient,
@@ -234,6 +244,8 @@ class Baselines:
             self.sigma[k] = sd
             self.theta[k] = thresholds(sd, self.cfg.contact_on_v, self.cfg.contact_sigma)
             self._buf[k], self._buf_t[k] = [], []
+            self.tare_v[k] = self.level[k]
+            self.tare_after[k] = float(wt[-1])
         else:  # not still: keep the newer half and go on collecting
             half = wt.shape[0] // 2
             self._buf[k], self._buf_t[k] = [window[half:]], [wt[half:]]
@@ -396,6 +408,8 @@ class Baselines:
         self.level[k] = rows.mean(axis=0)
         self.t_level[k] = float(t[keep].mean())
         self.tares[k] += 1
+        self.tare_v[k] = self.level[k]
+        self.tare_after[k] = newest
         v0 = self.v0(k)
         assert v0 is not None
         return TareResult(True, f"tared from {rows.shape[0]} unloaded samples",
@@ -479,4 +493,57 @@ def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatAr
     the caller's."""
     d = np.asarray(delta_v, dtype=np.float64)
     p = np.asarray(patterns, dtype=np.float64)
-    return np.asarray(d - (d @ p) @ p.T)
+    # column by column (element-wise products and sums, no matmul): a row's bits do not
+    # depend on the rows beside it, so a flag set from it does not on how calls are cut
+    c = d[:, :1] * p[0]
+    for i in range(1, p.shape[0]):
+        c = c + d[:, i:i + 1] * p[i]
+    r = d - c[:, :1] * p[:, 0]
+    for j in range(1, p.shape[1]):
+        r = r - c[:, j:j + 1] * p[:, j]
+    return np.asarray(r)
+
+
+@dataclass(frozen=True, eq=False)
+class DriftCheck:
+    """A model card's ``input_stats["baseline_patterns"]``: ``patterns`` [n, k]
+    (orthonormal columns, the skin's common baseline moves) and ``limit_v``: a row whose
+    baseline move since tare is more than ``limit_v`` off them on any taxel is flagged
+    ``taxel_drift``."""
+
+    patterns: FloatArray
+    limit_v: float
+
+    def flag(self, delta_v: FloatArray) -> BoolArray:
+        """[N] per row of ``delta_v`` [N, n] (V₀ − V₀ at tare)."""
+        r = baseline_inconsistency(delta_v, self.patterns)
+        return np.asarray((np.abs(r) > self.limit_v).any(axis=1))
+
+    @staticmethod
+    def from_stats(stats: Mapping[str, Any], n_taxels: int, where: str) -> DriftCheck | None:
+        """None when the card has no baseline patterns; ModelError when they are
+        malformed (not [n_taxels, k] with 1 ≤ k < n_taxels orthonormal columns, or a
+        limit that is not a positive number)."""
+        bp = stats.get("baseline_patterns")
+        if bp is None:
+            return None
+        key = f"{where}: input_stats.baseline_patterns"
+        if not isinstance(bp, Mapping):
+            raise ModelError(f"{key} must be an object {{patterns, limit_v, fitted_from}}")
+        try:
+            p = np.asarray(bp["patterns"], dtype=np.float64)
+            limit = float(bp["limit_v"])
+        except KeyError as exc:
+            raise ModelError(f"{key}: missing {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"{key}: not numbers: {exc!s}") from None
+        if p.ndim != 2 or p.shape[0] != n_taxels or not 1 <= p.shape[1] < n_taxels:
+            raise ModelError(f"{key}: patterns must be {n_taxels} rows (taxels) of 1 to "
+                             f"{n_taxels - 1} numbers, not shape {list(p.shape)}")
+        if not (np.isfinite(p).all() and np.allclose(p.T @ p, np.eye(p.shape[1]),
+                                                     atol=1e-6)):
+            raise ModelError(f"{key}: the patterns' columns must be orthonormal")
+        if not (math.isfinite(limit) and limit > 0.0):
+            raise ModelError(f"{key}: limit_v must be a positive number of volts, "
+                             f"not {bp['limit_v']!r}")
+        return DriftCheck(p, limit)

@@ -25,7 +25,13 @@ trained for another skin, layout or unit never produces a wrench.
 
 ``input_stats`` are per taxel, in the card's taxel order, in volts; ``ood_cov_inv`` and
 ``ood_threshold`` define the Mahalanobis distance beyond which the gateway flags a
-sample out-of-distribution.
+sample out-of-distribution. Optional ``input_stats["baseline_patterns"]``:
+``{"patterns": [[…] × k] × n, "limit_v": 0.02, "fitted_from": "…"}``, the directions
+the skin's baselines move along together with pressure and temperature (orthonormal
+columns, fitted from a clean run by ``seaskin-host models patterns``): a taxel whose
+baseline moves more than ``limit_v`` off them since the last tare is flagged
+``taxel_drift`` (:class:`.baseline.DriftCheck`, checked at load). Cards without it
+load as before and never set the flag.
 
 ``serials`` names the skins (by the serial each sends in its SKIN_ID frames) the model
 was calibrated for; a gateway with a model folder gives a finger the model whose card
@@ -43,6 +49,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from .baseline import DriftCheck
 from .errors import ModelError
 from .types import SkinGeometry
 
@@ -154,6 +161,10 @@ def card_from_json(data: Any, where: str) -> ModelCard:
     generic = data.get("generic", False)
     if not isinstance(generic, bool):
         raise ModelError(f"{where}: 'generic' must be true or false")
+    stats = data.get("input_stats") or {}
+    if not isinstance(stats, dict):
+        raise ModelError(f"{where}: 'input_stats' must be an object")
+    DriftCheck.from_stats(stats, len(taxels), where)  # malformed patterns: refused here
     return ModelCard(
         name=_need(data, "name", str, where),
         sha256=_need(data, "sha256", str, where),
@@ -164,7 +175,7 @@ def card_from_json(data: Any, where: str) -> ModelCard:
         output_axes=tuple(out.get("axes", OUTPUT_AXES)),
         output_units=tuple(out.get("units", OUTPUT_UNITS)),
         model_file=data.get("model_file", MODEL_FILE),
-        input_stats=dict(data.get("input_stats") or {}),
+        input_stats=dict(stats),
         training=dict(data.get("training") or {}),
         metrics=dict(data.get("metrics") or {}),
         code_revision=str(data.get("code_revision", "")),

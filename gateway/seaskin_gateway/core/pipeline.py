@@ -12,7 +12,10 @@ No I/O. The live service and the offline replay drive the same object::
 ``estimate`` is any callable from images ``[N, 1, H, W]`` float32 to ``[N, 4]``; the
 images of all fingers that share one model go through it in one batch per
 :meth:`Pipeline.process` call. A finger without a model (``None``) gets NaN wrenches
-flagged ``no_model``; its taxels, baseline and contact are computed as usual.
+flagged ``no_model``; its taxels, baseline and contact are computed as usual. A finger
+whose model carries the skin's baseline patterns (:class:`~.baseline.DriftCheck`, from the
+card's ``input_stats.baseline_patterns``) has each row's baseline move since its last
+tare tested against them (``taxel_drift``); a finger without costs nothing.
 Samples from nodes that no finger is configured for are counted and left out.
 """
 
@@ -27,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .assemble import SampleArrays
-from .baseline import Baseline, BaselineOut, Baselines, TareResult
+from .baseline import Baseline, BaselineOut, Baselines, DriftCheck, TareResult
 from .debounce import WindowedFlag
 from .depth import DepthTracker
 from .features import FeatureMap
@@ -90,7 +93,8 @@ _WRENCH_FIELDS = tuple(f for f in WrenchBatch.__dataclass_fields__ if f != "grip
 
 @dataclass(frozen=True, eq=False)
 class FingerModel:
-    """What a finger's samples are estimated with: the model and its OOD check.
+    """What a finger's samples are estimated with: the model, its OOD check and its
+    skin's baseline patterns (``drift``).
 
     Fingers given the same object share one batch per call (compared by identity)."""
 
@@ -98,6 +102,7 @@ class FingerModel:
     ood: OodCheck | None = None
     name: str = ""
     sha256: str = ""
+    drift: DriftCheck | None = None
 
 
 Models = Estimate | FingerModel | Mapping[str, "FingerModel | None"]
@@ -200,6 +205,7 @@ class Pipeline:
         self.unconfigured = 0
         self._model_list: list[tuple[FingerModel, int | None]] | None = None
         self._model_of = np.zeros(0, np.int64)
+        self._drift_of: list[tuple[int, DriftCheck]] = []  # fingers with patterns
 
     # -- inputs besides samples --------------------------------------------------------
     def push_depth(self, readings: Iterable[DepthReading]) -> None:
@@ -292,6 +298,8 @@ class Pipeline:
                 bad = bad | fault
         mask = self._flags(np.array(gaps, bool), w, b, sat, d.pressure_pa, bad, ood_rows,
                            no_model)
+        if self._drift_of:
+            self._drift(t, b.baseline_v, fi, fl, mask)
         grip = None
         self.grip_events = []
         if self.grip is not None:
@@ -342,6 +350,20 @@ class Pipeline:
                 ood_rows[rows] = self._ood(check, taxel_v[rows], fi[rows], contact[rows])
         return w, ood_rows, no_model
 
+    def _drift(self, t: FloatArray, baseline_v: FloatArray, fi: npt.NDArray[np.int64],
+               fl: list[int], mask: npt.NDArray[np.int64]) -> None:
+        """``taxel_drift`` on the rows of fingers with patterns, after their last tare."""
+        bs = self.baselines
+        one = fl[0] if len(set(fl)) == 1 else None
+        for k, check in self._drift_of:
+            if one is not None and k != one:
+                continue
+            after = bs.tare_after[k]
+            rows = np.flatnonzero((t > after) if one is not None else (fi == k) & (t > after))
+            if rows.shape[0]:
+                hit = check.flag(baseline_v[rows] - bs.tare_v[k])
+                mask[rows[hit]] |= _B_DRIFT
+
     def _models(self) -> list[tuple[FingerModel, int | None]]:
         """The distinct models (by identity), each with None when every finger has it;
         sets ``_model_of`` (finger → index, -1: no model). Cached until ``set_model``."""
@@ -357,6 +379,8 @@ class Pipeline:
             every = len(found) == 1 and bool((of == 0).all())
             self._model_of = of
             self._model_list = [(m, None if every else j) for j, m in enumerate(found)]
+            self._drift_of = [(k, f.model.drift) for k, f in enumerate(self.fingers)
+                              if f.model is not None and f.model.drift is not None]
         return self._model_list
 
     def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
@@ -408,6 +432,7 @@ _B_FAULT = np.int64(BIT[Flag.SENSOR_FAULT])
 _B_CONTACT = np.int64(BIT[Flag.CONTACT])
 _B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
 _B_NO_MODEL = np.int64(BIT[Flag.NO_MODEL])
+_B_DRIFT = np.int64(BIT[Flag.TAXEL_DRIFT])
 _CONDITION_BITS = np.array([_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT,
                             _B_CONTACT, _B_NO_MODEL], np.int64)
 _CONDITION_BITS_OOD = np.append(_CONDITION_BITS, _B_OOD)

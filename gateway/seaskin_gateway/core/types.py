@@ -45,6 +45,7 @@ class Flag(enum.StrEnum):
     SENSOR_FAULT = "sensor_fault"  # SKIN_STATUS error bits or DEPTH sensor fault
     CONTACT = "contact"  # the contact detector says the skin is loaded
     NO_MODEL = "no_model"  # no model for this skin: the wrench is NaN (taxels still valid)
+    TAXEL_DRIFT = "taxel_drift"  # a taxel's baseline moved off the skin's common patterns
 
 
 @dataclass(frozen=True, slots=True)

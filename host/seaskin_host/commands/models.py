@@ -2,6 +2,7 @@
 
     seaskin-host models list  [--folder models]
     seaskin-host models check [--folder models] [--skin FILE] [--log taxels.blf] [--generic DIR]
+    seaskin-host models patterns --model DIR --dive DIR [--node N] [--config gateway.toml]
 
 ``list`` prints one row per model of the folder (the gateway's ``[model] folder``): the
 serials its card names (or ``generic``), and its provenance from the card: the dataset's
@@ -11,6 +12,11 @@ readable card), its taxel layout against the skin file, that no serial is named 
 cards; with ``--log``, it lists the serials the skins sent on that CAN log (SKIN_ID
 frames) and the model each would get, and a serial with no model is a problem (unless
 ``--generic`` names the fallback). Every problem is one line; any problem: exit 2.
+``patterns`` replays a clean run of the model's skin (a ``seaskin-sim dive`` folder or a
+CAN log) through the gateway's pipeline, fits the directions its baselines move along
+(``evaluation/drift.py``) and writes them into the card as
+``input_stats.baseline_patterns`` (atomically; the model file and its sha256 unchanged):
+the gateway then flags ``taxel_drift`` on that skin.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ from pathlib import Path
 from typing import Any
 
 NAME = "models"
-HELP = "list a model folder's models by skin serial; check cards, skins and a log's serials"
+HELP = ("list a model folder's models by skin serial; check cards, skins and a log's serials;"
+        " fit a skin's baseline patterns into its card")
 AXES = ("fx", "fy", "fz", "tz")
 
 
@@ -37,11 +44,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     ck.add_argument("--log", type=Path, help="CAN log whose skin serials to look up")
     ck.add_argument("--generic", type=Path,
                     help="the generic model the gateway is configured with (its fallback)")
+    pt = sub.add_parser("patterns", help="fit the skin's baseline patterns from a clean run "
+                                         "into the model's card (the taxel_drift flag)")
+    pt.add_argument("--model", type=Path, required=True, help="model folder whose card to "
+                                                               "write")
+    pt.add_argument("--dive", type=Path, required=True,
+                    help="a clean run of the card's skin: a seaskin-sim dive folder "
+                         "(taxels.blf) or a CAN log")
+    pt.add_argument("--node", type=int, default=0, help="the skin's node (default 0)")
+    pt.add_argument("--config", type=Path,
+                    help="gateway config TOML (default: the packaged one)")
+    pt.add_argument("--limit-mv", type=float, default=20.0,
+                    help="a taxel's baseline this far off the patterns is drifting "
+                         "(default %(default)s mV)")
 
 
 def run(args: argparse.Namespace) -> int:
     from seaskin_gateway.model_library import ModelLibrary
 
+    if args.action == "patterns":
+        return _patterns(args)
     lib = ModelLibrary.scan(args.folder)
     if args.action == "list":
         return _list(lib)
@@ -135,4 +157,39 @@ def _check(lib: Any, args: argparse.Namespace) -> int:
                                 f"has no model in {lib.folder}")
     _fail(lib, problems)
     print(f"{lib.folder}: {len(lib.models)} models, no problems")
+    return 0
+
+
+def _patterns(args: argparse.Namespace) -> int:
+    from seaskin_gateway.config_files import load_gateway_config
+    from seaskin_gateway.core.errors import DataError, ModelError
+    from seaskin_gateway.modelfiles import load_card, save_card
+
+    from ..evaluation.drift import card_with_patterns, replay_baselines
+
+    if not (args.limit_mv > 0.0 and args.limit_mv < 1000.0):
+        raise DataError(f"--limit-mv {args.limit_mv:g}: must be between 0 and 1000 mV")
+    model_path, card = load_card(args.model)
+    log = args.dive / "taxels.blf" if args.dive.is_dir() else args.dive
+    if not log.exists():
+        raise DataError(f"{log}: no such log (--dive: a seaskin-sim dive folder with "
+                        "taxels.blf, or a CAN log)")
+    cfg = load_gateway_config(args.config)
+    finger = next((f for f in cfg.fingers if f.node == args.node), None)
+    if finger is not None:
+        card.check_geometry(finger.skin, str(model_path.parent / "card.json"))
+    t, baseline_v, serial = replay_baselines(log, cfg, args.node)
+    if t.shape[0] == 0:
+        raise DataError(f"{log}: no samples from node {args.node}")
+    if card.serials and serial not in card.serials:
+        raise ModelError(f"{log}: node {args.node}'s skin is {serial or '(no serial)'}, not "
+                         f"the card's ({', '.join(card.serials)}): fit a skin's patterns "
+                         "from a run of that skin")
+    fitted = card_with_patterns(card, t, baseline_v, cfg.baseline.tare_s,
+                                f"{log} node {args.node} ({serial or 'no serial'})",
+                                args.limit_mv / 1e3)
+    target = save_card(fitted, model_path.parent)
+    k = len(fitted.input_stats["baseline_patterns"]["patterns"][0])
+    print(f"{target}: {k} baseline patterns of skin {serial or '(no serial)'} from "
+          f"{t.shape[0]} samples of {log}, limit {args.limit_mv:g} mV")
     return 0
