@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 from seaskin_gateway.core.baseline import baseline_inconsistency
-from seaskin_gateway.core.errors import ConfigError, DataError
+from seaskin_gateway.core.errors import DataError
 from seaskin_gateway.core.gateway_config import GatewayConfig
 from seaskin_gateway.core.modelcard import ModelCard
 
@@ -61,7 +61,7 @@ def replay_baselines(log: Path, cfg: GatewayConfig, node: int,
 
     fingers = tuple(f for f in cfg.fingers if f.node == node)
     if not fingers:
-        raise ConfigError(f"no finger on node {node} in the gateway config "
+        raise DataError(f"no finger on node {node} in the gateway config "
                           f"(nodes {sorted(f.node for f in cfg.fingers)}); pass --node")
     one = replace(cfg, fingers=fingers[:1])
     pipe = Pipeline(one, FingerModel(lambda im: np.zeros((im.shape[0], 4))))
