@@ -6,7 +6,8 @@ reorders, delays, a silence of one node) goes through the Assembler and the Pipe
 random chunkings, from one frame a turn to all at once. Every WrenchBatch field, the
 flags, contact and the counters must equal those of the one-turn run bit for bit. The
 estimate is a fixed linear map computed row by row and the OOD check runs, so every
-stage takes part; nothing is compared with a tolerance.
+stage takes part (the taxel_drift check too, with patterns that do not fit this skin so
+that it is set and cleared); nothing is compared with a tolerance.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from seaskin_gateway.config_files import load_gateway_config
+from seaskin_gateway.core.baseline import DriftCheck
 from seaskin_gateway.core.flags import OodCheck
 from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
 
@@ -48,7 +50,8 @@ def pipeline(tmp: Path) -> Pipeline:
                    f"[filter]\nrate_hz = {RATE}\n")
     a = np.random.default_rng(4).normal(size=(7, 7))
     ood = OodCheck(np.full(7, 0.01), (a @ a.T + 7 * np.eye(7)) * 1e4, 20.0)
-    return Pipeline(load_gateway_config(cfg), FingerModel(estimate, ood))
+    drift = DriftCheck(np.linalg.qr(np.random.default_rng(6).normal(size=(7, 2)))[0], 0.004)
+    return Pipeline(load_gateway_config(cfg), FingerModel(estimate, ood, drift=drift))
 
 
 def outputs(tmp: Path, cuts: list[int]) -> tuple[WrenchBatch, dict[str, int], list[int]]:
@@ -101,5 +104,6 @@ def test_the_stream_exercises_every_stage() -> None:
     ref, counters, _ = whole()
     assert counters["dropped"] > 0 and counters["duplicates"] > 0
     for flag in (Flag.CONTACT, Flag.STALE, Flag.BASELINE_UNSETTLED, Flag.DEPTH_UNKNOWN,
-                 Flag.SENSOR_FAULT, Flag.OUT_OF_DISTRIBUTION):
+                 Flag.SENSOR_FAULT, Flag.OUT_OF_DISTRIBUTION, Flag.TAXEL_DRIFT):
         assert (ref.flags & BIT[flag]).any(), flag
+    assert not (ref.flags & BIT[Flag.TAXEL_DRIFT]).all()

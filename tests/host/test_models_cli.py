@@ -159,3 +159,41 @@ def test_a_card_trained_on_several_datasets_names_their_skins(tmp_path: Path) ->
         assert main(["train", *args, "--out", str(out), "--epochs", "2", "--no-baselines",
                      "--no-progress", *extra]) == 0
         assert load_card(out)[1].serials == serials
+
+
+def test_patterns_fits_a_clean_dive_into_the_card_and_nothing_else(tmp_path: Path) -> None:
+    """`models patterns`: the skin's baseline patterns from a clean dive into its card (the
+    gateway's taxel_drift flag); the model file, its sha256 and the rest of the card stay."""
+    model = tmp_path / "m"
+    shutil.copytree(MODELS / "seed7-cnn", model)
+    before = json.loads((model / "card.json").read_text())
+    dive = ("dive", "--fingers", "1", "--depth-m", "40", "--descent-m-s", "2", "--grasps",
+            "2", "--rate", "100", "--seed", "1")
+    clean = sim_log(tmp_path / "clean", *dive).parent
+    r = host("patterns", "--model", str(model), "--dive", str(clean))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"{model / 'card.json'}: 2 baseline patterns of skin SK-0001")
+    after = json.loads((model / "card.json").read_text())
+    bp = after["input_stats"].pop("baseline_patterns")
+    assert after == before  # nothing else in the card changed
+    assert len(bp["patterns"]) == 7 and len(bp["patterns"][0]) == 2
+    assert bp["limit_v"] == 0.02 and "SK-0001" in bp["fitted_from"]
+    model_file, card = load_card(model)  # the gateway reads it (sha256 verified)
+    assert file_sha256(model_file) == card.sha256 == before["sha256"]
+    # bad input: each a one-line error, the card untouched
+    written = (model / "card.json").read_text()
+    drifting = sim_log(tmp_path / "drift", *dive, "--fault",
+                       "drift:channel=3,start=8,mv_s=1.5").parent
+    other = sim_log(tmp_path / "other", *dive, "--serial", "SK-0009").parent
+    for args, words in (
+            (("--dive", str(tmp_path / "none")), "no such log"),
+            (("--dive", str(clean), "--node", "7"), "no finger on node 7"),
+            (("--dive", str(other)), "skin is SK-0009, not the card's (SK-0001)"),
+            (("--dive", str(drifting)), "not a clean run: taxel 3"),
+            (("--dive", str(clean), "--limit-mv", "-1"), "--limit-mv -1")):
+        r = host("patterns", "--model", str(model), *args)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert r.stderr.startswith("seaskin-host: error: ") and words in r.stderr, r.stderr
+    assert (model / "card.json").read_text() == written
+    r = host("patterns", "--model", str(tmp_path / "nomodel"), "--dive", str(clean))
+    assert r.returncode == 2 and "no model here" in r.stderr
