@@ -17,9 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from seaskin_gateway.config_files import load_gateway_config
+from seaskin_gateway.core.assemble import Assembler
 from seaskin_gateway.core.baseline import Baselines, DriftCheck, baseline_inconsistency
 from seaskin_gateway.core.errors import ModelError
 from seaskin_gateway.core.flags import BIT
+from seaskin_gateway.core.framebatch import BatchDecoder, FrameBatch
 from seaskin_gateway.core.modelcard import ModelCard, card_from_json
 from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
 from seaskin_gateway.core.types import Flag
@@ -27,7 +29,7 @@ from seaskin_gateway.modelfiles import load_card
 from seaskin_host.evaluation.drift import LIMIT_V, card_with_patterns
 from support import ROOT
 
-from gateway_tests.dive import dive_scenario, run, simulate
+from gateway_tests.dive import chunks_of, dive_scenario, run, simulate
 
 RATE = 100.0
 SERIAL = "DR-0031"  # node 0's skin; node 1's is DR-0031.1
@@ -49,18 +51,32 @@ def _config_path() -> Path:
 
 
 @cache
-def dive(seed: int, drift: bool) -> WrenchBatch:
-    """A two-finger dive of skins SERIAL, SERIAL.1 through a Pipeline without patterns."""
-    return _replay(seed, drift, {"a": FingerModel(_zeros), "b": FingerModel(_zeros)})
+def dive(seed: int, drift: bool) -> tuple[WrenchBatch, np.ndarray]:
+    """A two-finger dive of skins SERIAL, SERIAL.1 through a Pipeline without patterns,
+    in one turn: its output and the rows' drift baselines."""
+    pipe = Pipeline(load_gateway_config(_config_path()),
+                    {"a": FingerModel(_zeros), "b": FingerModel(_zeros)})
+    asm = Assembler(pipe.icd)
+    asm.push_batch(_frames(seed, drift), BatchDecoder(pipe.icd))
+    asm.flush()
+    pipe.push_depth(asm.take_depth())
+    out = pipe.process(asm.take_arrays())
+    assert pipe.last_baseline is not None
+    return out, pipe.last_baseline.drift_v
 
 
-def _replay(seed: int, drift: bool, models: dict[str, FingerModel | None]) -> WrenchBatch:
+@cache
+def _frames(seed: int, drift: bool) -> FrameBatch:
     scen = dive_scenario(depth_m=40.0, descent_m_s=2.0, fingers=2, grasps=2, settle_s=4.0,
                          surface_s=2.0, seed=seed)
     faults = ([f"drift:node={DRIFT_NODE},channel={CHANNEL},start={DRIFT_START_S},"
                f"mv_s={DRIFT_MV_S}"] if drift else [])
-    frames = simulate(scen, seed=seed, serial=SERIAL, rate_hz=RATE, faults=faults).frames
-    out, _ = run(Pipeline(load_gateway_config(_config_path()), models), [frames])
+    return simulate(scen, seed=seed, serial=SERIAL, rate_hz=RATE, faults=faults).frames
+
+
+def _replay(seed: int, drift: bool, models: dict[str, FingerModel | None]) -> WrenchBatch:
+    out, _ = run(Pipeline(load_gateway_config(_config_path()), models),
+                 chunks_of(_frames(seed, drift), list(range(997, 10**6, 997))))
     return out
 
 
@@ -69,11 +85,11 @@ def cards() -> dict[int, ModelCard]:
     """Per node: the shipped card with that node's skin's patterns, fitted from clean
     dive 1 and read back from JSON as the gateway reads it."""
     card = load_card(ROOT / "models" / "seed7-cnn", verify=False)[1]
-    clean = dive(1, False)
+    clean, drift_v = dive(1, False)
     out = {}
     for node in NODES:
         rows = clean.node == node
-        fitted = card_with_patterns(card, clean.t[rows], clean.baseline_v[rows], 0.5,
+        fitted = card_with_patterns(card, clean.t[rows], drift_v[rows], 0.5,
                                     f"clean dive 1 node {node}")
         out[node] = card_from_json(json.loads(json.dumps(fitted.to_json())), "card.json")
     return out
@@ -105,7 +121,7 @@ def test_a_clean_dive_is_never_flagged() -> None:
 
 
 def test_without_patterns_the_flag_is_never_set() -> None:
-    out = dive(3, True)
+    out = dive(3, True)[0]
     assert not (out.flags & _B).any()
     # and the same dive with patterns differs only in that flag
     other = with_patterns(3, True)

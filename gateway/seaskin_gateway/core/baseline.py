@@ -36,7 +36,8 @@ can leave a residual that reads as load:
   ``tare_s`` of free samples; it is refused while in contact, with the reason.
 * **A drifting taxel** (:class:`DriftCheck`): the level at the last tare (auto or on
   command) is kept (``tare_v``, with ``tare_after``: the finger's rows after that time
-  are measured from it), so a caller can test each row's V₀ − V₀ at tare against the
+  are measured from it), so a caller can test each row's drift baseline (``drift_v``:
+  level and slope, without the creep recovery, which is load) − V₀ at tare against the
   skin's common patterns (:func:`baseline_inconsistency`).
 
 Every quantity is a function of the sample sequence only: blocks are counted per finger
@@ -78,6 +79,7 @@ class BaselineOut:
     contact: BoolArray  # [N]
     unsettled: BoolArray  # [N] no settled baseline yet, or in a pressure transient
     ratio: FloatArray  # [N] load ratio (0 while settling)
+    drift_v: FloatArray  # [N, n] the drift baseline alone (level + slope, no creep)
 
 
 @dataclass(frozen=True)
@@ -164,7 +166,7 @@ class Baselines:
         if len(parts) == 1 and isinstance(parts[0][0], slice) and parts[0][0] == slice(0, n):
             return parts[0][1]
         out = BaselineOut(np.empty((n, self.n)), np.empty((n, self.n)), np.empty(n, bool),
-                          np.empty(n, bool), np.empty(n))
+                          np.empty(n, bool), np.empty(n), np.empty((n, self.n)))
         for rows, o in parts:
             for name in _FIELDS:
                 getattr(out, name)[rows] = getattr(o, name)
@@ -228,8 +230,8 @@ class Baselines:
         m = t.shape[0]
         prov = self._buf[k][0][0]
         self.last_t[k] = float(t[-1])
-        return BaselineOut(v - prov, np.broadcast_to(prov, (m, self.n)).copy(),
-                           np.zeros(m, bool), np.ones(m, bool), np.zeros(m))
+        v0 = np.broadcast_to(prov, (m, self.n)).copy()
+        return BaselineOut(v - prov, v0, np.zeros(m, bool), np.ones(m, bool), np.zeros(m), v0)
 
     def _decide(self, k: int) -> None:
         """Finger ``k``'s auto-tare window is complete: settle, or keep its newer half."""
@@ -326,7 +328,7 @@ class Baselines:
         self._pheld[k_, p] = held
         self._ptr[k_, p] = tr
         self._pcontact[k_, p] = contact
-        return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio)
+        return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio, drift)
 
     def _block(self, k: int) -> None:
         """Finger ``k``'s block is complete: its creep lags follow its load, and V₀ its

@@ -206,6 +206,7 @@ class Pipeline:
         self._model_list: list[tuple[FingerModel, int | None]] | None = None
         self._model_of = np.zeros(0, np.int64)
         self._drift_of: list[tuple[int, DriftCheck]] = []  # fingers with patterns
+        self.last_baseline: BaselineOut | None = None  # the last call's rows' (host tools)
 
     # -- inputs besides samples --------------------------------------------------------
     def push_depth(self, readings: Iterable[DepthReading]) -> None:
@@ -268,7 +269,7 @@ class Pipeline:
             for k, rows in _rows_of(fi, fl):
                 tax_in[rows] = fingers[k].fmap.taxel_volts(raw_v[rows])
                 sat[rows] = samples.saturated[rows][:, fingers[k].channels]
-        b = self.baselines.update(t, tax_in, fi, d.transient)
+        b = self.last_baseline = self.baselines.update(t, tax_in, fi, d.transient)
         if self._fmap is not None:
             images = self._fmap.image(b.taxel_v)
         else:
@@ -299,7 +300,7 @@ class Pipeline:
         mask = self._flags(np.array(gaps, bool), w, b, sat, d.pressure_pa, bad, ood_rows,
                            no_model)
         if self._drift_of:
-            self._drift(t, b.baseline_v, fi, fl, mask)
+            self._drift(t, b.drift_v, fi, fl, mask)
         grip = None
         self.grip_events = []
         if self.grip is not None:
@@ -350,9 +351,10 @@ class Pipeline:
                 ood_rows[rows] = self._ood(check, taxel_v[rows], fi[rows], contact[rows])
         return w, ood_rows, no_model
 
-    def _drift(self, t: FloatArray, baseline_v: FloatArray, fi: npt.NDArray[np.int64],
+    def _drift(self, t: FloatArray, drift_v: FloatArray, fi: npt.NDArray[np.int64],
                fl: list[int], mask: npt.NDArray[np.int64]) -> None:
-        """``taxel_drift`` on the rows of fingers with patterns, after their last tare."""
+        """``taxel_drift`` on the rows of fingers with patterns, after their last tare
+        (``drift_v``: each row's drift baseline)."""
         bs = self.baselines
         one = fl[0] if len(set(fl)) == 1 else None
         for k, check in self._drift_of:
@@ -361,7 +363,7 @@ class Pipeline:
             after = bs.tare_after[k]
             rows = np.flatnonzero((t > after) if one is not None else (fi == k) & (t > after))
             if rows.shape[0]:
-                hit = check.flag(baseline_v[rows] - bs.tare_v[k])
+                hit = check.flag(drift_v[rows] - bs.tare_v[k])
                 mask[rows[hit]] |= _B_DRIFT
 
     def _models(self) -> list[tuple[FingerModel, int | None]]:

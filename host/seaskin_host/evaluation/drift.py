@@ -51,12 +51,13 @@ def drift_alarm(delta_v: FloatArray, patterns: FloatArray, limit_v: float = LIMI
 
 def replay_baselines(log: Path, cfg: GatewayConfig, node: int,
                      ) -> tuple[FloatArray, FloatArray, str]:
-    """The gateway's baselines V₀ of ``node``'s finger (``cfg``'s) over a CAN log: its
-    sample times, V₀ [N, n] (the Pipeline's, no model needed) and the serial its skin
-    sent ('' if none)."""
+    """The gateway's baselines of ``node``'s finger (``cfg``'s) over a CAN log: its
+    sample times, its drift baseline [N, n] (the Pipeline's ``last_baseline.drift_v``,
+    what the ``taxel_drift`` flag tests; no model needed) and the serial its skin sent
+    ('' if none)."""
     from seaskin_gateway.core.assemble import Assembler
     from seaskin_gateway.core.framebatch import BatchDecoder
-    from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
+    from seaskin_gateway.core.pipeline import FingerModel, Pipeline
     from seaskin_gateway.logs import CanLog
 
     fingers = tuple(f for f in cfg.fingers if f.node == node)
@@ -67,24 +68,32 @@ def replay_baselines(log: Path, cfg: GatewayConfig, node: int,
     pipe = Pipeline(one, FingerModel(lambda im: np.zeros((im.shape[0], 4))))
     asm = Assembler(pipe.icd, window=cfg.bus.window, gap_s=cfg.bus.gap_s)
     dec = BatchDecoder(pipe.icd)
-    parts, serial = [], ""
+    ts, v0s, serial = [], [], ""
+
+    def turn() -> None:
+        out = pipe.process(asm.take_arrays())
+        if len(out) and pipe.last_baseline is not None:
+            ts.append(out.t)
+            v0s.append(pipe.last_baseline.drift_v)
+
     for batch in CanLog(log).batches():
         asm.push_batch(batch, dec)
         pipe.push_status(asm.take_status())
         pipe.push_depth(asm.take_depth())
         serial = next((s.serial for s in asm.take_serials() if s.node == node), serial)
-        parts.append(pipe.process(asm.take_arrays()))
+        turn()
     asm.flush()
-    parts.append(pipe.process(asm.take_arrays()))
-    out = WrenchBatch.concat(parts)
-    return out.t, out.baseline_v, serial
+    turn()
+    if not ts:
+        return np.zeros(0), np.zeros((0, pipe.baselines.n)), serial
+    return np.concatenate(ts), np.concatenate(v0s), serial
 
 
 def card_with_patterns(card: ModelCard, t: FloatArray, baseline_v: FloatArray,
                        tare_s: float, fitted_from: str, limit_v: float = LIMIT_V,
                        ) -> ModelCard:
     """``card`` with ``input_stats["baseline_patterns"]`` fitted from a clean run's
-    baselines (``t``, ``baseline_v``: :func:`replay_baselines`); DataError when the run
+    drift baselines (``t``, ``baseline_v``: :func:`replay_baselines`); DataError when the run
     is too short or its own baselines leave the fitted patterns (not clean)."""
     d, i0 = since_tare(t, baseline_v, tare_s)
     if t.shape[0] - i0 < 100:
