@@ -151,8 +151,14 @@ def test_baseline_inconsistency_is_row_by_row() -> None:
     d = rng.normal(size=(257, 7)) * 0.1
     whole = baseline_inconsistency(d, p)
     assert np.allclose(whole, d - (d @ p) @ p.T, atol=1e-15)
-    for i in (0, 100, 256):
-        assert np.array_equal(baseline_inconsistency(d[i:i + 1], p)[0], whole[i])
+    for i, j in ((0, 1), (100, 101), (256, 257), (3, 70), (1, 256)):
+        assert np.array_equal(baseline_inconsistency(d[i:j], p), whole[i:j])
+    # each row its own patterns (the pipeline's fingers): the same as one at a time
+    ps = np.stack([p, np.linalg.qr(rng.normal(size=(7, 2)))[0]])
+    f = rng.integers(0, 2, d.shape[0])
+    mixed = baseline_inconsistency(d, ps[f])
+    for k in (0, 1):
+        assert np.array_equal(mixed[f == k], baseline_inconsistency(d[f == k], ps[k]))
 
 
 def _card_json(**patterns: object) -> dict[str, object]:

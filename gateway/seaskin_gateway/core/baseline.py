@@ -486,7 +486,8 @@ def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatAr
     """[N, n] the part of each taxel's baseline move since tare (``delta_v``: V₀ − V₀ at
     tare, [N, n]) that the skin's common patterns do not explain.
 
-    ``patterns`` [n, k] (orthonormal columns) are the directions the baselines of all
+    ``patterns`` [n, k] (orthonormal columns; or [N, n, k]: each row its own) are the
+    directions the baselines of all
     taxels move along together as pressure and temperature change (on the simulated
     skins two: the baselines' moves over a whole clean dive are rank 2 to ~1 mV rms,
     while each moves 150–200 mV). A taxel whose own zero walks moves its baseline along
@@ -495,15 +496,12 @@ def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatAr
     the caller's."""
     d = np.asarray(delta_v, dtype=np.float64)
     p = np.asarray(patterns, dtype=np.float64)
-    # column by column (element-wise products and sums, no matmul): a row's bits do not
-    # depend on the rows beside it, so a flag set from it does not on how calls are cut
-    c = d[:, :1] * p[0]
-    for i in range(1, p.shape[0]):
-        c = c + d[:, i:i + 1] * p[i]
-    r = d - c[:, :1] * p[:, 0]
-    for j in range(1, p.shape[1]):
-        r = r - c[:, j:j + 1] * p[:, j]
-    return np.asarray(r)
+    p = p if p.ndim == 3 else p[None]
+    # a stack of one-row products (each row its own [1, n] @ [n, k], of the same shape
+    # whatever the rows beside it): a row's bits, and a flag set from them, do not depend
+    # on how the calls are cut
+    c = d[:, None, :] @ p
+    return np.asarray(d - (c @ p.transpose(0, 2, 1))[:, 0, :])
 
 
 @dataclass(frozen=True, eq=False)

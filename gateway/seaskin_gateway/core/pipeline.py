@@ -30,7 +30,14 @@ import numpy as np
 import numpy.typing as npt
 
 from .assemble import SampleArrays
-from .baseline import Baseline, BaselineOut, Baselines, DriftCheck, TareResult
+from .baseline import (
+    Baseline,
+    BaselineOut,
+    Baselines,
+    DriftCheck,
+    TareResult,
+    baseline_inconsistency,
+)
 from .debounce import WindowedFlag
 from .depth import DepthTracker
 from .features import FeatureMap
@@ -205,7 +212,10 @@ class Pipeline:
         self.unconfigured = 0
         self._model_list: list[tuple[FingerModel, int | None]] | None = None
         self._model_of = np.zeros(0, np.int64)
-        self._drift_of: list[tuple[int, DriftCheck]] = []  # fingers with patterns
+        # the fingers' baseline patterns stacked [finger, n, k] (zero columns pad a
+        # smaller k) and limits (inf: no patterns); None: no finger has any
+        self._drift_p: FloatArray | None = None
+        self._drift_limit = np.zeros(0)
         self.last_baseline: BaselineOut | None = None  # the last call's rows' (host tools)
 
     # -- inputs besides samples --------------------------------------------------------
@@ -299,8 +309,8 @@ class Pipeline:
                 bad = bad | fault
         mask = self._flags(np.array(gaps, bool), w, b, sat, d.pressure_pa, bad, ood_rows,
                            no_model)
-        if self._drift_of:
-            self._drift(t, b.drift_v, fi, fl, mask)
+        if self._drift_p is not None:
+            self._drift(t, b.drift_v, fi, mask)
         grip = None
         self.grip_events = []
         if self.grip is not None:
@@ -352,19 +362,31 @@ class Pipeline:
         return w, ood_rows, no_model
 
     def _drift(self, t: FloatArray, drift_v: FloatArray, fi: npt.NDArray[np.int64],
-               fl: list[int], mask: npt.NDArray[np.int64]) -> None:
-        """``taxel_drift`` on the rows of fingers with patterns, after their last tare
-        (``drift_v``: each row's drift baseline)."""
+               mask: npt.NDArray[np.int64]) -> None:
+        """``taxel_drift`` on the rows of fingers with patterns after their last tare
+        (``drift_v``: each row's drift baseline), all fingers in one pass."""
+        assert self._drift_p is not None
         bs = self.baselines
-        one = fl[0] if len(set(fl)) == 1 else None
-        for k, check in self._drift_of:
-            if one is not None and k != one:
-                continue
-            after = bs.tare_after[k]
-            rows = np.flatnonzero((t > after) if one is not None else (fi == k) & (t > after))
-            if rows.shape[0]:
-                hit = check.flag(drift_v[rows] - bs.tare_v[k])
-                mask[rows[hit]] |= _B_DRIFT
+        limit = self._drift_limit[fi]
+        rows = np.flatnonzero((limit < math.inf) & (t > np.asarray(bs.tare_after)[fi]))
+        if rows.shape[0]:
+            f = fi[rows]
+            r = baseline_inconsistency(drift_v[rows] - bs.tare_v[f], self._drift_p[f])
+            hit = (np.abs(r) > limit[rows, None]).any(axis=1)
+            mask[rows[hit]] |= _B_DRIFT
+
+    def _stack_drift(self) -> None:
+        checks = [None if f.model is None else f.model.drift for f in self.fingers]
+        if all(c is None for c in checks):
+            self._drift_p = None
+            return
+        k = max(c.patterns.shape[1] for c in checks if c is not None)
+        self._drift_p = np.zeros((len(checks), self.baselines.n, k))
+        self._drift_limit = np.full(len(checks), math.inf)
+        for j, c in enumerate(checks):
+            if c is not None:
+                self._drift_p[j, :, :c.patterns.shape[1]] = c.patterns
+                self._drift_limit[j] = c.limit_v
 
     def _models(self) -> list[tuple[FingerModel, int | None]]:
         """The distinct models (by identity), each with None when every finger has it;
@@ -381,8 +403,7 @@ class Pipeline:
             every = len(found) == 1 and bool((of == 0).all())
             self._model_of = of
             self._model_list = [(m, None if every else j) for j, m in enumerate(found)]
-            self._drift_of = [(k, f.model.drift) for k, f in enumerate(self.fingers)
-                              if f.model is not None and f.model.drift is not None]
+            self._stack_drift()
         return self._model_list
 
     def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
