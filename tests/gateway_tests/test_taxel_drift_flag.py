@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import tempfile
 from functools import cache
 from pathlib import Path
@@ -184,3 +185,20 @@ def test_old_cards_load_unchanged_and_malformed_patterns_are_refused() -> None:
         with pytest.raises(ModelError, match="baseline_patterns") as exc:
             card_from_json(_card_json(**bad), "card.json")
         assert words in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_the_gateway_takes_the_patterns_from_the_card(tmp_path: Path) -> None:
+    """The engine the service and the replay run gives the finger its card's patterns."""
+    from dataclasses import replace
+
+    from seaskin_gateway.engine import build_engine
+    from seaskin_gateway.modelfiles import save_card
+
+    model = tmp_path / "m"
+    shutil.copytree(ROOT / "models" / "seed7-cnn", model)
+    save_card(cards()[0], model)
+    cfg = load_gateway_config(_config_path())
+    for folder, want in ((model, True), (ROOT / "models" / "seed7-cnn", False)):
+        eng = build_engine(replace(cfg, model=replace(cfg.model, path=folder, folder=None)))
+        got = [f.model is not None and f.model.drift is not None for f in eng.pipeline.fingers]
+        assert got == [want, want]
