@@ -508,16 +508,12 @@ def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatAr
 class DriftCheck:
     """A model card's ``input_stats["baseline_patterns"]``: ``patterns`` [n, k]
     (orthonormal columns, the skin's common baseline moves) and ``limit_v``: a row whose
-    baseline move since tare is more than ``limit_v`` off them on any taxel is flagged
-    ``taxel_drift``."""
+    baseline move since tare is more than ``limit_v`` off them on any taxel
+    (:func:`baseline_inconsistency`) is flagged ``taxel_drift`` (the Pipeline tests all
+    its fingers' rows in one pass)."""
 
     patterns: FloatArray
     limit_v: float
-
-    def flag(self, delta_v: FloatArray) -> BoolArray:
-        """[N] per row of ``delta_v`` [N, n] (V₀ − V₀ at tare)."""
-        r = baseline_inconsistency(delta_v, self.patterns)
-        return np.asarray((np.abs(r) > self.limit_v).any(axis=1))
 
     @staticmethod
     def from_stats(stats: Mapping[str, Any], n_taxels: int, where: str) -> DriftCheck | None:
