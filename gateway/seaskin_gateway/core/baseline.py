@@ -34,6 +34,11 @@ can leave a residual that reads as load:
   load signal (V − V₀ out of contact, creep recovery removed).
 * **Tare on command** (:meth:`Baseline.tare`) sets the level to the mean of the last
   ``tare_s`` of free samples; it is refused while in contact, with the reason.
+* **A drifting taxel** (:class:`DriftCheck`): the level at the last tare (auto or on
+  command) is kept (``tare_v``, with ``tare_after``: the finger's rows after that time
+  are measured from it), so a caller can test each row's drift baseline (``drift_v``:
+  level and slope, without the creep recovery, which is load) − V₀ at tare against the
+  skin's common patterns (:func:`baseline_inconsistency`).
 
 Every quantity is a function of the sample sequence only: blocks are counted per finger
 from the auto-tare on (the grid carries across calls), V₀, the creep sum and the contact
@@ -50,12 +55,15 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from .contact import ContactDetector, load_ratio, thresholds
+from .errors import ModelError
 from .gateway_config import BaselineConfig
 
 FloatArray = npt.NDArray[np.float64]
@@ -71,6 +79,7 @@ class BaselineOut:
     contact: BoolArray  # [N]
     unsettled: BoolArray  # [N] no settled baseline yet, or in a pressure transient
     ratio: FloatArray  # [N] load ratio (0 while settling)
+    drift_v: FloatArray  # [N, n] the drift baseline alone (level + slope, no creep)
 
 
 @dataclass(frozen=True)
@@ -108,6 +117,9 @@ class Baselines:
         self.ratio = [0.0] * fingers
         self.last_t: list[float | None] = [None] * fingers
         self.tares = [0] * fingers
+        # the level at the last tare, and the time after which rows are measured from it
+        self.tare_v = np.zeros((fingers, n_taxels))
+        self.tare_after = [math.inf] * fingers
         self._buf: list[list[FloatArray]] = [[] for _ in range(fingers)]  # auto-tare window
         self._buf_t: list[list[FloatArray]] = [[] for _ in range(fingers)]
         # rows of each finger's current block: t, V − drift, V − creep, held, transient,
@@ -154,7 +166,7 @@ class Baselines:
         if len(parts) == 1 and isinstance(parts[0][0], slice) and parts[0][0] == slice(0, n):
             return parts[0][1]
         out = BaselineOut(np.empty((n, self.n)), np.empty((n, self.n)), np.empty(n, bool),
-                          np.empty(n, bool), np.empty(n))
+                          np.empty(n, bool), np.empty(n), np.empty((n, self.n)))
         for rows, o in parts:
             for name in _FIELDS:
                 getattr(out, name)[rows] = getattr(o, name)
@@ -218,8 +230,8 @@ class Baselines:
         m = t.shape[0]
         prov = self._buf[k][0][0]
         self.last_t[k] = float(t[-1])
-        return BaselineOut(v - prov, np.broadcast_to(prov, (m, self.n)).copy(),
-                           np.zeros(m, bool), np.ones(m, bool), np.zeros(m))
+        v0 = np.broadcast_to(prov, (m, self.n)).copy()
+        return BaselineOut(v - prov, v0, np.zeros(m, bool), np.ones(m, bool), np.zeros(m), v0)
 
     def _decide(self, k: int) -> None:
         """Finger ``k``'s auto-tare window is complete: settle, or keep its newer half."""
@@ -234,6 +246,8 @@ class Baselines:
             self.sigma[k] = sd
             self.theta[k] = thresholds(sd, self.cfg.contact_on_v, self.cfg.contact_sigma)
             self._buf[k], self._buf_t[k] = [], []
+            self.tare_v[k] = self.level[k]
+            self.tare_after[k] = float(wt[-1])
         else:  # not still: keep the newer half and go on collecting
             half = wt.shape[0] // 2
             self._buf[k], self._buf_t[k] = [window[half:]], [wt[half:]]
@@ -314,7 +328,7 @@ class Baselines:
         self._pheld[k_, p] = held
         self._ptr[k_, p] = tr
         self._pcontact[k_, p] = contact
-        return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio)
+        return BaselineOut(taxel_v, v - taxel_v, contact, tr, ratio, drift)
 
     def _block(self, k: int) -> None:
         """Finger ``k``'s block is complete: its creep lags follow its load, and V₀ its
@@ -396,6 +410,8 @@ class Baselines:
         self.level[k] = rows.mean(axis=0)
         self.t_level[k] = float(t[keep].mean())
         self.tares[k] += 1
+        self.tare_v[k] = self.level[k]
+        self.tare_after[k] = newest
         v0 = self.v0(k)
         assert v0 is not None
         return TareResult(True, f"tared from {rows.shape[0]} unloaded samples",
@@ -470,7 +486,8 @@ def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatAr
     """[N, n] the part of each taxel's baseline move since tare (``delta_v``: V₀ − V₀ at
     tare, [N, n]) that the skin's common patterns do not explain.
 
-    ``patterns`` [n, k] (orthonormal columns) are the directions the baselines of all
+    ``patterns`` [n, k] (orthonormal columns; or [N, n, k]: each row its own) are the
+    directions the baselines of all
     taxels move along together as pressure and temperature change (on the simulated
     skins two: the baselines' moves over a whole clean dive are rank 2 to ~1 mV rms,
     while each moves 150–200 mV). A taxel whose own zero walks moves its baseline along
@@ -479,4 +496,50 @@ def baseline_inconsistency(delta_v: FloatArray, patterns: FloatArray) -> FloatAr
     the caller's."""
     d = np.asarray(delta_v, dtype=np.float64)
     p = np.asarray(patterns, dtype=np.float64)
-    return np.asarray(d - (d @ p) @ p.T)
+    p = p if p.ndim == 3 else p[None]
+    # a stack of one-row products (each row its own [1, n] @ [n, k], of the same shape
+    # whatever the rows beside it): a row's bits, and a flag set from them, do not depend
+    # on how the calls are cut
+    c = d[:, None, :] @ p
+    return np.asarray(d - (c @ p.transpose(0, 2, 1))[:, 0, :])
+
+
+@dataclass(frozen=True, eq=False)
+class DriftCheck:
+    """A model card's ``input_stats["baseline_patterns"]``: ``patterns`` [n, k]
+    (orthonormal columns, the skin's common baseline moves) and ``limit_v``: a row whose
+    baseline move since tare is more than ``limit_v`` off them on any taxel
+    (:func:`baseline_inconsistency`) is flagged ``taxel_drift`` (the Pipeline tests all
+    its fingers' rows in one pass)."""
+
+    patterns: FloatArray
+    limit_v: float
+
+    @staticmethod
+    def from_stats(stats: Mapping[str, Any], n_taxels: int, where: str) -> DriftCheck | None:
+        """None when the card has no baseline patterns; ModelError when they are
+        malformed (not [n_taxels, k] with 1 ≤ k < n_taxels orthonormal columns, or a
+        limit that is not a positive number)."""
+        bp = stats.get("baseline_patterns")
+        if bp is None:
+            return None
+        key = f"{where}: input_stats.baseline_patterns"
+        if not isinstance(bp, Mapping):
+            raise ModelError(f"{key} must be an object {{patterns, limit_v, fitted_from}}")
+        try:
+            p = np.asarray(bp["patterns"], dtype=np.float64)
+            limit = float(bp["limit_v"])
+        except KeyError as exc:
+            raise ModelError(f"{key}: missing {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"{key}: not numbers: {exc!s}") from None
+        if p.ndim != 2 or p.shape[0] != n_taxels or not 1 <= p.shape[1] < n_taxels:
+            raise ModelError(f"{key}: patterns must be {n_taxels} rows (taxels) of 1 to "
+                             f"{n_taxels - 1} numbers, not shape {list(p.shape)}")
+        if not (np.isfinite(p).all() and np.allclose(p.T @ p, np.eye(p.shape[1]),
+                                                     atol=1e-6)):
+            raise ModelError(f"{key}: the patterns' columns must be orthonormal")
+        if not (math.isfinite(limit) and limit > 0.0):
+            raise ModelError(f"{key}: limit_v must be a positive number of volts, "
+                             f"not {bp['limit_v']!r}")
+        return DriftCheck(p, limit)
