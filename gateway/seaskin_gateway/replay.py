@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from .core import schema
+from .core.assemble import Assembler
 from .core.estimate import Estimator
 from .core.flags import BIT
+from .core.framebatch import BatchDecoder
 from .core.gateway_config import GatewayConfig
-from .core.pipeline import WrenchBatch
-from .core.types import Flag
+from .core.pipeline import Pipeline, WrenchBatch
+from .core.types import DepthReading, Flag
 from .engine import Engine, build_engine
 from .logs import CanLog
 from .service import finger_statuses
@@ -51,20 +53,17 @@ def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *
                 log.warning("alarm: %s", text)
 
     try:
-        for batch in can_log.batches(batch_frames):
-            asm.push_batch(batch, eng.decoder)
-            pipe.push_status(asm.take_status())
-            depth = asm.take_depth()
-            pipe.push_depth(depth)
+        def before(depth: list[DepthReading]) -> None:
             sink.on_depth(depth)
             eng.take_serials()
-            out(pipe.process(asm.take_arrays()))
+
+        for batch in turns(can_log, asm, eng.decoder, pipe, batch_frames=batch_frames,
+                           before=before):
+            out(batch)
             if progress is not None and time.monotonic() >= next_report:
                 c = asm.counters()
                 progress(c.frames, c.samples)
                 next_report += progress_s
-        asm.flush()
-        out(pipe.process(asm.take_arrays()))
         if clock.last is not None:
             clock.report(clock.last, eng, sink)
     finally:
@@ -74,6 +73,27 @@ def replay_log(log_path: str | Path, out_path: str | Path, cfg: GatewayConfig, *
     counters.update(can_log.counts.as_dict())
     counters["no_model_samples"] = no_model
     return counters
+
+
+def turns(can_log: CanLog, asm: Assembler, decoder: BatchDecoder, pipe: Pipeline, *,
+          batch_frames: int = 16384,
+          before: Callable[[list[DepthReading]], object] | None = None,
+          ) -> Iterator[WrenchBatch]:
+    """The offline turn over a log: each batch of frames into the assembler, its
+    statuses and depth readings into the pipeline, ``before(depth)`` (e.g. writing the
+    readings, taking the skins' serials so a finger's model is chosen before its
+    samples), then its complete samples processed; last the assembler flushed and its
+    remaining samples processed. Yields each turn's wrenches."""
+    for batch in can_log.batches(batch_frames):
+        asm.push_batch(batch, decoder)
+        pipe.push_status(asm.take_status())
+        depth = asm.take_depth()
+        pipe.push_depth(depth)
+        if before is not None:
+            before(depth)
+        yield pipe.process(asm.take_arrays())
+    asm.flush()
+    yield pipe.process(asm.take_arrays())
 
 
 class _BusClock:

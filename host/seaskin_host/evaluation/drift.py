@@ -59,6 +59,7 @@ def replay_baselines(log: Path, cfg: GatewayConfig, node: int,
     from seaskin_gateway.core.framebatch import BatchDecoder
     from seaskin_gateway.core.pipeline import FingerModel, Pipeline
     from seaskin_gateway.logs import CanLog
+    from seaskin_gateway.replay import turns
 
     fingers = tuple(f for f in cfg.fingers if f.node == node)
     if not fingers:
@@ -67,23 +68,17 @@ def replay_baselines(log: Path, cfg: GatewayConfig, node: int,
     one = replace(cfg, fingers=fingers[:1])
     pipe = Pipeline(one, FingerModel(lambda im: np.zeros((im.shape[0], 4))))
     asm = Assembler(pipe.icd, window=cfg.bus.window, gap_s=cfg.bus.gap_s)
-    dec = BatchDecoder(pipe.icd)
-    ts, v0s, serial = [], [], ""
+    ts, v0s, serials = [], [], [""]
 
-    def turn() -> None:
-        out = pipe.process(asm.take_arrays())
+    def take_serial(_depth: object) -> None:
+        serials[0] = next((s.serial for s in asm.take_serials() if s.node == node),
+                          serials[0])
+
+    for out in turns(CanLog(log), asm, BatchDecoder(pipe.icd), pipe, before=take_serial):
         if len(out) and pipe.last_baseline is not None:
             ts.append(out.t)
             v0s.append(pipe.last_baseline.drift_v)
-
-    for batch in CanLog(log).batches():
-        asm.push_batch(batch, dec)
-        pipe.push_status(asm.take_status())
-        pipe.push_depth(asm.take_depth())
-        serial = next((s.serial for s in asm.take_serials() if s.node == node), serial)
-        turn()
-    asm.flush()
-    turn()
+    serial = serials[0]
     if not ts:
         return np.zeros(0), np.zeros((0, pipe.baselines.n)), serial
     return np.concatenate(ts), np.concatenate(v0s), serial
