@@ -10,6 +10,11 @@ wrenches NaN, flagged ``no_model``, taxels and contact as usual) and an alarm sa
 unless ``[model] generic`` names a model to use meanwhile: only then does a skin run a
 model not calibrated for it.
 
+A card's baseline patterns (``taxel_drift``) are those of the skins it names: with one
+model for every finger they test only the fingers whose skin sends one of those serials
+(:meth:`~.core.pipeline.Pipeline.set_drift`: another skin's baselines move along patterns
+of its own, docs/host-tools.md); with a folder each skin's model is its own.
+
 Every card in the folder is read and checked (sha256, duplicate serials) at start, so a
 broken library stops the gateway with one line before it runs; a model's ONNX session is
 made when a finger first needs it, once per model however many fingers share it.
@@ -19,7 +24,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -139,11 +144,17 @@ class ModelChooser:
         self._models: dict[Path, FingerModel] = {}  # model file → its one FingerModel
         self.serials: dict[str, str] = {}  # finger → its skin's serial
         self._alarmed: set[str] = set()
+        # one model for every finger: its card's patterns, for the skins the card names
+        self._single_drift: DriftCheck | None = None
         m = cfg.model
         if m.folder is None or estimator is not None:
             self.single = estimator if estimator is not None else load_estimator(cfg)
-            default = Assignment(self._finger_model(self.single), "config",
-                                 str(self.single.model_path))
+            shared = self._finger_model(self.single)
+            if self.single.card.serials and shared.drift is not None:
+                self._single_drift = shared.drift  # set per finger once its serial comes
+                shared = self._models[self.single.model_path.resolve()] = replace(
+                    shared, drift=None)
+            default = Assignment(shared, "config", str(self.single.model_path))
         else:
             self.library = ModelLibrary.scan(m.folder, verify=m.verify_sha256).check()
             default = Assignment(None, "none", reason="no model: no skin serial yet")
@@ -187,9 +198,14 @@ class ModelChooser:
             if self.library is None:
                 assert self.single is not None
                 card = self.single.card
-                if card.serials and s.serial not in card.serials:
-                    log.warning("%s: skin %s; model %s was calibrated for %s", f.name,
-                                s.serial or "(no serial)", card.name, ", ".join(card.serials))
+                named = not card.serials or s.serial in card.serials
+                if not named:
+                    log.warning("%s: skin %s; model %s was calibrated for %s%s", f.name,
+                                s.serial or "(no serial)", card.name, ", ".join(card.serials),
+                                "" if self._single_drift is None
+                                else " (its baseline patterns left out: no taxel_drift)")
+                if self._single_drift is not None:
+                    pipeline.set_drift(f.name, self._single_drift if named else None)
                 continue
             a = self._choose(s.serial)
             self.assigned[f.name] = a

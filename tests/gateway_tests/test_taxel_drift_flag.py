@@ -162,14 +162,22 @@ def test_baseline_inconsistency_is_row_by_row() -> None:
         assert np.array_equal(mixed[f == k], baseline_inconsistency(d[f == k], ps[k]))
 
 
-def _card_json(**patterns: object) -> dict[str, object]:
+def _plain_card_json() -> dict[str, object]:
+    """The shipped card as it was before it carried patterns (an old card)."""
     card = load_card(ROOT / "models" / "seed7-cnn", verify=False)[1].to_json()
+    card["input_stats"] = {k: v for k, v in card["input_stats"].items()
+                           if k != "baseline_patterns"}
+    return card
+
+
+def _card_json(**patterns: object) -> dict[str, object]:
+    card = _plain_card_json()
     card["input_stats"] = {**card["input_stats"], "baseline_patterns": patterns}
     return card
 
 
 def test_old_cards_load_unchanged_and_malformed_patterns_are_refused() -> None:
-    plain = load_card(ROOT / "models" / "seed7-cnn", verify=False)[1]
+    plain = card_from_json(_plain_card_json(), "card.json")
     assert "baseline_patterns" not in plain.input_stats
     assert DriftCheck.from_stats(plain.input_stats, 7, "x") is None
     good = np.linalg.qr(np.random.default_rng(1).normal(size=(7, 2)))[0].tolist()
@@ -188,17 +196,43 @@ def test_old_cards_load_unchanged_and_malformed_patterns_are_refused() -> None:
 
 
 def test_the_gateway_takes_the_patterns_from_the_card(tmp_path: Path) -> None:
-    """The engine the service and the replay run gives the finger its card's patterns."""
+    """The engine the service and the replay run gives a finger its card's patterns: with
+    one model for every finger, only to a skin the card names (another skin's baselines
+    move along patterns of their own); a card naming no skin, to every finger."""
     from dataclasses import replace
 
+    from seaskin_gateway.core.types import SkinSerial
     from seaskin_gateway.engine import build_engine
     from seaskin_gateway.modelfiles import save_card
 
-    model = tmp_path / "m"
-    shutil.copytree(ROOT / "models" / "seed7-cnn", model)
-    save_card(cards()[0], model)
+    unnamed = replace(cards()[0], serials=())
+    folders = {"named": tmp_path / "m", "plain": tmp_path / "plain", "unnamed": tmp_path / "u"}
+    for key, card in (("named", cards()[0]), ("unnamed", unnamed),
+                      ("plain", card_from_json(_plain_card_json(), "c"))):
+        shutil.copytree(ROOT / "models" / "seed7-cnn", folders[key])
+        save_card(card, folders[key])
     cfg = load_gateway_config(_config_path())
-    for folder, want in ((model, True), (ROOT / "models" / "seed7-cnn", False)):
-        eng = build_engine(replace(cfg, model=replace(cfg.model, path=folder, folder=None)))
-        got = [f.model is not None and f.model.drift is not None for f in eng.pipeline.fingers]
-        assert got == [want, want]
+    skins = [SkinSerial(0, "SK-0001"), SkinSerial(1, "SK-0001.1")]  # the card names SK-0001
+    for key, at_start, with_serials in (("named", [False, False], [True, False]),
+                                        ("unnamed", [True, True], [True, True]),
+                                        ("plain", [False, False], [False, False])):
+        eng = build_engine(replace(cfg, model=replace(cfg.model, path=folders[key],
+                                                      folder=None)))
+        assert [f.drift is not None for f in eng.pipeline.fingers] == at_start, key
+        eng.models.on_serials(skins, eng.pipeline)
+        assert [f.drift is not None for f in eng.pipeline.fingers] == with_serials, key
+        assert len({id(f.model) for f in eng.pipeline.fingers}) == 1  # one batch still
+
+
+def test_patterns_set_apart_from_the_model_test_that_finger_only() -> None:
+    """``Pipeline.set_drift`` (one model for every finger, the patterns of the skin its
+    card names): the drifting dive flags node 1 as with a model per finger, node 0 never."""
+    check = DriftCheck.from_stats(cards()[DRIFT_NODE].input_stats, 7, "card.json")
+    assert check is not None
+    pipe = Pipeline(load_gateway_config(_config_path()), FingerModel(_zeros))
+    pipe.set_drift("b", check)
+    out, _ = run(pipe, chunks_of(_frames(3, True), list(range(997, 10**6, 997))))
+    per_finger = with_patterns(3, True)
+    on = out.node == DRIFT_NODE
+    assert np.array_equal(out.flags[on], per_finger.flags[per_finger.node == DRIFT_NODE])
+    assert ((out.flags[on] & _B) != 0).any() and not (out.flags[~on] & _B).any()

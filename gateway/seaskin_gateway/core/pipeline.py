@@ -15,7 +15,9 @@ images of all fingers that share one model go through it in one batch per
 flagged ``no_model``; its taxels, baseline and contact are computed as usual. A finger
 whose model carries the skin's baseline patterns (:class:`~.baseline.DriftCheck`, from the
 card's ``input_stats.baseline_patterns``) has each row's baseline move since its last
-tare tested against them (``taxel_drift``); a finger without costs nothing.
+tare tested against them (``taxel_drift``); a finger without costs nothing. The patterns
+are one skin's: :meth:`Pipeline.set_drift` sets (or clears) a finger's apart from its model
+(one model for every finger, the patterns of the skin its card names only).
 Samples from nodes that no finger is configured for are counted and left out.
 """
 
@@ -127,6 +129,7 @@ class FingerState:
         self.last_wrench: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
         self.status: SkinStatus | None = None
         self.model: FingerModel | None = None
+        self.drift: DriftCheck | None = None  # its skin's patterns: the model's, or set_drift
         self._status_t: list[float] = []
         self._status_bad: list[bool] = []
         self._n_bad = 0  # error entries in _status_bad
@@ -199,6 +202,7 @@ class Pipeline:
             shared = models if isinstance(models, FingerModel) else FingerModel(models, ood)
             for f in self.fingers:
                 f.model = shared
+                f.drift = shared.drift
         g = cfg.grip
         shear = [i for i, tx in enumerate(cfg.fingers[0].skin.taxels) if tx.kind == "shear"] \
             if cfg.fingers else []
@@ -235,8 +239,18 @@ class Pipeline:
         if f is None:
             raise ValueError(f"no finger {finger!r}")
         f.model = model
+        f.drift = None if model is None else model.drift
         self._model_list = None
         self.ood_hold.reset(self.fingers.index(f))  # another model: its own decisions
+
+    def set_drift(self, finger: str, check: DriftCheck | None) -> None:
+        """The baseline patterns one finger's rows are tested against (``None``: none, no
+        ``taxel_drift``), its model kept; :meth:`set_model` sets the model's."""
+        f = self.finger(finger)
+        if f is None:
+            raise ValueError(f"no finger {finger!r}")
+        f.drift = check
+        self._model_list = None  # re-stacked with the models
 
     def finger(self, name: str) -> FingerState | None:
         for f in self.fingers:
@@ -376,7 +390,7 @@ class Pipeline:
             mask[rows[hit]] |= _B_DRIFT
 
     def _stack_drift(self) -> None:
-        checks = [None if f.model is None else f.model.drift for f in self.fingers]
+        checks = [f.drift for f in self.fingers]
         if all(c is None for c in checks):
             self._drift_p = None
             return
