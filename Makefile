@@ -15,7 +15,7 @@ PYTEST_ARGS ?=
 # processes, not on the CPU), then the tests marked `serial` (a wall-clock bound) alone
 TEST_WORKERS ?= 2
 
-.PHONY: demo test test-slow lint bench bench-foxglove bench-grip model model-ood spread-run model-generic bench-dive venv debian clean help
+.PHONY: demo test test-slow lint bench bench-foxglove bench-grip model model-ood model-patterns spread-run model-generic bench-dive venv debian clean help
 
 help:
 	@echo "make demo [DURATION=s] [SCENARIO=grip|dive]  simulated gripper, gateway, dashboard"
@@ -26,6 +26,7 @@ help:
 	@echo "make bench-foxglove     the live Foxglove server at 3 fingers x 500 Hz (CPU, kept up)"
 	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
 	@echo "make model-ood          refit only the shipped cards' OOD detectors (the model's dataset, no torch)"
+	@echo "make model-patterns     refit only the shipped cards' baseline patterns (taxel_drift; no torch)"
 	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
 	@echo "make bench-dive         the dive accuracy benchmark (3 skins, each its own model)"
 	@echo "make bench-grip         the slip detector on 300 held-out simulated grasps vs the fixed-μ cone"
@@ -110,7 +111,25 @@ model: $(VENV)/.installed
 	    $(BIN)/seaskin-host evaluate --model $(MODEL_DIR)/$$name --data $$work/dataset \
 	        --plots $$work/eval; \
 	done
+	$(MAKE) --no-print-directory model-patterns
 	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
+
+# The skins' baseline patterns (the gateway's `taxel_drift` flag) into the cards of
+# MODEL_SKINS, the weights kept (`make model` ends with it; alone it refits the shipped
+# cards): one clean simulated dive of the demo's skins (finger n of --serial <the first
+# MODEL_SKINS serial> is skin SERIAL.n, the n-th of MODEL_SKINS), 100 m at 1 m/s through
+# water 25 -> 2 °C (wider than the demo's 30 m dive, 20 -> 10 °C, and its grip scenario's
+# surface 20 °C), tuning seed 61; then `models patterns` for each card with its node.
+PATTERN_DIVE ?= build/model-patterns/dive
+PATTERN_SERIAL := $(firstword $(subst :, ,$(firstword $(MODEL_SKINS))))
+model-patterns: $(VENV)/.installed
+	$(BIN)/seaskin-sim dive --out $(PATTERN_DIVE) --fingers $(words $(MODEL_SKINS)) \
+	  --serial $(PATTERN_SERIAL) --depth-m 100 --descent-m-s 1 --surface-c 25 --deep-c 2 \
+	  --seed 61 --no-progress
+	@set -e; node=0; for pair in $(MODEL_SKINS); do \
+	    $(BIN)/seaskin-host models patterns --model $(MODEL_DIR)/$${pair#*:} \
+	        --dive $(PATTERN_DIVE) --node $$node; node=$$((node + 1)); \
+	done
 
 # A skin's contact-spread run for its OOD detector: SPREAD_LOADS testbed loads with the
 # contact moved about as the gripper regrasps (1 mm, 1 σ; loads.csv has the centres).

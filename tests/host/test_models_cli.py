@@ -167,6 +167,7 @@ def test_patterns_fits_a_clean_dive_into_the_card_and_nothing_else(tmp_path: Pat
     model = tmp_path / "m"
     shutil.copytree(MODELS / "seed7-cnn", model)
     before = json.loads((model / "card.json").read_text())
+    shipped = before["input_stats"].pop("baseline_patterns")  # `make model-patterns`'
     dive = ("dive", "--fingers", "1", "--depth-m", "40", "--descent-m-s", "2", "--grasps",
             "2", "--rate", "100", "--seed", "1")
     clean = sim_log(tmp_path / "clean", *dive).parent
@@ -178,6 +179,7 @@ def test_patterns_fits_a_clean_dive_into_the_card_and_nothing_else(tmp_path: Pat
     assert after == before  # nothing else in the card changed
     assert len(bp["patterns"]) == 7 and len(bp["patterns"][0]) == 2
     assert bp["limit_v"] == 0.02 and "SK-0001" in bp["fitted_from"]
+    assert bp["fitted_from"] != shipped["fitted_from"]  # this dive's, written over them
     model_file, card = load_card(model)  # the gateway reads it (sha256 verified)
     assert file_sha256(model_file) == card.sha256 == before["sha256"]
     # bad input: each a one-line error, the card untouched
