@@ -14,9 +14,10 @@ sets which flag:
 ``sensor_fault``       the node's last SKIN_STATUS has error bits, or DEPTH's fault bit
 ``contact``            the contact detector says the skin is loaded
 ``no_model``           no model is loaded for the finger's skin: the wrench is NaN
-``taxel_drift``        the card has ``input_stats.baseline_patterns``: some taxel's baseline
-                       move since the last tare is more than ``limit_v`` off the skin's
-                       common patterns (:class:`.baseline.DriftCheck`)
+``taxel_drift``        the card has ``input_stats.baseline_patterns`` (with one model for
+                       every finger: on a skin the card names): some taxel's baseline move
+                       since the last tare is more than ``limit_v`` off the skin's common
+                       patterns (:class:`.baseline.DriftCheck`)
 =====================  ================================================================
 """
 
