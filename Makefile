@@ -120,6 +120,8 @@ model: $(VENV)/.installed
 # MODEL_SKINS serial> is skin SERIAL.n, the n-th of MODEL_SKINS), 100 m at 1 m/s through
 # water 25 -> 2 °C (wider than the demo's 30 m dive, 20 -> 10 °C, and its grip scenario's
 # surface 20 °C), tuning seed 61; then `models patterns` for each card with its node.
+# So MODEL_SKINS' serials are one simulator's fingers: S, S.1, S.2, … in that order
+# (`models patterns` refuses a card whose serial is not its node's skin).
 PATTERN_DIVE ?= build/model-patterns/dive
 PATTERN_SERIAL := $(firstword $(subst :, ,$(firstword $(MODEL_SKINS))))
 model-patterns: $(VENV)/.installed
