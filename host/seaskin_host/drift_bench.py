@@ -10,7 +10,8 @@ replay`` turns a log. Per finger: samples, samples flagged ``taxel_drift`` and, 
 clean finger, the largest move of a taxel's drift baseline since tare that its card's
 patterns leave unexplained (the flag's limit is 20 mV); on a finger whose taxel's zero
 walks (the simulator's ``drift`` fault), the share flagged once it has walked 30 mV and
-the walk at its first flag. One JSON line a dive, then a table."""
+the walk at its first flag. One JSON line a dive, then a table. ``--cross``: instead, each
+card's patterns on every skin of the first dive (a card is its own skin's)."""
 
 from __future__ import annotations
 
@@ -140,6 +141,34 @@ def score(dive: Dive, got: dict[str, np.ndarray]) -> dict[str, Any]:
     return out
 
 
+def cross(log: Path, models: Path) -> list[dict[str, Any]]:
+    """Per skin of ``log`` and card of ``models`` (by the serials the cards name): the
+    largest move of the skin's drift baselines since tare that the card's patterns leave
+    unexplained, and the share of samples beyond the card's limit."""
+    from seaskin_gateway.config_files import demo_config_path, load_gateway_config
+    from seaskin_gateway.core.baseline import DriftCheck, baseline_inconsistency
+    from seaskin_gateway.model_library import ModelLibrary
+
+    from .evaluation.drift import replay_baselines, since_tare
+
+    cfg = load_gateway_config(demo_config_path())
+    checks = {}
+    for m in ModelLibrary.scan(models, verify=False).models:
+        c = DriftCheck.from_stats(m.card.input_stats, len(m.card.taxels), m.card.name)
+        if c is not None:
+            checks[m.card.name] = c
+    out = []
+    for node in range(FINGERS):
+        t, v, serial = replay_baselines(log, cfg, node)
+        d, i0 = since_tare(t, v, cfg.baseline.tare_s)
+        for name, c in checks.items():
+            r = np.abs(baseline_inconsistency(d[i0:], c.patterns)).max(axis=1)
+            out.append({"skin": serial, "card": name, "max_unexplained_mv":
+                        round(float(r.max()) * 1e3, 2), "beyond_limit_pct":
+                        round(100.0 * float((r > c.limit_v).mean()), 1)})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m seaskin_host.drift_bench")
     p.add_argument("dives", nargs="*", help=f"of {', '.join(d.name for d in DIVES)} "
@@ -147,13 +176,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", type=Path, default=Path("models"))
     p.add_argument("--work", type=Path, default=Path("build/drift-bench"))
     p.add_argument("--serial", default="SK-0001", help="the dives' skins: SERIAL, SERIAL.1, …")
+    p.add_argument("--cross", action="store_true",
+                   help="each card's patterns on every skin of the first dive instead")
     a = p.parse_args(argv)
     by_name = {d.name: d for d in DIVES}
     unknown = [n for n in a.dives if n not in by_name]
     if unknown:
         p.error(f"unknown dive {', '.join(unknown)}")
+    dives = [by_name[n] for n in a.dives] or list(DIVES)
+    if a.cross:
+        for row in cross(simulate(dives[0], a.work, a.serial), a.models):
+            print(json.dumps(row), flush=True)
+        return 0
     rows = []
-    for dive in [by_name[n] for n in a.dives] or list(DIVES):
+    for dive in dives:
         rows.append(score(dive, replay(simulate(dive, a.work, a.serial), a.models)))
         print(json.dumps(rows[-1]), flush=True)
     clean = [(r, f"f{n}") for r in rows for n in range(FINGERS) if "max_unexplained_mv" in
