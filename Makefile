@@ -79,9 +79,12 @@ bench-foxglove: $(VENV)/.installed
 
 # The shipped models, reproduced: one per simulated skin the demo streams (finger n of
 # `seaskin-sim --serial SK-0001` is skin SK-0001, SK-0001.1, SK-0001.2), each from 1000
-# testbed loads of that skin (seed 7, over the working range: CAL_LOAD_SCALE below), the
-# dataset (40 equilibrated hold samples a load) and training split by trial, one after the other; the card names the skin's serial
-# (read from the log's SKIN_ID frames). Then `seaskin-host models check` over models/.
+# testbed loads of that skin (seed 7, over the working range: CAL_LOAD_SCALE below) and
+# its contact-spread run (SPREAD_LOADS loads regrasped 1 mm (1 σ) off, as the gripper
+# does: a CNN calibrated at one contact centre reads a dive's regrasps with per-grasp shear
+# errors up to ±1 N), the datasets (40 equilibrated hold samples a load), training split
+# by trial, one skin after the other; the card names the skin's serial (read from the
+# log's SKIN_ID frames). Then `seaskin-host models check` over models/.
 # e.g. make model MODEL_SKINS=SK-0042:sk-0042-cnn MODEL_LOADS=400 MODEL_DIR=build/models
 MODEL_SKINS ?= SK-0001:seed7-cnn SK-0001.1:sk-0001.1-cnn SK-0001.2:sk-0001.2-cnn
 MODEL_LOADS ?= 1000
@@ -105,8 +108,8 @@ model: $(VENV)/.installed
 	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot; \
 	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work \
 	        SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
-	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --name $$name \
-	        --ood-spread $$work/spread/ds; \
+	    $(BIN)/seaskin-host train --data $$work/dataset --data $$work/spread/ds \
+	        --out $(MODEL_DIR)/$$name --name $$name --ood-spread $$work/spread/ds; \
 	    $(BIN)/seaskin-host evaluate --model $(MODEL_DIR)/$$name --data $$work/dataset \
 	        --plots $$work/eval; \
 	done
@@ -135,8 +138,8 @@ model-ood: $(VENV)/.installed
 	          --reference $$work/testbed/reference.csv --out $$work/dataset; fi; \
 	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work \
 	        SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
-	    $(BIN)/seaskin-host train --data $$work/dataset --out $(MODEL_DIR)/$$name --refit-ood \
-	        --ood-spread $$work/spread/ds; \
+	    $(BIN)/seaskin-host train --data $$work/dataset --data $$work/spread/ds \
+	        --out $(MODEL_DIR)/$$name --refit-ood --ood-spread $$work/spread/ds; \
 	done
 	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
 

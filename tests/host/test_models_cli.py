@@ -59,13 +59,15 @@ def test_list_shows_which_skin_has_which_model_and_from_what_data(lib: Path) -> 
         card = load_card(lib / name)[1]
         (row,) = [ln for ln in lines if ln.startswith(name + " ")]
         r2 = " ".join(f"{card.metrics['r2'][a]:.4f}" for a in ("fx", "fy", "fz", "tz"))
-        # the loads it was calibrated on: the split's trials (1000 testbed loads, less any
-        # the dataset build dropped as never settling)
+        # the loads it was calibrated on: the split's trials (1000 testbed loads and the
+        # 300 of the contact-spread run, less any the dataset build dropped as never
+        # settling), and both runs' logs
         split = card.training["split"]
         loads = sum(split[k] for k in ("train_trials", "val_trials", "test_trials"))
-        assert 990 <= loads <= 1000, split
-        for part in (serial, f" {loads} ", r2, card.sha256[:12],
-                     card.training["dataset"]["taxels"]):
+        assert 1290 <= loads <= 1300, split
+        logs = [d["source"]["taxels"] for d in card.training["datasets"]]
+        assert len(logs) == 2 and logs[0] != logs[1]
+        for part in (serial, f" {loads} ", r2, card.sha256[:12], " + ".join(logs)):
             assert part in row, (part, row)
 
 

@@ -11,13 +11,13 @@ from seaskin_gateway.config_files import load_skin
 from seaskin_gateway.core.features import feature_map
 from seaskin_gateway.modelfiles import file_sha256, load_card
 from seaskin_host.cli import main
-from seaskin_host.dataset.store import load_dataset, save_dataset
+from seaskin_host.dataset.store import TRIAL_STRIDE, combine_datasets, load_dataset, save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
 from seaskin_host.training.fit import FitConfig
 from seaskin_host.training.linear import fit_linear
 from seaskin_host.training.metrics import score
 from seaskin_host.training.pipeline import TrainOptions, train_all
-from seaskin_host.training.split import split_by_trial
+from seaskin_host.training.split import held_out_of, split_by_trial
 from support import script
 
 FAST = TrainOptions(fit=FitConfig(epochs=25, patience=25, progress=False))
@@ -147,3 +147,38 @@ def test_evaluate_names_a_missing_model(tmp_path, capsys) -> None:
     assert main(["evaluate", "--model", str(tmp_path / "none"), "--data",
                  str(tmp_path / "ds")]) == 2
     assert "no model here" in capsys.readouterr().err
+
+
+def test_evaluate_takes_the_datasets_a_model_was_trained_on(tmp_path, capsys) -> None:
+    """A model trained on two datasets (make model: a testbed and its contact-spread run)
+    is scored on its held-out trials of both; --novelty splits them back into the
+    in-distribution false alarms and the spread's own held-out trials."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    save_dataset(synthetic_dataset(loads=24, per_load=5, seed=8), a)
+    save_dataset(synthetic_dataset(loads=16, per_load=5, seed=9), b)
+    assert main(["train", "--data", str(a), "--data", str(b), "--out", str(tmp_path / "m"),
+                 "--epochs", "2", "--no-baselines", "--no-progress"]) == 0
+    card = load_card(tmp_path / "m")[1]
+    capsys.readouterr()
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(a)]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(a), "--held-out"]) == 2
+    assert "trained on 200 rows, this dataset has 120" in capsys.readouterr().err
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(a), "--data", str(b),
+                 "--held-out", "--plots", str(tmp_path / "png"),
+                 "--json", str(tmp_path / "h.json")]) == 0
+    held = json.loads((tmp_path / "h.json").read_text())
+    assert held["rows"] == card.training["split"]["test_rows"]
+    for axis, r2 in card.metrics["r2"].items():
+        assert abs(held["r2"][axis] - r2) < 1e-5
+    capsys.readouterr()
+    main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(a), "--data", str(b),
+          "--held-out", "--novelty", "--spread", str(b)])
+    rows = {ln[:50].strip(): int(ln[50:59]) for ln in capsys.readouterr().out.splitlines()
+            if ln[50:59].strip().isdigit()}
+    held_out = held_out_of(combine_datasets([load_dataset(a), load_dataset(b)]),
+                           card.training["split"])
+    of_b = int((held_out.trial // TRIAL_STRIDE == 1).sum())
+    assert 0 < of_b < len(held_out)
+    assert rows["held-out in-distribution (false alarms)"] == len(held_out) - of_b
+    assert rows["contact spread, unseen loads (false alarms)"] == of_b

@@ -26,10 +26,12 @@ HELP = "score a model: dataset R²/RMSE, OOD novelties, unseen skins, dive bench
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="model folder (model.onnx + card.json)")
-    p.add_argument("--data", help="dataset folder")
+    p.add_argument("--data", action="append", metavar="DS",
+                   help="dataset folder; repeat as the model was trained (train --data A "
+                        "--data B): the datasets are combined the same way")
     p.add_argument("--held-out", action="store_true",
-                   help="score only the trials the model was tested on (the dataset must be "
-                        "the one it was trained on; the split is re-made from its card)")
+                   help="score only the trials the model was tested on (the datasets must be "
+                        "the ones it was trained on; the split is re-made from its card)")
     p.add_argument("--plots", help="folder for the PNGs (default: <data>/eval-<model name>)")
     p.add_argument("--json", help="also write the metrics to this JSON file")
     p.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
@@ -93,10 +95,15 @@ def _label(path: str) -> str:
     return p.parent.name if p.name == "ds" else p.name
 
 
-def _held_out(args: argparse.Namespace) -> Dataset:
-    from seaskin_host.dataset.store import load_dataset
+def _data(args: argparse.Namespace) -> Dataset:
+    """``--data`` as the model was trained on it: one dataset, or several combined."""
+    from seaskin_host.dataset.store import combine_datasets, load_dataset
 
-    ds = load_dataset(args.data)
+    return combine_datasets([load_dataset(d) for d in args.data])
+
+
+def _held_out(args: argparse.Namespace) -> Dataset:
+    ds = _data(args)
     if args.held_out:
         from seaskin_gateway.modelfiles import load_card
 
@@ -115,17 +122,18 @@ def _dataset(args: argparse.Namespace) -> int:
 
     ds = _held_out(args)
     ev = evaluate_model(args.model, ds, args.skin)
-    print(f"model {ev.card.name} ({ev.card.sha256[:12]}…) on {args.data}: {len(ds)} rows, "
+    data = " + ".join(args.data)
+    print(f"model {ev.card.name} ({ev.card.sha256[:12]}…) on {data}: {len(ds)} rows, "
           f"{len(ds.trials)} trials")
     print(format_scores({ev.card.name: ev.scores}))
-    plots = Path(args.plots) if args.plots else Path(args.data) / f"eval-{ev.card.name}"
+    plots = Path(args.plots) if args.plots else Path(args.data[0]) / f"eval-{ev.card.name}"
     paths = plot_pred_vs_true(ev.true, ev.pred, ev.scores, plots,
-                              f"{ev.card.name} on {Path(args.data).name}"
+                              f"{ev.card.name} on {' + '.join(Path(d).name for d in args.data)}"
                               f"{' held-out' if args.held_out else ''} "
                               f"({len(ds.trials)} trials)")
     print(f"plots: {', '.join(str(p) for p in paths)}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"model": ev.card.name, "data": str(args.data),
+        Path(args.json).write_text(json.dumps({"model": ev.card.name, "data": data,
                                                **ev.scores.to_json()}, indent=2) + "\n")
     return 0
 
@@ -136,18 +144,31 @@ def _novelty(args: argparse.Namespace) -> int:
 
     card, check = load_check(args.model)
     held = _held_out(args)
-    train = load_dataset(args.data)  # the training ranges: the model's own dataset
+    train = _data(args)  # the training ranges: the model's own datasets
     others = [(_label(o), load_dataset(o)) for o in args.other_skin]
     def maybe(path: str | None) -> Dataset | None:
         return load_dataset(path) if path else None
 
-    spread = maybe(args.spread)
-    if spread is not None:
-        from seaskin_host.training.split import split_by_trial
+    own = [Path(d).resolve() for d in args.data]
+    if args.spread and Path(args.spread).resolve() in own:
+        # the model was trained on its spread run too (make model): that run's held-out
+        # trials in the model's own split are its regrasps never seen; the others' the
+        # in-distribution false alarms, and the training ranges the calibration's
+        from seaskin_host.dataset.store import TRIAL_STRIDE
 
-        sp = card.training.get("split", {})
-        spread = split_by_trial(spread, float(sp.get("test_fraction", 0.2)),
-                                float(sp.get("val_fraction", 0.1)), int(sp.get("seed", 7))).test
+        k = own.index(Path(args.spread).resolve())
+        spread: Dataset | None = held.take(held.trial // TRIAL_STRIDE == k)
+        held = held.take(held.trial // TRIAL_STRIDE != k)
+        train = train.take(train.trial // TRIAL_STRIDE != k)
+    else:
+        spread = maybe(args.spread)
+        if spread is not None:
+            from seaskin_host.training.split import split_by_trial
+
+            sp = card.training.get("split", {})
+            spread = split_by_trial(spread, float(sp.get("test_fraction", 0.2)),
+                                    float(sp.get("val_fraction", 0.1)),
+                                    int(sp.get("seed", 7))).test
     rows = novelty_table(args.model, held, train.wrench, others, maybe(args.offset),
                          maybe(args.beyond), maybe(args.conditions), spread=spread)
     rate = card.input_stats.get("ood_rate", "not stated")

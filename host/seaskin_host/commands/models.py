@@ -77,7 +77,12 @@ def _provenance(card: Any) -> dict[str, str]:
     if not loads:
         loads = int((t.get("conditions") or {}).get("loads") or 0)
     r2 = (card.metrics or {}).get("r2") or {}
-    return {"dataset": str((t.get("dataset") or {}).get("taxels") or "-"),
+    # every dataset's log (a model trained on a testbed and its contact-spread run: both)
+    logs = [str(d.get("source", {}).get("taxels")) for d in t.get("datasets") or []
+            if isinstance(d, dict) and isinstance(d.get("source"), dict)
+            and d["source"].get("taxels")]
+    one = (t.get("dataset") or {}).get("taxels")
+    return {"dataset": " + ".join(logs) if logs else str(one or "-"),
             "loads": str(loads or "-"), "created": card.created[:10] or "-",
             "r2": " ".join(f"{float(r2[a]):.4f}" if a in r2 else "-" for a in AXES)}
 
