@@ -102,9 +102,10 @@ def test_replay_jsonl_counts_volts_baseline_wrench(tmp_path: Path) -> None:
     t_rel = [round((x["t"] - s.t[(0, 0)]) * 500) for x in f0]
     assert all(c == (500 <= i < 1000) for c, i in zip(contact, t_rel, strict=True))
     # the press is far outside the card's training statistics: flagged once more than
-    # 55 % of the flag's 50 ms window (25 samples) saw it, until at most 45 % did
+    # 55 % of the flag's 50 ms window (25 samples) saw it, and cleared with the contact
+    # (never at rest, though the window still held it for 13 samples)
     ood = [i for x, i in zip(f0, t_rel, strict=True) if "out_of_distribution" in x["flags"]]
-    assert ood == [i for i in t_rel if 500 + 13 <= i <= 1000 + 12]
+    assert ood == [i for i in t_rel if 500 + 13 <= i < 1000]
     assert not any("contact" in x["flags"] for x in recs if x["node"] == 1)
 
 

@@ -3,7 +3,7 @@ so the demo's gateway flags ``taxel_drift``: its config (a model per skin from m
 chosen by the serial each skin sends) over a short dive of the demo's skins (finger n of
 ``--serial SK-0001`` is skin SK-0001.n), not the dive the patterns were fitted from:
 never on a clean dive, and on a finger whose taxel's zero walks once it has walked 30 mV,
-on that finger only."""
+on that finger only. And no finger of the demo's is out of distribution at rest."""
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from support import ROOT
 from gateway_tests.dive import chunks_of, concat, dive_scenario, simulate
 
 _B = BIT[Flag.TAXEL_DRIFT]
+_B_OOD, _B_CONTACT = BIT[Flag.OUT_OF_DISTRIBUTION], BIT[Flag.CONTACT]
 CARDS = {0: ("seed7-cnn", "SK-0001"), 1: ("sk-0001.1-cnn", "SK-0001.1"),
          2: ("sk-0001.2-cnn", "SK-0001.2")}  # the demo's nodes: MODEL_SKINS in the Makefile
 SEED = 100011  # held out: the patterns were fitted on tuning seed 61
@@ -78,3 +79,15 @@ def test_a_drifting_taxel_on_the_demo_skins_is_flagged() -> None:
     assert flag[on & (walked >= 30.0)].mean() >= 0.9
     assert not flag[out.t < START_S].any()
     assert not flag[~on].any()  # the other skins are sound
+
+
+def test_the_demo_skins_at_rest_are_never_out_of_distribution() -> None:
+    """Unloaded, Ṽ is noise about zero: the flag is the novelty of a load, not of rest
+    (sk-0001.2-cnn's detector scored zero itself at 1.05 against 1, and the demo showed
+    its finger out of distribution whenever it was free)."""
+    out = demo_dive(False)
+    rest = (out.flags & _B_CONTACT) == 0
+    assert rest.sum() > 3 * 10_000
+    for node in range(3):
+        assert not (out.flags[rest & (out.node == node)] & _B_OOD).any(), node
+    assert ((out.flags & _B_OOD) != 0).any()  # it is computed: some grasp samples are

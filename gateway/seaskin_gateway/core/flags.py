@@ -9,8 +9,8 @@ sets which flag:
 ``stale``              more than ``flags.stale_s`` since the finger's previous sample
 ``baseline_unsettled`` no settled baseline yet, or within a pressure transient
 ``depth_unknown``      no DEPTH frame within ``flags.depth_timeout_s``, or it reports a fault
-``out_of_distribution`` Mahalanobis distance of Ṽ from the card's training statistics
-                       beyond the card's ``ood_threshold``
+``out_of_distribution`` in contact: the card's OOD score of Ṽ (``core/novelty.py``) beyond
+                       its threshold, held over ``flags.ood_window_s``; never at rest
 ``sensor_fault``       the node's last SKIN_STATUS has error bits, or DEPTH's fault bit
 ``contact``            the contact detector says the skin is loaded
 ``no_model``           no model is loaded for the finger's skin: the wrench is NaN

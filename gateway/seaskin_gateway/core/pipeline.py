@@ -301,8 +301,8 @@ class Pipeline:
             for k, rows in _rows_of(fi, fl):
                 images[rows] = fingers[k].fmap.image(b.taxel_v[rows])
         w, ood_rows, no_model = self._estimate(images, b.taxel_v, fi, b.contact)
-        if ood_rows is not None:
-            ood_rows = self.ood_hold.apply(t, fi, ood_rows)
+        if ood_rows is not None:  # held over its window, and only while in contact
+            ood_rows = self.ood_hold.apply(t, fi, ood_rows) & b.contact
         wf = self.filter.apply(w, fl if len(fingers) > 1 else None)
         # stale: against the finger's previous sample (none before the first)
         stale_s = self.cfg.flags.stale_s
@@ -341,9 +341,18 @@ class Pipeline:
 
     def _ood(self, check: OodCheck, taxel_v: FloatArray, fi: npt.NDArray[np.int64],
              contact: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
-        if self.ood_grasp is None:
+        """Out of distribution per row, judged only in contact. At rest Ṽ is the
+        baseline's noise about zero: no pattern of the skin's to judge, and the calibration
+        (loads held on a testbed) has no unloaded rows, so on some cards zero itself
+        scores at the threshold (a finger at rest flagged all the time)."""
+        if self.ood_grasp is not None:
+            return self.ood_grasp.flag(check, taxel_v, contact, fi)
+        if contact.all():
             return np.asarray(check.distance(taxel_v) > check.threshold)
-        return self.ood_grasp.flag(check, taxel_v, contact, fi)
+        out = np.zeros(len(contact), bool)
+        if contact.any():
+            out[contact] = check.distance(taxel_v[contact]) > check.threshold
+        return out
 
     def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
                   fi: npt.NDArray[np.int64], contact: npt.NDArray[np.bool_],
