@@ -128,7 +128,7 @@ def _dataset(args: argparse.Namespace) -> int:
     print(format_scores({ev.card.name: ev.scores}))
     plots = Path(args.plots) if args.plots else Path(args.data[0]) / f"eval-{ev.card.name}"
     paths = plot_pred_vs_true(ev.true, ev.pred, ev.scores, plots,
-                              f"{ev.card.name} on {' + '.join(Path(d).name for d in args.data)}"
+                              f"{ev.card.name} on {' + '.join(_label(d) for d in args.data)}"
                               f"{' held-out' if args.held_out else ''} "
                               f"({len(ds.trials)} trials)")
     print(f"plots: {', '.join(str(p) for p in paths)}")
