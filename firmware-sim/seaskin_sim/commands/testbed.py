@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..scenarios.testbed import DESIGNS
 from ._common import add_fault_options, add_file_options, add_skin_options, run_file_scenario
 
 NAME = "testbed"
@@ -34,6 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--load-scale", type=float, default=1.0,
                         help="scale every load range by this (default 1: fx, fy ±5 N, fz "
                              "0..10 N, τz ±30 N·mm)")
+    parser.add_argument("--design", choices=DESIGNS, default="random",
+                        help="which loads come first: random (none: all uniform in the box) "
+                             "or corners (the box's 16 corners, then its centre: the set for "
+                             "a short per-skin fit, --loads 20); loads beyond the design are "
+                             "uniform (default random)")
     add_skin_options(parser)
     add_fault_options(parser)
 
@@ -54,8 +60,9 @@ def run(args: argparse.Namespace) -> int:
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
                        "temperature_c": args.temperature_c, "jitter_mm": args.jitter_mm,
                        "hold_s": args.hold_s, "baseline_s": args.baseline_s,
-                       "offset_mm": args.offset_mm, "load_scale": args.load_scale},
+                       "offset_mm": args.offset_mm, "load_scale": args.load_scale,
+                       "design": args.design},
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
                        "temperature_c": args.temperature_c, "offset_mm": args.offset_mm,
-                       "load_scale": args.load_scale})
+                       "load_scale": args.load_scale, "design": args.design})
     return 0

@@ -23,13 +23,36 @@ FX_RANGE = (-5.0, 5.0)
 FY_RANGE = (-5.0, 5.0)
 FZ_RANGE = (0.0, 10.0)
 TZ_RANGE_NMM = (-30.0, 30.0)
+DESIGNS = ("random", "corners")
+
+
+def design_loads(design: str, ranges: list[tuple[float, float]]) -> list[list[float]]:
+    """The designed loads (fx, fy, fz, τz, in the units of ``ranges``) that come first;
+    the testbed's further loads are uniform in the box.
+
+    ``random``: none (every load uniform in the box). ``corners``: the box's 16 corners
+    (every combination of each load's two ends, fx fastest), then its centre. A short
+    per-skin fit from these sees every load's extremes together, where 20 random loads
+    leave gaps (docs/host-tools.md: the worst R² of the fit on tuning skins 0.990 from
+    the corners against 0.984 from random loads).
+    """
+    if design not in DESIGNS:
+        raise ValueError(f"design {design!r}: choose one of {', '.join(DESIGNS)}")
+    lo = np.array([r[0] for r in ranges])
+    hi = np.array([r[1] for r in ranges])
+    mid, half = (lo + hi) / 2, (hi - lo) / 2
+    if design == "random":
+        return []
+    signs = [np.array([(i >> b & 1) * 2 - 1 for b in range(4)], float) for i in range(16)]
+    signs.append(np.zeros(4))
+    return [[float(v) for v in mid + s * half] for s in signs]
 
 
 def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float = 101.325,
           temperature_c: float = 20.0, jitter_mm: float = 0.25, lead_in_s: float = 1.0,
           baseline_s: float = 0.6, ramp_s: float = 0.5, hold_s: float = 2.0,
           endless: bool = False, offset_mm: float = 0.0, load_scale: float = 1.0,
-          **_: Any) -> Scenario:
+          design: str = "random", **_: Any) -> Scenario:
     rng = np.random.default_rng(seed)
     k = float(load_scale)
     ranges = [(lo * k, hi * k) for lo, hi in (FX_RANGE, FY_RANGE, FZ_RANGE, TZ_RANGE_NMM)]
@@ -39,8 +62,9 @@ def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float 
     for node in range(nodes):
         keys: list[tuple[float, list[float]]] = [(0.0, [0.0] * 4)]
         ckeys: list[tuple[float, list[float]]] = [(0.0, [0.0, 0.0])]
+        designed = design_loads(design, ranges)
         for k in range(loads):
-            w = [float(rng.uniform(*r)) for r in ranges]
+            w = designed[k] if k < len(designed) else [float(rng.uniform(*r)) for r in ranges]
             c = np.clip(rng.normal(0.0, jitter_mm, 2), -3 * jitter_mm, 3 * jitter_mm)
             if offset_mm:
                 a = float(rng.uniform(0.0, 2 * np.pi))
@@ -67,6 +91,6 @@ def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float 
                     {"loads": loads, "period_s": period, "baseline_s": baseline_s,
                      "ramp_s": ramp_s, "hold_s": hold_s, "lead_in_s": lead_in_s,
                      "jitter_mm": jitter_mm, "offset_mm": offset_mm,
-                     "load_scale": load_scale,
+                     "load_scale": load_scale, "design": design,
                      "ranges": {"fx": ranges[0], "fy": ranges[1], "fz": ranges[2],
                                 "tz_nmm": ranges[3]}})

@@ -291,7 +291,8 @@ def build_dataset(taxel_log: str | Path, reference: str | Path, cfg: BuildConfig
     ds, summary = assemble_dataset(taxels, ref, fm.geometry.taxel_names, cfg)
     meta = _sidecar(Path(taxel_log).parent)
     conditions = dict(facts.get("depth", {}))
-    for key in ("pressure_kpa", "temperature_c", "serial", "seed", "loads", "load_scale"):
+    for key in ("pressure_kpa", "temperature_c", "serial", "seed", "loads", "load_scale",
+                "design"):
         if key in meta:
             conditions.setdefault(key, meta[key])
     if isinstance(meta.get("loads"), int) and meta["loads"] != summary["loads_found"]:
