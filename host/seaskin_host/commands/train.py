@@ -27,7 +27,7 @@ HELP = "train the CNN and baselines on a dataset; write model.onnx + card.json"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from seaskin_host.training.options import ADAPT_METHODS, add_fit_arguments
+    from seaskin_host.training.options import ADAPT_METHODS, MAP_RIDGE, add_fit_arguments
 
     p.add_argument("--data", required=True, action="append",
                    help="dataset folder (seaskin-host dataset build); repeat to train on "
@@ -47,13 +47,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "the data's skin: a short per-skin fit from a few loads")
     p.add_argument("--adapt", choices=ADAPT_METHODS, default="input",
                    help="with --init: input = this skin's taxels mapped onto the model's "
-                        "(a 7×7 map fitted through it), linear = a linear correction on top, "
-                        "finetune = every weight trained further, or combinations (default "
-                        "%(default)s)")
+                        "(a 7×7 map fitted in closed form through it), linear = a linear "
+                        "correction on top, finetune = every weight trained further, or "
+                        "combinations (default %(default)s)")
     p.add_argument("--ridge", type=float, default=1e-3,
                    help="with --init: ridge of the linear correction (default %(default)s)")
+    p.add_argument("--map-ridge", type=float, default=MAP_RIDGE,
+                   help="with --init: the input map's prior toward the identity, in loads' "
+                        "worth of data (default %(default)s)")
     p.add_argument("--adapt-epochs", type=int, default=60,
-                   help="with --init: epochs of the input map or fine-tuning (%(default)s)")
+                   help="with --init: epochs of fine-tuning (%(default)s)")
     p.add_argument("--adapt-lr", type=float, default=3e-3,
                    help="with --init: their learning rate (default %(default)s)")
     p.add_argument("--ood-rate", type=float, default=0.01,
@@ -85,8 +88,10 @@ def run(args: argparse.Namespace) -> int:
     ds = combine_datasets([load_dataset(d) for d in args.data])  # user errors before torch
     if not 0 < args.ood_rate < 0.5:
         raise SeaskinError(f"--ood-rate {args.ood_rate:g}: must be in (0, 0.5)")
-    if args.ridge < 0 or args.adapt_epochs < 1 or not args.adapt_lr > 0:
-        raise SeaskinError("--ridge must be >= 0, --adapt-epochs at least 1, --adapt-lr > 0")
+    if (args.ridge < 0 or args.map_ridge < 0 or args.adapt_epochs < 1
+            or not args.adapt_lr > 0):
+        raise SeaskinError("--ridge and --map-ridge must be >= 0, --adapt-epochs at least 1, "
+                           "--adapt-lr > 0")
     if args.skin_maps and (len(args.data) < 2 or args.init):
         raise SeaskinError("--skin-maps needs several --data (one per skin) and no --init")
     spreads = tuple(load_dataset(d) for d in args.ood_spread)
@@ -114,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
                    init=args.init,
                    skin_maps=args.skin_maps,
                    adapt=AdaptConfig(args.adapt, args.ridge, args.adapt_epochs,
-                                     args.adapt_lr))
+                                     args.adapt_lr, args.map_ridge))
     out = Path(args.out)
     print(f"data: {len(ds)} rows, {len(ds.trials)} trials from {len(args.data)} dataset(s)"
           + (f"; starting from {args.init} ({args.adapt})" if args.init else ""))

@@ -7,6 +7,9 @@ from typing import TYPE_CHECKING
 
 #: Short per-skin fit methods (see .adapt), here so the CLI needs no torch import.
 ADAPT_METHODS = ("linear", "finetune", "both", "input", "input+linear")
+#: The input map's prior toward the identity, in loads' worth of data (see
+#: .adapt.fit_input_map); chosen on tuning skins TUNE-01..03, not on the unseen ones.
+MAP_RIDGE = 0.2
 
 if TYPE_CHECKING:
     from .pipeline import TrainOptions

@@ -122,7 +122,8 @@ def short_fit(split: Split, fm: FeatureMap, init: str | Path, opts: TrainOptions
     parts = [d for d in (split.train, split.val) if len(d)]
     x = np.concatenate([images(fm, d) for d in parts])
     y = np.concatenate([d.wrench for d in parts])
-    model, result = adapt(base, x, y, opts.adapt, opts.fit)
+    trials = np.concatenate([d.trial for d in parts])
+    model, result = adapt(base, x, y, opts.adapt, opts.fit, trials)
     x_test = images(fm, split.test)
     pred = predict(model, x_test)
     before = score(split.test.wrench, predict(base, x_test))
@@ -146,6 +147,7 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
                      "generic": bool(init_card.training.get("generic", False)),
                      "method": opts.adapt.method, "ridge": opts.adapt.ridge,
                      "epochs": opts.adapt.epochs, "lr": opts.adapt.lr,
+                     "map_ridge": opts.adapt.map_ridge,
                      "before_on_test": before.to_json()}
         cond = (init_card.input_stats.get("ood") or {}).get("conditions") or {}
         for key, (lo, hi) in cond.items():
