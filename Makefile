@@ -142,8 +142,9 @@ model-ood: $(VENV)/.installed
 
 # A generic model across GEN_SKINS simulated skins (GEN_LOADS testbed loads each, chamber
 # conditions spread over 101-1200 kPa and 4-20 °C), then on three skins it never saw: the
-# generic model (one skin frame: --skin-maps), a 20-load fit starting from it, each
-# skin's own 20-load linear matrix and a full calibration. One training at a time (nice).
+# generic model (one skin frame: --skin-maps), a 20-load fit starting from it (the
+# testbed's designed set: the load box's 16 corners, its centre, 3 random), each skin's
+# own 20-load linear matrix and a full calibration. One training at a time (nice).
 GEN_WORK ?= build/generic
 GEN_SKINS ?= 16
 GEN_LOADS ?= 300
@@ -163,11 +164,17 @@ model-generic: $(VENV)/.installed
 	    --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; done
+	@set -e; for s in $(UNSEEN); do d=$(GEN_WORK)/$$s/fit; [ -f $$d/ds/dataset.npz ] && continue; \
+	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads 20 --design corners --seed 100001 \
+	    --serial $$s --no-progress; \
+	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
+	    --reference $$d/tb/reference.csv --out $$d/ds; done
 	nice $(BIN)/seaskin-host train $$(for i in $$(seq 1 $(GEN_SKINS)); do \
 	  printf -- "--data $(GEN_WORK)/GEN-%02d/ds " $$i; done) --generic --skin-maps \
 	  --out $(GEN_WORK)/generic-cnn --name generic-cnn --no-baselines
 	nice $(BIN)/seaskin-host evaluate --model $(GEN_WORK)/generic-cnn \
-	  --skins $(foreach s,$(UNSEEN),$(GEN_WORK)/$(s)/ds) --short-fit 20 --adapt input,finetune
+	  --skins $(foreach s,$(UNSEEN),$(GEN_WORK)/$(s)/ds) \
+	  --fit-data $(foreach s,$(UNSEEN),$(GEN_WORK)/$(s)/fit/ds) --adapt input,finetune
 
 # The dive accuracy benchmark: a 100 m dive at 1 m/s with three fingers (skins DV-0100,
 # .1, .2), each skin calibrated on its own testbed and contact-spread run (a model per

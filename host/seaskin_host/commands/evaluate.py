@@ -55,6 +55,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="loads of each skin for the short fit (default %(default)s)")
     s.add_argument("--adapt", default="input,finetune",
                    help="short-fit methods, comma-separated (default %(default)s)")
+    s.add_argument("--fit-data", nargs="+", metavar="DS",
+                   help="one dataset per --skins skin (same order): the short fit's loads, "
+                        "e.g. a `seaskin-sim testbed --design corners --loads 20` run of it, "
+                        "instead of --short-fit random loads of its training trials")
     s.add_argument("--no-full", action="store_true",
                    help="skip the full per-skin calibration (a CNN per skin)")
     d = p.add_argument_group("dive: the dive accuracy benchmark")
@@ -173,8 +177,9 @@ def _skins(args: argparse.Namespace) -> int:
 
         raise SeaskinError(f"--adapt {','.join(bad)}: choose from {', '.join(METHODS)}")
     skins = [load_dataset(d) for d in args.skins]
+    fit_sets = [load_dataset(d) for d in args.fit_data] if args.fit_data else None
     rows = study(args.model, skins, args.short_fit, methods, not args.no_full,
-                 names=[_label(d) for d in args.skins])
+                 names=[_label(d) for d in args.skins], fit_sets=fit_sets)
     print(format_rows(rows))
     print(f"worst R² over skins and axes: generic {worst(rows, 'generic'):.4f} (target ≥ 0.98)"
           + "".join(f"; short fit {m} {worst(rows, f'short fit ({m},'):.4f}" for m in methods)

@@ -2,8 +2,10 @@
 against a full per-skin calibration, all scored on the same held-out trials of each skin.
 
 For each skin's dataset: the split by trial of ``seaskin-host train`` (same seed and
-fractions); the short fit takes ``n_fit`` loads of its training trials; the full
-calibration trains a CNN from scratch on all of them.
+fractions); the short fit takes ``n_fit`` random loads of its training trials, or the
+loads of a separate run of that skin (``fit_sets``: e.g. the testbed's designed set,
+``seaskin-sim testbed --design corners``); the full calibration trains a CNN from
+scratch on all of its training trials.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from ..training.split import Split, split_by_trial
 @dataclass(frozen=True)
 class SkinRow:
     skin: str
-    model: str  # "generic", "short fit (linear, 20 loads)", "full calibration (210 loads)"
+    model: str  # "generic", "short fit (input, 20 loads)", "full calibration (210 loads)"
     scores: Scores
 
 
@@ -42,11 +44,15 @@ def skin_name(ds: Dataset, k: int) -> str:
 def study(generic: str | Path, skins: Sequence[Dataset], n_fit: int = 20,
           methods: Sequence[str] = ("linear",), full: bool = True,
           opts: TrainOptions | None = None, names: Sequence[str] | None = None,
-          ) -> list[SkinRow]:
+          fit_sets: Sequence[Dataset] | None = None) -> list[SkinRow]:
     """Rows per skin: the generic model, each short-fit method, the skin's own linear
     calibration matrix from the same few loads (no generic model), and (``full``) a CNN
-    calibrated on all of the skin's training trials; all on the skin's test trials."""
+    calibrated on all of the skin's training trials; all on the skin's test trials.
+    ``fit_sets`` (one per skin): the short fit's loads, instead of ``n_fit`` random ones."""
     opts = opts if opts is not None else TrainOptions()
+    if fit_sets is not None and len(fit_sets) != len(skins):
+        raise DataError(f"{len(fit_sets)} short-fit datasets for {len(skins)} skins: give "
+                        "one per skin, in the same order")
     base, _ = load_torch(generic)
     rows: list[SkinRow] = []
     for k, ds in enumerate(skins):
@@ -54,19 +60,26 @@ def study(generic: str | Path, skins: Sequence[Dataset], n_fit: int = 20,
         fm = feature_map_for(ds)
         split = split_by_trial(ds, opts.test, opts.val, opts.split_seed)
         pool = np.concatenate([split.train.trials, split.val.trials])
-        if len(pool) < n_fit:
+        if fit_sets is not None:
+            few = fit_sets[k]
+            design = few.summary.get("conditions", {}).get("design", "random")
+            kind = f", {design} run" if design != "random" else ", own run"
+        elif len(pool) < n_fit:
             raise DataError(f"{name}: {len(pool)} training trials, fewer than --short-fit "
                             f"{n_fit}")
-        few = ds.of_trials(np.random.default_rng(opts.split_seed).permutation(pool)[:n_fit])
+        else:
+            few = ds.of_trials(np.random.default_rng(opts.split_seed).permutation(pool)[:n_fit])
+            kind = ""
+        n_few = len(few.trials)
         x_test = images(fm, split.test)
         rows.append(SkinRow(name, "generic", score(split.test.wrench, predict(base, x_test))))
         for method in methods:
             fitted, _ = adapt(base, images(fm, few), few.wrench,
-                              replace(opts.adapt, method=method), opts.fit)
-            rows.append(SkinRow(name, f"short fit ({method}, {n_fit} loads)",
+                              replace(opts.adapt, method=method), opts.fit, few.trial)
+            rows.append(SkinRow(name, f"short fit ({method}, {n_few} loads{kind})",
                                 score(split.test.wrench, predict(fitted, x_test))))
         own = fit_linear(few.taxel_v, few.wrench)
-        rows.append(SkinRow(name, f"own linear matrix ({n_fit} loads)",
+        rows.append(SkinRow(name, f"own linear matrix ({n_few} loads{kind})",
                             score(split.test.wrench, own.predict(split.test.taxel_v))))
         if full:
             cnn = train_cnn(Split(split.train, split.val, split.test), fm,
@@ -77,11 +90,11 @@ def study(generic: str | Path, skins: Sequence[Dataset], n_fit: int = 20,
 
 
 def format_rows(rows: Sequence[SkinRow]) -> str:
-    head = f"{'skin':<12}{'model':<34}" + "".join(f"{'R² ' + a:>9}" for a in
+    head = f"{'skin':<12}{'model':<43}" + "".join(f"{'R² ' + a:>9}" for a in
                                                   ("fx", "fy", "fz", "tz"))
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r.skin:<12}{r.model:<34}" + "".join(
+        lines.append(f"{r.skin:<12}{r.model:<43}" + "".join(
             f"{r.scores.r2[a]:>9.4f}" for a in ("fx", "fy", "fz", "tz")))
     return "\n".join(lines)
 
