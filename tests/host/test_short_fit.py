@@ -76,3 +76,31 @@ def test_study_wants_one_short_fit_dataset_per_skin() -> None:
                  tuple(f"t{k}" for k in range(7)))
     with pytest.raises(DataError, match="2 short-fit datasets for 1 skins"):
         study("nowhere", [ds], fit_sets=[ds, ds])
+
+
+def test_a_designed_run_keeps_its_design_in_the_fit(tmp_path, capsys) -> None:
+    from seaskin_host.cli import main as host
+    from seaskin_host.dataset.store import load_dataset
+    from seaskin_host.training.split import designed_trials, split_by_trial
+    from seaskin_sim.cli import main as sim
+
+    tb = tmp_path / "tb"
+    assert sim(["testbed", "--out", str(tb), "--loads", "25", "--design", "corners",
+                "--seed", "3", "--no-progress"]) == 0
+    assert host(["dataset", "build", "--taxels", str(tb / "taxels.blf"), "--reference",
+                 str(tb / "reference.csv"), "--out", str(tmp_path / "ds")]) == 0
+    ds = load_dataset(tmp_path / "ds")
+    assert ds.summary["conditions"]["design"] == "corners"
+    assert designed_trials(ds).tolist() == list(range(17))
+    sp = split_by_trial(ds, 0.2, 0.1, 7)
+    fitted = np.concatenate([sp.train.trials, sp.val.trials])
+    assert set(range(17)) <= set(sp.train.trials.tolist())  # every corner fitted
+    assert len(sp.test.trials) == 5 and len(fitted) == 20  # 3 random loads with them
+    assert sp.test.trials.min() >= 17
+    # without a design the split is the one it always was
+    plain = Dataset(ds.taxel_v, ds.wrench, ds.trial, ds.t, ds.taxel_names, {})
+    order = np.random.default_rng(7).permutation(plain.trials)
+    assert split_by_trial(plain, 0.2, 0.1, 7).test.trials.tolist() == sorted(order[:5])
+    few = ds.of_trials(np.arange(20))  # too few loads after the design for a test split
+    with pytest.raises(DataError, match="--loads 25"):
+        split_by_trial(few, 0.2, 0.1, 7)

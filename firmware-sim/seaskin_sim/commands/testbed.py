@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..scenarios.testbed import DESIGNS
+from ..scenarios.testbed import DESIGNS, designed_count
 from ._common import add_fault_options, add_file_options, add_skin_options, run_file_scenario
 
 NAME = "testbed"
@@ -38,8 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--design", choices=DESIGNS, default="random",
                         help="which loads come first: random (none: all uniform in the box) "
                              "or corners (the box's 16 corners, then its centre: the set for "
-                             "a short per-skin fit, --loads 20); loads beyond the design are "
-                             "uniform (default random)")
+                             "a short per-skin fit; --loads 25 leaves 8 uniform loads after "
+                             "them, 5 for the fit's held-out test); meta.json records "
+                             "design and designed_loads (default random)")
     add_skin_options(parser)
     add_fault_options(parser)
 
@@ -64,5 +65,6 @@ def run(args: argparse.Namespace) -> int:
                        "design": args.design},
                       {"loads": args.loads, "pressure_kpa": args.pressure_kpa,
                        "temperature_c": args.temperature_c, "offset_mm": args.offset_mm,
-                       "load_scale": args.load_scale, "design": args.design})
+                       "load_scale": args.load_scale, "design": args.design,
+                       "designed_loads": designed_count(args.design, args.loads)})
     return 0

@@ -48,6 +48,11 @@ def design_loads(design: str, ranges: list[tuple[float, float]]) -> list[list[fl
     return [[float(v) for v in mid + s * half] for s in signs]
 
 
+def designed_count(design: str, loads: int) -> int:
+    """How many of ``loads`` are the design's (the first ones)."""
+    return min(loads, len(design_loads(design, [(0.0, 1.0)] * 4)))
+
+
 def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float = 101.325,
           temperature_c: float = 20.0, jitter_mm: float = 0.25, lead_in_s: float = 1.0,
           baseline_s: float = 0.6, ramp_s: float = 0.5, hold_s: float = 2.0,
@@ -92,5 +97,6 @@ def build(loads: int = 1000, seed: int = 0, nodes: int = 1, pressure_kpa: float 
                      "ramp_s": ramp_s, "hold_s": hold_s, "lead_in_s": lead_in_s,
                      "jitter_mm": jitter_mm, "offset_mm": offset_mm,
                      "load_scale": load_scale, "design": design,
+                     "designed_loads": designed_count(design, loads),
                      "ranges": {"fx": ranges[0], "fy": ranges[1], "fz": ranges[2],
                                 "tz_nmm": ranges[3]}})

@@ -292,7 +292,7 @@ def build_dataset(taxel_log: str | Path, reference: str | Path, cfg: BuildConfig
     meta = _sidecar(Path(taxel_log).parent)
     conditions = dict(facts.get("depth", {}))
     for key in ("pressure_kpa", "temperature_c", "serial", "seed", "loads", "load_scale",
-                "design"):
+                "design", "designed_loads"):
         if key in meta:
             conditions.setdefault(key, meta[key])
     if isinstance(meta.get("loads"), int) and meta["loads"] != summary["loads_found"]:
