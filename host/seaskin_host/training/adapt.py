@@ -50,6 +50,7 @@ class AdaptConfig:
 OFFSET_PRIOR = 10.0
 MAP_ITERATIONS = 50  # Levenberg–Marquardt steps at most (it converges in ~10)
 
+
 class _Corrected(nn.Module):
     """base(x) + a linear map of the image (the per-skin correction)."""
 
