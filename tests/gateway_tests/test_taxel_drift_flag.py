@@ -131,7 +131,7 @@ def test_without_patterns_the_flag_is_never_set() -> None:
 
 
 def test_the_flag_is_a_new_bit_after_the_old_ones() -> None:
-    assert list(Flag)[-1] is Flag.TAXEL_DRIFT and _B == 1 << 9
+    assert list(Flag)[9] is Flag.TAXEL_DRIFT and _B == 1 << 9
     assert BIT[Flag.NO_MODEL] == 1 << 8 and BIT[Flag.SATURATED] == 1
 
 

@@ -17,6 +17,9 @@ sets which flag:
 ``taxel_drift``        the card has ``input_stats.baseline_patterns``: some taxel's baseline
                        move since the last tare is more than ``limit_v`` off the skin's
                        common patterns (:class:`.baseline.DriftCheck`)
+``taxel_stuck``        some taxel wired to the finger has read the exact same value for
+                       ``flags.stuck_s`` (:class:`.stuck.StuckTaxels`); the first change
+                       clears it
 =====================  ================================================================
 """
 

@@ -121,6 +121,9 @@ class FlagsConfig:
     # the OOD flag held over this window (core/debounce.py): on once half its samples
     # were out of distribution, off once none was; 0: sample by sample
     ood_window_s: float = setting(0.05, min=0.0, max=5.0)
+    # a taxel that has read the exact same value this long is stuck (core/stuck.py): a
+    # live channel's noise is thousands of ADC counts, it never repeats for long
+    stuck_s: float = setting(0.05, min=POSITIVE, max=60.0)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,9 @@ images of all fingers that share one model go through it in one batch per
 flagged ``no_model``; its taxels, baseline and contact are computed as usual. A finger
 whose model carries the skin's baseline patterns (:class:`~.baseline.DriftCheck`, from the
 card's ``input_stats.baseline_patterns``) has each row's baseline move since its last
-tare tested against them (``taxel_drift``); a finger without costs nothing.
+tare tested against them (``taxel_drift``); a finger without costs nothing. Every finger's
+wired taxels are watched for a reading repeated exactly for ``flags.stuck_s``
+(``taxel_stuck``, :class:`~.stuck.StuckTaxels`), on the raw volts as decoded.
 Samples from nodes that no finger is configured for are counted and left out.
 """
 
@@ -47,6 +49,7 @@ from .gateway_config import FingerConfig, GatewayConfig
 from .grip import GRIP_FIELDS, FrictionCone, GripColumns, GripEvent, SlipDetector, make_grip
 from .icd import Icd, load_icd
 from .novelty import GraspNovelty
+from .stuck import StuckTaxels
 from .types import MAX_NODES, DepthReading, Flag, SkinStatus
 
 FloatArray = npt.NDArray[np.float64]
@@ -175,6 +178,8 @@ class Pipeline:
         self._by_node = {f.cfg.node: f for f in self.fingers}
         # the OOD decision held over a window, per finger (core/debounce.py)
         self.ood_hold = WindowedFlag(len(self.fingers), cfg.flags.ood_window_s)
+        # each wired taxel's run of identical raw readings, per finger (core/stuck.py)
+        self.stuck = StuckTaxels(len(self.fingers), self.baselines.n, cfg.flags.stuck_s)
         self._limits = np.asarray(cfg.limits.as_tuple())
         self._finger_of = np.full(MAX_NODES + 1, -1, np.int64)  # node → finger index
         for k, f in enumerate(self.fingers):
@@ -279,6 +284,7 @@ class Pipeline:
             for k, rows in _rows_of(fi, fl):
                 tax_in[rows] = fingers[k].fmap.taxel_volts(raw_v[rows])
                 sat[rows] = samples.saturated[rows][:, fingers[k].channels]
+        stuck = self.stuck.apply(t, fi, tax_in, sat)
         b = self.last_baseline = self.baselines.update(t, tax_in, fi, d.transient)
         if self._fmap is not None:
             images = self._fmap.image(b.taxel_v)
@@ -308,7 +314,7 @@ class Pipeline:
                 fault[rows] = f.sensor_fault_at(t[rows])
                 bad = bad | fault
         mask = self._flags(np.array(gaps, bool), w, b, sat, d.pressure_pa, bad, ood_rows,
-                           no_model)
+                           no_model, stuck)
         if self._drift_p is not None:
             self._drift(t, b.drift_v, fi, mask)
         grip = None
@@ -409,9 +415,10 @@ class Pipeline:
     def _flags(self, gaps: npt.NDArray[np.bool_], w: FloatArray, b: BaselineOut,
                sat: npt.NDArray[np.bool_], depth_pa: FloatArray,
                bad: npt.NDArray[np.bool_], ood: npt.NDArray[np.bool_] | None,
-               no_model: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+               no_model: npt.NDArray[np.bool_], stuck: npt.NDArray[np.bool_],
+               ) -> npt.NDArray[np.int64]:
         conds = [sat.any(axis=1), (np.abs(w) > self._limits).any(axis=1), gaps, b.unsettled,
-                 np.isnan(depth_pa), bad, b.contact, no_model]
+                 np.isnan(depth_pa), bad, b.contact, no_model, stuck]
         if ood is None:
             return np.asarray(_CONDITION_BITS @ np.array(conds))
         conds.append(ood)
@@ -456,8 +463,9 @@ _B_CONTACT = np.int64(BIT[Flag.CONTACT])
 _B_OOD = np.int64(BIT[Flag.OUT_OF_DISTRIBUTION])
 _B_NO_MODEL = np.int64(BIT[Flag.NO_MODEL])
 _B_DRIFT = np.int64(BIT[Flag.TAXEL_DRIFT])
+_B_STUCK = np.int64(BIT[Flag.TAXEL_STUCK])
 _CONDITION_BITS = np.array([_B_SAT, _B_OVERLOAD, _B_STALE, _B_UNSETTLED, _B_DEPTH, _B_FAULT,
-                            _B_CONTACT, _B_NO_MODEL], np.int64)
+                            _B_CONTACT, _B_NO_MODEL, _B_STUCK], np.int64)
 _CONDITION_BITS_OOD = np.append(_CONDITION_BITS, _B_OOD)
 
 

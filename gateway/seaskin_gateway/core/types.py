@@ -46,6 +46,7 @@ class Flag(enum.StrEnum):
     CONTACT = "contact"  # the contact detector says the skin is loaded
     NO_MODEL = "no_model"  # no model for this skin: the wrench is NaN (taxels still valid)
     TAXEL_DRIFT = "taxel_drift"  # a taxel's baseline moved off the skin's common patterns
+    TAXEL_STUCK = "taxel_stuck"  # a taxel repeats its exact reading: a dead channel
 
 
 @dataclass(frozen=True, slots=True)

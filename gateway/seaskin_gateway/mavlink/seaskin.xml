@@ -17,6 +17,9 @@
       <entry value="32" name="SEASKIN_WRENCH_FLAG_OUT_OF_DISTRIBUTION"><description>Taxel pattern far from the model's training data.</description></entry>
       <entry value="64" name="SEASKIN_WRENCH_FLAG_SENSOR_FAULT"><description>Skin status error bits or depth sensor fault.</description></entry>
       <entry value="128" name="SEASKIN_WRENCH_FLAG_CONTACT"><description>The contact detector says the skin is loaded.</description></entry>
+      <entry value="256" name="SEASKIN_WRENCH_FLAG_NO_MODEL"><description>No model for this skin: the wrench is NaN.</description></entry>
+      <entry value="512" name="SEASKIN_WRENCH_FLAG_TAXEL_DRIFT"><description>A taxel's baseline moved off the skin's common patterns since the last tare.</description></entry>
+      <entry value="1024" name="SEASKIN_WRENCH_FLAG_TAXEL_STUCK"><description>A taxel has repeated its exact reading for flags.stuck_s: a dead channel.</description></entry>
     </enum>
   </enums>
   <messages>
