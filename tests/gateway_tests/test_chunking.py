@@ -1,13 +1,14 @@
 """One stream, any cutting into turns: the same output to the bit.
 
 A short simulated dive (two fingers, a descent and ascent: pressure steps and their
-transients; a grasp; a DEPTH fault) with the simulator's frame faults (drops, duplicates,
-reorders, delays, a silence of one node) goes through the Assembler and the Pipeline in
-random chunkings, from one frame a turn to all at once. Every WrenchBatch field, the
-flags, contact and the counters must equal those of the one-turn run bit for bit. The
-estimate is a fixed linear map computed row by row and the OOD check runs, so every
-stage takes part (the taxel_drift check too, with patterns that do not fit this skin so
-that it is set and cleared); nothing is compared with a tolerance.
+transients; a grasp; a DEPTH fault; a stuck channel for a second) with the simulator's
+frame faults (drops, duplicates, reorders, delays, a silence of one node) goes through
+the Assembler and the Pipeline in random chunkings, from one frame a turn to all at
+once. Every WrenchBatch field, the flags, contact and the counters must equal those of
+the one-turn run bit for bit. The estimate is a fixed linear map computed row by row and
+the OOD check runs, so every stage takes part (the taxel_drift check too, with patterns
+that do not fit this skin so that it is set and cleared); nothing is compared with a
+tolerance.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from seaskin_gateway.core.pipeline import FingerModel, Pipeline, WrenchBatch
 from gateway_tests.dive import Dive, chunks_of, dive_scenario, run, simulate
 
 FAULTS = ("drop:p=0.003", "duplicate:p=0.003", "reorder:p=0.003", "delay:p=0.002,ms=3",
-          "silence:start=4.0,duration=0.4,node=1", "depth-fault:start=2.5,duration=0.3")
+          "silence:start=4.0,duration=0.4,node=1", "depth-fault:start=2.5,duration=0.3",
+          "stuck:node=0,channel=1,start=1.0,duration=1.0")
 RATE = 100.0
 _W = np.random.default_rng(3).normal(size=(4, 7 * 7)) * 50.0
 
@@ -104,6 +106,9 @@ def test_the_stream_exercises_every_stage() -> None:
     ref, counters, _ = whole()
     assert counters["dropped"] > 0 and counters["duplicates"] > 0
     for flag in (Flag.CONTACT, Flag.STALE, Flag.BASELINE_UNSETTLED, Flag.DEPTH_UNKNOWN,
-                 Flag.SENSOR_FAULT, Flag.OUT_OF_DISTRIBUTION, Flag.TAXEL_DRIFT):
+                 Flag.SENSOR_FAULT, Flag.OUT_OF_DISTRIBUTION, Flag.TAXEL_DRIFT,
+                 Flag.TAXEL_STUCK):
         assert (ref.flags & BIT[flag]).any(), flag
     assert not (ref.flags & BIT[Flag.TAXEL_DRIFT]).all()
+    stuck = (ref.flags & BIT[Flag.TAXEL_STUCK]) != 0
+    assert not stuck[ref.node == 1].any() and 0.049 < ref.t[stuck].min() - 1.0 < 0.07
