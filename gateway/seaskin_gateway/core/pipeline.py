@@ -284,7 +284,7 @@ class Pipeline:
             for k, rows in _rows_of(fi, fl):
                 tax_in[rows] = fingers[k].fmap.taxel_volts(raw_v[rows])
                 sat[rows] = samples.saturated[rows][:, fingers[k].channels]
-        stuck = self.stuck.apply(t, fi, tax_in, sat)
+        stuck = self.stuck.apply(t, fi, tax_in, sat, fl, tl)
         b = self.last_baseline = self.baselines.update(t, tax_in, fi, d.transient)
         if self._fmap is not None:
             images = self._fmap.image(b.taxel_v)

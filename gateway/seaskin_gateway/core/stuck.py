@@ -38,69 +38,75 @@ _EDGE_S = 1e-6  # a run within this of stuck_s long counts as stuck_s (rounded t
 
 
 class StuckTaxels:
-    """Per finger, each taxel's run of identical readings (see the module docstring)."""
+    """Per finger, each taxel's run of identical readings (see the module docstring).
+
+    Each row is compared with its finger's row before it (in this call, or the last
+    call's last), found by one pass over the rows: in the usual turn no reading repeats
+    and that is a few numpy calls. Only the repeated cells (row, taxel) are walked
+    then, in row order, each extending its taxel's run: their number, not the rows',
+    sets the cost (a live skin repeats a count about once in 7,000 taxel-samples)."""
 
     def __init__(self, fingers: int, n_taxels: int, stuck_s: float) -> None:
         if not stuck_s > 0.0:
             raise ValueError(f"stuck_s must be > 0, not {stuck_s}")
         self.stuck_s = float(stuck_s)
         self._s = self.stuck_s - _EDGE_S
+        self._f = fingers
         self.last_v = np.full((fingers, n_taxels), np.nan)  # NaN: no sample yet
-        self.since = np.zeros((fingers, n_taxels))  # the current run's first sample time
-        self.length = np.zeros((fingers, n_taxels), np.int64)  # its samples
+        self.last_t = [0.0] * fingers  # each finger's last sample time
+        # the runs still going at each finger's last sample: (finger, taxel) → (the run's
+        # first sample time, its samples); any other taxel's run is that one sample
+        self.runs: dict[tuple[int, int], tuple[float, int]] = {}
 
     def apply(self, t: FloatArray, finger: IntArray, v: FloatArray, sat: BoolArray,
-              ) -> BoolArray:
+              fl: list[int] | None = None, tl: list[float] | None = None) -> BoolArray:
         """Stuck per row: ``t`` [N], ``finger`` [N], raw taxel volts ``v`` [N, n] and
-        their SAT bits ``sat`` [N, n]; each finger's rows in its order of arrival."""
+        their SAT bits ``sat`` [N, n]; each finger's rows in its order of arrival
+        (``fl``, ``tl``: ``finger`` and ``t`` as lists, if the caller has them)."""
         n = t.shape[0]
         if n == 0:
             return np.zeros(0, bool)
-        if n > 1 and (finger[1:] < finger[:-1]).any():  # rows grouped by finger
-            order = np.argsort(finger, kind="stable")
-            out = np.empty(n, bool)
-            out[order] = self._grouped(t[order], finger[order], v[order], sat[order])
-            return out
-        return self._grouped(t, finger, v, sat)
-
-    def _grouped(self, t: FloatArray, f: IntArray, v: FloatArray, sat: BoolArray,
-                 ) -> BoolArray:
-        n = t.shape[0]
-        first = np.empty(n, bool)  # a finger's first row in this call
-        first[0] = True
-        np.not_equal(f[1:], f[:-1], out=first[1:])
-        last = np.empty(n, bool)
-        last[-1] = True
-        last[:-1] = first[1:]
-        prev = np.empty_like(v)
-        prev[1:] = v[:-1]
-        fr = np.flatnonzero(first)
-        kf = f[fr]
-        prev[fr] = self.last_v[kf]
-        same = (v == prev) & ~sat  # NaN (no sample yet) is never the same
-        kl = f[last]
-        if not same.any():  # every taxel changed (the usual case): each run is one sample
-            self.last_v[kl] = v[last]
-            self.since[kl] = t[last, None]
-            self.length[kl] = 1
+        fl = finger.tolist() if fl is None else fl
+        nf = self._f
+        pos: dict[int, int] = {}  # finger → its last row so far
+        prev = []  # each row's previous row of its finger: nf + row, or its state row k
+        for i, k in enumerate(fl):
+            prev.append(pos.get(k, k - nf) + nf)
+            pos[k] = i
+        same = v == np.concatenate([self.last_v, v])[prev]  # NaN: no sample yet
+        self.last_v[list(pos)] = v[list(pos.values())]
+        tl = t.tolist() if tl is None else tl
+        last_t = self.last_t
+        before = [last_t[k] for k in pos]  # the last call's, for runs carried over
+        for k, i in pos.items():
+            last_t[k] = tl[i]
+        runs = self.runs
+        if not same.any():  # no reading repeated: every run is one sample
+            if runs:
+                for key in [key for key in runs if key[0] in pos]:
+                    del runs[key]
             return np.zeros(n, bool)
-        m = v.shape[1]
-        rows = np.arange(n)
-        # each row's run: its first row in this call (``idx``), that row's start time and
-        # the samples before it (carried from the finger's state at its first row)
-        start_t = np.repeat(t[:, None], m, axis=1)
-        base = np.zeros((n, m), np.int64)
-        carry = same[fr]
-        start_t[fr] = np.where(carry, self.since[kf], start_t[fr])
-        base[fr] = np.where(carry, self.length[kf], 0)
-        marker = ~same
-        marker[fr] = True
-        idx = np.where(marker, rows[:, None], 0)
-        np.maximum.accumulate(idx, axis=0, out=idx)
-        since = np.take_along_axis(start_t, idx, axis=0)
-        length = rows[:, None] - idx + 1 + np.take_along_axis(base, idx, axis=0)
-        hit = ((t[:, None] - since >= self._s) & (length >= MIN_SAMPLES)).any(axis=1)
-        self.last_v[kl] = v[last]
-        self.since[kl] = since[last]
-        self.length[kl] = length[last]
-        return np.asarray(hit)
+        carried_t = dict(zip(pos, before, strict=True))
+        rows, cols = np.nonzero(same & ~sat)  # row-major: each taxel's cells in row order
+        out = np.zeros(n, bool)
+        live: dict[tuple[int, int], tuple[float, int, int]] = {}  # run, its last row
+        for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
+            k = fl[i]
+            p = prev[i] - nf  # the finger's previous row here, < 0: the last call's
+            r = live.get((k, j))
+            if r is not None and r[2] == p:  # the run went on at the previous row
+                since, length = r[0], r[1] + 1
+            elif p < 0:  # at the finger's first row: the run carried from the last call
+                since, length = runs.get((k, j), (carried_t[k], 1))
+                length += 1
+            else:  # the previous row started it
+                since, length = tl[p], 2
+            live[(k, j)] = (since, length, i)
+            if length >= MIN_SAMPLES and tl[i] - since >= self._s:
+                out[i] = True
+        for key in [key for key in runs if key[0] in pos]:
+            del runs[key]
+        for (k, j), (since, length, i) in live.items():
+            if i == pos[k]:  # still going at the finger's last row
+                runs[(k, j)] = (since, length)
+        return out
