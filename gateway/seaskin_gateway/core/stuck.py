@@ -26,6 +26,9 @@ however the stream is cut into calls.
 
 from __future__ import annotations
 
+import math
+import operator
+
 import numpy as np
 import numpy.typing as npt
 
@@ -33,7 +36,9 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 
+_LIST_ROWS = 64  # calls of up to this many rows are compared as Python lists
 MIN_SAMPLES = 3  # a run this many samples long at least (a lone repeat never sets it)
+_eq = operator.eq
 _EDGE_S = 1e-6  # a run within this of stuck_s long counts as stuck_s (rounded times)
 
 
@@ -41,10 +46,11 @@ class StuckTaxels:
     """Per finger, each taxel's run of identical readings (see the module docstring).
 
     Each row is compared with its finger's row before it (in this call, or the last
-    call's last), found by one pass over the rows: in the usual turn no reading repeats
-    and that is a few numpy calls. Only the repeated cells (row, taxel) are walked
-    then, in row order, each extending its taxel's run: their number, not the rows',
-    sets the cost (a live skin repeats a count about once in 7,000 taxel-samples)."""
+    call's last), found by one pass over the rows: a live turn's few rows as Python
+    lists (no numpy call), a replay's thousands in numpy. In the usual turn no reading
+    repeats and that is all; otherwise only the repeated cells (row, taxel) are walked,
+    in row order, each extending its taxel's run: their number, not the rows', sets the
+    cost (a live skin repeats a count about once in 10⁴ taxel-samples)."""
 
     def __init__(self, fingers: int, n_taxels: int, stuck_s: float) -> None:
         if not stuck_s > 0.0:
@@ -52,7 +58,8 @@ class StuckTaxels:
         self.stuck_s = float(stuck_s)
         self._s = self.stuck_s - _EDGE_S
         self._f = fingers
-        self.last_v = np.full((fingers, n_taxels), np.nan)  # NaN: no sample yet
+        self._n = n_taxels
+        self.last_v: list[list[float] | None] = [None] * fingers  # None: no sample yet
         self.last_t = [0.0] * fingers  # each finger's last sample time
         # the runs still going at each finger's last sample: (finger, taxel) → (the run's
         # first sample time, its samples); any other taxel's run is that one sample
@@ -73,39 +80,55 @@ class StuckTaxels:
         for i, k in enumerate(fl):
             prev.append(pos.get(k, k - nf) + nf)
             pos[k] = i
-        same = v == np.concatenate([self.last_v, v])[prev]  # NaN: no sample yet
-        self.last_v[list(pos)] = v[list(pos.values())]
+        last_v = self.last_v
+        cells: list[tuple[int, int]] = []  # (row, taxel) equal to the finger's reading before
+        if n <= _LIST_ROWS:
+            vl = v.tolist()
+            for i, p in enumerate(prev):
+                a = vl[i]
+                b = vl[p - nf] if p >= nf else last_v[p]
+                if b is not None and True in map(_eq, a, b):
+                    cells.extend((i, j) for j, (x, y) in enumerate(zip(a, b, strict=True))
+                                 if x == y)
+            for k, i in pos.items():
+                last_v[k] = vl[i]
+        else:
+            nan = [math.nan] * self._n
+            before_v = np.array([nan if r is None else r for r in last_v], np.float64)
+            same = v == np.concatenate([before_v.reshape(nf, self._n), v])[prev]
+            if same.any():
+                rows, cols = np.nonzero(same)  # row-major: each taxel's cells in row order
+                cells = list(zip(rows.tolist(), cols.tolist(), strict=True))
+            for k, i in pos.items():
+                last_v[k] = v[i].tolist()
         tl = t.tolist() if tl is None else tl
         last_t = self.last_t
-        before = [last_t[k] for k in pos]  # the last call's, for runs carried over
+        carried_t = {k: last_t[k] for k in pos}  # the last call's, for runs carried over
         for k, i in pos.items():
             last_t[k] = tl[i]
-        runs = self.runs
-        if not same.any():  # no reading repeated: every run is one sample
-            if runs:
-                for key in [key for key in runs if key[0] in pos]:
-                    del runs[key]
+        runs = self.runs  # those of the fingers here are taken out, and put back if going
+        carried = {key: runs.pop(key) for key in [key for key in runs if key[0] in pos]
+                   } if runs else {}
+        if not cells:  # no reading repeated: every run is one sample
             return np.zeros(n, bool)
-        carried_t = dict(zip(pos, before, strict=True))
-        rows, cols = np.nonzero(same & ~sat)  # row-major: each taxel's cells in row order
         out = np.zeros(n, bool)
         live: dict[tuple[int, int], tuple[float, int, int]] = {}  # run, its last row
-        for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
+        for i, j in cells:
+            if sat[i, j]:  # a saturated sample never extends a run
+                continue
             k = fl[i]
             p = prev[i] - nf  # the finger's previous row here, < 0: the last call's
             r = live.get((k, j))
             if r is not None and r[2] == p:  # the run went on at the previous row
                 since, length = r[0], r[1] + 1
             elif p < 0:  # at the finger's first row: the run carried from the last call
-                since, length = runs.get((k, j), (carried_t[k], 1))
+                since, length = carried.get((k, j), (carried_t[k], 1))
                 length += 1
             else:  # the previous row started it
                 since, length = tl[p], 2
             live[(k, j)] = (since, length, i)
             if length >= MIN_SAMPLES and tl[i] - since >= self._s:
                 out[i] = True
-        for key in [key for key in runs if key[0] in pos]:
-            del runs[key]
         for (k, j), (since, length, i) in live.items():
             if i == pos[k]:  # still going at the finger's last row
                 runs[(k, j)] = (since, length)
