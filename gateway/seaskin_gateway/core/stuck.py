@@ -1,9 +1,9 @@
 """A dead (stuck) taxel: a channel that repeats its exact reading.
 
 The skin's ADC reads int24 counts of 1.2 V / 2²³ (≈ 0.14 µV) while a bridge's noise is
-0.1–0.8 mV: a live channel almost never repeats its count on the next sample (a chance
-of about 2·10⁻⁴ at the least noise), let alone many samples in a row. A frozen ADC
-channel or a dead bridge repeats it every sample. :class:`StuckTaxels` says, per row,
+0.1–0.8 mV: a live channel seldom repeats its count on the next sample (on simulated
+grip runs and a dive, 8·10⁻⁵ of the wired taxels' readings, never twice running) and
+never for long. A frozen ADC channel repeats it every sample. :class:`StuckTaxels` says, per row,
 whether some taxel of the row's finger has read the exact same value (raw volts, as
 decoded; not baseline-subtracted) for at least ``stuck_s`` seconds, over at least
 :data:`MIN_SAMPLES` samples: the run's first sample to this one, in the finger's own
