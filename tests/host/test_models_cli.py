@@ -59,13 +59,15 @@ def test_list_shows_which_skin_has_which_model_and_from_what_data(lib: Path) -> 
         card = load_card(lib / name)[1]
         (row,) = [ln for ln in lines if ln.startswith(name + " ")]
         r2 = " ".join(f"{card.metrics['r2'][a]:.4f}" for a in ("fx", "fy", "fz", "tz"))
-        # the loads it was calibrated on: the split's trials (1000 testbed loads, less any
-        # the dataset build dropped as never settling)
+        # the loads it was calibrated on: the split's trials (1000 testbed loads and the
+        # 300 of the contact-spread run, less any the dataset build dropped as never
+        # settling), and both runs' logs
         split = card.training["split"]
         loads = sum(split[k] for k in ("train_trials", "val_trials", "test_trials"))
-        assert 990 <= loads <= 1000, split
-        for part in (serial, f" {loads} ", r2, card.sha256[:12],
-                     card.training["dataset"]["taxels"]):
+        assert 1290 <= loads <= 1300, split
+        logs = [d["source"]["taxels"] for d in card.training["datasets"]]
+        assert len(logs) == 2 and logs[0] != logs[1]
+        for part in (serial, f" {loads} ", r2, card.sha256[:12], " + ".join(logs)):
             assert part in row, (part, row)
 
 
@@ -167,6 +169,7 @@ def test_patterns_fits_a_clean_dive_into_the_card_and_nothing_else(tmp_path: Pat
     model = tmp_path / "m"
     shutil.copytree(MODELS / "seed7-cnn", model)
     before = json.loads((model / "card.json").read_text())
+    shipped = before["input_stats"].pop("baseline_patterns")  # `make model-patterns`'
     dive = ("dive", "--fingers", "1", "--depth-m", "40", "--descent-m-s", "2", "--grasps",
             "2", "--rate", "100", "--seed", "1")
     clean = sim_log(tmp_path / "clean", *dive).parent
@@ -178,6 +181,7 @@ def test_patterns_fits_a_clean_dive_into_the_card_and_nothing_else(tmp_path: Pat
     assert after == before  # nothing else in the card changed
     assert len(bp["patterns"]) == 7 and len(bp["patterns"][0]) == 2
     assert bp["limit_v"] == 0.02 and "SK-0001" in bp["fitted_from"]
+    assert bp["fitted_from"] != shipped["fitted_from"]  # this dive's, written over them
     model_file, card = load_card(model)  # the gateway reads it (sha256 verified)
     assert file_sha256(model_file) == card.sha256 == before["sha256"]
     # bad input: each a one-line error, the card untouched
