@@ -18,6 +18,9 @@ sets which flag:
                        every finger: on a skin the card names): some taxel's baseline move
                        since the last tare is more than ``limit_v`` off the skin's common
                        patterns (:class:`.baseline.DriftCheck`)
+``taxel_stuck``        some taxel wired to the finger has read the exact same value for
+                       ``flags.stuck_s`` (:class:`.stuck.StuckTaxels`); the first change
+                       clears it
 =====================  ================================================================
 """
 
