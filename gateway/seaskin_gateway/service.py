@@ -34,7 +34,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 _SMALL_TURN = 256  # frames: up to this many, assembled one by one rather than in numpy
 # (measured: 72 frames cost 280 µs one by one and 830 µs in numpy, 288 frames 1,100 / 880)
-_SEVERITY = {"overload": 4, "sensor_fault": 4, "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
+_SEVERITY = {"overload": 4, "sensor_fault": 4, "taxel_stuck": 4, "taxel_drift": 5,
+             "slip": 5}  # MAV_SEVERITY_WARNING/NOTICE
 _MIN_STATUS_GAP_S = 0.1  # "on change" status messages at most this often
 _STALE_BIT = BIT[Flag.STALE]
 _NO_MODEL_BIT = BIT[Flag.NO_MODEL]

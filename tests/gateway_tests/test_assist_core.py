@@ -161,10 +161,11 @@ def test_servo_output_it_did_not_command_is_the_pilot() -> None:
 
 
 def test_fault_stale_and_lost_link_stand_it_down() -> None:
-    for flag in (Flag.SENSOR_FAULT, Flag.STALE, Flag.NO_MODEL):
+    for flag, why in ((Flag.SENSOR_FAULT, "sensor fault"), (Flag.STALE, "stale"),
+                      (Flag.NO_MODEL, "no model"), (Flag.TAXEL_STUCK, "taxel stuck")):
         a = armed()
         assert servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], flags=BIT[flag]))) == []
-        assert a.status.state == "stood_down", flag
+        assert a.status.state == "stood_down" and why in a.status.reason, flag
         # clear flags, but the grasp is still on: stays down until it ends
         assert servo_cmds(a.step(1.5, *rows([SLIP, HOLD], [0.0, 0.9]))) == []
         a.heartbeat(2.0)

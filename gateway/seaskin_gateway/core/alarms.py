@@ -2,6 +2,9 @@
 
 * ``overload``: the OVERLOAD flag (a raw wrench component beyond ``[limits]``).
 * ``sensor_fault``: the SENSOR_FAULT flag (SKIN_STATUS error bits, DEPTH fault).
+* ``taxel_stuck``: the TAXEL_STUCK flag (a taxel's reading stopped changing: a dead
+  channel; the wrench is not to be trusted, the servo assist stands down).
+* ``taxel_drift``: the TAXEL_DRIFT flag (a taxel's zero walks off the skin's patterns).
 * ``slip``: made from the grip stage's events (``core.grip``, ``Pipeline.grip_events``):
   one alarm per ``slip`` event (gross-slip onset) and per ``dropped`` event (the contact
   ended during or right after a slip), its text naming the finger, the slip's mode and
@@ -23,7 +26,12 @@ from .grip import GraspState, GripEvent
 from .pipeline import WrenchBatch
 from .types import Flag
 
-_ALARM_BITS = BIT[Flag.OVERLOAD] | BIT[Flag.SENSOR_FAULT]
+#: alarm kind → its flag, raised on the flag's rising edge per finger
+FLAG_ALARMS = {"overload": Flag.OVERLOAD, "sensor_fault": Flag.SENSOR_FAULT,
+               "taxel_stuck": Flag.TAXEL_STUCK, "taxel_drift": Flag.TAXEL_DRIFT}
+_ALARM_BITS = sum(BIT[f] for f in FLAG_ALARMS.values())  # distinct bits: their OR
+_TEXT = {"sensor_fault": "SENSOR FAULT", "taxel_stuck": "TAXEL STUCK",
+         "taxel_drift": "TAXEL DRIFT"}
 SLIP_EVENTS = ("slip", "dropped")  # grip events that raise the 'slip' alarm
 
 
@@ -48,8 +56,7 @@ class AlarmEdges:
         quiet = not (batch.contact.any() or (batch.flags & _ALARM_BITS).any())
         if quiet and not any(self.active.values()):
             return out  # the usual case: nothing to raise, nothing to re-arm
-        conds = {"overload": (batch.flags & BIT[Flag.OVERLOAD]) != 0,
-                 "sensor_fault": (batch.flags & BIT[Flag.SENSOR_FAULT]) != 0}
+        conds = {kind: (batch.flags & BIT[f]) != 0 for kind, f in FLAG_ALARMS.items()}
         grip = batch.grip
         for node in np.unique(batch.node).tolist():
             sel = batch.node == node
@@ -96,4 +103,4 @@ def _text(kind: str, finger: str, w: np.ndarray) -> str:
     if kind == "overload":
         return (f"{finger} OVERLOAD fx{w[0]:.1f} fy{w[1]:.1f} fz{w[2]:.1f}N "
                 f"tz{w[3] * 1000:.0f}mNm")
-    return f"{finger} SENSOR FAULT"
+    return f"{finger} {_TEXT[kind]}"

@@ -60,7 +60,8 @@ from .grip import GraspState, GripColumns, GripEvent, SlipKind
 from .types import Flag
 
 ASSIST_STATES = ("off", "armed", "active", "stood_down")
-_FAULT_BITS = BIT[Flag.SENSOR_FAULT] | BIT[Flag.NO_MODEL]
+# the wrench cannot be trusted: a sensor fault, no model, a taxel that stopped reading
+_FAULT_BITS = BIT[Flag.SENSOR_FAULT] | BIT[Flag.NO_MODEL] | BIT[Flag.TAXEL_STUCK]
 _STALE_BIT = BIT[Flag.STALE]
 _GRASPING = (GraspState.CONTACT, GraspState.HOLDING, GraspState.SLIPPING)
 OUR_PWM_TOLERANCE_US = 2  # a servo output this close to a commanded value is ours
@@ -240,8 +241,9 @@ class GripAssist:
         if self.mode == "advise":
             return self._advise(now, seen)
         if bad & _FAULT_BITS:
-            out += self._stand_down(now, "fault", "sensor fault" if bad & BIT[
-                Flag.SENSOR_FAULT] else "no wrench (no model)", release=self._grasping())
+            why = ("sensor fault" if bad & BIT[Flag.SENSOR_FAULT] else "no wrench (no model)"
+                   if bad & BIT[Flag.NO_MODEL] else "a taxel stuck")
+            out += self._stand_down(now, "fault", why, release=self._grasping())
         elif bad & _STALE_BIT:
             out += self._stand_down(now, "stale", "stale data", release=self._grasping())
         out += self.tick(now)

@@ -13,8 +13,9 @@ from ..core.types import DepthReading
 
 @dataclass(frozen=True)
 class Alarm:
-    """Something an operator must see: ``kind`` is 'overload', 'slip', 'sensor_fault' or
-    'no_model' (a finger whose skin has no model)."""
+    """Something an operator must see: ``kind`` is 'overload', 'slip', 'sensor_fault',
+    'taxel_stuck', 'taxel_drift' (core/alarms.py) or 'no_model' (a finger whose skin has
+    no model)."""
 
     kind: str
     finger: str
