@@ -24,7 +24,7 @@ help:
 	@echo "make lint               ruff + mypy"
 	@echo "make bench              gateway benchmarks (figures printed)"
 	@echo "make bench-foxglove     the live Foxglove server at 3 fingers x 500 Hz (CPU, kept up)"
-	@echo "make model              re-train the shipped models (one per simulated skin) from testbeds"
+	@echo "make model              re-train the shipped models (one per simulated skin): testbed + contact-spread run"
 	@echo "make model-ood          refit only the shipped cards' OOD detectors (the model's dataset, no torch)"
 	@echo "make model-patterns     refit only the shipped cards' baseline patterns (taxel_drift; no torch)"
 	@echo "make model-generic      a generic model across simulated skins; short fits on unseen ones"
