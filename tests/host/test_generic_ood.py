@@ -107,9 +107,15 @@ def test_novelty_table(tmp_path) -> None:
     deep = Dataset(split.test.taxel_v, split.test.wrench, split.test.trial, split.test.t,
                    ds.taxel_names, {"conditions": {"pressure_kpa": 2500.0,
                                                    "temperature_c": 1.0}})
+    # an estimate that reads the first four taxels: a dead taxel matters where it is one
+    # of them and did not read zero anyway
+    v = split.test.taxel_v
     rows = novelty_table(tmp_path / "m", split.test, split.train.wrench,
-                         [("skin B", other_skin(split.test, 3))], conditions=deep)
-    by = {r.novelty.split(" (")[0]: r for r in rows}
+                         [("skin B", other_skin(split.test, 3))], conditions=deep,
+                         estimator=(lambda tv: tv[:, :4].copy(), np.full(4, 1e-6)))
+    by = {r.novelty.strip().split(" (")[0]: r for r in rows}
+    assert by["where it moves the estimate > its RMSE"].rows == int((np.abs(v[:, :4]) > 1e-6)
+                                                                   .sum())
     assert by["held-out in-distribution"].flagged <= 0.05  # 60 loads: one is 1.7 %
     assert by["another skin"].flagged >= 0.9 and by["another skin"].ok
     assert by["dead taxel"].flagged > 0.5

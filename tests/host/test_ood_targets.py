@@ -124,8 +124,9 @@ def test_contact_3_mm_off_is_detected(sets) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a dead D taxel hides without fy (in the "
-                   "gateway a dead channel is taxel_stuck: test_taxel_stuck_flag.py)")
+@pytest.mark.xfail(strict=True, reason="a dead D taxel reads as another fy to a per-sample "
+                   "score (in the gateway a frozen channel is taxel_stuck: "
+                   "test_taxel_stuck_flag.py)")
 def test_a_dead_taxel_is_detected(sets) -> None:
     v = sets["held"]
     per = [_rate(sets["check"], np.where(np.arange(v.shape[1]) == k, 0.0, v))

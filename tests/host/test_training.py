@@ -182,3 +182,4 @@ def test_evaluate_takes_the_datasets_a_model_was_trained_on(tmp_path, capsys) ->
     assert 0 < of_b < len(held_out)
     assert rows["held-out in-distribution (false alarms)"] == len(held_out) - of_b
     assert rows["contact spread, unseen loads (false alarms)"] == of_b
+    assert rows["dead taxel (each in turn)"] == 7 * (len(held_out) - of_b)

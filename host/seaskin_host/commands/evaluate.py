@@ -144,7 +144,12 @@ def _dataset(args: argparse.Namespace) -> int:
 
 def _novelty(args: argparse.Namespace) -> int:
     from seaskin_host.dataset.store import load_dataset
-    from seaskin_host.evaluation.novelty import format_table, load_check, novelty_table
+    from seaskin_host.evaluation.novelty import (
+        format_table,
+        load_check,
+        model_estimator,
+        novelty_table,
+    )
 
     card, check = load_check(args.model)
     held = _held_out(args)
@@ -174,7 +179,8 @@ def _novelty(args: argparse.Namespace) -> int:
                                     float(sp.get("val_fraction", 0.1)),
                                     int(sp.get("seed", 7))).test
     rows = novelty_table(args.model, held, train.wrench, others, maybe(args.offset),
-                         maybe(args.beyond), maybe(args.conditions), spread=spread)
+                         maybe(args.beyond), maybe(args.conditions), spread=spread,
+                         estimator=model_estimator(args.model))
     rate = card.input_stats.get("ood_rate", "not stated")
     print(f"model {card.name}: OOD threshold {check.threshold:.3g} "
           f"({type(check).__name__}; set for a false-alarm rate of {rate})")

@@ -6,7 +6,11 @@ The flag is computed by the gateway's own check (``OodCheck.from_stats`` on the 
 
 * **another skin**: datasets of other skins under the same protocol;
 * **dead taxel**: one taxel reads zero (its baseline) on the held-out samples, each
-  taxel in turn; **drifting taxel**: one taxel offset by ± ``drift`` V, each in turn;
+  taxel in turn; and the same on the samples where it *matters*: where the model's
+  estimate with the taxel dead moves by more than its held-out RMSE on some axis (a
+  taxel that carries nothing in a load is dead there unseen and harmless: the distal
+  shear taxel D without fy); **drifting taxel**: one taxel offset by ± ``drift`` V, each
+  in turn;
 * **contact centre off**: a testbed run with the contact ≥ 3 mm from the calibrated
   centre (``seaskin-sim testbed --offset-mm 3``);
 * **loads beyond the training ranges**: the rows of a wider testbed run (``--load-scale
@@ -18,7 +22,7 @@ The flag is computed by the gateway's own check (``OodCheck.from_stats`` on the 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,6 +64,28 @@ def flagged(check: OodCheck, taxel_v: npt.NDArray[np.float64]) -> npt.NDArray[np
     return np.asarray(check.distance(taxel_v) > check.threshold)
 
 
+#: Ṽ → wrench as the gateway computes it, and the model's held-out RMSE per axis
+Estimate = tuple[Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]],
+                 npt.NDArray[np.float64]]
+
+
+def model_estimator(model: str | Path) -> Estimate:
+    """The model as the gateway runs it (Ṽ → wrench) and its card's held-out RMSE per axis
+    (fx, fy, fz, tz)."""
+    from seaskin_gateway.config_files import load_skin
+    from seaskin_gateway.core.features import feature_map
+    from seaskin_gateway.onnx_session import open_estimator
+
+    geometry = load_skin()
+    est = open_estimator(model, [geometry], batch=4096)
+    fm = feature_map(geometry)
+    rmse = est.card.metrics.get("rmse") or {}
+    if not all(a in rmse for a in ("fx", "fy", "fz", "tz")):
+        raise ModelError(f"{model}: the card states no held-out RMSE per axis")
+    return (lambda tv: np.asarray(est.run(fm.image(tv)))), np.array(
+        [float(rmse[a]) for a in ("fx", "fy", "fz", "tz")])
+
+
 def _detect(name: str, rows: int, rate: float, note: str = "") -> NoveltyRow:
     return NoveltyRow(name, rows, rate, f"≥ {DETECTION_TARGET:.0%}", rate >= DETECTION_TARGET,
                       note)
@@ -75,9 +101,10 @@ def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArra
                   others: Sequence[tuple[str, Dataset]] = (), offset: Dataset | None = None,
                   beyond: Dataset | None = None, conditions: Dataset | None = None,
                   drifts: Sequence[float] = (0.03, 0.1), spread: Dataset | None = None,
-                  ) -> list[NoveltyRow]:
+                  estimator: Estimate | None = None) -> list[NoveltyRow]:
     """The table: false alarms on ``held_out`` (and on ``spread``, a run over the
-    gripper's contact spread the detector did not see), then detection of each novelty."""
+    gripper's contact spread the detector did not see), then detection of each novelty;
+    with ``estimator`` (:func:`model_estimator`) the dead taxels also where they matter."""
     _, check = load_check(model)
     v = held_out.taxel_v
     fa = float(flagged(check, v).mean())
@@ -92,13 +119,26 @@ def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArra
         rows.append(_detect(f"another skin ({name})", len(ds),
                             float(flagged(check, ds.taxel_v).mean())))
     per = []
+    hits: list[npt.NDArray[np.bool_]] = []  # where the dead taxel moves the estimate
+    intact = estimator[0](v) if estimator is not None else None
     for k in range(v.shape[1]):
         dead = v.copy()
         dead[:, k] = 0.0
-        per.append(float(flagged(check, dead).mean()))
+        hit = flagged(check, dead)
+        per.append(float(hit.mean()))
+        if estimator is not None and intact is not None:
+            hits.append(hit[(np.abs(estimator[0](dead) - intact) > estimator[1]).any(axis=1)])
     worst = int(np.argmin(per))
     rows.append(_detect("dead taxel (each in turn)", len(v) * v.shape[1], float(np.mean(per)),
                         f"worst {held_out.taxel_names[worst]} {per[worst]:.0%}"))
+    n_moved = sum(len(h) for h in hits)
+    if n_moved:
+        share = [float(h.mean()) if len(h) else float("nan") for h in hits]
+        low = int(np.nanargmin(share))
+        rows.append(_detect("  where it moves the estimate > its RMSE", n_moved,
+                            float(np.concatenate(hits).mean()),
+                            f"{n_moved / (len(v) * v.shape[1]):.0%} of them; worst "
+                            f"{held_out.taxel_names[low]} {share[low]:.0%}"))
     for dv in drifts:
         per = []
         for k in range(v.shape[1]):
