@@ -106,7 +106,10 @@ class Rig:
             next_t += period
             if self.feed_hz:
                 for node in (0, 1):
-                    for fid, data in ICD.encode_sample(node, seq % 256, [1000 * node] * 8):
+                    # a few counts of noise, never the same twice running (a skin whose
+                    # channels repeat their reading is a dead one: taxel_stuck)
+                    counts = [1000 * node + (7 * seq + 13 * i) % 41 for i in range(8)]
+                    for fid, data in ICD.encode_sample(node, seq % 256, counts):
                         self.skins.send(can.Message(arbitration_id=fid, data=data,
                                                     is_extended_id=False))
                 seq += 1
