@@ -18,7 +18,7 @@ from seaskin_host.training.linear import fit_linear
 from seaskin_host.training.metrics import score
 from seaskin_host.training.pipeline import TrainOptions, train_all
 from seaskin_host.training.split import held_out_of, split_by_trial
-from support import script
+from support import ROOT, script
 
 FAST = TrainOptions(fit=FitConfig(epochs=25, patience=25, progress=False))
 
@@ -183,3 +183,22 @@ def test_evaluate_takes_the_datasets_a_model_was_trained_on(tmp_path, capsys) ->
     assert rows["held-out in-distribution (false alarms)"] == len(held_out) - of_b
     assert rows["contact spread, unseen loads (false alarms)"] == of_b
     assert rows["dead taxel (each in turn)"] == 7 * (len(held_out) - of_b)
+
+
+def test_refitting_the_ood_detector_keeps_the_skins_baseline_patterns(tmp_path, capsys) -> None:
+    """``train --refit-ood`` rewrites the detector's statistics only: the baseline patterns
+    ``models patterns`` put in the card (taxel_drift) stay (make model-ood after
+    make model-patterns had dropped them)."""
+    save_dataset(synthetic_dataset(loads=30, per_load=8, seed=4), tmp_path / "d")
+    assert main(["train", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "m"),
+                 "--epochs", "1", "--no-progress", "--no-baselines"]) == 0
+    shipped = load_card(ROOT / "models" / "seed7-cnn")[1].input_stats["baseline_patterns"]
+    card_path = tmp_path / "m" / "card.json"
+    card = json.loads(card_path.read_text())
+    card["input_stats"]["baseline_patterns"] = shipped
+    card_path.write_text(json.dumps(card))
+    assert main(["train", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "m"),
+                 "--refit-ood"]) == 0
+    refit = load_card(tmp_path / "m")[1]
+    assert json.loads(json.dumps(refit.input_stats["baseline_patterns"])) == shipped
+    assert refit.input_stats["ood"] == card["input_stats"]["ood"]  # the same detector

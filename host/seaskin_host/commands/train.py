@@ -139,8 +139,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+#: a card's ``input_stats`` that are not the OOD detector's and a refit keeps (the skin's
+#: baseline patterns: ``seaskin-host models patterns``)
+KEPT_STATS = ("baseline_patterns",)
+
+
 def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ...]) -> int:
-    """The card's ``input_stats`` (the OOD detector) fitted again; weights untouched."""
+    """The card's ``input_stats`` (the OOD detector) fitted again; weights untouched, the
+    skin's baseline patterns kept."""
     from dataclasses import replace
 
     from seaskin_gateway.modelfiles import load_card, save_card
@@ -155,7 +161,8 @@ def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ..
                                     list(spreads), args.ood_contact_mm)
     metrics = {k: v for k, v in card.metrics.items() if k != "ood_rate_on_spread_test"}
     training = {**card.training, "ood_spread": [d.summary.get("source", {}) for d in spreads]}
-    save_card(replace(card, input_stats=stats, metrics={**metrics, **rates},
+    kept = {k: card.input_stats[k] for k in KEPT_STATS if k in card.input_stats}
+    save_card(replace(card, input_stats={**stats, **kept}, metrics={**metrics, **rates},
                       training=training), args.out)
     spread = (f", {rates['ood_rate_on_spread_test']:.2%} of the contact spread's"
               if "ood_rate_on_spread_test" in rates else "")

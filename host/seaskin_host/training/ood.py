@@ -240,10 +240,16 @@ def detector_for(fitted: list[Any], test: Any, spreads: list[Any], split: dict[s
     stats = fit_ood(v, y, tr, rate, conditions, contact=c, ranged=own,
                     contact_limit_mm=contact_limit_mm)
     check = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
-    rates = {"ood_rate_on_test": float((check.distance(test.taxel_v) > 1.0).mean())}
-    if spread_tests:
-        vs = np.concatenate([t.taxel_v for t in spread_tests])
-        rates["ood_rate_on_spread_test"] = float((check.distance(vs) > 1.0).mean())
+    # a spread run the model was trained on too has its test trials in ``test``: they are
+    # the spread's (regrasps, some rightly beyond the limit), not in-distribution ones
+    in_test = _spread_rows(test, spreads)
+    hit = check.distance(test.taxel_v) > 1.0
+    rates = {"ood_rate_on_test": float(hit[~in_test].mean()) if (~in_test).any()
+             else float("nan")}
+    vs = [t.taxel_v for t in spread_tests]
+    if vs or in_test.any():
+        spread_hits = [check.distance(v) > 1.0 for v in vs] + [hit[in_test]]
+        rates["ood_rate_on_spread_test"] = float(np.concatenate(spread_hits).mean())
     return stats, rates
 
 
