@@ -180,7 +180,7 @@ def _novelty(args: argparse.Namespace) -> int:
                                     int(sp.get("seed", 7))).test
     rows = novelty_table(args.model, held, train.wrench, others, maybe(args.offset),
                          maybe(args.beyond), maybe(args.conditions), spread=spread,
-                         estimator=model_estimator(args.model))
+                         estimator=model_estimator(args.model, args.skin))
     rate = card.input_stats.get("ood_rate", "not stated")
     print(f"model {card.name}: OOD threshold {check.threshold:.3g} "
           f"({type(check).__name__}; set for a false-alarm rate of {rate})")

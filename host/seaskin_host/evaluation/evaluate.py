@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,15 +27,23 @@ class Evaluation:
     true: npt.NDArray[np.float64]
 
 
+def model_wrench(model: str | Path, skin: str | Path | None = None,
+                 ) -> tuple[ModelCard, Callable[[npt.NDArray[np.float64]],
+                                                npt.NDArray[np.float64]]]:
+    """The model loaded as the gateway does (card, sha256 and I/O checked) and Ṽ → its
+    wrench estimate through the skin's tactile image."""
+    geometry = load_skin(skin)
+    est = open_estimator(model, [geometry], batch=4096)
+    fm = feature_map(geometry)
+    return est.card, lambda taxel_v: np.asarray(est.run(fm.image(taxel_v)))
+
+
 def evaluate_model(model: str | Path, ds: Dataset, skin: str | Path | None = None,
                    ) -> Evaluation:
     """Load the model as the gateway does, predict every row, score it."""
-    geometry = load_skin(skin)
-    est = open_estimator(model, [geometry], batch=4096)
-    card = est.card
+    card, wrench = model_wrench(model, skin)
     if card.taxel_names != ds.taxel_names:
         raise DataError(f"the dataset's taxels {list(ds.taxel_names)} are not the model's "
                         f"{list(card.taxel_names)}")
-    fm = feature_map(geometry)
-    pred = est.run(fm.image(ds.taxel_v))
+    pred = wrench(ds.taxel_v)
     return Evaluation(card, score(ds.wrench, pred), pred, ds.wrench)

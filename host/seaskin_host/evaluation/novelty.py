@@ -69,21 +69,16 @@ Estimate = tuple[Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]],
                  npt.NDArray[np.float64]]
 
 
-def model_estimator(model: str | Path) -> Estimate:
+def model_estimator(model: str | Path, skin: str | Path | None = None) -> Estimate:
     """The model as the gateway runs it (Ṽ → wrench) and its card's held-out RMSE per axis
     (fx, fy, fz, tz)."""
-    from seaskin_gateway.config_files import load_skin
-    from seaskin_gateway.core.features import feature_map
-    from seaskin_gateway.onnx_session import open_estimator
+    from .evaluate import model_wrench
 
-    geometry = load_skin()
-    est = open_estimator(model, [geometry], batch=4096)
-    fm = feature_map(geometry)
-    rmse = est.card.metrics.get("rmse") or {}
+    card, wrench = model_wrench(model, skin)
+    rmse = card.metrics.get("rmse") or {}
     if not all(a in rmse for a in ("fx", "fy", "fz", "tz")):
         raise ModelError(f"{model}: the card states no held-out RMSE per axis")
-    return (lambda tv: np.asarray(est.run(fm.image(tv)))), np.array(
-        [float(rmse[a]) for a in ("fx", "fy", "fz", "tz")])
+    return wrench, np.array([float(rmse[a]) for a in ("fx", "fy", "fz", "tz")])
 
 
 def _detect(name: str, rows: int, rate: float, note: str = "") -> NoveltyRow:
