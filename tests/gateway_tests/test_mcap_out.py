@@ -161,6 +161,36 @@ def test_bulk_writer_is_pinned_and_equals_the_public_api(tmp_path: Path) -> None
 
     # equal but for where chunks end (a bulk batch closes a chunk after the batch)
     assert records(a) == records(b)
+    assert _indexed(a) == _indexed(b) == sorted(records(b)[0], key=lambda r: r[2])
+
+
+def _indexed(path: Path) -> list[tuple[Any, ...]]:
+    """Every message as the chunks' message indexes point to it: each entry's offset
+    must hold a Message record of the index's channel at the entry's log time."""
+    import struct
+
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader, get_chunk_data_stream
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None
+        topics = {i: c.topic for i, c in summary.channels.items()}
+    out: list[tuple[Any, ...]] = []
+    data = b""
+    with open(path, "rb") as f:
+        for rec in StreamReader(f, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                stream, n = get_chunk_data_stream(rec, validate_crc=True)
+                data = stream.read(n)
+            elif isinstance(rec, MessageIndex):
+                assert [t for t, _ in rec.records] == sorted(t for t, _ in rec.records)
+                for log_time, offset in rec.records:
+                    op, length, ch, seq, lt, pt = struct.unpack_from("<BQHIQQ", data, offset)
+                    assert (op, ch, lt) == (0x05, rec.channel_id, log_time)
+                    body = data[offset + 31:offset + 9 + length]
+                    out.append((topics[ch], seq, lt, pt, body))
+    return sorted(out, key=lambda r: r[2])
 
 
 def test_bulk_writer_steps_aside_for_an_unknown_writer() -> None:

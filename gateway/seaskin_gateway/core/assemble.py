@@ -345,33 +345,36 @@ class Assembler:
         c.bad_frames += int(kinds.bad.sum())
         c.commands += int(kinds.cmd.sum())
         icd = self.icd
-        other = np.flatnonzero(kinds.status | kinds.depth | kinds.ident)
         cols = decoder.taxels(batch, kinds.taxel)
-        if other.size == 0:
-            self.push_taxels(cols)
-            return
-        # Keep arrival order between TAXEL and DEPTH/STATUS frames (a gap resets nodes).
-        bounds = np.searchsorted(cols.index, other)
-        start = 0
-        for j, fi in zip(bounds.tolist(), other.tolist(), strict=True):
-            if j > start:
-                self._taxel_range(cols, start, j)
-                start = j
-            fid = int(batch.ids[fi])
-            data = int(batch.raw[fi]).to_bytes(8, "little")[: int(batch.dlc[fi])]
-            ts = float(batch.t[fi])
+        # DEPTH and SKIN_ID frames touch no node's assembly (their lists are the turn's,
+        # in arrival order among themselves); a SKIN_STATUS can reset its node, so the
+        # TAXEL frames before it are assembled first
+        for fi in np.flatnonzero(kinds.depth | kinds.ident).tolist():
+            fid, data, ts = self._frame(batch, fi)
             if fid == icd.depth_id:
                 self._depth.append(icd.decode_depth(fid, data, ts))
                 c.depth += 1
-            elif fid in icd.ident:
+            else:
                 try:
                     self._on_ident(icd.decode_ident(fid, data, ts))
                 except FrameError:
                     c.bad_frames += 1
-            else:
-                self._on_status(icd.decode_status(fid, data, ts))
+        status = np.flatnonzero(kinds.status)
+        start = 0
+        for j, fi in zip(np.searchsorted(cols.index, status).tolist(), status.tolist(),
+                         strict=True):
+            if j > start:
+                self._taxel_range(cols, start, j)
+                start = j
+            self._on_status(icd.decode_status(*self._frame(batch, fi)))
         self._taxel_range(cols, start, len(cols))
         self._key += len(batch)
+
+    @staticmethod
+    def _frame(batch: FrameBatch, i: int) -> tuple[int, bytes, float]:
+        """Frame ``i`` of ``batch``: its id, data and time."""
+        return (int(batch.ids[i]), int(batch.raw[i]).to_bytes(8, "little")[: int(batch.dlc[i])],
+                float(batch.t[i]))
 
     def push_taxels(self, cols: TaxelColumns) -> None:
         """Decoded TAXEL frames (arrival order); they are not counted in ``frames``."""

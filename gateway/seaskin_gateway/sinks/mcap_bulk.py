@@ -7,7 +7,10 @@ time. Here
 a batch of same-size Message records is one numpy structured array written into the
 writer's current chunk, with the chunk's message index and the file's statistics updated
 as ``add_message`` would: 4.2 µs a message against 18.5 µs through ``add_message`` in
-the same run (batches of 4,096 GripWrench records).
+the same run (batches of 4,096 GripWrench records). The chunk's message index it fills
+is a ``MessageIndex`` whose ``write`` packs its entries in one numpy block (the library
+writes each entry's two numbers in calls of their own: 185,000 calls for a 90,000-sample
+replay); the record is the same.
 
 Pinned to :data:`SUPPORTED` (the writer's private names and record layout are those of
 these versions). Outside that range, or when the private state is not there,
@@ -19,6 +22,7 @@ version range against the installed one and that a file written in bulk reads ba
 
 from __future__ import annotations
 
+from functools import cache
 from importlib.metadata import version
 from typing import Any
 
@@ -52,8 +56,6 @@ class BulkMessages:
     def add(self, channels: np.ndarray, seqs: np.ndarray, times: np.ndarray,
             payload: bytes) -> bool:
         """Write the records; False (nothing written) when there is no open chunk."""
-        from mcap.records import MessageIndex
-
         cb = self.w._Writer__chunk_builder
         stats = self.w._Writer__statistics
         if cb is None:
@@ -68,21 +70,51 @@ class BulkMessages:
         rec["pub"] = times
         rec["data"] = np.frombuffer(payload, np.uint8).reshape(n, self.size)
         start = cb.record_writer.count
-        offsets = (start + np.arange(n) * self.dtype.itemsize).tolist()
-        t_list = times.tolist()
-        t_min, t_max = min(t_list), max(t_list)
+        offsets = start + np.arange(n, dtype=np.int64) * self.dtype.itemsize
+        t_min, t_max = int(times.min()), int(times.max())
         for ch in np.unique(channels).tolist():
-            sel = np.flatnonzero(channels == ch).tolist()
-            idx = cb.message_indices.get(ch)
-            if idx is None:
-                idx = cb.message_indices[ch] = MessageIndex(channel_id=ch, records=[])
-            idx.records.extend((t_list[i], offsets[i]) for i in sel)
-            stats.channel_message_counts[ch] += len(sel)
+            sel = channels == ch
+            k = _packed_index(cb, ch).extend(times[sel], offsets[sel])
+            stats.channel_message_counts[ch] += k
         _span(cb, "num_messages", t_min, t_max, n)
         _span(stats, "message_count", t_min, t_max, n)
         cb.record_writer._buffer.write(rec.tobytes())
         self.w._Writer__maybe_finalize_chunk()
         return True
+
+
+@cache
+def _packed_index_type() -> Any:
+    """``MessageIndex`` whose ``write`` packs the entries in one numpy block (the
+    library's writes each entry's two numbers in calls of their own: 2 of every 3 of the
+    replay's calls into mcap); the record written is the same."""
+    from mcap.opcode import Opcode
+    from mcap.records import MessageIndex
+
+    class PackedIndex(MessageIndex):
+        def extend(self, times: np.ndarray, offsets: np.ndarray) -> int:
+            self.records.extend(zip(times.tolist(), offsets.tolist(), strict=True))
+            return int(times.shape[0])
+
+        def write(self, stream: Any) -> None:
+            stream.start_record(Opcode.MESSAGE_INDEX)
+            stream.write2(self.channel_id)
+            stream.write4(len(self.records) * 16)
+            stream.write(np.asarray(self.records, "<u8").reshape(-1).tobytes())
+            stream.finish_record()
+
+    return PackedIndex
+
+
+def _packed_index(cb: Any, channel: int) -> Any:
+    """The chunk's message index of ``channel`` as a packed one (holding the entries
+    ``add_message`` gave it, if any)."""
+    kind = _packed_index_type()
+    idx = cb.message_indices.get(channel)
+    if not isinstance(idx, kind):
+        idx = cb.message_indices[channel] = kind(
+            channel_id=channel, records=[] if idx is None else idx.records)
+    return idx
 
 
 def _span(record: Any, count: str, t_min: int, t_max: int, n: int) -> None:
