@@ -162,7 +162,8 @@ def test_servo_output_it_did_not_command_is_the_pilot() -> None:
 
 def test_fault_stale_and_lost_link_stand_it_down() -> None:
     for flag, why in ((Flag.SENSOR_FAULT, "sensor fault"), (Flag.STALE, "stale"),
-                      (Flag.NO_MODEL, "no model"), (Flag.TAXEL_STUCK, "taxel stuck")):
+                      (Flag.NO_MODEL, "no model"), (Flag.TAXEL_STUCK, "taxel stuck"),
+                      (Flag.TAXEL_DRIFT, "taxel drifting")):
         a = armed()
         assert servo_cmds(a.step(1.0, *rows([SLIP, HOLD], [0.0, 0.9], flags=BIT[flag]))) == []
         assert a.status.state == "stood_down" and why in a.status.reason, flag

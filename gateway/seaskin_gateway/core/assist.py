@@ -35,12 +35,13 @@ sends them over MAVLink; ``host/grip/assist_eval.py`` sets the simulated servo).
 The servo assist **stands down at once** — no further command — when the pilot commands
 the gripper (:meth:`GripAssist.pilot`: the wiring calls it for a DO_SET_SERVO on the
 channel or a DO_GRIPPER from anyone else, or :meth:`GripAssist.servo_output` for a
-servo output the assist did not command), on a sensor fault (``sensor_fault`` or
-``no_model`` flags), on stale data (the ``stale`` flag, or no samples for ``stale_s``)
-and on a lost link (no autopilot HEARTBEAT within ``link_timeout_s``; before the first
-one it waits). It re-arms when the cause has cleared, the pilot's commands have
-settled (none for ``settle_s``) and, if the assist had been squeezing that grasp or the
-cause was not the pilot, once the grasp has ended (every finger free). The servo
+servo output the assist did not command), on a sensor fault (``sensor_fault``,
+``no_model``, ``taxel_stuck`` or ``taxel_drift`` flags), on stale data (the ``stale``
+flag, or no samples for ``stale_s``) and on a lost link (no autopilot HEARTBEAT within
+``link_timeout_s``; before the first one it waits). It re-arms when the cause has
+cleared (a drifting taxel's flag holds until the finger is tared again), the pilot's
+commands have settled (none for ``settle_s``) and, if the assist had been squeezing that
+grasp or the cause was not the pilot, once the grasp has ended (every finger free). The servo
 position is known from SERVO_OUTPUT_RAW or the assist's own last command; while it is
 unknown the assist does not command (it would not know which way "one step" goes).
 """
@@ -61,7 +62,10 @@ from .types import Flag
 
 ASSIST_STATES = ("off", "armed", "active", "stood_down")
 # the wrench cannot be trusted: a sensor fault, no model, a taxel that stopped reading
-_FAULT_BITS = BIT[Flag.SENSOR_FAULT] | BIT[Flag.NO_MODEL] | BIT[Flag.TAXEL_STUCK]
+# or whose zero walks (its force reads biased by it: the margin too); the reason told
+_FAULTS = ((Flag.SENSOR_FAULT, "sensor fault"), (Flag.NO_MODEL, "no wrench (no model)"),
+           (Flag.TAXEL_STUCK, "a taxel stuck"), (Flag.TAXEL_DRIFT, "a taxel drifting"))
+_FAULT_BITS = sum(BIT[f] for f, _ in _FAULTS)
 _STALE_BIT = BIT[Flag.STALE]
 _GRASPING = (GraspState.CONTACT, GraspState.HOLDING, GraspState.SLIPPING)
 OUR_PWM_TOLERANCE_US = 2  # a servo output this close to a commanded value is ours
@@ -241,8 +245,7 @@ class GripAssist:
         if self.mode == "advise":
             return self._advise(now, seen)
         if bad & _FAULT_BITS:
-            why = ("sensor fault" if bad & BIT[Flag.SENSOR_FAULT] else "no wrench (no model)"
-                   if bad & BIT[Flag.NO_MODEL] else "a taxel stuck")
+            why = next(text for f, text in _FAULTS if bad & BIT[f])
             out += self._stand_down(now, "fault", why, release=self._grasping())
         elif bad & _STALE_BIT:
             out += self._stand_down(now, "stale", "stale data", release=self._grasping())
