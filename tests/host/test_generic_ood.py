@@ -16,7 +16,14 @@ from seaskin_host.cli import main
 from seaskin_host.dataset.store import Dataset, combine_datasets, save_dataset
 from seaskin_host.dataset.synthetic import synthetic_dataset
 from seaskin_host.evaluation.novelty import format_table, novelty_table
-from seaskin_host.training.ood import conditions_of, fit_ood
+from seaskin_host.training.ood import (
+    DEGREE,
+    FOLDS,
+    RIDGE,
+    conditions_of,
+    fit_ood,
+    held_out_scores,
+)
 from seaskin_host.training.split import split_by_trial
 
 
@@ -88,6 +95,29 @@ def test_ood_threshold_is_set_for_the_rate_on_held_out_trials() -> None:
     assert float((plain.distance(split.test.taxel_v) > plain.threshold).mean()) <= 0.06
     # conditions are checked from the DEPTH frames
     assert check.conditions_ok(np.array([101e3, 2000e3])).tolist() == [True, False]
+
+
+def test_ood_scales_bound_the_loads_not_the_samples() -> None:
+    """A load's samples are one draw: each score's scale leaves at most k − 1 of the n
+    cross-fitted loads beyond it anywhere, k = ⌊(n + 1)·rate/3⌋, so a new load is beyond
+    it with probability ≤ rate/3. (A row quantile left 4-5 of 200 loads beyond the
+    residual's at rate 0.05, where k − 1 = 2: a held-out set flagged loads whole.)"""
+    for seed in (4, 5):
+        train = split_by_trial(synthetic_dataset(loads=400, per_load=10, seed=seed),
+                               test=0.4, val=0.1, seed=1).train
+        for rate in (0.05, 0.01):
+            stats = fit_ood(train.taxel_v, train.wrench, train.trial, rate)
+            scales = np.array([stats["ood"]["scales"][c] for c in COMPONENTS])
+            raw = held_out_scores(train.taxel_v, train.wrench, train.trial, FOLDS, DEGREE,
+                                  RIDGE)  # what fit_ood scored, by the same folds
+            ids, inv = np.unique(train.trial, return_inverse=True)
+            peak = np.full((len(ids), len(COMPONENTS)), -np.inf)
+            np.maximum.at(peak, inv, raw)
+            k = int(np.floor((len(ids) + 1) * rate / len(COMPONENTS)))
+            assert ((peak > scales).sum(axis=0) <= max(k - 1, 0)).all(), (seed, rate)
+            # the residual's scale is a load's peak: the k-th largest, or the largest
+            assert np.isclose(np.sort(peak[:, 0])[::-1][max(k, 1) - 1], scales[0])
+            assert stats["ood"]["cross_fitted_loads"] == len(ids) == 200
 
 
 def test_novelty_table(tmp_path) -> None:

@@ -3,9 +3,14 @@
 The statistics come from the rows the model was fitted and validated on; the scales
 and the threshold from scores on loads the detector did not see: cross-fitted by trial
 (each fold's rows scored by a detector fitted on the other folds), each score divided
-by its own (1 − rate/3) quantile there (the range scores never below 1.1, a tenth of
-the range's half-width beyond it), and the threshold 1 on the largest: at most ``rate``
-of in-distribution samples from new loads are flagged.
+by its own bound there, and the threshold 1 on the largest. A load's samples are one
+draw (40 hold samples of one load differ by noise alone; a load is flagged whole or
+not at all), so the bound is over loads: each score's scale is the k-th largest of the
+n cross-fitted loads' largest scores, k = ⌊(n + 1)·rate/m⌋ (m scores), which a new
+load of the same distribution exceeds anywhere with probability ≤ k/(n + 1) ≤ rate/m
+(the conformal quantile; the range scores never below 1.1, a tenth of the range's
+half-width beyond it): at most ``rate`` of new in-distribution loads, and so of their
+samples, are flagged.
 The plain Mahalanobis gate (for cards read by older gateways) is set at its
 (1 − rate/10) quantile on the same rows.
 The score itself is the gateway's own code (:mod:`seaskin_gateway.core.novelty`).
@@ -104,6 +109,23 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
     return spec
 
 
+def load_bound(raw: npt.NDArray[np.float64], trial: npt.NDArray[np.int64], share: float,
+               ) -> tuple[npt.NDArray[np.float64], int]:
+    """Per column of ``raw`` (N, k; rows grouped into loads by ``trial``) the k-th largest
+    of the n loads' largest values, k = ⌊(n + 1)·share⌋ (at least 1: with fewer than
+    1 / share − 1 loads, the largest, a weaker bound than ``share``), and n. A new load
+    exchangeable with these exceeds it in any of its samples with probability at most
+    k / (n + 1) ≤ ``share``. A row quantile (the scale before) counts a load's samples as
+    independent draws: they are one, so a held-out set of a few hundred loads flagged a
+    load or two beyond it (each a few tenths of a per cent of the samples) as often as
+    not."""
+    ids, inv = np.unique(trial, return_inverse=True)
+    peak = np.full((len(ids), raw.shape[1]), -np.inf)
+    np.maximum.at(peak, inv, raw)
+    k = max(1, int(np.floor((len(ids) + 1) * share)))
+    return np.sort(peak, axis=0)[len(ids) - min(k, len(ids))], len(ids)
+
+
 def held_out_scores(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64],
                     trial: npt.NDArray[np.int64], folds: int, degree: int, ridge: float,
                     seed: int = 7, contact: npt.NDArray[np.float64] | None = None,
@@ -160,11 +182,14 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     raw = held_out_scores(v, y, trial, folds, degree, ridge, contact=c, ranged=rg,
                           contact_degree=contact_degree)
     names = [*COMPONENTS, *([CONTACT] if c is not None else [])]
-    # each score scaled by its own tail on unseen loads (a 1 − rate/k quantile), so that
-    # every one trips at a comparable false-alarm rate; the contact's by its limit (a
-    # statement about the gripper, not a quantile)
-    q = 1.0 - rate / len(names)
-    scales = np.maximum(np.quantile(raw, q, axis=0), 1e-12)
+    # each score scaled by its own tail on unseen ordinary loads (rate/m of them beyond
+    # it), so that every one trips at a comparable false-alarm rate; the contact's by its
+    # limit (a statement about the gripper, not a quantile). Ordinary: a spread run's
+    # regrasps beyond the limit are novelties by that statement, not the tail to accept.
+    ordinary = (np.ones(len(v), bool) if c is None
+                else np.hypot(c[:, 0], c[:, 1]) < contact_limit_mm)
+    scales, n_loads = load_bound(raw[ordinary], trial[ordinary], rate / len(names))
+    scales = np.maximum(scales, 1e-12)
     if c is not None:
         scales[names.index(CONTACT)] = contact_limit_mm
     # a range trips no closer than RANGE_FLOOR × its half-width: new loads at the corners
@@ -175,6 +200,7 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     # threshold 1: each score has rate/k of the budget, so together at most ``rate``
     spec["threshold"] = 1.0
     spec["cross_fitted_rate"] = float(((raw / scales).max(axis=1) > 1.0).mean())
+    spec["cross_fitted_loads"] = n_loads
     if conditions:
         spec["conditions"] = conditions
     d = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", v - mean, cov_inv, v - mean), 0))
