@@ -28,11 +28,15 @@ gateway with a model per finger computes). Definitions:
   went is rightly out of distribution). With a contact model on the card and a
   reference that has tx and ty, the ordinary samples are also split by where the
   reference says the contact was (c = (−ty, tx) / fz: the simulated F/T sensor sees the
-  normal force at the contact centre): **inside** the card's ``contact.limit_mm`` by
-  more than :data:`NEAR_LIMIT_MM` (a flag there is the detector's error), **near** it
-  (within ± that: the contact estimate's own error, 0.3–0.5 mm rms, decides), and
-  **beyond** (a contact further off than the detector is told to accept: rightly
-  flagged). The target stays on all ordinary ones.
+  normal force at the contact centre), r = |c| against the card's ``contact.limit_mm``
+  L (:data:`OFFSET_BINS`): **inside** (r < L − :data:`NEAR_LIMIT_MM`: a flag there is
+  the detector's error), **near** (L − that ≤ r < L: the contact estimate's own error,
+  0.3–0.5 mm rms, decides), **past** the limit (L ≤ r < :data:`NOVEL_OFFSET_MM`: flagged
+  by the operating point's choice, not a novelty of the issue's) and **novel** (r ≥
+  3 mm, issue 14's "contact centre ≥ 3 mm off": to be flagged). With the dive's 1 mm
+  (1 σ) regrasp jitter 13.5 % of the grasps land past a 2 mm limit, so the issue's
+  ≤ 2 % on all ordinary grasps cannot be met by a detector that flags past the limit;
+  the target stays on all ordinary ones and the split says what the figure is made of.
 """
 
 from __future__ import annotations
@@ -75,6 +79,18 @@ class Replayed:
 
 
 @dataclass(frozen=True)
+class OffsetBin:
+    """The ordinary grasp samples whose reference contact offset is in [lo_mm, hi_mm)."""
+
+    name: str
+    lo_mm: float
+    hi_mm: float
+    flagged: float  # share of the bin's samples flagged out_of_distribution (NaN: none)
+    share: float  # the bin's share of the ordinary samples with a known contact
+    grasps: int  # grasps (runs of grasp samples) whose median offset is in the bin
+
+
+@dataclass(frozen=True)
 class FingerResult:
     finger: str
     node: int
@@ -90,12 +106,10 @@ class FingerResult:
     tare_available: float
     samples: int
     checks: list[tuple[str, str, bool]] = field(default_factory=list)  # (what, figures, ok)
-    # ordinary grasp samples by the reference's contact offset (NaN: not known)
+    # ordinary grasp samples by the reference's contact offset (:data:`OFFSET_BINS`;
+    # empty when not known)
     contact_limit_mm: float = math.nan
-    ood_inside: float = math.nan  # flagged, of those inside the limit (− NEAR_LIMIT_MM)
-    ood_near: float = math.nan  # flagged, of those within ± NEAR_LIMIT_MM of it
-    ood_beyond: float = math.nan  # flagged, of those beyond it (+ NEAR_LIMIT_MM)
-    shares: tuple[float, float, float] = (math.nan,) * 3  # inside, near, beyond
+    by_offset: tuple[OffsetBin, ...] = ()
 
 
 def read_reference(folder: Path) -> tuple[dict[int, tuple[FloatArray, FloatArray]],
@@ -125,9 +139,19 @@ def read_reference(folder: Path) -> tuple[dict[int, tuple[FloatArray, FloatArray
 
 #: Reference fz below which the contact centre is not taken from its moments.
 CONTACT_REF_FZ_N = 0.5
-#: Half-width of the band about the card's contact limit where the contact estimate's
-#: own error (0.3–0.5 mm rms on the simulated skins) decides whether a grasp is flagged.
+#: Width of the band inside the card's contact limit where the contact estimate's own
+#: error (0.3–0.5 mm rms on the simulated skins) decides whether a grasp is flagged.
 NEAR_LIMIT_MM = 0.5
+#: Issue 14's contact novelty: a contact centre this far off or more is to be detected.
+NOVEL_OFFSET_MM = 3.0
+#: The offset bins: name, and the lower edge as a function of the card's limit L.
+OFFSET_BINS = ("inside", "near", "past", "novel")
+
+
+def offset_edges(limit_mm: float) -> list[float]:
+    """The bins' edges (mm): 0, L − NEAR_LIMIT_MM, L, max(L, NOVEL_OFFSET_MM), ∞."""
+    lo = max(0.0, limit_mm - NEAR_LIMIT_MM)
+    return [0.0, lo, limit_mm, max(limit_mm, NOVEL_OFFSET_MM), math.inf]
 
 
 def read_contact(folder: Path) -> dict[int, tuple[FloatArray, FloatArray]]:
@@ -265,29 +289,38 @@ def score_finger(rep: Replayed, ref_t: FloatArray, ref_w: FloatArray,
             lo, hi = load_ranges[a]
             ordinary &= (ref[:, i] >= lo) & (ref[:, i] <= hi)
     out["ood_ordinary"] = float(rep.ood[ordinary].mean()) if ordinary.any() else math.nan
-    for key in ("ood_inside", "ood_near", "ood_beyond"):
-        out[key] = math.nan
-    out["shares"] = (math.nan,) * 3
+    out["by_offset"] = ()
     if contact is not None and math.isfinite(limit_mm) and ordinary.any():
-        # the reference's sample nearest each output sample (a contact moves only while
-        # the finger is open, so within a grasp it is one value)
-        ct, cc = contact
-        near = np.clip(np.searchsorted(ct, rep.t), 0, len(ct) - 1)
-        r = np.hypot(cc[near, 0], cc[near, 1])
-        known = ordinary & np.isfinite(r)
-        bins = {"ood_inside": known & (r <= limit_mm - NEAR_LIMIT_MM),
-                "ood_near": known & (np.abs(r - limit_mm) < NEAR_LIMIT_MM),
-                "ood_beyond": known & (r >= limit_mm + NEAR_LIMIT_MM)}
-        for key, sel in bins.items():
-            if sel.any():
-                out[key] = float(rep.ood[sel].mean())
-        if known.any():
-            out["shares"] = tuple(float(sel.sum() / known.sum()) for sel in bins.values())
+        out["by_offset"] = offset_bins(rep, ordinary, grasp, contact, limit_mm)
     out["ood_all"] = float(rep.ood.mean())
     out["tare_available"] = float((~c[free]).mean()) if free.any() else math.nan
     out["ref"] = ref
     out["free"] = free
     return out
+
+
+def offset_bins(rep: Replayed, ordinary: npt.NDArray[np.bool_], grasp: npt.NDArray[np.bool_],
+                contact: tuple[FloatArray, FloatArray], limit_mm: float,
+                ) -> tuple[OffsetBin, ...]:
+    """The ordinary grasp samples' OOD by the reference's contact offset (the reference's
+    sample nearest each output sample: a contact moves only while the finger is open, so
+    within a grasp it is one value); empty when no ordinary sample has a known offset."""
+    ct, cc = contact
+    near = np.clip(np.searchsorted(ct, rep.t), 0, len(ct) - 1)
+    r = np.hypot(cc[near, 0], cc[near, 1])
+    known = ordinary & np.isfinite(r)
+    if not known.any():
+        return ()
+    medians = [float(np.median(r[lo:hi][known[lo:hi]])) for lo, hi in runs(grasp)
+               if known[lo:hi].any()]
+    edges = offset_edges(limit_mm)
+    out = []
+    for name, lo, hi in zip(OFFSET_BINS, edges[:-1], edges[1:], strict=True):
+        sel = known & (r >= lo) & (r < hi)
+        out.append(OffsetBin(name, lo, hi, float(rep.ood[sel].mean()) if sel.any()
+                             else math.nan, float(sel.sum() / known.sum()),
+                             sum(lo <= m < hi for m in medians)))
+    return tuple(out)
 
 
 def checks_for(r: FingerResult) -> list[tuple[str, str, bool]]:
@@ -344,9 +377,7 @@ def run_benchmark(folder: str | Path, models: str | Path, out: str | Path | None
                              {a: float(v) for a, v in (card.metrics.get("rmse") or {}).items()},
                              s["grasp"], s["contact"], s["drift"], s["ood_grasp"],
                              s["ood_ordinary"], s["ood_all"], s["tare_available"],
-                             len(rep.t), contact_limit_mm=limit, ood_inside=s["ood_inside"],
-                             ood_near=s["ood_near"], ood_beyond=s["ood_beyond"],
-                             shares=s["shares"])
+                             len(rep.t), contact_limit_mm=limit, by_offset=s["by_offset"])
             results.append(replace(r, checks=checks_for(r)))
             traces[f.name] = (rep, s)
     write_csv(results, out_dir / "dive_metrics.csv")
@@ -374,12 +405,13 @@ def write_csv(results: list[FingerResult], path: Path) -> Path:
                             "s" if k.endswith("_s") else ""])
             w.writerow([*base, "ood_grasp", "", f"{r.ood_grasp:.6g}", ""])
             w.writerow([*base, "ood_ordinary_grasp", "", f"{r.ood_ordinary:.6g}", ""])
-            for where, ood, share in zip(("inside", "near", "beyond"),
-                                         (r.ood_inside, r.ood_near, r.ood_beyond), r.shares,
-                                         strict=True):
-                w.writerow([*base, f"ood_ordinary_contact_{where}_limit", "", f"{ood:.6g}", ""])
-                w.writerow([*base, f"ordinary_share_contact_{where}_limit", "",
-                            f"{share:.6g}", ""])
+            for b in r.by_offset:  # axis: the bin's offsets, mm
+                span = f"{b.lo_mm:g}-{b.hi_mm:g}"
+                w.writerow([*base, f"ood_ordinary_contact_{b.name}", span, f"{b.flagged:.6g}",
+                            ""])
+                w.writerow([*base, f"ordinary_share_contact_{b.name}", span, f"{b.share:.6g}",
+                            ""])
+                w.writerow([*base, f"grasps_contact_{b.name}", span, str(b.grasps), ""])
             w.writerow([*base, "contact_limit", "", f"{r.contact_limit_mm:.6g}", "mm"])
             w.writerow([*base, "ood_all", "", f"{r.ood_all:.6g}", ""])
             w.writerow([*base, "tare_available", "", f"{r.tare_available:.6g}", ""])
@@ -415,15 +447,17 @@ def format_results(results: list[FingerResult], meta: Mapping[str, Any]) -> str:
                      f"{c['f1']:>7.3f}{c['release_median_s'] * 1e3:>9.0f}/"
                      f"{c['release_max_s'] * 1e3:<5.0f}ms{c['lockups']:>7.0f}"
                      f"{r.ood_grasp:>10.1%}{r.ood_ordinary:>9.1%}{r.tare_available:>9.1%}")
-    if any(math.isfinite(r.contact_limit_mm) for r in results):
-        lines += ["", "OOD on ordinary grasps by the reference's contact offset r (inside: r "
-                  f"≤ limit − {NEAR_LIMIT_MM:g} mm, the detector's errors; near: within "
-                  f"± {NEAR_LIMIT_MM:g} mm; beyond: rightly flagged), share of the samples:"]
+    if any(r.by_offset for r in results):
+        lines += ["", "OOD on ordinary grasps by the reference's contact offset r against the "
+                  f"card's limit L (inside: r < L − {NEAR_LIMIT_MM:g} mm, a flag is the "
+                  f"detector's error; near: up to L, the estimate's error decides; past: L to "
+                  f"{NOVEL_OFFSET_MM:g} mm, flagged by the limit's choice; novel: ≥ "
+                  f"{NOVEL_OFFSET_MM:g} mm, to be flagged): flagged, of the bin's share of "
+                  "the samples [grasps]:"]
         for r in results:
-            parts = [f"{name} {ood:.1%} of {share:.1%}" for name, ood, share in
-                     zip(("inside", "near", "beyond"),
-                         (r.ood_inside, r.ood_near, r.ood_beyond), r.shares, strict=True)]
-            lines.append(f"  {r.finger}: limit {r.contact_limit_mm:g} mm; " + ", ".join(parts))
+            parts = [f"{b.name} {b.flagged:.1%} of {b.share:.1%} [{b.grasps}]"
+                     for b in r.by_offset]
+            lines.append(f"  {r.finger}: L {r.contact_limit_mm:g} mm; " + ", ".join(parts))
     lines.append("")
     lines.append("targets (issue 14):")
     for r in results:
