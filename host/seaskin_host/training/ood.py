@@ -116,9 +116,8 @@ def load_bound(raw: npt.NDArray[np.float64], trial: npt.NDArray[np.int64], share
     1 / share − 1 loads, the largest, a weaker bound than ``share``), and n. A new load
     exchangeable with these exceeds it in any of its samples with probability at most
     k / (n + 1) ≤ ``share``. A row quantile (the scale before) counts a load's samples as
-    independent draws: they are one, so a held-out set of a few hundred loads flagged a
-    load or two beyond it (each a few tenths of a per cent of the samples) as often as
-    not."""
+    independent draws: they are one, and a held-out set of ~200 loads flagged whole loads
+    beyond it, each 0.5 % of its samples."""
     ids, inv = np.unique(trial, return_inverse=True)
     peak = np.full((len(ids), raw.shape[1]), -np.inf)
     np.maximum.at(peak, inv, raw)
@@ -188,6 +187,9 @@ def fit_ood(v_fit: npt.ArrayLike, y_fit: npt.ArrayLike, trial: npt.ArrayLike,
     # regrasps beyond the limit are novelties by that statement, not the tail to accept.
     ordinary = (np.ones(len(v), bool) if c is None
                 else np.hypot(c[:, 0], c[:, 1]) < contact_limit_mm)
+    if not ordinary.any():
+        raise DataError(f"every load's contact is beyond the {contact_limit_mm:g} mm limit: "
+                        "no ordinary loads to set the OOD scales on")
     scales, n_loads = load_bound(raw[ordinary], trial[ordinary], rate / len(names))
     scales = np.maximum(scales, 1e-12)
     if c is not None:
