@@ -107,3 +107,14 @@ def test_a_degree_1_gain_on_a_degree_2_card_is_a_model_error() -> None:
     stats["ood"]["contact"]["degree"] = 2
     with pytest.raises(ModelError, match=r"contact\.gain"):
         OodCheck.from_stats(stats, 7, "card")
+
+
+def test_scales_need_ordinary_loads() -> None:
+    """The scales are set on the loads the detector must accept: a contact-spread run whose
+    every contact is beyond the limit gives none (one line, no traceback)."""
+    from seaskin_gateway.core.errors import DataError
+
+    w, c, t = loads(50, 4, 21, 1.0)
+    off = np.full_like(c, 3.0)  # every load 4.2 mm off
+    with pytest.raises(DataError, match="no ordinary loads"):
+        fit_ood(skin(w, off, 22), w, t, 0.01, contact=off)
