@@ -48,3 +48,39 @@ def test_a_spread_also_trained_on_is_fitted_once_and_sets_no_range(tmp_path) -> 
     v2, _, tr2, _, tests2, ranged2 = detector_rows([own], [spread], split)
     assert len(v2) > len(own) and len(tests2) == 1 and ranged2.sum() == len(own)
     assert len(set(tr2[:len(own)].tolist()) & set(tr2[len(own):].tolist())) == 0
+
+
+def test_evaluate_novelty_finds_the_cards_spread_among_its_datasets(tmp_path, capsys) -> None:
+    """``evaluate --novelty`` on a model trained on a testbed and its contact-spread run
+    (``--ood-spread``), given both as ``--data`` but no ``--spread``: the card names the
+    spread run, so its held-out regrasps are scored as the spread, not counted as the
+    testbed's false alarms."""
+    from seaskin_host.cli import main
+    from seaskin_host.dataset.store import load_dataset, save_dataset
+    from seaskin_host.training.split import held_out_of
+
+    from seaskin_gateway.modelfiles import load_card
+
+    from dataclasses import replace
+
+    skin = ("N1", "N2", "L", "R", "L'", "R'", "D")  # the default skin's taxels
+    a, b = tmp_path / "a", tmp_path / "b"
+    save_dataset(replace(run(tmp_path, "tb", 30, 0.25, 1), taxel_names=skin), a)
+    save_dataset(replace(run(tmp_path, "spread", 20, 1.0, 2), taxel_names=skin), b)
+    m = tmp_path / "m"
+    assert main(["train", "--data", str(a), "--data", str(b), "--ood-spread", str(b),
+                 "--out", str(m), "--epochs", "2", "--no-baselines", "--no-progress"]) == 0
+    card = load_card(m)[1]
+    capsys.readouterr()
+    main(["evaluate", "--model", str(m), "--data", str(a), "--data", str(b), "--held-out",
+          "--novelty"])
+    out = capsys.readouterr().out
+    assert f"--data {b} is the card's contact-spread run" in out
+    rows = {ln[:50].strip(): int(ln[50:59]) for ln in out.splitlines()
+            if ln[50:59].strip().isdigit()}
+    held = held_out_of(combine_datasets([load_dataset(a), load_dataset(b)]),
+                       card.training["split"])
+    of_b = int((held.trial // TRIAL_STRIDE == 1).sum())
+    assert 0 < of_b < len(held)
+    assert rows["held-out in-distribution (false alarms)"] == len(held) - of_b
+    assert rows["contact spread, unseen loads (false alarms)"] == of_b

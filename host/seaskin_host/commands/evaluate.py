@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from seaskin_host.dataset.store import Dataset
@@ -142,6 +142,14 @@ def _dataset(args: argparse.Namespace) -> int:
     return 0
 
 
+def _spread_part(training: dict[str, Any], parts: list[dict[str, Any]]) -> int | None:
+    """Which of several combined datasets (their ``parts``) is a contact-spread run the
+    card's detector was fitted with (``training.ood_spread``: the runs' sources)."""
+    spreads = training.get("ood_spread", [])
+    return next((k for k, p in enumerate(parts) if p.get("source") and p["source"] in spreads),
+                None)
+
+
 def _novelty(args: argparse.Namespace) -> int:
     from seaskin_host.dataset.store import load_dataset
     from seaskin_host.evaluation.novelty import (
@@ -159,6 +167,12 @@ def _novelty(args: argparse.Namespace) -> int:
         return load_dataset(path) if path else None
 
     own = [Path(d).resolve() for d in args.data]
+    if not args.spread:  # the card names its contact-spread run: it is not a false alarm
+        k_spread = _spread_part(card.training, train.summary.get("parts", []))
+        if k_spread is not None:
+            args.spread = args.data[k_spread]
+            print(f"--data {args.spread} is the card's contact-spread run (training."
+                  "ood_spread): its held-out trials are scored as the spread, apart")
     if args.spread and Path(args.spread).resolve() in own:
         # the model was trained on its spread run too (make model): that run's held-out
         # trials in the model's own split are its regrasps never seen; the others' the
