@@ -490,25 +490,7 @@ def run_live(model: Path, *, loads: tuple[Load, ...], seconds: float, budget_ms:
     """Every load through the gateway and its floor. ``channel``: a SocketCAN interface
     (``can0``, ``vcan0``); without it, a python-can-remote server on a virtual bus is
     spawned (the dev extra). ``intake_load``: measure :func:`intake_cost` at that load.
-    ``pub_floor``: also the publication floor at every load. With ``pin_core``, this
-    process and what it spawns (the sender, the bus server, the router, the subscriber
-    here) keep to the other cores, so that the gateway and its floor have theirs alone."""
-    saved = os.sched_getaffinity(0)
-    others = saved - {pin_core}
-    if pin_core is not None and others:
-        os.sched_setaffinity(0, others)
-    try:
-        return _run_live(model, loads=loads, seconds=seconds, budget_ms=budget_ms,
-                         channel=channel, say=say, pin_core=pin_core,
-                         intake_load=intake_load, pub_floor=pub_floor)
-    finally:
-        os.sched_setaffinity(0, saved)
-
-
-def _run_live(model: Path, *, loads: tuple[Load, ...], seconds: float, budget_ms: float,
-              channel: str | None, say: Any, pin_core: int | None,
-              intake_load: Load | None, pub_floor: bool,
-              ) -> tuple[Transport, IntakeCost | None, list[LoadFigures]]:
+    ``pub_floor``: also the publication floor at every load."""
     gateway = str(Path(sys.executable).parent / "seaskin-gateway")
     with tempfile.TemporaryDirectory(prefix="seaskin-bench-") as d:
         tmp = Path(d)
