@@ -242,3 +242,14 @@ def test_max_coalesce_ms_is_read_and_batch_s_names_its_successor(tmp_path: Path)
         _config(tmp_path, "batch_s = 0.004")()
     with pytest.raises(ConfigError, match=r"bus\.max_coalesce_ms"):
         _config(tmp_path, "max_coalesce_ms = -1")()
+
+
+def test_the_floor_infers_an_image_for_every_sample_a_turn_completes() -> None:
+    """The floor's count of a turn's samples: a node's last TAXEL part, once a node."""
+    from seaskin_gateway.bench.floor import sample_ends
+
+    ends = sample_ends(ICD.taxel)
+    nodes = {node for node, _ in ICD.taxel.values()}
+    assert sorted(ends.values()) == sorted(nodes)
+    frames = sample(0, 0) + sample(1, 0) + sample(0, 1)[:3]  # 2 whole samples, 1 unfinished
+    assert sum(1 for fid, _ in frames if fid in ends) == 2

@@ -3,7 +3,8 @@
 ``python -m seaskin_gateway.bench.floor --interface remote --channel ws://… --fingers 2
 --model DIR --budget-ms 4 --cost-hint-s 0.0015 --busy-hint 1 --out turns.npz`` reads the
 bus through the gateway's intake and :class:`~..coalesce.Coalescer` (deciding with the
-gateway's turn cost and backlog) and runs one inference of every finger's image a turn,
+gateway's turn cost and backlog) and runs one inference a turn, of an image for every
+sample the turn completed (its node's last TAXEL part read: every wrench needs its own),
 nothing else; prints ``floor: ready``; on SIGTERM it writes each turn's end
 (``time.monotonic()``, the system-wide clock) and frame count to ``--out``.
 
@@ -53,12 +54,14 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     est = open_estimator(a.model, [load_skin()])
-    images = np.zeros((a.fingers, *[int(d or 1) for d in est.card.input_shape[1:]]),
-                      np.float32)
+    shape = tuple(int(d or 1) for d in est.card.input_shape[1:])
+    images = np.zeros((64, *shape), np.float32)  # grown when a turn completes more
+    icd = load_icd()
+    completes = sample_ends(icd.taxel)
     bus = can.Bus(interface=a.interface, channel=a.channel)
     intake = open_intake(bus)
     coalescer = Coalescer(intake.drain_raw, a.budget_ms / 1000,
-                          missing_parts(load_icd().taxel, lambda f: f[1]),
+                          missing_parts(icd.taxel, lambda f: f[1]),
                           cost_hint=a.cost_hint_s, busy_hint=bool(a.busy_hint))
     publish = None if a.publish is None else Publications(a.publish)
     ends: list[float] = []
@@ -69,7 +72,11 @@ def main(argv: list[str] | None = None) -> int:
             frames = coalescer.take(0.1)
             if frames:
                 t0 = time.perf_counter()
-                est.run(images)
+                n = sum(1 for f in frames if f[1] in completes)
+                if n > len(images):
+                    images = np.zeros((2 * n, *shape), np.float32)
+                if n:
+                    est.run(images[:n])
                 if publish is not None:
                     publish.turn(frames)
                 coalescer.done(time.perf_counter() - t0)
@@ -81,6 +88,15 @@ def main(argv: list[str] | None = None) -> int:
         puts = -1 if publish is None else publish.close()
         np.savez(a.out, end=np.asarray(ends), frames=np.asarray(sizes), puts=puts)
     return 0
+
+
+def sample_ends(taxel: dict[int, tuple[int, int]]) -> dict[int, int]:
+    """The TAXEL frame ids that complete a sample (a node's last part) → their node, from
+    the ICD's frame id → (node, part) table."""
+    last: dict[int, int] = {}
+    for node, part in taxel.values():
+        last[node] = max(part, last.get(node, part))
+    return {fid: node for fid, (node, part) in taxel.items() if part == last[node]}
 
 
 class Publications:
@@ -101,13 +117,7 @@ class Publications:
             from ..sinks.ros2_sink import Ros2Sink
 
             self.ros2 = Ros2Sink(cfg, self.zenoh.session)
-        icd = load_icd()
-        last: dict[int, int] = {}
-        for node, part in icd.taxel.values():
-            last[node] = max(part, last.get(node, part))
-        # a TAXEL frame id that completes a sample → its node
-        self.completes = {fid: node for fid, (node, part) in icd.taxel.items()
-                          if part == last[node]}
+        self.completes = sample_ends(load_icd().taxel)
         rng = np.random.default_rng(1)
         n_tax = len(cfg.fingers[0].skin.taxels)
         nodes = [f.node for f in cfg.fingers]

@@ -12,9 +12,9 @@ Per load (fingers × sample rate), the same paced sender (:mod:`.pacer`, its own
 2. **the floor** (:mod:`.floor`): a process pinned as the gateway is, reading the same
    frames through the same intake and coalescing (:class:`~..coalesce.Coalescer` at the same budget,
    deciding with the gateway's median turn cost, and as if under backlog where most of
-   the gateway's turns found one), and running one inference of every
-   finger's image per turn, nothing else: the least a Python gateway on this bus and
-   model must do at the same coalescing;
+   the gateway's turns found one), and running one inference a turn, of an
+   image for every sample the turn completed, nothing else: the least a Python gateway
+   on this bus and model must do at the same coalescing;
 3. **the publication floor** (:mod:`.floor` with ``--publish``): the floor plus every
    sample's Zenoh publications (wrench, taxels, thinned grip, the ROS 2 wrench with its
    attachment) through the gateway's own sinks' publishers on one session, the payloads
