@@ -55,13 +55,12 @@ def test_evaluate_novelty_finds_the_cards_spread_among_its_datasets(tmp_path, ca
     (``--ood-spread``), given both as ``--data`` but no ``--spread``: the card names the
     spread run, so its held-out regrasps are scored as the spread, not counted as the
     testbed's false alarms."""
+    from dataclasses import replace
+
+    from seaskin_gateway.modelfiles import load_card
     from seaskin_host.cli import main
     from seaskin_host.dataset.store import load_dataset, save_dataset
     from seaskin_host.training.split import held_out_of
-
-    from seaskin_gateway.modelfiles import load_card
-
-    from dataclasses import replace
 
     skin = ("N1", "N2", "L", "R", "L'", "R'", "D")  # the default skin's taxels
     a, b = tmp_path / "a", tmp_path / "b"
