@@ -165,13 +165,16 @@ model-ood: $(VENV)/.installed
 	$(BIN)/seaskin-host models check --folder $(MODEL_DIR)
 
 # A generic model across GEN_SKINS simulated skins (GEN_LOADS testbed loads each, chamber
-# conditions spread over 101-1200 kPa and 4-20 °C), then on three skins it never saw: the
-# generic model (one skin frame: --skin-maps), a 20-load fit starting from it (the
-# testbed's designed set: the load box's 16 corners, its centre, 3 random), each skin's
-# own 20-load linear matrix and a full calibration. One training at a time (nice).
+# conditions spread over 101-1200 kPa and 4-20 °C), then on three skins it never saw
+# (UNSEEN_LOADS loads each): the generic model (one skin frame: --skin-maps), a 20-load
+# fit starting from it (the testbed's designed set: the load box's 16 corners, its
+# centre, 3 random), each skin's own 20-load linear matrix and a full calibration. One
+# training at a time (nice). 64 skins x 75 loads cost what 16 x 300 did and do better
+# on unseen tuning skins, as is and after the short fit (docs/host-tools.md).
 GEN_WORK ?= build/generic
-GEN_SKINS ?= 16
-GEN_LOADS ?= 300
+GEN_SKINS ?= 64
+GEN_LOADS ?= 75
+UNSEEN_LOADS ?= 300
 GEN_P ?= 101.325 300 600 900 1200 101.325 450 750 1050 101.325 200 1150 101.325 500 850 1100
 GEN_T ?= 20 16 10 6 4 12 18 8 5 4 14 20 8 6 12 4
 UNSEEN ?= DV-0100 DV-0100.1 DV-0100.2
@@ -184,7 +187,7 @@ model-generic: $(VENV)/.installed
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; done
 	@set -e; for s in $(UNSEEN); do d=$(GEN_WORK)/$$s; [ -f $$d/ds/dataset.npz ] && continue; \
-	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed 7 --serial $$s \
+	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(UNSEEN_LOADS) --seed 7 --serial $$s \
 	    --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; done
@@ -211,7 +214,7 @@ bench-dive: $(VENV)/.installed
 	  --descent-m-s 1 --grasps 6 --serial DV-0100 --seed 11 --no-progress
 	@set -e; for s in $(UNSEEN); do d=$(DIVE_WORK)/$$s; \
 	  [ -f $(DIVE_WORK)/models/$$s/card.json ] && continue; \
-	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(GEN_LOADS) --seed 7 --serial $$s \
+	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(UNSEEN_LOADS) --seed 7 --serial $$s \
 	    --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
 	    --reference $$d/tb/reference.csv --out $$d/ds; \
