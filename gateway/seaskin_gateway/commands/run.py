@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import logging
 import signal
@@ -111,6 +112,13 @@ def run(args: argparse.Namespace) -> int:
               f"{cfg.bus.channel}, {len(cfg.fingers)} fingers, "
               f"{models_summary(engine.models)}; "
               + "; ".join(o for o in outs if o), flush=True)
+        # what exists now (modules, the engine, the sinks, their sessions: ~72,000
+        # objects) lives as long as the process: out of the collector's scans. Unfrozen,
+        # the start's allocations brought on a full collection in the first second of
+        # streaming that stalled every finger's wrenches 21-30 ms; a steady loop then
+        # collects nothing but a few young generations (0.03 ms)
+        gc.collect()
+        gc.freeze()
         service.run(stop, args.duration or None)
     finally:
         service.close()
