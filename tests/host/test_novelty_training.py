@@ -55,6 +55,7 @@ def test_evaluate_novelty_finds_the_cards_spread_among_its_datasets(tmp_path, ca
     (``--ood-spread``), given both as ``--data`` but no ``--spread``: the card names the
     spread run, so its held-out regrasps are scored as the spread, not counted as the
     testbed's false alarms."""
+    import json
     from dataclasses import replace
 
     from seaskin_gateway.modelfiles import load_card
@@ -72,11 +73,9 @@ def test_evaluate_novelty_finds_the_cards_spread_among_its_datasets(tmp_path, ca
     card = load_card(m)[1]
     capsys.readouterr()
     main(["evaluate", "--model", str(m), "--data", str(a), "--data", str(b), "--held-out",
-          "--novelty"])
-    out = capsys.readouterr().out
-    assert f"--data {b} is the card's contact-spread run" in out
-    rows = {ln[:50].strip(): int(ln[50:59]) for ln in out.splitlines()
-            if ln[50:59].strip().isdigit()}
+          "--novelty", "--json", str(tmp_path / "n.json")])
+    assert f"--data {b} is the card's contact-spread run" in capsys.readouterr().out
+    rows = {r["novelty"]: r["rows"] for r in json.loads((tmp_path / "n.json").read_text())["rows"]}
     held = held_out_of(combine_datasets([load_dataset(a), load_dataset(b)]),
                        card.training["split"])
     of_b = int((held.trial // TRIAL_STRIDE == 1).sum())

@@ -173,9 +173,10 @@ def test_evaluate_takes_the_datasets_a_model_was_trained_on(tmp_path, capsys) ->
         assert abs(held["r2"][axis] - r2) < 1e-5
     capsys.readouterr()
     main(["evaluate", "--model", str(tmp_path / "m"), "--data", str(a), "--data", str(b),
-          "--held-out", "--novelty", "--spread", str(b)])
-    rows = {ln[:50].strip(): int(ln[50:59]) for ln in capsys.readouterr().out.splitlines()
-            if ln[50:59].strip().isdigit()}
+          "--held-out", "--novelty", "--spread", str(b), "--json", str(tmp_path / "n.json")])
+    table = json.loads((tmp_path / "n.json").read_text())
+    rows = {r["novelty"]: r["rows"] for r in table["rows"]}
+    assert table["model"] == card.name and table["threshold"] > 0
     held_out = held_out_of(combine_datasets([load_dataset(a), load_dataset(b)]),
                            card.training["split"])
     of_b = int((held_out.trial // TRIAL_STRIDE == 1).sum())
@@ -202,3 +203,13 @@ def test_refitting_the_ood_detector_keeps_the_skins_baseline_patterns(tmp_path, 
     refit = load_card(tmp_path / "m")[1]
     assert json.loads(json.dumps(refit.input_stats["baseline_patterns"])) == shipped
     assert refit.input_stats["ood"] == card["input_stats"]["ood"]  # the same detector
+
+
+def test_evaluate_json_where_it_writes_nothing_is_an_error(tmp_path, capsys) -> None:
+    """--json with --dive or --skins (whose figures are tables and CSV) says so, rather
+    than being ignored."""
+    for mode in (["--dive", str(tmp_path), "--models", str(tmp_path)],
+                 ["--model", str(tmp_path), "--skins", str(tmp_path)]):
+        assert main(["evaluate", *mode, "--json", str(tmp_path / "x.json")]) == 2
+        assert "--json is for --data" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()

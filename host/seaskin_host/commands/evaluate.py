@@ -33,7 +33,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="score only the trials the model was tested on (the datasets must be "
                         "the ones it was trained on; the split is re-made from its card)")
     p.add_argument("--plots", help="folder for the PNGs (default: <data>/eval-<model name>)")
-    p.add_argument("--json", help="also write the metrics to this JSON file")
+    p.add_argument("--json", help="also write the metrics (with --novelty: the table's rows) "
+                   "to this JSON file")
     p.add_argument("--skin", help="skin geometry TOML (default: the seed's seven-taxel skin)")
     n = p.add_argument_group("novelty: the OOD flag's false alarms and detections")
     n.add_argument("--novelty", action="store_true",
@@ -74,6 +75,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from seaskin_gateway.core.errors import SeaskinError
 
+    if args.json and (args.dive or args.skins):
+        mode = "--dive writes its figures as a table and CSV" if args.dive else \
+            "--skins writes its figures as a table"
+        raise SeaskinError(f"--json is for --data (with or without --novelty): {mode}")
     if args.dive:
         if not args.models:
             raise SeaskinError("--dive needs --models (a folder of models, or one model)")
@@ -199,6 +204,13 @@ def _novelty(args: argparse.Namespace) -> int:
     print(f"model {card.name}: OOD threshold {check.threshold:.3g} "
           f"({type(check).__name__}; set for a false-alarm rate of {rate})")
     print(format_table(rows))
+    if args.json:
+        import json
+        from dataclasses import asdict
+
+        Path(args.json).write_text(json.dumps({
+            "model": card.name, "threshold": check.threshold, "ood_rate": rate,
+            "rows": [asdict(r) for r in rows]}, indent=2) + "\n")
     if args.cost:
         from seaskin_host.evaluation.novelty import pipeline_cost
 
