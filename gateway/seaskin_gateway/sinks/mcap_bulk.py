@@ -22,11 +22,12 @@ version range against the installed one and that a file written in bulk reads ba
 
 from __future__ import annotations
 
-from functools import cache
 from importlib.metadata import version
 from typing import Any
 
 import numpy as np
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 
 SUPPORTED = ((1, 6), (1, 7))  # mcap >= 1.6, < 1.7
 _PRIVATE = ("_Writer__chunk_builder", "_Writer__statistics", "_Writer__maybe_finalize_chunk")
@@ -83,36 +84,29 @@ class BulkMessages:
         return True
 
 
-@cache
-def _packed_index_type() -> Any:
-    """``MessageIndex`` whose ``write`` packs the entries in one numpy block (the
-    library's writes each entry's two numbers in calls of their own: 2 of every 3 of the
-    replay's calls into mcap); the record written is the same."""
-    from mcap.opcode import Opcode
-    from mcap.records import MessageIndex
+class _PackedIndex(MessageIndex):
+    """A chunk's ``MessageIndex`` whose ``write`` packs its entries in one numpy block
+    (the library's writes each entry's two numbers in calls of their own: 2 of every 3
+    of the replay's calls into mcap); the record written is the same."""
 
-    class PackedIndex(MessageIndex):
-        def extend(self, times: np.ndarray, offsets: np.ndarray) -> int:
-            self.records.extend(zip(times.tolist(), offsets.tolist(), strict=True))
-            return int(times.shape[0])
+    def extend(self, times: np.ndarray, offsets: np.ndarray) -> int:
+        self.records.extend(zip(times.tolist(), offsets.tolist(), strict=True))
+        return int(times.shape[0])
 
-        def write(self, stream: Any) -> None:
-            stream.start_record(Opcode.MESSAGE_INDEX)
-            stream.write2(self.channel_id)
-            stream.write4(len(self.records) * 16)
-            stream.write(np.asarray(self.records, "<u8").reshape(-1).tobytes())
-            stream.finish_record()
-
-    return PackedIndex
+    def write(self, stream: Any) -> None:
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 16)
+        stream.write(np.asarray(self.records, "<u8").reshape(-1).tobytes())
+        stream.finish_record()
 
 
-def _packed_index(cb: Any, channel: int) -> Any:
+def _packed_index(cb: Any, channel: int) -> _PackedIndex:
     """The chunk's message index of ``channel`` as a packed one (holding the entries
     ``add_message`` gave it, if any)."""
-    kind = _packed_index_type()
     idx = cb.message_indices.get(channel)
-    if not isinstance(idx, kind):
-        idx = cb.message_indices[channel] = kind(
+    if not isinstance(idx, _PackedIndex):
+        idx = cb.message_indices[channel] = _PackedIndex(
             channel_id=channel, records=[] if idx is None else idx.records)
     return idx
 

@@ -172,24 +172,25 @@ def _novelty(args: argparse.Namespace) -> int:
         return load_dataset(path) if path else None
 
     own = [Path(d).resolve() for d in args.data]
-    if not args.spread:  # the card names its contact-spread run: it is not a false alarm
+    spread_path = args.spread
+    if not spread_path:  # the card names its contact-spread run: it is not a false alarm
         k_spread = _spread_part(card.training, train.summary.get("parts", []))
         if k_spread is not None:
-            args.spread = args.data[k_spread]
-            print(f"--data {args.spread} is the card's contact-spread run (training."
+            spread_path = args.data[k_spread]
+            print(f"--data {spread_path} is the card's contact-spread run (training."
                   "ood_spread): its held-out trials are scored as the spread, apart")
-    if args.spread and Path(args.spread).resolve() in own:
+    if spread_path and Path(spread_path).resolve() in own:
         # the model was trained on its spread run too (make model): that run's held-out
         # trials in the model's own split are its regrasps never seen; the others' the
         # in-distribution false alarms, and the training ranges the calibration's
         from seaskin_host.dataset.store import TRIAL_STRIDE
 
-        k = own.index(Path(args.spread).resolve())
+        k = own.index(Path(spread_path).resolve())
         spread: Dataset | None = held.take(held.trial // TRIAL_STRIDE == k)
         held = held.take(held.trial // TRIAL_STRIDE != k)
         train = train.take(train.trial // TRIAL_STRIDE != k)
     else:
-        spread = maybe(args.spread)
+        spread = maybe(spread_path)
         if spread is not None:
             from seaskin_host.training.split import split_by_trial
 
