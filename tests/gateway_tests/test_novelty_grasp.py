@@ -160,9 +160,10 @@ def _pipeline(tmp, check: NoveltyCheck, per_grasp: bool):
 @pytest.fixture(scope="module")
 def stream_check(check, tmp_path_factory):
     """The synthetic skin's check, told to judge only the contact (the other scores'
-    scales made huge) with its limit at the median of the stream's per-sample estimate
-    in contact: on another skin's Ṽ the estimate means nothing, but both decisions
-    then flag some contact rows and not others, and differ."""
+    scales made huge, no bounds on the estimate) with its limit at the median of the
+    stream's per-sample estimate in contact: on another skin's Ṽ the estimate means
+    nothing, but both decisions then flag some contact rows and not others, and
+    differ."""
     import copy
 
     from seaskin_gateway.core.pipeline import FingerModel
@@ -178,6 +179,7 @@ def stream_check(check, tmp_path_factory):
     r = np.hypot(*check.contact_mm(out.taxel_v[out.contact]).T)
     c = copy.copy(check)
     c.scales = np.array([1e9, 1e9, 1e9, float(np.median(r))])
+    c.estimate_lo = c.estimate_hi = None  # the stream's estimator is not the skin's model
     return c, tmp
 
 

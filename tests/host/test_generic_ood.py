@@ -137,12 +137,13 @@ def test_novelty_table(tmp_path) -> None:
     deep = Dataset(split.test.taxel_v, split.test.wrench, split.test.trial, split.test.t,
                    ds.taxel_names, {"conditions": {"pressure_kpa": 2500.0,
                                                    "temperature_c": 1.0}})
-    # an estimate that reads the first four taxels: a dead taxel matters where it is one
-    # of them and did not read zero anyway
+    # an estimate that reads the first four taxels (scaled well inside the card's bounds
+    # on the estimate): a dead taxel matters where it is one of them and did not read
+    # zero anyway
     v = split.test.taxel_v
     rows = novelty_table(tmp_path / "m", split.test, split.train.wrench,
                          [("skin B", other_skin(split.test, 3))], conditions=deep,
-                         estimator=(lambda tv: tv[:, :4].copy(), np.full(4, 1e-6)))
+                         estimator=(lambda tv: tv[:, :4] * 1e-3, np.full(4, 1e-9)))
     by = {r.novelty.strip().split(" (")[0]: r for r in rows}
     assert by["where it moves the estimate > its RMSE"].rows == int((np.abs(v[:, :4]) > 1e-6)
                                                                    .sum())

@@ -93,3 +93,44 @@ def test_in_distribution_data_is_seldom_flagged(
     """The testbed is the training distribution: the card's OOD gate passes nearly all."""
     _, got = replayed
     assert got["ood"].mean() <= 0.05, got["ood"].mean()
+
+
+def _replay_flags(run: Path, model: Path, out: Path) -> tuple[np.ndarray, np.ndarray]:
+    rep = subprocess.run([script("seaskin-gateway"), "replay", str(run / "taxels.blf"),
+                          "--model", str(model), "--out", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert rep.returncode == 0, rep.stderr
+    rows = [json.loads(ln) for ln in out.read_text().splitlines()]
+    return (np.array([r["t"] for r in rows]),
+            np.array(["out_of_distribution" in r["flags"] for r in rows]))
+
+
+def test_loads_beyond_the_calibration_are_flagged_through_the_replay(tmp_path: Path) -> None:
+    """A testbed run at twice the dissertation's ranges (1.6 times the card's) through the
+    gateway: the hold samples of loads more than 10 % of a half-range beyond the card's
+    calibrated loads on some axis are out of distribution (issue 14: ≥ 90 %); the card's
+    bounds on the estimate do it, the score of Ṽ alone flags fewer of them."""
+    run = tmp_path / "run"
+    sim = subprocess.run([script("seaskin-sim"), "testbed", "--out", str(run), "--loads", "16",
+                          "--seed", "12346", "--serial", "SK-0001", "--load-scale", "2",
+                          "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert sim.returncode == 0, sim.stderr
+    t, ood = _replay_flags(run, MODEL, tmp_path / "with.jsonl")
+    want, hold, _ = _phases(run, t)
+    _, card = load_card(MODEL)
+    ranges = np.array([card.training["load_ranges"][a] for a in AXES])
+    margin = 0.1 * (ranges[:, 1] - ranges[:, 0]) / 2
+    beyond = hold & ((want < ranges[:, 0] - margin) | (want > ranges[:, 1] + margin)).any(axis=1)
+    assert beyond.sum() > 3000, beyond.sum()  # most of the run's loads
+    assert ood[beyond].mean() >= 0.90, ood[beyond].mean()
+    # the same card without its bounds on the estimate (the weights' sha256 unchanged)
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "model.onnx").write_bytes((MODEL / "model.onnx").read_bytes())
+    raw = json.loads((MODEL / "card.json").read_text())
+    del raw["input_stats"]["ood"]["estimate_range"]
+    (bare / "card.json").write_text(json.dumps(raw))
+    t2, score_only = _replay_flags(run, bare, tmp_path / "without.jsonl")
+    assert np.array_equal(t, t2)
+    assert score_only[beyond].mean() < ood[beyond].mean()
+    assert not (score_only & ~ood).any()  # the bounds only add flags

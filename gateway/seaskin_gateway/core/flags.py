@@ -10,7 +10,9 @@ sets which flag:
 ``baseline_unsettled`` no settled baseline yet, or within a pressure transient
 ``depth_unknown``      no DEPTH frame within ``flags.depth_timeout_s``, or it reports a fault
 ``out_of_distribution`` in contact: the card's OOD score of Ṽ (``core/novelty.py``) beyond
-                       its threshold, held over ``flags.ood_window_s``; never at rest
+                       its threshold, or the model's estimate beyond the card's calibrated
+                       loads (``ood.estimate_range``), held over ``flags.ood_window_s``;
+                       never at rest
 ``sensor_fault``       the node's last SKIN_STATUS has error bits, or DEPTH's fault bit
 ``contact``            the contact detector says the skin is loaded
 ``no_model``           no model is loaded for the finger's skin: the wrench is NaN
@@ -66,7 +68,13 @@ def set_where(mask: MaskArray, cond: Any, flag: Flag) -> None:
 
 
 class OodCheck:
-    """Mahalanobis distance of taxel volts from the model card's ``input_stats``."""
+    """Mahalanobis distance of taxel volts from the model card's ``input_stats``.
+
+    ``estimate_lo`` / ``estimate_hi`` (fx, fy, fz, tz; None: not checked): the bounds
+    past which the model's own estimate is out of distribution (:meth:`outside`)."""
+
+    estimate_lo: npt.NDArray[np.float64] | None = None
+    estimate_hi: npt.NDArray[np.float64] | None = None
 
     def __init__(self, mean: Any, cov_inv: Any, threshold: float) -> None:
         self.mean = np.asarray(mean, dtype=np.float64)
@@ -101,3 +109,19 @@ class OodCheck:
     def distance(self, taxel_v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         d = taxel_v - self.mean  # dᵀ Σ⁻¹ d per row (a three-operand einsum is 4× slower)
         return np.asarray(np.sqrt(np.maximum(np.einsum("ij,ij->i", d @ self.cov_inv, d), 0)))
+
+    def beyond_range(self, wrench: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
+        """Rows whose estimate (fx, fy, fz, tz) lies outside the card's bounds; None when
+        the card states none."""
+        if self.estimate_lo is None or self.estimate_hi is None:
+            return None
+        w = np.asarray(wrench, dtype=np.float64)
+        return np.asarray(((w < self.estimate_lo) | (w > self.estimate_hi)).any(axis=1))
+
+    def outside(self, taxel_v: npt.NDArray[np.float64],
+                wrench: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.bool_]:
+        """Out of distribution per row: the score of Ṽ past the threshold, or (with the
+        rows' ``wrench``) the estimate outside the card's bounds."""
+        hit = np.asarray(self.distance(taxel_v) > self.threshold)
+        far = None if wrench is None else self.beyond_range(wrench)
+        return hit if far is None else hit | far

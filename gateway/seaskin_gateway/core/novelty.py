@@ -24,6 +24,15 @@ false alarms):
   the torsion's lever arm and the proximity weighting of every load, so its pattern
   changes with the load's mix, not only its size.
 
+Beside the score, ``estimate_range`` (``centre``, ``half`` per output axis and a
+``limit``, as a ratio of the half-range) bounds the model's own estimate: a sample whose
+estimate lies more than ``limit`` half-ranges from the centre of the loads the model was
+calibrated on is out of distribution too (:meth:`OodCheck.outside`). The linear ŵ of
+``load_range`` under-reads a skin past its calibrated loads, where its taxels saturate
+and their response bends; the network's estimate, fitted to the bend, reads such loads
+beyond the range (on the shipped skins 98–100 % of the rows more than 10 % past it,
+against 82–90 % by the score alone, and none of the unseen in-distribution loads).
+
 The card's plain Mahalanobis gate (``ood_cov_inv``, ``ood_threshold``) is not part of
 it: loads at the corners of the calibrated ranges are far in that metric yet ordinary,
 and the range scores catch loads beyond them. ``conditions`` (pressure kPa and
@@ -90,6 +99,16 @@ class NoveltyCheck(OodCheck):
         self.contact_degree = int(cm.get("degree", 1)) if cm else 1
         self.contact_precision = 1.0 / float(cm["prior_mm"]) ** 2 if cm else 0.0
         self.rate = float(spec.get("rate", float("nan")))
+        er = spec.get("estimate_range")
+        if er:
+            centre = np.asarray(er.get("centre", ()), f)
+            half = np.asarray(er.get("half", ()), f)
+            limit = float(er.get("limit", 0.0))
+            if centre.shape != (4,) or half.shape != (4,) or not limit > 0:
+                raise ValueError("ood.estimate_range needs centre and half over fx, fy, fz, "
+                                 f"tz and a positive limit (got {list(centre.shape)}, "
+                                 f"{list(half.shape)}, {limit})")
+            self.estimate_lo, self.estimate_hi = centre - limit * half, centre + limit * half
         cond = spec.get("conditions") or {}
         self.pressure_kpa = tuple(cond["pressure_kpa"]) if "pressure_kpa" in cond else None
         self.temperature_c = (tuple(cond["temperature_c"]) if "temperature_c" in cond

@@ -345,19 +345,23 @@ class Pipeline:
         return WrenchBatch(samples.node, samples.seq, t, raw_v, b.taxel_v, b.baseline_v, w, wf,
                            d.pressure_pa, mask, b.contact, sat, grip)
 
-    def _ood(self, check: OodCheck, taxel_v: FloatArray, fi: npt.NDArray[np.int64],
-             contact: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
-        """Out of distribution per row, judged only in contact. At rest Ṽ is the
+    def _ood(self, check: OodCheck, taxel_v: FloatArray, w: FloatArray,
+             fi: npt.NDArray[np.int64], contact: npt.NDArray[np.bool_],
+             ) -> npt.NDArray[np.bool_]:
+        """Out of distribution per row (Ṽ's score, or the estimate ``w`` beyond the card's
+        bounds), judged only in contact. At rest Ṽ is the
         baseline's noise about zero: no pattern of the skin's to judge, and the calibration
         (loads held on a testbed) has no unloaded rows, so on some cards zero itself
         scores at the threshold (a finger at rest flagged all the time)."""
         if self.ood_grasp is not None:
-            return self.ood_grasp.flag(check, taxel_v, contact, fi)
+            hit = self.ood_grasp.flag(check, taxel_v, contact, fi)
+            far = check.beyond_range(w)
+            return hit if far is None else hit | far
         if contact.all():
-            return np.asarray(check.distance(taxel_v) > check.threshold)
+            return check.outside(taxel_v, w)
         out = np.zeros(len(contact), bool)
         if contact.any():
-            out[contact] = check.distance(taxel_v[contact]) > check.threshold
+            out[contact] = check.outside(taxel_v[contact], w[contact])
         return out
 
     def _estimate(self, images: npt.NDArray[np.float32], taxel_v: FloatArray,
@@ -372,7 +376,7 @@ class Pipeline:
             m = models[0][0]
             w = np.asarray(m.estimate(images), dtype=np.float64)
             check = m.ood if self.cfg.flags.ood else None
-            ood = None if check is None else self._ood(check, taxel_v, fi, contact)
+            ood = None if check is None else self._ood(check, taxel_v, w, fi, contact)
             return w, ood, np.zeros(n, bool)
         group = self._model_of[fi]  # row → index into models, -1: no model
         no_model = group < 0
@@ -387,7 +391,8 @@ class Pipeline:
             if check is not None:
                 if ood_rows is None:
                     ood_rows = np.zeros(n, bool)
-                ood_rows[rows] = self._ood(check, taxel_v[rows], fi[rows], contact[rows])
+                ood_rows[rows] = self._ood(check, taxel_v[rows], w[rows], fi[rows],
+                                            contact[rows])
         return w, ood_rows, no_model
 
     def _drift(self, t: FloatArray, drift_v: FloatArray, fi: npt.NDArray[np.int64],

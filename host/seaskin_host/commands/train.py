@@ -157,8 +157,11 @@ def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ..
     parts = ds.summary.get("parts")
     old = conditions_of(parts if isinstance(parts, list)
                         else [{"conditions": ds.summary.get("conditions", {})}])
+    from seaskin_host.evaluation.evaluate import model_wrench
+
     stats, rates = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old,
-                                    list(spreads), args.ood_contact_mm)
+                                    list(spreads), args.ood_contact_mm,
+                                    model_wrench(args.out)[1])
     metrics = {k: v for k, v in card.metrics.items() if k != "ood_rate_on_spread_test"}
     training = {**card.training, "ood_spread": [d.summary.get("source", {}) for d in spreads]}
     kept = {k: card.input_stats[k] for k in KEPT_STATS if k in card.input_stats}

@@ -60,8 +60,11 @@ def load_check(model: str | Path) -> tuple[ModelCard, OodCheck]:
     return card, check
 
 
-def flagged(check: OodCheck, taxel_v: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
-    return np.asarray(check.distance(taxel_v) > check.threshold)
+def flagged(check: OodCheck, taxel_v: npt.NDArray[np.float64],
+            wrench: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.bool_]:
+    """The gateway's decision per row (``wrench``: the model's estimates of the rows, for
+    the card's bounds on them)."""
+    return check.outside(taxel_v, wrench)
 
 
 #: Ṽ → wrench as the gateway computes it, and the model's held-out RMSE per axis
@@ -101,37 +104,49 @@ def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArra
     gripper's contact spread the detector did not see), then detection of each novelty;
     with ``estimator`` (:func:`model_estimator`) the dead taxels also where they matter."""
     _, check = load_check(model)
+    if estimator is not None:
+        est: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]] | None = estimator[0]
+    elif check.estimate_lo is not None:
+        from .evaluate import model_wrench
+
+        est = model_wrench(model)[1]
+    else:
+        est = None
+
+    def hits(tv: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        return flagged(check, tv, None if est is None else est(tv))
+
     v = held_out.taxel_v
-    fa = float(flagged(check, v).mean())
+    fa = float(hits(v).mean())
     rows = [NoveltyRow("held-out in-distribution (false alarms)", len(v), fa,
                        f"≤ {FALSE_ALARM_TARGET:.0%}", fa <= FALSE_ALARM_TARGET)]
     if spread is not None:
-        fs = float(flagged(check, spread.taxel_v).mean())
+        fs = float(hits(spread.taxel_v).mean())
         rows.append(NoveltyRow("contact spread, unseen loads (false alarms)", len(spread), fs,
                                f"≤ {SPREAD_TARGET:.0%}", fs <= SPREAD_TARGET,
                                "regrasps 1 mm (1 σ) off"))
     for name, ds in others:
         rows.append(_detect(f"another skin ({name})", len(ds),
-                            float(flagged(check, ds.taxel_v).mean())))
+                            float(hits(ds.taxel_v).mean())))
     per = []
-    hits: list[npt.NDArray[np.bool_]] = []  # where the dead taxel moves the estimate
+    moves: list[npt.NDArray[np.bool_]] = []  # where the dead taxel moves the estimate
     intact = estimator[0](v) if estimator is not None else None
     for k in range(v.shape[1]):
         dead = v.copy()
         dead[:, k] = 0.0
-        hit = flagged(check, dead)
+        hit = hits(dead)
         per.append(float(hit.mean()))
         if estimator is not None and intact is not None:
-            hits.append(hit[(np.abs(estimator[0](dead) - intact) > estimator[1]).any(axis=1)])
+            moves.append(hit[(np.abs(estimator[0](dead) - intact) > estimator[1]).any(axis=1)])
     worst = int(np.argmin(per))
     rows.append(_detect("dead taxel (each in turn)", len(v) * v.shape[1], float(np.mean(per)),
                         f"worst {held_out.taxel_names[worst]} {per[worst]:.0%}"))
-    n_moved = sum(len(h) for h in hits)
+    n_moved = sum(len(h) for h in moves)
     if n_moved:
-        share = [float(h.mean()) if len(h) else float("nan") for h in hits]
+        share = [float(h.mean()) if len(h) else float("nan") for h in moves]
         low = int(np.nanargmin(share))
         rows.append(_detect("  where it moves the estimate > its RMSE", n_moved,
-                            float(np.concatenate(hits).mean()),
+                            float(np.concatenate(moves).mean()),
                             f"{n_moved / (len(v) * v.shape[1]):.0%} of them; worst "
                             f"{held_out.taxel_names[low]} {share[low]:.0%}"))
     for dv in drifts:
@@ -140,23 +155,23 @@ def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArra
             for sign in (1.0, -1.0):
                 moved = v.copy()
                 moved[:, k] += sign * dv
-                per.append(float(flagged(check, moved).mean()))
+                per.append(float(hits(moved).mean()))
         rows.append(_detect(f"drifting taxel (±{dv * 1e3:.0f} mV, each in turn)",
                             len(v) * v.shape[1] * 2, float(np.mean(per)),
                             f"worst {min(per):.0%}"))
     if offset is not None:
         rows.append(_detect("contact centre ≥ 3 mm off", len(offset),
-                            float(flagged(check, offset.taxel_v).mean())))
+                            float(hits(offset.taxel_v).mean())))
     if beyond is not None:
         sel = beyond_rows(beyond, train_wrench)
         rows.append(_detect("loads beyond the training ranges (> 10 %)", int(sel.sum()),
-                            float(flagged(check, beyond.taxel_v[sel]).mean())
+                            float(hits(beyond.taxel_v[sel]).mean())
                             if sel.any() else float("nan")))
     if conditions is not None:
         cond = conditions.summary.get("conditions", {})
         p_kpa = float(cond.get("pressure_kpa", float("nan")))
         t_c = float(cond.get("temperature_c", float("nan")))
-        volts = float(flagged(check, conditions.taxel_v).mean())
+        volts = float(hits(conditions.taxel_v).mean())
         if isinstance(check, NoveltyCheck) and check.pressure_kpa is not None:
             out = ~check.conditions_ok(np.full(len(conditions), p_kpa * 1e3),
                                        np.full(len(conditions), t_c))

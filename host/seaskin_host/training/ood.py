@@ -18,6 +18,7 @@ The score itself is the gateway's own code (:mod:`seaskin_gateway.core.novelty`)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -72,7 +73,9 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
     reconstruction also has the contact's terms c·u, u = ŵ / half-range, and the card a
     contact model (:class:`~seaskin_gateway.core.novelty.NoveltyCheck`). The load and
     taxel ranges come from the ``ranged`` rows (all when None): a spread run's ŵ are
-    skewed by its contacts and would widen them."""
+    skewed by its contacts and would widen them. So do the bounds of the model's own
+    estimate (``estimate_range``): the loads ``y`` of those rows, :data:`RANGE_FLOOR`
+    half-ranges about their centre."""
     keep = slice(None) if ranged is None or not ranged.any() else ranged
     lin = fit_linear(v, y)
     w_hat = lin.predict(v)
@@ -92,6 +95,7 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
         coef = np.linalg.lstsq(phi, v, rcond=None)[0]
     resid = v - phi @ coef
     taxel_centre, taxel_half = _ranges(v[keep])
+    est_centre, est_half = _ranges(y[keep])
     spec: dict[str, Any] = {
         "detector": (DETECTOR if contact is None else DETECTOR_CONTACT if contact_degree == 1
                      else DETECTOR_CONTACT2), "threshold": 1.0,
@@ -100,7 +104,8 @@ def _detector(v: npt.NDArray[np.float64], y: npt.NDArray[np.float64], degree: in
         "recon": coef[:n_phi - 1].tolist(), "recon_offset": coef[n_phi - 1].tolist(),
         "resid_cov_inv": _inv(np.cov(resid, rowvar=False)).tolist(),
         "taxel_centre": taxel_centre, "taxel_half": taxel_half,
-        "scales": dict.fromkeys(COMPONENTS, 1.0)}
+        "scales": dict.fromkeys(COMPONENTS, 1.0),
+        "estimate_range": {"centre": est_centre, "half": est_half, "limit": RANGE_FLOOR}}
     if contact is not None:
         gain = coef[n_phi:].reshape(2, -1, v.shape[1])
         spec[CONTACT] = {"gain": gain.tolist(), "prior_mm": prior_mm, "limit_mm": limit_mm,
@@ -235,14 +240,15 @@ def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_
                      conditions: dict[str, list[float]] | None = None,
                      spreads: list[Any] | None = None,
                      contact_limit_mm: float = CONTACT_LIMIT_MM,
-                     ) -> tuple[dict[str, Any], dict[str, float]]:
+                     estimate: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]
+                     | None = None) -> tuple[dict[str, Any], dict[str, float]]:
     """A card's ``input_stats`` fitted again from the dataset it was trained on (the
     card's split re-made from its seed: the detector sees the train + validation rows,
     as :func:`~seaskin_host.training.pipeline.train_all` does) and the contact-spread
     datasets ``spreads``; returns them and the rates flagged on the test trials
-    (``ood_rate_on_test``, and ``ood_rate_on_spread_test``). The network's weights do
-    not enter the detector, so a card refitted this way is what a retraining would
-    have written."""
+    (``ood_rate_on_test``, and ``ood_rate_on_spread_test``; ``estimate``: the card's
+    model, for its estimates' bounds). The network's weights do not enter the detector,
+    so a card refitted this way is what a retraining would have written."""
     from .split import held_out_of, split_by_trial
 
     try:
@@ -254,29 +260,36 @@ def refit_card_stats(card_split: dict[str, Any], ds: Any, rate: float = DEFAULT_
                         float(card_split["val_fraction"]), int(card_split["seed"]))
     fitted = [d for d in (sp.train, sp.val) if len(d)]
     stats, rates = detector_for(fitted, sp.test, list(spreads or []), card_split, rate,
-                                conditions, contact_limit_mm)
+                                conditions, contact_limit_mm, estimate)
     return stats, rates
 
 
 def detector_for(fitted: list[Any], test: Any, spreads: list[Any], split: dict[str, Any],
                  rate: float, conditions: dict[str, list[float]] | None,
                  contact_limit_mm: float = CONTACT_LIMIT_MM,
-                 ) -> tuple[dict[str, Any], dict[str, float]]:
+                 estimate: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]
+                 | None = None) -> tuple[dict[str, Any], dict[str, float]]:
     """``input_stats`` from the model's fitted parts and the contact spreads, and the
-    rates flagged on the test trials of each (metrics for the card)."""
+    rates flagged on the test trials of each (metrics for the card); with ``estimate``
+    (the model, Ṽ → wrench) the rates count its estimates beyond the card's bounds as
+    the gateway does."""
     v, y, tr, c, spread_tests, own = detector_rows(fitted, spreads, split)
     stats = fit_ood(v, y, tr, rate, conditions, contact=c, ranged=own,
                     contact_limit_mm=contact_limit_mm)
     check = NoveltyCheck(stats["ood"], stats["mean"], stats["ood_cov_inv"])
+
+    def flagged(tv: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        return check.outside(tv, None if estimate is None else estimate(tv))
+
     # a spread run the model was trained on too has its test trials in ``test``: they are
     # the spread's (regrasps, some rightly beyond the limit), not in-distribution ones
     in_test = _spread_rows(test, spreads)
-    hit = check.distance(test.taxel_v) > 1.0
+    hit = flagged(test.taxel_v)
     rates = {"ood_rate_on_test": float(hit[~in_test].mean()) if (~in_test).any()
              else float("nan")}
     vs = [t.taxel_v for t in spread_tests]
     if vs or in_test.any():
-        spread_hits = [check.distance(v) > 1.0 for v in vs] + [hit[in_test]]
+        spread_hits = [flagged(v) for v in vs] + [hit[in_test]]
         rates["ood_rate_on_spread_test"] = float(np.concatenate(spread_hits).mean())
     return stats, rates
 

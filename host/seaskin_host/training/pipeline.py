@@ -18,7 +18,14 @@ from torch import nn
 
 from ..dataset.store import Dataset
 from .adapt import AdaptConfig, adapt
-from .export import check_ort_matches_torch, load_torch, onnx_bytes, save_torch, write_model
+from .export import (
+    check_ort_matches_torch,
+    load_torch,
+    onnx_bytes,
+    ort_predict,
+    save_torch,
+    write_model,
+)
 from .fit import FitConfig, FitResult, fit, predict, seed_everything
 from .inputs import feature_map_for, images, kept_taxels
 from .joint import SkinMaps, skin_index, taxel_cells, with_skin
@@ -170,7 +177,8 @@ def train_all(ds: Dataset, out: str | Path, name: str, opts: TrainOptions = Trai
     stats, ood_rates = detector_for(fitted, split.test, list(opts.ood_spread),
                                     {"seed": opts.split_seed, "test_fraction": opts.test,
                                      "val_fraction": opts.val}, opts.ood_rate, conditions,
-                                    opts.ood_contact_mm)
+                                    opts.ood_contact_mm,
+                                    lambda v: ort_predict(blob, fm.image(v)))
     seconds = time.perf_counter() - start
     datasets = _datasets_json(ds)
     training: dict[str, Any] = {
