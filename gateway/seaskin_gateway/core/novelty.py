@@ -30,8 +30,7 @@ estimate lies more than ``limit`` half-ranges from the centre of the loads the m
 calibrated on is out of distribution too (:meth:`OodCheck.outside`). The linear ŵ of
 ``load_range`` under-reads a skin past its calibrated loads, where its taxels saturate
 and their response bends; the network's estimate, fitted to the bend, reads such loads
-beyond the range (on the shipped skins 98–100 % of the rows more than 10 % past it,
-against 82–90 % by the score alone, and none of the unseen in-distribution loads).
+beyond the range (figures: docs/host-tools.md).
 
 The card's plain Mahalanobis gate (``ood_cov_inv``, ``ood_threshold``) is not part of
 it: loads at the corners of the calibrated ranges are far in that metric yet ordinary,

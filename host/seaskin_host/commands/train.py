@@ -151,14 +151,13 @@ def _refit_ood(args: argparse.Namespace, ds: Dataset, spreads: tuple[Dataset, ..
 
     from seaskin_gateway.modelfiles import load_card, save_card
 
+    from seaskin_host.evaluation.evaluate import model_wrench
     from seaskin_host.training.ood import conditions_of, refit_card_stats
 
     _, card = load_card(args.out)
     parts = ds.summary.get("parts")
     old = conditions_of(parts if isinstance(parts, list)
                         else [{"conditions": ds.summary.get("conditions", {})}])
-    from seaskin_host.evaluation.evaluate import model_wrench
-
     stats, rates = refit_card_stats(card.training.get("split", {}), ds, args.ood_rate, old,
                                     list(spreads), args.ood_contact_mm,
                                     model_wrench(args.out)[1])

@@ -113,8 +113,12 @@ def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArra
     else:
         est = None
 
-    def hits(tv: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
-        return flagged(check, tv, None if est is None else est(tv))
+    def hits(tv: npt.NDArray[np.float64], w: npt.NDArray[np.float64] | None = None,
+             ) -> npt.NDArray[np.bool_]:
+        """``w``: the rows' estimates when already made."""
+        if w is None and est is not None:
+            w = est(tv)
+        return flagged(check, tv, w)
 
     v = held_out.taxel_v
     fa = float(hits(v).mean())
@@ -134,10 +138,11 @@ def novelty_table(model: str | Path, held_out: Dataset, train_wrench: npt.NDArra
     for k in range(v.shape[1]):
         dead = v.copy()
         dead[:, k] = 0.0
-        hit = hits(dead)
+        w_dead = est(dead) if est is not None else None
+        hit = hits(dead, w_dead)
         per.append(float(hit.mean()))
-        if estimator is not None and intact is not None:
-            moves.append(hit[(np.abs(estimator[0](dead) - intact) > estimator[1]).any(axis=1)])
+        if estimator is not None and intact is not None and w_dead is not None:
+            moves.append(hit[(np.abs(w_dead - intact) > estimator[1]).any(axis=1)])
     worst = int(np.argmin(per))
     rows.append(_detect("dead taxel (each in turn)", len(v) * v.shape[1], float(np.mean(per)),
                         f"worst {held_out.taxel_names[worst]} {per[worst]:.0%}"))
