@@ -99,6 +99,12 @@ MODEL_DIR ?= models
 # fx, fy ±6.25 N, τz ±37.5 N·mm. (The gateway's 15 N overload limit stays beyond it: loads
 # past 12.5 N are the OOD detector's to flag.)
 CAL_LOAD_SCALE ?= 1.25
+# The models' datasets subtract the gateway's own running baseline (`dataset build
+# --baseline gateway`), so a model is fitted on the Ṽ the gateway feeds it: the per-load
+# baseline of eq. 4.11 still holds the previous load's creep recovery, which the gateway's
+# baseline takes out (docs/host-tools.md). The generic experiment (model-generic) was
+# measured on per-load baselines and keeps them.
+DATASET_BASELINE ?= gateway
 model: $(VENV)/.installed
 	@set -e; for pair in $(MODEL_SKINS); do \
 	    serial=$${pair%%:*}; name=$${pair#*:}; work=build/model-$$serial; \
@@ -106,7 +112,8 @@ model: $(VENV)/.installed
 	    $(BIN)/seaskin-sim testbed --out $$work/testbed --loads $(MODEL_LOADS) --seed 7 \
 	        --serial $$serial --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	    $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
-	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot; \
+	        --reference $$work/testbed/reference.csv --out $$work/dataset --plot \
+	        --baseline $(DATASET_BASELINE); \
 	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work \
 	        SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
 	    $(BIN)/seaskin-host train --data $$work/dataset --data $$work/spread/ds \
@@ -145,7 +152,8 @@ spread-run:
 	  $(BIN)/seaskin-sim testbed --out $(WORK)/spread/tb --loads $(SPREAD_LOADS) --seed 21 \
 	      --jitter-mm 1 --serial $(SERIAL) --load-scale $(SPREAD_LOAD_SCALE) --no-progress && \
 	  $(BIN)/seaskin-host dataset build --taxels $(WORK)/spread/tb/taxels.blf \
-	      --reference $(WORK)/spread/tb/reference.csv --out $(WORK)/spread/ds; }
+	      --reference $(WORK)/spread/tb/reference.csv --out $(WORK)/spread/ds \
+	      --baseline $(DATASET_BASELINE); }
 
 # The shipped cards' OOD detectors fitted again on each model's own dataset (as `make
 # model` builds it; built here when missing), the weights kept: no torch.
@@ -156,7 +164,8 @@ model-ood: $(VENV)/.installed
 	      $(BIN)/seaskin-sim testbed --out $$work/testbed --loads $(MODEL_LOADS) --seed 7 \
 	          --serial $$serial --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	      $(BIN)/seaskin-host dataset build --taxels $$work/testbed/taxels.blf \
-	          --reference $$work/testbed/reference.csv --out $$work/dataset; fi; \
+	          --reference $$work/testbed/reference.csv --out $$work/dataset \
+	          --baseline $(DATASET_BASELINE); fi; \
 	    $(MAKE) --no-print-directory spread-run SERIAL=$$serial WORK=$$work \
 	        SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
 	    $(BIN)/seaskin-host train --data $$work/dataset --data $$work/spread/ds \
@@ -217,7 +226,7 @@ bench-dive: $(VENV)/.installed
 	  $(BIN)/seaskin-sim testbed --out $$d/tb --loads $(UNSEEN_LOADS) --seed 7 --serial $$s \
 	    --load-scale $(CAL_LOAD_SCALE) --no-progress; \
 	  $(BIN)/seaskin-host dataset build --taxels $$d/tb/taxels.blf \
-	    --reference $$d/tb/reference.csv --out $$d/ds; \
+	    --reference $$d/tb/reference.csv --out $$d/ds --baseline $(DATASET_BASELINE); \
 	  $(MAKE) --no-print-directory spread-run SERIAL=$$s WORK=$$d \
 	    SPREAD_LOAD_SCALE=$(CAL_LOAD_SCALE); \
 	  nice $(BIN)/seaskin-host train --data $$d/ds --data $$d/spread/ds \
